@@ -1,0 +1,26 @@
+# hardline_kernels: the render engine library, no networking (DESIGN.md "Layout").
+
+# The shipped OCIO config is compiled in, so the binary needs no data files at run time.
+file(READ ${CMAKE_CURRENT_SOURCE_DIR}/color/hardline.ocio HARDLINE_OCIO_CONFIG)
+configure_file(color/builtin_config.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/builtin_config.cpp @ONLY)
+
+add_library(hardline_kernels STATIC
+  scene/scene_data.cpp
+  scene/validate.cpp
+  scene/load_scene.cpp
+  scene/gltf_loader.cpp
+  scene/openmesh_loader.cpp
+  scene/builtin_scenes.cpp
+  scene/scene.cpp
+  trace/camera.cpp
+  trace/shade_packet.cpp
+  trace/render_full.cpp
+  color/display_transform.cpp
+  ${CMAKE_CURRENT_BINARY_DIR}/builtin_config.cpp
+  image/encode.cpp
+)
+target_include_directories(hardline_kernels PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(hardline_kernels
+  PUBLIC embree TBB::tbb glm::glm
+  PRIVATE OpenMeshCore OpenMeshTools TinyGLTF::TinyGLTF OpenImageIO::OpenImageIO
+          PkgConfig::OCIO libjpeg-turbo::turbojpeg nlohmann_json::nlohmann_json Threads::Threads)

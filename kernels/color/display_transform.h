@@ -1,0 +1,35 @@
+#pragma once
+// Scene-linear -> display (sRGB) through OpenColorIO, from the config shipped in the repo.
+#include <memory>
+#include <string>
+
+#include "common/image.h"
+
+namespace hardline {
+
+class DisplayTransform {
+ public:
+  // Uses the config compiled into the binary (kernels/color/hardline.ocio).
+  DisplayTransform();
+  // Uses an OCIO config from a file; throws std::runtime_error with OCIO's message.
+  explicit DisplayTransform(const std::string& config_path);
+  ~DisplayTransform();
+  DisplayTransform(DisplayTransform&&) noexcept;
+  DisplayTransform& operator=(DisplayTransform&&) noexcept;
+
+  // Applies the display view to scene-linear RGB and quantizes to 8-bit code values.
+  ImageRGB8 to_display(const ImageRGBf& linear) const;
+  // Applies the display view to one linear value per channel (for tests and palettes).
+  void apply(float rgb[3]) const;
+
+  std::string description() const;  // e.g. "scene_linear -> sRGB / display (OCIO 2.1)"
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// The text of the built-in config, for writing it out or inspecting it.
+const char* builtin_ocio_config();
+
+}  // namespace hardline

@@ -1,0 +1,34 @@
+#pragma once
+// Plain image buffers passed between pipeline stages (DESIGN.md "One frame, end to end").
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace hardline {
+
+// Scene-linear RGB, row-major, top row first, 3 floats per pixel.
+struct ImageRGBf {
+  int width = 0;
+  int height = 0;
+  std::vector<float> rgb;
+
+  ImageRGBf() = default;
+  ImageRGBf(int w, int h) : width(w), height(h), rgb(size_t(w) * size_t(h) * 3, 0.0f) {}
+  float* pixel(int x, int y) { return &rgb[(size_t(y) * size_t(width) + size_t(x)) * 3]; }
+  const float* pixel(int x, int y) const { return &rgb[(size_t(y) * size_t(width) + size_t(x)) * 3]; }
+};
+
+// Display-referred 8-bit RGB (sRGB code values), row-major, top row first.
+struct ImageRGB8 {
+  int width = 0;
+  int height = 0;
+  std::vector<uint8_t> rgb;
+
+  ImageRGB8() = default;
+  ImageRGB8(int w, int h) : width(w), height(h), rgb(size_t(w) * size_t(h) * 3, 0) {}
+  uint8_t* pixel(int x, int y) { return &rgb[(size_t(y) * size_t(width) + size_t(x)) * 3]; }
+  const uint8_t* pixel(int x, int y) const { return &rgb[(size_t(y) * size_t(width) + size_t(x)) * 3]; }
+};
+
+}  // namespace hardline

@@ -1,0 +1,37 @@
+#pragma once
+// Encoders and decoders: JPEG through TurboJPEG (the stream format), PNG and EXR through
+// OpenImageIO (stills). Failures throw ImageError with the path or the library's message.
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "common/image.h"
+
+namespace hardline {
+
+class ImageError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+enum class ImageFormat { Png, Jpeg, Exr };
+
+// By extension: .png, .jpg/.jpeg, .exr (case-insensitive); throws ImageError otherwise.
+ImageFormat image_format_from_path(const std::string& path);
+
+std::vector<uint8_t> encode_jpeg(const ImageRGB8& image, int quality = 90);
+ImageRGB8 decode_jpeg(const std::vector<uint8_t>& bytes);
+
+std::vector<uint8_t> encode_png(const ImageRGB8& image);
+ImageRGB8 decode_png(const std::vector<uint8_t>& bytes);
+
+// Writes display-referred 8-bit (PNG/JPEG) or scene-linear float (EXR) images.
+void write_image(const std::string& path, const ImageRGB8& display);
+void write_exr(const std::string& path, const ImageRGBf& linear);
+ImageRGBf read_exr(const std::string& path);
+ImageRGB8 read_image_rgb8(const std::string& path);  // PNG or JPEG file
+
+void write_file(const std::string& path, const std::vector<uint8_t>& bytes);
+
+}  // namespace hardline

@@ -1,0 +1,46 @@
+#pragma once
+// Loading a scene from a file (glTF via tinygltf; PLY/OBJ/OFF/STL via OpenMesh) or from
+// the procedural builtins. Every failure is a SceneError naming the source and the problem.
+#include <cstddef>
+#include <functional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "scene/scene_data.h"
+
+namespace hardline {
+
+class SceneError : public std::runtime_error {
+ public:
+  SceneError(const std::string& source, const std::string& problem)
+      : std::runtime_error(source + ": " + problem) {}
+};
+
+struct LoadOptions {
+  size_t max_triangles = 50'000'000;  // a mesh beyond this is refused, not truncated
+};
+
+// One finished step of loading, with its wall time; reported as it completes.
+struct LoadStep {
+  std::string name;  // "read", "convert", "validate", "normals", ...
+  double ms = 0.0;
+};
+using LoadProgress = std::function<void(const LoadStep&)>;
+
+// Loads `source`: a file path (by extension) or "builtin:NAME". Throws SceneError.
+SceneData load_scene(const std::string& source, const LoadOptions& options = {},
+                     const LoadProgress& progress = {});
+
+// Format-specific entry points (load_scene dispatches to these).
+SceneData load_gltf(const std::string& path, const LoadOptions& options, const LoadProgress& progress);
+SceneData load_openmesh(const std::string& path, const LoadOptions& options, const LoadProgress& progress);
+SceneData builtin_scene(const std::string& name);  // "default"; throws SceneError if unknown
+std::vector<std::string> builtin_scene_names();
+
+// Checks a loaded scene: at least one triangle, finite vertices, indices in range, the
+// triangle limit, material/texture indices valid. Computes missing or invalid normals
+// (area-weighted). Throws SceneError naming `data.source`.
+void validate_and_complete(SceneData& data, const LoadOptions& options);
+
+}  // namespace hardline
