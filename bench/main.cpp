@@ -1,1 +1,56 @@
-int main(){return 0;}
+// `hardline-bench`: timing programs that print one JSON object on stdout.
+#include <cstdio>
+#include <cstring>
+#include <exception>
+#include <string>
+
+#include "bench_common.h"
+
+namespace hardline::bench {
+
+BenchArgs::BenchArgs(int argc, char** argv, int first, const std::vector<std::string>& known) {
+  for (int i = first; i < argc; ++i) {
+    std::string a = argv[i];
+    if (a.rfind("--", 0) != 0 || i + 1 >= argc) throw std::invalid_argument("expected --name value, got '" + a + "'");
+    a = a.substr(2);
+    if (std::find(known.begin(), known.end(), a) == known.end()) throw std::invalid_argument("unknown option --" + a);
+    values_[a] = argv[++i];
+  }
+}
+
+std::string BenchArgs::get(const std::string& name, const std::string& fallback) const {
+  auto it = values_.find(name);
+  return it == values_.end() ? fallback : it->second;
+}
+
+int BenchArgs::get_int(const std::string& name, int fallback) const {
+  auto it = values_.find(name);
+  if (it == values_.end()) return fallback;
+  size_t used = 0;
+  const int v = std::stoi(it->second, &used);
+  if (used != it->second.size()) throw std::invalid_argument("--" + name + " expects a whole number");
+  return v;
+}
+
+}  // namespace hardline::bench
+
+int main(int argc, char** argv) {
+  const char* usage =
+      "usage: hardline-bench <benchmark> [options]\n"
+      "  trace --scene PATH [--width W --height H --threads N --frames N --orbit AZ,EL,DIST]\n"
+      "        hardline's full-quality path (primary + Lambert) against bare Embree loops\n";
+  if (argc < 2 || !std::strcmp(argv[1], "--help")) {
+    std::fputs(usage, argc < 2 ? stderr : stdout);
+    return argc < 2 ? 2 : 0;
+  }
+  try {
+    const std::string which = argv[1];
+    if (which == "trace") return hardline::bench::trace_bench(argc, argv);
+    if (which == "lines") return hardline::bench::lines_bench(argc, argv);
+    std::fprintf(stderr, "hardline-bench: unknown benchmark '%s'\n%s", which.c_str(), usage);
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "hardline-bench: error: %s\n", e.what());
+    return 1;
+  }
+}

@@ -13,6 +13,8 @@ add_library(hardline_kernels STATIC
   scene/builtin_scenes.cpp
   scene/scene.cpp
   trace/camera.cpp
+  trace/shading.cpp
+  trace/surface.cpp
   trace/shade_packet.cpp
   trace/render_full.cpp
   color/display_transform.cpp
@@ -24,3 +26,4 @@ target_link_libraries(hardline_kernels
   PUBLIC embree TBB::tbb glm::glm
   PRIVATE OpenMeshCore OpenMeshTools TinyGLTF::TinyGLTF OpenImageIO::OpenImageIO
           PkgConfig::OCIO libjpeg-turbo::turbojpeg nlohmann_json::nlohmann_json Threads::Threads)
+add_subdirectory(features)

@@ -1,1 +1,177 @@
-// in progress
+// `hardline render`: load a scene, trace one full-quality frame, colour-manage, encode.
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <memory>
+#include <string>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+#include <tbb/global_control.h>
+#include <tbb/info.h>
+
+#include "cli_args.h"
+#include "color/display_transform.h"
+#include "commands.h"
+#include "image/encode.h"
+#include "scene/load_scene.h"
+#include "scene/scene.h"
+#include "trace/render_full.h"
+
+namespace hardline {
+
+namespace {
+
+const char* kRenderUsage =
+    "usage: hardline render [options]\n"
+    "\n"
+    "  --scene PATH|builtin:NAME   scene to load (default builtin:default)\n"
+    "  --width W --height H        frame size in pixels (default 1024x768, at most 16384)\n"
+    "  --orbit AZ,EL,DIST          camera orbiting the bounding-box centre: azimuth and\n"
+    "                              elevation in degrees, distance in bounding radii\n"
+    "                              (default 30,20,2.5)\n"
+    "  --camera EX,EY,EZ,TX,TY,TZ,UX,UY,UZ,FOV\n"
+    "                              pinhole camera: eye, target, up, vertical fov in degrees\n"
+    "  --fov DEG                   vertical field of view for --orbit (default 40)\n"
+    "  --out FILE.png|.jpg|.exr    output image (EXR is scene-linear, others sRGB)\n"
+    "  --threads N                 worker threads (default: all cores)\n"
+    "  --shading scivis|fast|primary\n"
+    "                              scivis: shadows, AO, specular, glass (default)\n"
+    "                              fast: primary + Lambert + shadow; primary: no shadow\n"
+    "  --ao-samples N              ambient-occlusion rays per pixel (default 16)\n"
+    "  --bounces N                 glass reflection/refraction depth (default 8)\n"
+    "  --jpeg-quality Q            1..100 (default 90)\n"
+    "  --max-triangles N           refuse scenes with more triangles (default 50000000)\n"
+    "  --stats FILE.json           write frame statistics as JSON ('-' for stdout)\n"
+    "  --quiet                     no progress on stderr\n";
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+int run(const CliArgs& args) {
+  const bool quiet = args.has("quiet");
+  const auto out_path = args.get("out");
+  if (!out_path) throw UsageError("--out FILE.png|.jpg|.exr is required");
+  const ImageFormat format = image_format_from_path(*out_path);
+  const int width = args.get_int("width", 1024, 1, 16384);
+  const int height = args.get_int("height", 768, 1, 16384);
+  const int threads = args.get_int("threads", 0, 0, 1024);
+  if (args.has("orbit") && args.has("camera")) throw UsageError("give either --orbit or --camera, not both");
+
+  ShadingSettings shading = shading_preset(parse_shading_preset(args.get_or("shading", "scivis")));
+  shading.ao_samples = args.get_int("ao-samples", shading.ao_samples, 0, 1024);
+  shading.bounces = args.get_int("bounces", shading.bounces, 0, 64);
+  const int jpeg_quality = args.get_int("jpeg-quality", 90, 1, 100);
+  LoadOptions load_options;
+  load_options.max_triangles = size_t(args.get_double("max-triangles", 50e6, 1, 4e9));
+
+  // The thread limit applies to everything below: BVH build, tracing, display transform.
+  std::unique_ptr<tbb::global_control> limit;
+  if (threads > 0)
+    limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, size_t(threads));
+  const int used_threads = threads > 0 ? threads : tbb::info::default_concurrency();
+
+  const std::string source = args.get_or("scene", "builtin:default");
+  EmbreeDevice device;
+  auto t_load = std::chrono::steady_clock::now();
+  nlohmann::json load_steps = nlohmann::json::object();
+  SceneData data = load_scene(source, load_options, [&](const LoadStep& step) {
+    load_steps[step.name] = step.ms;
+    if (!quiet) std::fprintf(stderr, "load %s: %s %.1f ms\n", source.c_str(), step.name.c_str(), step.ms);
+  });
+  const double load_ms = ms_since(t_load);
+  auto scene = Scene::build(device, std::move(data));
+  if (!quiet)
+    std::fprintf(stderr, "bvh: %zu triangles in %.1f ms\n", scene->triangle_count(), scene->bvh_build_ms());
+
+  Camera camera;
+  if (auto c = args.get("camera")) {
+    camera = parse_camera(*c);
+  } else {
+    const float fov = float(args.get_double("fov", 40.0, 1.0, 179.0));
+    camera = orbit_camera(scene->bounds(), parse_orbit(args.get_or("orbit", "30,20,2.5")), fov);
+  }
+
+  const TraceContext ctx(*scene, camera, shading, width, height);
+  auto t_trace = std::chrono::steady_clock::now();
+  ImageRGBf image;
+  const RayCounters rays = render_full(ctx, image);
+  const double trace_ms = ms_since(t_trace);
+
+  double display_ms = 0.0, encode_ms = 0.0;
+  if (format == ImageFormat::Exr) {
+    auto t_encode = std::chrono::steady_clock::now();
+    write_exr(*out_path, image);
+    encode_ms = ms_since(t_encode);
+  } else {
+    const DisplayTransform display;
+    auto t_display = std::chrono::steady_clock::now();
+    const ImageRGB8 shown = display.to_display(image);
+    display_ms = ms_since(t_display);
+    auto t_encode = std::chrono::steady_clock::now();
+    const std::vector<uint8_t> bytes = format == ImageFormat::Jpeg ? encode_jpeg(shown, jpeg_quality) : encode_png(shown);
+    encode_ms = ms_since(t_encode);
+    write_file(*out_path, bytes);
+  }
+
+  nlohmann::json stats;
+  stats["scene"] = source;
+  stats["width"] = width;
+  stats["height"] = height;
+  stats["mode"] = "full";
+  stats["shading"] = to_string(shading.preset);
+  stats["ao_samples"] = shading.ao_samples;
+  stats["bounces"] = shading.bounces;
+  stats["threads"] = used_threads;
+  stats["triangles"] = scene->triangle_count();
+  stats["rays"] = {{"primary", rays.primary},
+                   {"shadow", rays.shadow},
+                   {"ao", rays.ao},
+                   {"secondary", rays.secondary},
+                   {"total", rays.total()}};
+  stats["time_ms"] = {{"load", load_ms},       {"load_steps", load_steps}, {"bvh", scene->bvh_build_ms()},
+                      {"trace", trace_ms},     {"display", display_ms},    {"encode", encode_ms},
+                      {"frame", trace_ms + display_ms + encode_ms}};
+  stats["mrays_per_s"] = trace_ms > 0.0 ? double(rays.total()) / (trace_ms * 1e3) : 0.0;
+  stats["out"] = *out_path;
+  if (auto stats_path = args.get("stats")) {
+    if (*stats_path == "-") {
+      std::printf("%s\n", stats.dump(2).c_str());
+    } else {
+      std::ofstream f(*stats_path);
+      if (!f) throw std::runtime_error("cannot write stats to " + *stats_path);
+      f << stats.dump(2) << "\n";
+    }
+  }
+  if (!quiet)
+    std::fprintf(stderr, "frame: %dx%d, %llu rays in %.1f ms (%.1f Mrays/s), wrote %s\n", width, height,
+                 (unsigned long long)rays.total(), trace_ms, stats["mrays_per_s"].get<double>(),
+                 out_path->c_str());
+  return 0;
+}
+
+}  // namespace
+
+int render_command(int argc, char** argv) {
+  try {
+    for (int i = 1; i < argc; ++i)
+      if (std::string(argv[i]) == "--help" || std::string(argv[i]) == "-h") {
+        std::fputs(kRenderUsage, stdout);
+        return 0;
+      }
+    const CliArgs args(argc, argv, 1,
+                       {"scene", "width", "height", "orbit", "camera", "fov", "out", "threads", "shading",
+                        "ao-samples", "bounces", "jpeg-quality", "max-triangles", "stats"},
+                       {"quiet"});
+    return run(args);
+  } catch (const UsageError& e) {
+    std::fprintf(stderr, "hardline render: %s\n(see hardline render --help)\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "hardline render: error: %s\n", e.what());
+    return 1;
+  }
+}
+
+}  // namespace hardline

@@ -1,1 +1,233 @@
-// in progress
+// Image codecs: JPEG via TurboJPEG for the stream, PNG/EXR via OpenImageIO for stills.
+// OpenImageIO's headers stay in this translation unit (they cost ~2 s each, TOOLCHAIN.md).
+#include "image/encode.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <memory>
+
+#include <OpenImageIO/filesystem.h>
+#include <OpenImageIO/imageio.h>
+#include <turbojpeg.h>
+
+namespace hardline {
+
+namespace {
+
+// Every codec entry point checks the buffer first, so libraries never read out of bounds.
+template <typename Image>
+void check_image(const Image& image, const char* what) {
+  if (image.width <= 0 || image.height <= 0)
+    throw ImageError(std::string(what) + ": empty image (" + std::to_string(image.width) + "x" +
+                     std::to_string(image.height) + ")");
+  const size_t expected = size_t(image.width) * size_t(image.height) * 3;
+  if (image.rgb.size() != expected)
+    throw ImageError(std::string(what) + ": buffer holds " + std::to_string(image.rgb.size()) +
+                     " values, but " + std::to_string(image.width) + "x" + std::to_string(image.height) +
+                     " RGB needs " + std::to_string(expected));
+}
+
+std::string lower_extension(const std::string& path) {
+  const size_t slash = path.find_last_of('/');
+  const size_t dot = path.find_last_of('.');
+  if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) return "";
+  std::string ext = path.substr(dot);
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+  return ext;
+}
+
+// OIIO keeps errors per object and globally; take whichever has text.
+template <typename Obj>
+std::string oiio_error(const Obj* obj) {
+  std::string msg = obj ? obj->geterror() : std::string();
+  if (msg.empty()) msg = OIIO::geterror();
+  return msg.empty() ? std::string("unknown OpenImageIO error") : msg;
+}
+
+// Turns an interleaved 8-bit buffer into RGB: grey (+alpha) is replicated, alpha and extras dropped.
+ImageRGB8 to_rgb8(const std::vector<uint8_t>& src, int width, int height, int channels) {
+  ImageRGB8 out(width, height);
+  const size_t n = size_t(width) * size_t(height);
+  for (size_t i = 0; i < n; ++i) {
+    const uint8_t* s = &src[i * size_t(channels)];
+    uint8_t* d = &out.rgb[i * 3];
+    if (channels >= 3) {
+      d[0] = s[0], d[1] = s[1], d[2] = s[2];
+    } else {
+      d[0] = d[1] = d[2] = s[0];
+    }
+  }
+  return out;
+}
+
+// Reads subimage 0 of an opened input as 8-bit RGB; `where` names the file or "PNG data".
+ImageRGB8 read_rgb8(OIIO::ImageInput& in, const std::string& where) {
+  const OIIO::ImageSpec& spec = in.spec();
+  if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0)
+    throw ImageError(where + ": image has no pixels (" + std::to_string(spec.width) + "x" +
+                     std::to_string(spec.height) + "x" + std::to_string(spec.nchannels) + ")");
+  std::vector<uint8_t> pixels(size_t(spec.width) * size_t(spec.height) * size_t(spec.nchannels));
+  if (!in.read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::UINT8, pixels.data()))
+    throw ImageError(where + ": cannot decode: " + oiio_error(&in));
+  return to_rgb8(pixels, spec.width, spec.height, spec.nchannels);
+}
+
+struct TjHandle {
+  tjhandle h;
+  explicit TjHandle(tjhandle handle) : h(handle) {
+    if (!h) throw ImageError(std::string("TurboJPEG: cannot create a handle: ") + tjGetErrorStr2(nullptr));
+  }
+  ~TjHandle() { tjDestroy(h); }
+  TjHandle(const TjHandle&) = delete;
+  TjHandle& operator=(const TjHandle&) = delete;
+};
+
+}  // namespace
+
+ImageFormat image_format_from_path(const std::string& path) {
+  const std::string ext = lower_extension(path);
+  if (ext == ".png") return ImageFormat::Png;
+  if (ext == ".jpg" || ext == ".jpeg") return ImageFormat::Jpeg;
+  if (ext == ".exr") return ImageFormat::Exr;
+  throw ImageError("'" + path + "': unknown image extension '" + ext +
+                   "'; supported: .png, .jpg, .jpeg, .exr (any case)");
+}
+
+std::vector<uint8_t> encode_jpeg(const ImageRGB8& image, int quality) {
+  check_image(image, "encode_jpeg");
+  if (quality < 1 || quality > 100)
+    throw ImageError("encode_jpeg: quality " + std::to_string(quality) + " is outside 1..100");
+  TjHandle tj(tjInitCompress());
+  // Below 90 is the stream profile: 4:2:0 halves the data and the fast DCT saves ~15% of
+  // encode time (1024x768 q85: 1.5 vs 1.8 ms). From 90 up the caller asked for fidelity:
+  // 4:4:4 keeps thin coloured edges that 4:2:0 would smear, and the accurate DCT.
+  const bool stream = quality < 90;
+  const int subsamp = stream ? TJSAMP_420 : TJSAMP_444;
+  const int flags = stream ? TJFLAG_FASTDCT : TJFLAG_ACCURATEDCT;
+  unsigned char* jpeg = nullptr;
+  unsigned long size = 0;
+  if (tjCompress2(tj.h, image.rgb.data(), image.width, image.width * 3, image.height, TJPF_RGB, &jpeg, &size,
+                  subsamp, quality, flags) != 0) {
+    std::string msg = tjGetErrorStr2(tj.h);
+    tjFree(jpeg);
+    throw ImageError("encode_jpeg: TurboJPEG: " + msg);
+  }
+  std::vector<uint8_t> out(jpeg, jpeg + size);
+  tjFree(jpeg);
+  return out;
+}
+
+ImageRGB8 decode_jpeg(const std::vector<uint8_t>& bytes) {
+  if (bytes.empty()) throw ImageError("decode_jpeg: no data");
+  TjHandle tj(tjInitDecompress());
+  int width = 0, height = 0, subsamp = 0, colorspace = 0;
+  if (tjDecompressHeader3(tj.h, bytes.data(), bytes.size(), &width, &height, &subsamp, &colorspace) != 0)
+    throw ImageError(std::string("decode_jpeg: not a JPEG stream: ") + tjGetErrorStr2(tj.h));
+  if (width <= 0 || height <= 0)
+    throw ImageError("decode_jpeg: stream declares an empty image");
+  ImageRGB8 out(width, height);
+  // Warnings (e.g. trailing junk) still yield a full image, so only fatal errors throw.
+  if (tjDecompress2(tj.h, bytes.data(), bytes.size(), out.rgb.data(), width, width * 3, height, TJPF_RGB,
+                    TJFLAG_ACCURATEDCT) != 0 &&
+      tjGetErrorCode(tj.h) == TJERR_FATAL)
+    throw ImageError(std::string("decode_jpeg: TurboJPEG: ") + tjGetErrorStr2(tj.h));
+  return out;
+}
+
+// PNG goes through OIIO's IOProxy so nothing touches the disk; OIIO 2.4's PNG plugin
+// supports "ioproxy" for both reading and writing. The names "mem.png" only pick the plugin.
+std::vector<uint8_t> encode_png(const ImageRGB8& image) {
+  check_image(image, "encode_png");
+  std::vector<unsigned char> buffer;
+  OIIO::Filesystem::IOVecOutput proxy(buffer);
+  auto out = OIIO::ImageOutput::create("mem.png", &proxy);
+  if (!out) throw ImageError("encode_png: no PNG writer: " + OIIO::geterror());
+  OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::UINT8);
+  if (!out->open("mem.png", spec) ||
+      !out->write_image(OIIO::TypeDesc::UINT8, image.rgb.data()) || !out->close())
+    throw ImageError("encode_png: " + oiio_error(out.get()));
+  return std::vector<uint8_t>(buffer.begin(), buffer.end());
+}
+
+ImageRGB8 decode_png(const std::vector<uint8_t>& bytes) {
+  if (bytes.empty()) throw ImageError("decode_png: no data");
+  OIIO::Filesystem::IOMemReader proxy(bytes.data(), bytes.size());
+  auto in = OIIO::ImageInput::create("png");
+  if (!in) throw ImageError("decode_png: no PNG reader: " + OIIO::geterror());
+  // create() with do_open=false drops the proxy in 2.4, so hand it over explicitly.
+  if (!in->set_ioproxy(&proxy)) throw ImageError("decode_png: PNG reader takes no IOProxy: " + oiio_error(in.get()));
+  OIIO::ImageSpec spec;
+  if (!in->open("mem.png", spec)) throw ImageError("decode_png: not a PNG stream: " + oiio_error(in.get()));
+  ImageRGB8 image = read_rgb8(*in, "decode_png");
+  in->close();
+  return image;
+}
+
+void write_image(const std::string& path, const ImageRGB8& display) {
+  switch (image_format_from_path(path)) {
+    case ImageFormat::Png:
+      write_file(path, encode_png(display));
+      return;
+    case ImageFormat::Jpeg:
+      write_file(path, encode_jpeg(display, 95));  // stills: quality over size
+      return;
+    case ImageFormat::Exr:
+      throw ImageError("'" + path + "': EXR holds scene-linear floats; use write_exr with the linear image, "
+                       "or save the 8-bit display image as .png or .jpg");
+  }
+}
+
+void write_exr(const std::string& path, const ImageRGBf& linear) {
+  check_image(linear, ("write_exr '" + path + "'").c_str());
+  if (image_format_from_path(path) != ImageFormat::Exr)
+    throw ImageError("write_exr: '" + path + "' does not end in .exr");
+  auto out = OIIO::ImageOutput::create(path);
+  if (!out) throw ImageError("write_exr '" + path + "': no EXR writer: " + OIIO::geterror());
+  // FLOAT rather than HALF: the file round-trips the renderer's values exactly.
+  OIIO::ImageSpec spec(linear.width, linear.height, 3, OIIO::TypeDesc::FLOAT);
+  spec.attribute("compression", "zip");
+  spec.attribute("oiio:ColorSpace", "Linear");
+  if (!out->open(path, spec) || !out->write_image(OIIO::TypeDesc::FLOAT, linear.rgb.data()) || !out->close())
+    throw ImageError("write_exr '" + path + "': " + oiio_error(out.get()));
+}
+
+ImageRGBf read_exr(const std::string& path) {
+  auto in = OIIO::ImageInput::open(path);
+  if (!in) throw ImageError("read_exr '" + path + "': cannot open: " + OIIO::geterror());
+  const OIIO::ImageSpec& spec = in->spec();
+  if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0)
+    throw ImageError("read_exr '" + path + "': image has no pixels");
+  std::vector<float> pixels(size_t(spec.width) * size_t(spec.height) * size_t(spec.nchannels));
+  if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, pixels.data()))
+    throw ImageError("read_exr '" + path + "': cannot decode: " + oiio_error(in.get()));
+  ImageRGBf out(spec.width, spec.height);
+  const size_t n = size_t(spec.width) * size_t(spec.height);
+  const size_t ch = size_t(spec.nchannels);
+  for (size_t i = 0; i < n; ++i) {
+    for (size_t c = 0; c < 3; ++c) out.rgb[i * 3 + c] = pixels[i * ch + (ch >= 3 ? c : 0)];
+  }
+  return out;
+}
+
+ImageRGB8 read_image_rgb8(const std::string& path) {
+  const std::string where = "'" + path + "'";
+  auto in = OIIO::ImageInput::open(path);
+  if (!in) throw ImageError(where + ": cannot open image: " + OIIO::geterror());
+  ImageRGB8 image = read_rgb8(*in, where);
+  in->close();
+  return image;
+}
+
+void write_file(const std::string& path, const std::vector<uint8_t>& bytes) {
+  std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen(path.c_str(), "wb"), &std::fclose);
+  if (!f) throw ImageError("cannot open '" + path + "' for writing: " + std::strerror(errno));
+  if (!bytes.empty() && std::fwrite(bytes.data(), 1, bytes.size(), f.get()) != bytes.size())
+    throw ImageError("cannot write '" + path + "': " + std::strerror(errno));
+  // fclose flushes; a full disk shows up here, not in fwrite.
+  if (std::fclose(f.release()) != 0) throw ImageError("cannot write '" + path + "': " + std::strerror(errno));
+}
+
+}  // namespace hardline

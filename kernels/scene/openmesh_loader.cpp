@@ -1,1 +1,534 @@
-// in progress
+// PLY/OBJ/OFF/STL -> SceneData via OpenMesh. OpenMesh accepts some broken files quietly
+// (a short ASCII PLY, an OBJ "v nan" line it drops, faces with bad indices it skips), so a
+// cheap scan of the file's own declarations runs first and turns those into clear errors.
+#include <OpenMesh/Core/IO/MeshIO.hh>
+#include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
+
+#include <algorithm>
+#include <cctype>
+#include <charconv>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <mutex>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "scene/load_scene.h"
+
+namespace hardline {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using OmMesh = OpenMesh::TriMesh_ArrayKernelT<>;
+
+double ms_since(Clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+}
+
+std::string read_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary | std::ios::ate);
+  if (!in) throw SceneError(path, "cannot open the file for reading");
+  std::string bytes(static_cast<size_t>(in.tellg()), '\0');
+  in.seekg(0);
+  in.read(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  if (!in) throw SceneError(path, "cannot read the file");
+  return bytes;
+}
+
+// Parses a number the way the formats write them (from_chars rejects a leading '+').
+template <typename T>
+bool parse_number(std::string_view token, T& value) {
+  if (!token.empty() && token.front() == '+') token.remove_prefix(1);
+  const auto [end, ec] = std::from_chars(token.data(), token.data() + token.size(), value);
+  return ec == std::errc() && end == token.data() + token.size();
+}
+
+bool is_space(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n' || c == '\v' || c == '\f'; }
+
+std::string triangle_limit(uint64_t faces, size_t limit) {
+  return "declares " + std::to_string(faces) + " faces, over the limit of " + std::to_string(limit) +
+         " triangles (LoadOptions::max_triangles / --max-triangles)";
+}
+
+// ---- PLY: the header's promises, checked against the body ----------------------------
+
+enum class PlyType { None, I8, U8, I16, U16, I32, U32, F32, F64 };
+
+struct PlyProperty {
+  std::string name;
+  PlyType type = PlyType::None;        // value type (the element type for lists)
+  PlyType count_type = PlyType::None;  // set for a list only
+};
+
+struct PlyElement {
+  std::string name;
+  uint64_t count = 0;
+  std::vector<PlyProperty> properties;
+};
+
+struct PlyHeader {
+  enum class Format { Ascii, BinaryLittle, BinaryBig } format = Format::Ascii;
+  std::vector<PlyElement> elements;
+  size_t body = 0;  // offset of the first byte after end_header's newline
+};
+
+PlyType ply_type(const std::string& t) {
+  if (t == "char" || t == "int8") return PlyType::I8;
+  if (t == "uchar" || t == "uint8") return PlyType::U8;
+  if (t == "short" || t == "int16") return PlyType::I16;
+  if (t == "ushort" || t == "uint16") return PlyType::U16;
+  if (t == "int" || t == "int32") return PlyType::I32;
+  if (t == "uint" || t == "uint32") return PlyType::U32;
+  if (t == "float" || t == "float32") return PlyType::F32;
+  if (t == "double" || t == "float64") return PlyType::F64;
+  return PlyType::None;
+}
+
+int ply_type_size(PlyType t) {
+  switch (t) {
+    case PlyType::I8: case PlyType::U8: return 1;
+    case PlyType::I16: case PlyType::U16: return 2;
+    case PlyType::I32: case PlyType::U32: case PlyType::F32: return 4;
+    case PlyType::F64: return 8;
+    default: return 0;
+  }
+}
+
+PlyHeader parse_ply_header(const std::string& path, const std::string& file) {
+  const auto bad = [&](const std::string& why) {
+    return SceneError(path, "cannot read as PLY (file is truncated, corrupt or not a PLY file): " + why);
+  };
+  PlyHeader h;
+  size_t pos = 0;
+  bool saw_format = false;
+  for (int line_no = 1;; ++line_no) {
+    const size_t eol = file.find('\n', pos);
+    if (eol == std::string::npos) throw bad("no end_header line");
+    std::string_view line(file.data() + pos, eol - pos);
+    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+    pos = eol + 1;
+    std::istringstream words{std::string(line)};
+    std::string key;
+    words >> key;
+    if (line_no == 1) {
+      if (key != "ply") throw bad("the first line is not 'ply'");
+      continue;
+    }
+    if (key == "end_header") break;
+    if (key == "format") {
+      std::string fmt;
+      words >> fmt;
+      if (fmt == "ascii") h.format = PlyHeader::Format::Ascii;
+      else if (fmt == "binary_little_endian") h.format = PlyHeader::Format::BinaryLittle;
+      else if (fmt == "binary_big_endian") h.format = PlyHeader::Format::BinaryBig;
+      else throw bad("unknown format '" + fmt + "'");
+      saw_format = true;
+    } else if (key == "element") {
+      PlyElement e;
+      std::string count;
+      words >> e.name >> count;
+      if (!parse_number(count, e.count)) throw bad("line " + std::to_string(line_no) + ": bad element count");
+      h.elements.push_back(std::move(e));
+    } else if (key == "property") {
+      if (h.elements.empty()) throw bad("property before any element");
+      PlyProperty p;
+      std::string type, count_type;
+      words >> type;
+      const bool list = type == "list";
+      if (list) words >> count_type >> type;
+      words >> p.name;
+      p.type = ply_type(type);
+      p.count_type = list ? ply_type(count_type) : PlyType::None;
+      if (p.type == PlyType::None || (list && p.count_type == PlyType::None))
+        throw bad("line " + std::to_string(line_no) + ": unknown property type");
+      h.elements.back().properties.push_back(std::move(p));
+    } else if (key != "comment" && key != "obj_info" && !key.empty()) {
+      throw bad("line " + std::to_string(line_no) + ": unexpected '" + key + "' in the header");
+    }
+  }
+  if (!saw_format) throw bad("no format line");
+  h.body = pos;
+  return h;
+}
+
+// Reads the body's values one at a time, ASCII tokens or binary scalars alike.
+class PlyCursor {
+ public:
+  PlyCursor(const std::string& file, const PlyHeader& h) : file_(file), pos_(h.body), format_(h.format) {}
+
+  // False at the end of the data; throws (via `bad`) on a token that is not a number.
+  template <typename Bad>
+  bool next(PlyType type, double& value, const Bad& bad) {
+    if (format_ == PlyHeader::Format::Ascii) {
+      while (pos_ < file_.size() && is_space(file_[pos_])) ++pos_;
+      if (pos_ >= file_.size()) return false;
+      const size_t start = pos_;
+      while (pos_ < file_.size() && !is_space(file_[pos_])) ++pos_;
+      const std::string_view token(file_.data() + start, pos_ - start);
+      if (!parse_number(token, value)) throw bad("'" + std::string(token.substr(0, 32)) + "' is not a number");
+      return true;
+    }
+    const int size = ply_type_size(type);
+    if (file_.size() - pos_ < static_cast<size_t>(size)) return false;
+    unsigned char b[8];
+    std::memcpy(b, file_.data() + pos_, size);
+    pos_ += size;
+    if (format_ == PlyHeader::Format::BinaryBig) std::reverse(b, b + size);  // we run little-endian
+    value = binary_value(type, b);
+    return true;
+  }
+
+ private:
+  static double binary_value(PlyType t, const unsigned char* b) {
+    const auto get = [b](auto v) { std::memcpy(&v, b, sizeof v); return static_cast<double>(v); };
+    switch (t) {
+      case PlyType::I8: return get(int8_t{});
+      case PlyType::U8: return get(uint8_t{});
+      case PlyType::I16: return get(int16_t{});
+      case PlyType::U16: return get(uint16_t{});
+      case PlyType::I32: return get(int32_t{});
+      case PlyType::U32: return get(uint32_t{});
+      case PlyType::F32: return get(float{});
+      default: return get(double{});
+    }
+  }
+
+  const std::string& file_;
+  size_t pos_;
+  PlyHeader::Format format_;
+};
+
+struct PlyCounts {
+  uint64_t vertices = 0;
+  uint64_t faces = 0;
+};
+
+// Walks every record the header declares: finds truncation, non-finite positions and
+// face indices past the vertex count, none of which OpenMesh reports.
+PlyCounts check_ply(const std::string& path, const std::string& file, const LoadOptions& options) {
+  const PlyHeader h = parse_ply_header(path, file);
+  PlyCounts declared;
+  for (const PlyElement& e : h.elements) {
+    if (e.name == "vertex") declared.vertices = e.count;
+    if (e.name == "face") declared.faces = e.count;
+  }
+  if (declared.faces > options.max_triangles) throw SceneError(path, triangle_limit(declared.faces, options.max_triangles));
+
+  PlyCursor cursor(file, h);
+  for (const PlyElement& e : h.elements) {
+    const bool is_vertex = e.name == "vertex";
+    const bool is_face = e.name == "face";
+    for (uint64_t r = 0; r < e.count; ++r) {
+      const auto bad = [&](const std::string& why) {
+        return SceneError(path, "corrupt PLY: " + e.name + " " + std::to_string(r) + ": " + why);
+      };
+      const auto truncated = [&] {
+        const std::string what = e.name == "vertex" ? "vertices" : e.name == "face" ? "faces" : e.name + " elements";
+        return SceneError(path, "truncated: header declares " + std::to_string(e.count) + " " + what +
+                                    ", file has " + std::to_string(r));
+      };
+      for (const PlyProperty& p : e.properties) {
+        double v = 0.0;
+        if (p.count_type == PlyType::None) {
+          if (!cursor.next(p.type, v, bad)) throw truncated();
+          if (is_vertex && (p.name == "x" || p.name == "y" || p.name == "z") && !std::isfinite(v))
+            throw SceneError(path, "vertex " + std::to_string(r) + " is not finite (NaN or Inf)");
+          continue;
+        }
+        double n = 0.0;
+        if (!cursor.next(p.count_type, n, bad)) throw truncated();
+        if (n < 0 || n != std::floor(n)) throw bad("list length " + std::to_string(n) + " is not a count");
+        const bool indices = is_face && (p.name == "vertex_indices" || p.name == "vertex_index");
+        for (uint64_t k = 0; k < static_cast<uint64_t>(n); ++k) {
+          if (!cursor.next(p.type, v, bad)) throw truncated();
+          if (indices && !(v >= 0 && v < static_cast<double>(declared.vertices)))
+            throw SceneError(path, "face " + std::to_string(r) + " refers to vertex " + std::to_string(int64_t(v)) +
+                                       " but the file has " + std::to_string(declared.vertices) + " vertices");
+        }
+      }
+    }
+  }
+  return declared;
+}
+
+// ---- OBJ: vertices OpenMesh would drop, face indices it would skip -------------------
+
+void check_obj(const std::string& path, const std::string& file) {
+  uint64_t vertices = 0;
+  size_t pos = 0;
+  for (uint64_t line_no = 1; pos < file.size(); ++line_no) {
+    size_t eol = file.find('\n', pos);
+    if (eol == std::string::npos) eol = file.size();
+    std::string_view line(file.data() + pos, eol - pos);
+    pos = eol + 1;
+    while (!line.empty() && is_space(line.front())) line.remove_prefix(1);
+    if (line.size() < 2 || !is_space(line[1]) || (line[0] != 'v' && line[0] != 'f')) continue;
+    const bool vertex = line[0] == 'v';
+    line.remove_prefix(2);
+    const std::string where = "line " + std::to_string(line_no);
+    int coords = 0;
+    while (true) {
+      while (!line.empty() && is_space(line.front())) line.remove_prefix(1);
+      if (line.empty() || line.front() == '#') break;
+      size_t len = 0;
+      while (len < line.size() && !is_space(line[len])) ++len;
+      const std::string_view token = line.substr(0, len);
+      line.remove_prefix(len);
+      if (vertex) {
+        if (coords++ >= 3) break;  // a 4th value (w) or vertex colours: not positions
+        double v = 0.0;
+        if (!parse_number(token, v))
+          throw SceneError(path, where + ": vertex coordinate '" + std::string(token) + "' is not a number");
+        if (!std::isfinite(v))
+          throw SceneError(path, "vertex " + std::to_string(vertices) + " (" + where + ") is not finite (NaN or Inf)");
+        continue;
+      }
+      int64_t index = 0;  // "i", "i/t", "i//n", "i/t/n": the vertex is the first number
+      if (!parse_number(token.substr(0, token.find('/')), index) || index == 0)
+        throw SceneError(path, where + ": face index '" + std::string(token) + "' is not a vertex number");
+      const int64_t resolved = index < 0 ? static_cast<int64_t>(vertices) + index + 1 : index;
+      if (resolved < 1 || resolved > static_cast<int64_t>(vertices))
+        throw SceneError(path, where + ": face refers to vertex " + std::to_string(index) + " but the file has " +
+                                   std::to_string(vertices) + " vertices before it");
+    }
+    if (vertex) {
+      if (coords < 3) throw SceneError(path, where + ": a vertex needs 3 coordinates");
+      ++vertices;
+    }
+  }
+}
+
+// ---- OFF: counts up front, then one vertex or face per line ---------------------------
+
+// Splits the next non-empty, non-comment line into tokens; false at the end of the file.
+bool next_line(const std::string& file, size_t& pos, std::vector<std::string_view>& tokens) {
+  while (pos < file.size()) {
+    size_t eol = file.find('\n', pos);
+    if (eol == std::string::npos) eol = file.size();
+    std::string_view line(file.data() + pos, eol - pos);
+    pos = eol + 1;
+    line = line.substr(0, line.find('#'));
+    tokens.clear();
+    while (true) {
+      while (!line.empty() && is_space(line.front())) line.remove_prefix(1);
+      if (line.empty()) break;
+      size_t len = 0;
+      while (len < line.size() && !is_space(line[len])) ++len;
+      tokens.push_back(line.substr(0, len));
+      line.remove_prefix(len);
+    }
+    if (!tokens.empty()) return true;
+  }
+  return false;
+}
+
+// ASCII OFF only (binary OFF is left to OpenMesh): truncation, non-finite vertices and face
+// indices past the vertex count, which OpenMesh would pad, keep or skip without failing.
+// Returns the declared vertex count, or nothing for the variants it leaves unchecked.
+std::optional<uint64_t> check_off(const std::string& path, const std::string& file, const LoadOptions& options) {
+  size_t pos = 0;
+  std::vector<std::string_view> t;
+  if (!next_line(file, pos, t) || t[0].find("OFF") == std::string_view::npos)
+    throw SceneError(path, "cannot read as OFF (file is truncated, corrupt or not a OFF file): no OFF keyword");
+  if (t.size() > 1 && t[1] == "BINARY") return std::nullopt;
+  // "4OFF" / "nOFF" change the vertex layout: an OFF variant we leave to OpenMesh.
+  if (t[0].find("4OFF") != std::string_view::npos || t[0].find("nOFF") != std::string_view::npos) return std::nullopt;
+  const bool counts_inline = t.size() > 1;  // "OFF 4 4 6"
+  if (!counts_inline && !next_line(file, pos, t)) throw SceneError(path, "truncated: no vertex and face counts");
+  const size_t first = counts_inline ? 1 : 0;
+  uint64_t nv = 0, nf = 0;
+  if (t.size() < first + 2 || !parse_number(t[first], nv) || !parse_number(t[first + 1], nf))
+    throw SceneError(path, "cannot read as OFF (file is truncated, corrupt or not a OFF file): bad vertex/face counts");
+  if (nf > options.max_triangles) throw SceneError(path, triangle_limit(nf, options.max_triangles));
+  for (uint64_t i = 0; i < nv; ++i) {
+    if (!next_line(file, pos, t))
+      throw SceneError(path, "truncated: header declares " + std::to_string(nv) + " vertices, file has " + std::to_string(i));
+    for (size_t k = 0; k < 3; ++k) {
+      double v = 0.0;
+      if (k >= t.size() || !parse_number(t[k], v))
+        throw SceneError(path, "corrupt OFF: vertex " + std::to_string(i) + " does not have 3 numbers");
+      if (!std::isfinite(v)) throw SceneError(path, "vertex " + std::to_string(i) + " is not finite (NaN or Inf)");
+    }
+  }
+  for (uint64_t f = 0; f < nf; ++f) {
+    if (!next_line(file, pos, t))
+      throw SceneError(path, "truncated: header declares " + std::to_string(nf) + " faces, file has " + std::to_string(f));
+    uint64_t n = 0;
+    if (!parse_number(t[0], n) || t.size() < n + 1)
+      throw SceneError(path, "corrupt OFF: face " + std::to_string(f) + " lists fewer vertices than it says");
+    for (size_t k = 1; k <= n; ++k) {
+      int64_t index = -1;
+      if (!parse_number(t[k], index) || index < 0 || static_cast<uint64_t>(index) >= nv)
+        throw SceneError(path, "face " + std::to_string(f) + " refers to vertex " + std::string(t[k]) +
+                                   " but the file has " + std::to_string(nv) + " vertices");
+    }
+  }  return nv;
+}
+
+// ---- STL: a binary file states its triangle count ------------------------------------
+
+void check_stl(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  char head[84] = {};
+  in.read(head, sizeof head);
+  const uint64_t size = std::filesystem::file_size(path);
+  const bool says_solid = std::strncmp(head, "solid", 5) == 0;
+  uint32_t declared = 0;
+  std::memcpy(&declared, head + 80, 4);
+  const uint64_t binary_size = 84 + 50ull * declared;
+  if (says_solid && (size < 84 || binary_size != size)) return;  // ASCII: OpenMesh parses it
+  if (size < 84)
+    throw SceneError(path, "cannot read as STL (file is truncated, corrupt or not a STL file): " +
+                               std::to_string(size) + " bytes is shorter than a binary STL header");
+  if (size < binary_size)
+    throw SceneError(path, "truncated: header declares " + std::to_string(declared) + " triangles, file has " +
+                               std::to_string((size - 84) / 50));
+}
+
+// ---- reading ------------------------------------------------------------------------
+
+// OpenMesh's readers are process-wide singletons holding per-read state, and its log streams
+// are global: reads are serialised, and while one runs its messages are captured, not printed.
+class OpenMeshSession {
+ public:
+  OpenMeshSession() : lock_(mutex()) {
+    err_to_cerr_ = ::omerr().disconnect(std::cerr);
+    log_to_clog_ = ::omlog().disconnect(std::clog);
+    ::omerr().connect(captured_);
+    ::omlog().connect(captured_);
+  }
+  ~OpenMeshSession() {
+    ::omerr().flush();
+    ::omlog().flush();
+    ::omerr().disconnect(captured_);
+    ::omlog().disconnect(captured_);
+    if (err_to_cerr_) ::omerr().connect(std::cerr);
+    if (log_to_clog_) ::omlog().connect(std::clog);
+  }
+  OpenMeshSession(const OpenMeshSession&) = delete;
+  OpenMeshSession& operator=(const OpenMeshSession&) = delete;
+
+  std::string messages() {
+    ::omerr().flush();
+    ::omlog().flush();
+    std::string s = captured_.str();
+    std::replace(s.begin(), s.end(), '\n', ' ');
+    while (!s.empty() && s.back() == ' ') s.pop_back();
+    return s;
+  }
+
+ private:
+  static std::mutex& mutex() {
+    static std::mutex m;
+    return m;
+  }
+  std::lock_guard<std::mutex> lock_;
+  std::ostringstream captured_;
+  bool err_to_cerr_ = false;
+  bool log_to_clog_ = false;
+};
+
+std::string upper_extension(const std::string& path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  if (!ext.empty()) ext.erase(0, 1);
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::toupper(c); });
+  return ext;
+}
+
+// `file_vertices`: how many vertices the file itself has; OpenMesh appends copies of the
+// vertices of non-manifold faces after them, copying positions but not normals.
+SceneData convert(const std::string& path, const OmMesh& mesh, const OpenMesh::IO::Options& got,
+                  std::optional<uint64_t> file_vertices) {
+  SceneData data;
+  data.source = path;
+  Material material;
+  material.name = "default";
+  material.base_color = glm::vec3(0.8f);
+  material.specular = 0.1f;
+  data.materials.push_back(material);
+
+  TriangleMesh out;
+  out.name = std::filesystem::path(path).stem().string();
+  out.material = 0;
+  const size_t nv = mesh.n_vertices();
+  out.positions.resize(nv);
+  for (size_t i = 0; i < nv; ++i) {
+    const OmMesh::Point& p = mesh.point(OmMesh::VertexHandle(static_cast<int>(i)));
+    out.positions[i] = glm::vec3(p[0], p[1], p[2]);
+  }
+  if (file_vertices && got.vertex_has_normal() && mesh.has_vertex_normals()) {
+    out.normals.assign(nv, glm::vec3(0.0f));  // zero: validate_and_complete computes it
+    for (size_t i = 0; i < std::min<uint64_t>(nv, *file_vertices); ++i) {
+      const OmMesh::Normal& n = mesh.normal(OmMesh::VertexHandle(static_cast<int>(i)));
+      out.normals[i] = glm::vec3(n[0], n[1], n[2]);
+    }
+  }
+  out.triangles.reserve(mesh.n_faces());
+  for (const auto face : mesh.faces()) {  // TriMesh already split any polygon into a fan
+    glm::uvec3 tri(0);
+    int k = 0;
+    for (const auto v : face.vertices()) {
+      if (k < 3) tri[k] = static_cast<unsigned>(v.idx());
+      ++k;
+    }
+    if (k == 3) out.triangles.push_back(tri);
+  }
+  data.meshes.push_back(std::move(out));
+  return data;
+}
+
+}  // namespace
+
+SceneData load_openmesh(const std::string& path, const LoadOptions& options, const LoadProgress& progress) {
+  auto start = Clock::now();
+  const std::string format = upper_extension(path);
+  std::optional<uint64_t> file_vertices;  // known for PLY and plain ASCII OFF
+  if (format == "PLY") file_vertices = check_ply(path, read_file(path), options).vertices;
+  if (format == "OBJ") check_obj(path, read_file(path));
+  if (format == "OFF") file_vertices = check_off(path, read_file(path), options);
+  if (format == "STL") check_stl(path);
+
+  OmMesh mesh;
+  OpenMesh::IO::Options opts;
+  // Normals only where the file gives one per vertex (PLY, NOFF). OpenMesh's OBJ reader
+  // leaves vertices no face gave a "vn" uninitialised, and its STL reader claims normals
+  // it never sets; those get computed normals instead. Texture coordinates are not read:
+  // these formats get one untextured material.
+  if (file_vertices) {
+    mesh.request_vertex_normals();
+    opts += OpenMesh::IO::Options::VertexNormal;
+  }
+  std::string messages;
+  bool ok = false;
+  {
+    OpenMeshSession session;
+    ok = OpenMesh::IO::read_mesh(mesh, path, opts);
+    messages = session.messages();
+  }
+  const std::string said = messages.empty() ? "" : " (OpenMesh: " + messages + ")";
+  if (!ok)
+    throw SceneError(path, "cannot read as " + format + " (file is truncated, corrupt or not a " + format +
+                               " file)" + said);
+  if (file_vertices && mesh.n_vertices() < *file_vertices)
+    throw SceneError(path, "truncated: header declares " + std::to_string(*file_vertices) + " vertices, file has " +
+                               std::to_string(mesh.n_vertices()));
+  // What our own checks did not cover (OFF, STL): OpenMesh skips such faces, we refuse.
+  if (messages.find("invalid vertex index") != std::string::npos)
+    throw SceneError(path, "a face refers to a vertex that does not exist" + said);
+  if (progress) progress({"read", ms_since(start)});
+
+  start = Clock::now();
+  SceneData data = convert(path, mesh, opts, file_vertices);
+  if (progress) progress({"convert", ms_since(start)});
+  return data;
+}
+
+}  // namespace hardline

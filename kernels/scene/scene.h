@@ -1,6 +1,7 @@
 #pragma once
 // A resident scene: the plain SceneData plus its Embree BVH, built once and kept.
 #include <memory>
+#include <vector>
 #include <string>
 
 #include <embree3/rtcore.h>
@@ -21,6 +22,11 @@ class EmbreeDevice {
  private:
   RTCDevice device_ = nullptr;
 };
+
+// Geometry masks: shadow and AO rays ask for opaque geometry only, so glass casts no
+// shadow (a cheap stand-in for light passing through it); camera and glass rays see all.
+constexpr unsigned kMaskOpaque = 1u;
+constexpr unsigned kMaskGlass = 2u;
 
 enum class BvhQuality { Low, Medium, High };
 

@@ -1,1 +1,197 @@
-// in progress
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include <glm/geometric.hpp>
+
+#include "trace/optics.h"
+#include "trace/sample_hash.h"
+#include "trace/surface.h"
+#include "trace/trace_context.h"
+
+namespace hardline {
+
+namespace {
+
+constexpr float kInf = std::numeric_limits<float>::infinity();
+constexpr float kPathCutoff = 0.01f;  // glass branches weighing less than this are dropped
+constexpr uint32_t kPurposeAO = 1;
+
+// SciVis shading of an opaque point: ambient scaled by AO, Lambert + Phong from the light.
+glm::vec3 shade_opaque(const TraceContext& ctx, const SurfacePoint& sp, const glm::vec3& dir, float shadow_vis,
+                       float ao_vis) {
+  const ShadingSettings& s = ctx.shading;
+  const float ndl = std::max(0.0f, glm::dot(sp.normal, ctx.light));
+  glm::vec3 c = sp.base_color * (s.ambient_intensity * ao_vis + s.light_intensity * ndl * shadow_vis);
+  if (s.specular && sp.material->specular > 0.0f && ndl > 0.0f && shadow_vis > 0.0f) {
+    const glm::vec3 r = reflect_dir(-ctx.light, sp.normal);
+    const float rv = std::max(0.0f, -glm::dot(r, glm::normalize(dir)));
+    c += glm::vec3(sp.material->specular * s.light_intensity * shadow_vis * std::pow(rv, sp.material->shininess));
+  }
+  return c;
+}
+
+void init_ray(RTCRay& r, const glm::vec3& o, const glm::vec3& d, float tnear, float tfar, unsigned mask) {
+  r.org_x = o.x; r.org_y = o.y; r.org_z = o.z; r.tnear = tnear;
+  r.dir_x = d.x; r.dir_y = d.y; r.dir_z = d.z; r.time = 0.0f;
+  r.tfar = tfar; r.mask = mask; r.id = 0; r.flags = 0;
+}
+
+glm::vec3 shade_glass(const TraceContext& ctx, const SurfacePoint& sp, const glm::vec3& dir_unit, int depth,
+                      float weight, RayCounters& counters) {
+  if (depth >= ctx.shading.bounces) return ctx.shading.background;
+  const float ior = sp.material->ior;
+  const float eta = sp.front_face ? 1.0f / ior : ior;
+  const glm::vec3& n = sp.normal;
+  const float fr = fresnel_dielectric(-glm::dot(dir_unit, n), eta);
+  glm::vec3 c(0.0f);
+  if (fr * weight > kPathCutoff)
+    c += fr * trace_path(ctx, sp.position + sp.geometric * ctx.epsilon, reflect_dir(dir_unit, n), depth + 1,
+                         weight * fr, counters);
+  glm::vec3 t;
+  if (fr < 1.0f && (1.0f - fr) * weight > kPathCutoff && refract_dir(dir_unit, n, eta, t))
+    c += (1.0f - fr) * sp.base_color *
+         trace_path(ctx, sp.position - sp.geometric * ctx.epsilon, t, depth + 1, weight * (1.0f - fr), counters);
+  return c;
+}
+
+}  // namespace
+
+TraceContext::TraceContext(const Scene& scene_, const Camera& camera, const ShadingSettings& shading_, int width_,
+                           int height_)
+    : scene(scene_), rays(camera, width_, height_), shading(shading_), width(width_), height(height_) {
+  if (shading.ao_samples < 0 || shading.ao_samples > 1024)
+    throw std::invalid_argument("ao-samples must be in [0, 1024], got " + std::to_string(shading.ao_samples));
+  if (shading.bounces < 0 || shading.bounces > 64)
+    throw std::invalid_argument("bounces must be in [0, 64], got " + std::to_string(shading.bounces));
+  if (!(shading.ao_distance > 0.0f) || !std::isfinite(shading.ao_distance))
+    throw std::invalid_argument("AO distance must be a positive number");
+  if (width > 65535 || height > 65535) throw std::invalid_argument("frame size must be at most 65535 pixels a side");
+  const float radius = std::max(scene.bounds().radius(), 1e-6f);
+  epsilon = radius * 1e-4f;
+  ao_distance = shading.ao_distance * radius;
+  const float len = glm::length(shading.light_direction);
+  if (!(len > 0.0f) || !std::isfinite(len)) throw std::invalid_argument("light direction must be a non-zero vector");
+  light = shading.light_direction / len;
+}
+
+glm::vec3 trace_path(const TraceContext& ctx, const glm::vec3& origin, const glm::vec3& dir, int depth, float weight,
+                     RayCounters& counters) {
+  RTCIntersectContext ic;
+  rtcInitIntersectContext(&ic);
+  RTCRayHit rh;
+  init_ray(rh.ray, origin, dir, 0.0f, kInf, ~0u);
+  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  rtcIntersect1(ctx.scene.rtc(), &ic, &rh);
+  ++counters.secondary;
+  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return ctx.shading.background;
+  const SurfacePoint sp = surface_at(ctx.scene.data(), rh.hit.geomID, rh.hit.primID, rh.hit.u, rh.hit.v, origin, dir,
+                                     rh.ray.tfar, {rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z});
+  if (sp.material->kind == MaterialKind::Glass) return shade_glass(ctx, sp, dir, depth, weight, counters);
+  float shadow_vis = 1.0f;
+  if (ctx.shading.shadows) {
+    RTCRay sr;
+    init_ray(sr, sp.position + sp.geometric * ctx.epsilon, ctx.light, 0.0f, kInf, kMaskOpaque);
+    rtcOccluded1(ctx.scene.rtc(), &ic, &sr);
+    ++counters.shadow;
+    shadow_vis = sr.tfar < 0.0f ? 0.0f : 1.0f;
+  }
+  // Seen through glass, surfaces get unoccluded ambient: AO there costs much and shows little.
+  return shade_opaque(ctx, sp, dir, shadow_vis, 1.0f);
+}
+
+void shade_packet(const TraceContext& ctx, const PixelCoord* pixels, int count, glm::vec3* out,
+                  RayCounters& counters) {
+  if (count <= 0) return;
+  const RTCScene rtc = ctx.scene.rtc();
+  alignas(64) int valid[16];
+  alignas(64) RTCRayHit16 rh;
+  glm::vec3 dirs[16];
+  for (int i = 0; i < 16; ++i) {
+    const bool on = i < count;
+    valid[i] = on ? -1 : 0;
+    const glm::vec3 d = on ? ctx.rays.direction(pixels[i].x + 0.5f, pixels[i].y + 0.5f) : ctx.rays.forward;
+    dirs[i] = d;
+    rh.ray.org_x[i] = ctx.rays.origin.x; rh.ray.org_y[i] = ctx.rays.origin.y; rh.ray.org_z[i] = ctx.rays.origin.z;
+    rh.ray.dir_x[i] = d.x; rh.ray.dir_y[i] = d.y; rh.ray.dir_z[i] = d.z;
+    rh.ray.tnear[i] = 0.0f; rh.ray.tfar[i] = kInf; rh.ray.time[i] = 0.0f;
+    rh.ray.mask[i] = ~0u; rh.ray.id[i] = unsigned(i); rh.ray.flags[i] = 0;
+    rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID; rh.hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;
+  }
+  RTCIntersectContext ic;
+  rtcInitIntersectContext(&ic);
+  ic.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  rtcIntersect16(valid, rtc, &ic, &rh);
+  counters.primary += uint64_t(count);
+
+  // Opaque hits that need occlusion rays are shaded together so those rays go out as
+  // packets too; without shadows or AO they are shaded at once.
+  const bool occlusion = ctx.shading.shadows || ctx.shading.ao_samples > 0;
+  SurfacePoint sp[16];
+  alignas(64) int opaque[16];
+  int opaque_count = 0;
+  for (int i = 0; i < 16; ++i) {
+    opaque[i] = 0;
+    if (!valid[i]) continue;
+    if (rh.hit.geomID[i] == RTC_INVALID_GEOMETRY_ID) {
+      out[i] = ctx.shading.background;
+      continue;
+    }
+    sp[i] = surface_at(ctx.scene.data(), rh.hit.geomID[i], rh.hit.primID[i], rh.hit.u[i], rh.hit.v[i], ctx.rays.origin, dirs[i],
+                       rh.ray.tfar[i], {rh.hit.Ng_x[i], rh.hit.Ng_y[i], rh.hit.Ng_z[i]});
+    if (sp[i].material->kind == MaterialKind::Glass) {
+      out[i] = shade_glass(ctx, sp[i], glm::normalize(dirs[i]), 0, 1.0f, counters);
+    } else if (!occlusion) {
+      out[i] = shade_opaque(ctx, sp[i], dirs[i], 1.0f, 1.0f);
+    } else {
+      opaque[i] = -1;
+      ++opaque_count;
+    }
+  }
+  if (opaque_count == 0) return;
+
+  float shadow_vis[16], ao_vis[16];
+  for (int i = 0; i < 16; ++i) shadow_vis[i] = ao_vis[i] = 1.0f;
+  {
+    RTCIntersectContext oc;
+    rtcInitIntersectContext(&oc);
+    alignas(64) RTCRay16 sr;
+    auto set_ray = [&](int i, const glm::vec3& d, float tfar) {
+      const glm::vec3 o = sp[i].position + sp[i].geometric * ctx.epsilon;
+      sr.org_x[i] = o.x; sr.org_y[i] = o.y; sr.org_z[i] = o.z; sr.tnear[i] = 0.0f;
+      sr.dir_x[i] = d.x; sr.dir_y[i] = d.y; sr.dir_z[i] = d.z; sr.time[i] = 0.0f;
+      sr.tfar[i] = tfar; sr.mask[i] = kMaskOpaque; sr.id[i] = unsigned(i); sr.flags[i] = 0;
+    };
+    if (ctx.shading.shadows) {
+      for (int i = 0; i < 16; ++i)
+        if (opaque[i]) set_ray(i, ctx.light, kInf);
+      oc.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;  // parallel rays from nearby points
+      rtcOccluded16(opaque, rtc, &oc, &sr);
+      counters.shadow += uint64_t(opaque_count);
+      for (int i = 0; i < 16; ++i)
+        if (opaque[i]) shadow_vis[i] = sr.tfar[i] < 0.0f ? 0.0f : 1.0f;
+    }
+    const int n_ao = ctx.shading.ao_samples;
+    if (n_ao > 0) {
+      int unoccluded[16] = {0};
+      oc.flags = RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
+      for (int s = 0; s < n_ao; ++s) {
+        for (int i = 0; i < 16; ++i)
+          if (opaque[i])
+            set_ray(i, cosine_hemisphere(sp[i].normal, sample_seed(pixels[i].x, pixels[i].y, uint32_t(s), kPurposeAO)),
+                    ctx.ao_distance);
+        rtcOccluded16(opaque, rtc, &oc, &sr);
+        for (int i = 0; i < 16; ++i)
+          if (opaque[i] && sr.tfar[i] >= 0.0f) ++unoccluded[i];
+      }
+      counters.ao += uint64_t(opaque_count) * uint64_t(n_ao);
+      for (int i = 0; i < 16; ++i)
+        if (opaque[i]) ao_vis[i] = float(unoccluded[i]) / float(n_ao);
+    }
+  }
+  for (int i = 0; i < 16; ++i)
+    if (opaque[i]) out[i] = shade_opaque(ctx, sp[i], dirs[i], shadow_vis[i], ao_vis[i]);
+}
+
+}  // namespace hardline

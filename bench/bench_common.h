@@ -1,0 +1,39 @@
+#pragma once
+// Small helpers shared by the benchmark programs: options, timing, medians.
+#include <algorithm>
+#include <chrono>
+#include <map>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace hardline::bench {
+
+// --name value pairs; unknown names are refused so a typo never runs the wrong benchmark.
+class BenchArgs {
+ public:
+  BenchArgs(int argc, char** argv, int first, const std::vector<std::string>& known);
+  std::string get(const std::string& name, const std::string& fallback) const;
+  int get_int(const std::string& name, int fallback) const;
+  bool has(const std::string& name) const { return values_.count(name) != 0; }
+
+ private:
+  std::map<std::string, std::string> values_;
+};
+
+inline double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+inline double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const double pos = q * double(v.size() - 1);
+  const size_t lo = size_t(pos), hi = std::min(lo + 1, v.size() - 1);
+  return v[lo] + (v[hi] - v[lo]) * (pos - double(lo));
+}
+
+int trace_bench(int argc, char** argv);
+int lines_bench(int argc, char** argv);
+
+}  // namespace hardline::bench

@@ -1,0 +1,3 @@
+# Feature lines (issue 3): sources added to the engine library.
+target_sources(hardline_kernels PRIVATE
+)

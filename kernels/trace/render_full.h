@@ -1,0 +1,16 @@
+#pragma once
+// The full-quality frame: every pixel traced, 16x16 tiles in parallel on all cores
+// (oneTBB; the caller limits threads with tbb::global_control), 4x4 packets per tile.
+#include "common/image.h"
+#include "trace/trace_context.h"
+
+namespace hardline {
+
+constexpr int kTileSize = 16;
+constexpr int kPacketSide = 4;
+
+// Traces every pixel of ctx's frame into `image` (scene-linear), resizing it only when the
+// size changed: a real-time caller reuses one framebuffer instead of faulting in a new one.
+RayCounters render_full(const TraceContext& ctx, ImageRGBf& image);
+
+}  // namespace hardline

@@ -1,0 +1,35 @@
+#pragma once
+// What a full-quality frame looks like: the OSPRay SciVis look (Lambert/Phong, one
+// directional light plus ambient, hard shadows, ambient occlusion, glass).
+#include <stdexcept>
+#include <string>
+
+#include <glm/vec3.hpp>
+
+namespace hardline {
+
+enum class ShadingPreset {
+  SciVis,   // the full-quality look: shadows, AO, specular, glass
+  Fast,     // primary + Lambert + shadow, for comparisons
+  Primary,  // primary rays + Lambert only: what the tracing benchmark compares to bare Embree
+};
+
+struct ShadingSettings {
+  ShadingPreset preset = ShadingPreset::SciVis;
+  bool shadows = true;
+  bool specular = true;
+  int ao_samples = 16;        // per covered pixel; 0 switches AO off
+  float ao_distance = 0.25f;  // AO ray length as a fraction of the scene's bounding radius
+  int bounces = 8;            // glass reflection/refraction depth limit
+  glm::vec3 background{0.16f, 0.17f, 0.20f};  // linear
+  glm::vec3 light_direction{-0.45f, 0.8f, 0.4f};  // towards the light; normalised at use
+  float light_intensity = 0.9f;
+  float ambient_intensity = 0.35f;
+};
+
+ShadingSettings shading_preset(ShadingPreset preset);
+// "scivis", "fast", "primary"; throws std::invalid_argument naming the choices.
+ShadingPreset parse_shading_preset(const std::string& name);
+std::string to_string(ShadingPreset preset);
+
+}  // namespace hardline

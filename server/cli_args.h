@@ -1,0 +1,43 @@
+#pragma once
+// Command-line options of the form --name VALUE and --flag, with typed, range-checked
+// getters. Every mistake is a UsageError naming the option and what was expected.
+#include <map>
+#include <optional>
+#include <set>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "trace/camera.h"
+
+namespace hardline {
+
+class UsageError : public std::invalid_argument {
+ public:
+  using std::invalid_argument::invalid_argument;
+};
+
+class CliArgs {
+ public:
+  // Parses argv[first..argc); `flags` take no value, `options` take one. Anything else is an error.
+  CliArgs(int argc, char** argv, int first, const std::set<std::string>& options, const std::set<std::string>& flags);
+
+  bool has(const std::string& name) const;
+  std::optional<std::string> get(const std::string& name) const;
+  std::string get_or(const std::string& name, const std::string& fallback) const;
+  int get_int(const std::string& name, int fallback, int min, int max) const;
+  double get_double(const std::string& name, double fallback, double min, double max) const;
+
+ private:
+  std::map<std::string, std::string> values_;
+  std::set<std::string> flags_;
+};
+
+// "AZ,EL,DIST" in degrees, degrees, multiples of the bounding radius.
+Orbit parse_orbit(const std::string& text);
+// "EX,EY,EZ,TX,TY,TZ,UX,UY,UZ,FOV".
+Camera parse_camera(const std::string& text);
+// Comma-separated finite numbers; throws UsageError naming `what` if count differs.
+std::vector<double> parse_numbers(const std::string& text, size_t count, const std::string& what);
+
+}  // namespace hardline

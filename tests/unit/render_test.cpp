@@ -1,0 +1,147 @@
+#include <cmath>
+
+#include <glm/geometric.hpp>
+#include <glm/trigonometric.hpp>
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include "scene/load_scene.h"
+#include "scene/scene.h"
+#include "trace/render_full.h"
+#include "trace_scenes.h"
+
+namespace hardline {
+namespace {
+
+struct FullFrame {
+  ImageRGBf image;
+  RayCounters rays;
+};
+
+size_t covered_pixels(const ImageRGBf& img, const glm::vec3& bg) {
+  size_t n = 0;
+  for (size_t i = 0; i < img.rgb.size(); i += 3)
+    if (img.rgb[i] != bg.x || img.rgb[i + 1] != bg.y || img.rgb[i + 2] != bg.z) ++n;
+  return n;
+}
+
+TEST(RenderFull, UnitSphereCoversTheAnalyticDiskArea) {
+  EmbreeDevice device;
+  auto scene = Scene::build(device, test::single_sphere_scene(1.0f, 512));
+  Camera camera;
+  camera.eye = {0.0f, 0.0f, 4.0f};
+  camera.target = {0.0f, 0.0f, 0.0f};
+  camera.vfov_deg = 40.0f;
+  const int w = 640, h = 480;
+  const TraceContext ctx(*scene, camera, shading_preset(ShadingPreset::Primary), w, h);
+  FullFrame frame;
+  frame.rays = render_full(ctx, frame.image);
+  // The silhouette of a sphere on the optical axis is a circle of angular radius asin(r/d).
+  const double tan_edge = std::tan(std::asin(1.0 / 4.0));
+  const double radius_px = tan_edge / std::tan(glm::radians(20.0)) * (h / 2.0);
+  const double analytic = M_PI * radius_px * radius_px;
+  const double covered = double(covered_pixels(frame.image, ctx.shading.background));
+  EXPECT_NEAR(covered / analytic, 1.0, 0.01) << covered << " vs " << analytic;
+  EXPECT_EQ(frame.rays.primary, uint64_t(w) * uint64_t(h));
+  EXPECT_EQ(frame.rays.total(), frame.rays.primary);  // primary preset casts nothing else
+}
+
+TEST(RenderFull, SameFrameTwiceIsBitIdenticalWhateverTheThreadCount) {
+  EmbreeDevice device;
+  auto scene = Scene::build(device, load_scene("builtin:default"));
+  const Camera camera = orbit_camera(scene->bounds(), Orbit{30.0f, 25.0f, 2.2f});
+  ShadingSettings s = shading_preset(ShadingPreset::SciVis);
+  s.ao_samples = 4;
+  const TraceContext ctx(*scene, camera, s, 96, 64);
+  FullFrame a, b;
+  a.rays = render_full(ctx, a.image);
+  {
+    tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+    b.rays = render_full(ctx, b.image);
+  }
+  ASSERT_EQ(a.image.rgb.size(), b.image.rgb.size());
+  EXPECT_TRUE(a.image.rgb == b.image.rgb);
+  EXPECT_EQ(a.rays.total(), b.rays.total());
+  EXPECT_GT(a.rays.ao, 0u);
+  EXPECT_GT(a.rays.shadow, 0u);
+  EXPECT_GT(a.rays.secondary, 0u);  // the glass sphere is in view
+}
+
+TEST(RenderFull, AmbientOcclusionDarkensACreaseAndCountsItsRays) {
+  // Two quads at right angles: AO near the inner corner must be lower than far from it.
+  SceneData data;
+  data.source = "test:crease";
+  data.materials.push_back(Material{});
+  data.meshes.push_back(test::quad_z(0.0f, 1.0f, 0));
+  TriangleMesh wall = test::quad_z(0.0f, 1.0f, 0);
+  for (auto& p : wall.positions) p = {p.x, -1.0f, p.y + 1.0f};  // the plane y = -1, z in [0, 2]
+  for (auto& n : wall.normals) n = {0.0f, 1.0f, 0.0f};
+  data.meshes.push_back(wall);
+  EmbreeDevice device;
+  auto scene = Scene::build(device, std::move(data));
+  Camera camera;
+  camera.eye = {0.0f, 0.0f, 3.0f};
+  camera.target = {0.0f, 0.0f, 0.0f};
+  camera.vfov_deg = 30.0f;
+  ShadingSettings s = shading_preset(ShadingPreset::SciVis);
+  s.shadows = false;
+  s.specular = false;
+  s.ao_samples = 64;
+  s.ao_distance = 1.0f;
+  const TraceContext ctx(*scene, camera, s, 64, 64);
+  FullFrame f;
+  f.rays = render_full(ctx, f.image);
+  const float near_crease = f.image.pixel(32, 62)[0], far = f.image.pixel(32, 2)[0];
+  EXPECT_LT(near_crease, far);
+  EXPECT_EQ(f.rays.ao % 64u, 0u);
+}
+
+TEST(RenderFull, GlassSphereShowsWhatIsBehindItThroughItsCentre) {
+  // Normal incidence does not bend a ray, so the centre pixel sees the red wall behind.
+  SceneData data;
+  data.source = "test:glass";
+  Material red;
+  red.base_color = {1.0f, 0.0f, 0.0f};
+  Material glass;
+  glass.kind = MaterialKind::Glass;
+  glass.base_color = {1.0f, 1.0f, 1.0f};
+  data.materials = {red, glass};
+  data.meshes.push_back(test::quad_z(-3.0f, 10.0f, 0));
+  data.meshes.push_back(test::uv_sphere({0.0f, 0.0f, 0.0f}, 1.0f, 128, 1));
+  EmbreeDevice device;
+  auto scene = Scene::build(device, std::move(data));
+  Camera camera;
+  camera.eye = {0.0f, 0.0f, 5.0f};
+  camera.target = {0.0f, 0.0f, 0.0f};
+  ShadingSettings s = shading_preset(ShadingPreset::SciVis);
+  s.ao_samples = 0;
+  s.light_direction = {0.0f, 0.0f, 1.0f};
+  const TraceContext ctx(*scene, camera, s, 33, 33);
+  FullFrame f;
+  f.rays = render_full(ctx, f.image);
+  const float* c = f.image.pixel(16, 16);
+  EXPECT_GT(c[0], 0.5f);
+  EXPECT_LT(c[1], 0.05f);
+  EXPECT_GT(f.rays.secondary, 0u);
+  s.bounces = 0;  // with no bounces the glass shows the background instead
+  FullFrame g;
+  g.rays = render_full(TraceContext(*scene, camera, s, 33, 33), g.image);
+  EXPECT_FLOAT_EQ(g.image.pixel(16, 16)[0], s.background.x);
+}
+
+TEST(RenderFull, RejectsBadSettings) {
+  EmbreeDevice device;
+  auto scene = Scene::build(device, test::single_sphere_scene(1.0f, 16));
+  ShadingSettings s;
+  s.ao_samples = -1;
+  EXPECT_THROW(TraceContext(*scene, Camera{}, s, 8, 8), std::invalid_argument);
+  s = ShadingSettings{};
+  s.bounces = 1000;
+  EXPECT_THROW(TraceContext(*scene, Camera{}, s, 8, 8), std::invalid_argument);
+  Camera nan_camera;
+  nan_camera.eye.x = NAN;
+  EXPECT_THROW(TraceContext(*scene, nan_camera, ShadingSettings{}, 8, 8), CameraError);
+}
+
+}  // namespace
+}  // namespace hardline

@@ -1,0 +1,732 @@
+// The file loaders (OpenMesh formats and glTF) on small files the tests write themselves,
+// the error for each kind of broken input, and the shared real-world files when present.
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <iostream>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include <glm/geometric.hpp>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "scene/load_scene.h"
+#include "test_support.h"
+
+namespace hardline {
+namespace {
+
+using ::testing::HasSubstr;
+using test::ScratchDir;
+using test::write_text;
+
+// Runs `fn`, expecting a SceneError, and returns its message ("" if none was thrown).
+template <typename Fn>
+std::string scene_error(Fn fn) {
+  try {
+    fn();
+  } catch (const SceneError& e) {
+    return e.what();
+  } catch (const std::exception& e) {
+    ADD_FAILURE() << "expected SceneError, got another exception: " << e.what();
+    return e.what();
+  }
+  ADD_FAILURE() << "expected SceneError, nothing was thrown";
+  return "";
+}
+
+std::string load_error(const std::string& path, const LoadOptions& options = {}) {
+  return scene_error([&] { load_scene(path, options); });
+}
+
+void expect_unit_normals(const TriangleMesh& m) {
+  ASSERT_EQ(m.normals.size(), m.positions.size());
+  for (const glm::vec3& n : m.normals) EXPECT_NEAR(glm::length(n), 1.0f, 1e-4f);
+}
+
+// Outward-facing means: each vertex normal points away from the (convex) mesh's centroid.
+void expect_outward_normals(const TriangleMesh& m) {
+  glm::vec3 c(0.0f);
+  for (const glm::vec3& p : m.positions) c += p;
+  c /= float(m.positions.size());
+  for (size_t i = 0; i < m.positions.size(); ++i) EXPECT_GT(glm::dot(m.normals[i], m.positions[i] - c), 0.0f) << i;
+}
+
+// ---- small files ------------------------------------------------------------------------
+
+// A unit cube as 6 quads, so the loaders must triangulate (12 triangles, 8 vertices).
+const char* kCubeVertices = "0 0 0\n1 0 0\n1 1 0\n0 1 0\n0 0 1\n1 0 1\n1 1 1\n0 1 1\n";
+const int kCubeQuads[6][4] = {{0, 3, 2, 1}, {4, 5, 6, 7}, {0, 1, 5, 4}, {2, 3, 7, 6}, {1, 2, 6, 5}, {0, 4, 7, 3}};
+
+std::string cube_ply_ascii() {
+  std::string s =
+      "ply\nformat ascii 1.0\ncomment a cube\nelement vertex 8\nproperty float x\nproperty float y\n"
+      "property float z\nelement face 6\nproperty list uchar int vertex_indices\nend_header\n";
+  s += kCubeVertices;
+  for (const auto& q : kCubeQuads)
+    s += "4 " + std::to_string(q[0]) + " " + std::to_string(q[1]) + " " + std::to_string(q[2]) + " " +
+         std::to_string(q[3]) + "\n";
+  return s;
+}
+
+std::string cube_obj() {
+  std::string s = "# a cube\n";
+  for (const char* line = kCubeVertices; *line;) {
+    const char* eol = std::strchr(line, '\n');
+    s += "v " + std::string(line, eol) + "\n";
+    line = eol + 1;
+  }
+  for (const auto& q : kCubeQuads)
+    s += "f " + std::to_string(q[0] + 1) + " " + std::to_string(q[1] + 1) + " " + std::to_string(q[2] + 1) + " " +
+         std::to_string(q[3] + 1) + "\n";
+  return s;
+}
+
+// The tetrahedron (0,0,0) (1,0,0) (0,1,0) (0,0,1), faces wound outward.
+const float kTetra[4][3] = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+const uint16_t kTetraFaces[4][3] = {{0, 2, 1}, {0, 1, 3}, {0, 3, 2}, {1, 2, 3}};
+
+template <typename T>
+void append(std::string& out, const T& value) {
+  out.append(reinterpret_cast<const char*>(&value), sizeof value);
+}
+
+std::string tetra_ply_binary(float first_x = 0.0f) {
+  std::string s =
+      "ply\nformat binary_little_endian 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
+      "property float z\nelement face 4\nproperty list uchar int vertex_indices\nend_header\n";
+  for (int i = 0; i < 4; ++i)
+    for (int k = 0; k < 3; ++k) append(s, i == 0 && k == 0 ? first_x : kTetra[i][k]);
+  for (const auto& f : kTetraFaces) {
+    append(s, uint8_t(3));
+    for (int k = 0; k < 3; ++k) append(s, int32_t(f[k]));
+  }
+  return s;
+}
+
+std::string tetra_off() {
+  std::string s = "OFF\n4 4 6\n";
+  for (const auto& v : kTetra) s += std::to_string(v[0]) + " " + std::to_string(v[1]) + " " + std::to_string(v[2]) + "\n";
+  for (const auto& f : kTetraFaces) s += "3 " + std::to_string(f[0]) + " " + std::to_string(f[1]) + " " + std::to_string(f[2]) + "\n";
+  return s;
+}
+
+glm::vec3 tetra_vertex(int i) { return {kTetra[i][0], kTetra[i][1], kTetra[i][2]}; }
+
+glm::vec3 face_normal(const uint16_t* f) {
+  return glm::normalize(glm::cross(tetra_vertex(f[1]) - tetra_vertex(f[0]), tetra_vertex(f[2]) - tetra_vertex(f[0])));
+}
+
+std::string tetra_stl_ascii() {
+  std::string s = "solid tetra\n";
+  for (const auto& f : kTetraFaces) {
+    const glm::vec3 n = face_normal(f);
+    s += "  facet normal " + std::to_string(n.x) + " " + std::to_string(n.y) + " " + std::to_string(n.z) + "\n";
+    s += "    outer loop\n";
+    for (int k = 0; k < 3; ++k) {
+      const glm::vec3 p = tetra_vertex(f[k]);
+      s += "      vertex " + std::to_string(p.x) + " " + std::to_string(p.y) + " " + std::to_string(p.z) + "\n";
+    }
+    s += "    endloop\n  endfacet\n";
+  }
+  return s + "endsolid tetra\n";
+}
+
+std::string tetra_stl_binary() {
+  std::string s(80, ' ');
+  s.replace(0, 12, "binary tetra");
+  append(s, uint32_t(4));
+  for (const auto& f : kTetraFaces) {
+    const glm::vec3 n = face_normal(f);
+    append(s, n);
+    for (int k = 0; k < 3; ++k) append(s, tetra_vertex(f[k]));
+    append(s, uint16_t(0));
+  }
+  return s;
+}
+
+// ---- glTF files -------------------------------------------------------------------------
+
+std::string base64(const std::string& bytes) {
+  static const char* digits = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  for (size_t i = 0; i < bytes.size(); i += 3) {
+    uint32_t n = uint8_t(bytes[i]) << 16;
+    if (i + 1 < bytes.size()) n |= uint8_t(bytes[i + 1]) << 8;
+    if (i + 2 < bytes.size()) n |= uint8_t(bytes[i + 2]);
+    out += digits[(n >> 18) & 63];
+    out += digits[(n >> 12) & 63];
+    out += i + 1 < bytes.size() ? digits[(n >> 6) & 63] : '=';
+    out += i + 2 < bytes.size() ? digits[n & 63] : '=';
+  }
+  return out;
+}
+
+struct GltfSpec {
+  bool normals = false;            // give NORMAL = (1,0,0) everywhere
+  uint16_t bad_index = 0;          // non-zero: replaces the last index
+  size_t position_count = 4;       // > 4 points the POSITION accessor past its data
+};
+
+// A tetrahedron under a 2-level hierarchy: root translates by (10,0,0); its child turns 90
+// degrees about +Z and scales by 2. Primitive 0 has a plain coloured material, primitive 1
+// (the same geometry) a glass one, so one file covers transform, normals and materials.
+nlohmann::json tetra_gltf(const GltfSpec& spec, std::string& bin) {
+  bin.clear();
+  for (const auto& v : kTetra)
+    for (float c : v) append(bin, c);
+  const size_t normals_offset = bin.size();
+  if (spec.normals)
+    for (int i = 0; i < 4; ++i) append(bin, glm::vec3(1.0f, 0.0f, 0.0f));
+  const size_t indices_offset = bin.size();
+  for (int f = 0; f < 4; ++f)
+    for (int k = 0; k < 3; ++k) append(bin, uint16_t(spec.bad_index && f == 3 && k == 2 ? spec.bad_index : kTetraFaces[f][k]));
+  while (bin.size() % 4) bin.push_back('\0');
+
+  using nlohmann::json;
+  json attributes = {{"POSITION", 0}};
+  json accessors = json::array();
+  accessors.push_back({{"bufferView", 0}, {"componentType", 5126}, {"count", spec.position_count}, {"type", "VEC3"},
+                       {"min", {0, 0, 0}}, {"max", {1, 1, 1}}});
+  accessors.push_back({{"bufferView", 1}, {"componentType", 5123}, {"count", 12}, {"type", "SCALAR"}});
+  json views = json::array();
+  views.push_back({{"buffer", 0}, {"byteOffset", 0}, {"byteLength", 48}});
+  views.push_back({{"buffer", 0}, {"byteOffset", indices_offset}, {"byteLength", 24}});
+  if (spec.normals) {
+    views.push_back({{"buffer", 0}, {"byteOffset", normals_offset}, {"byteLength", 48}});
+    accessors.push_back({{"bufferView", 2}, {"componentType", 5126}, {"count", 4}, {"type", "VEC3"}});
+    attributes["NORMAL"] = 2;
+  }
+  const double s45 = std::sqrt(0.5);
+  return json{
+      {"asset", {{"version", "2.0"}}},
+      {"extensionsUsed", {"KHR_materials_transmission", "KHR_materials_ior"}},
+      {"scene", 0},
+      {"scenes", {{{"nodes", {0}}}}},
+      {"nodes",
+       {{{"name", "root"}, {"translation", {10, 0, 0}}, {"children", {1}}},
+        {{"name", "leaf"}, {"rotation", {0, 0, s45, s45}}, {"scale", {2, 2, 2}}, {"mesh", 0}}}},
+      {"meshes",
+       {{{"name", "tetra"},
+         {"primitives",
+          {{{"attributes", attributes}, {"indices", 1}, {"material", 0}, {"mode", 4}},
+           {{"attributes", attributes}, {"indices", 1}, {"material", 1}}}}}}},
+      {"materials",
+       {{{"name", "blue"}, {"pbrMetallicRoughness", {{"baseColorFactor", {0.2, 0.4, 0.6, 1.0}}, {"metallicFactor", 0.0}}}},
+        {{"name", "glass"},
+         {"extensions",
+          {{"KHR_materials_transmission", {{"transmissionFactor", 1.0}}}, {"KHR_materials_ior", {{"ior", 1.33}}}}}}}},
+      {"accessors", accessors},
+      {"bufferViews", views},
+      {"buffers", {{{"byteLength", bin.size()}}}},
+  };
+}
+
+std::string tetra_gltf_text(const GltfSpec& spec = {}) {
+  std::string bin;
+  nlohmann::json j = tetra_gltf(spec, bin);
+  j["buffers"][0]["uri"] = "data:application/octet-stream;base64," + base64(bin);
+  return j.dump();
+}
+
+// The binary container: 12-byte header, a JSON chunk, a BIN chunk (each 4-byte aligned).
+std::string tetra_glb(const GltfSpec& spec = {}) {
+  std::string bin;
+  std::string json = tetra_gltf(spec, bin).dump();
+  while (json.size() % 4) json.push_back(' ');
+  std::string out = "glTF";
+  append(out, uint32_t(2));
+  append(out, uint32_t(12 + 8 + json.size() + 8 + bin.size()));
+  append(out, uint32_t(json.size()));
+  append(out, uint32_t(0x4E4F534A));  // "JSON"
+  out += json;
+  append(out, uint32_t(bin.size()));
+  append(out, uint32_t(0x004E4942));  // "BIN\0"
+  return out + bin;
+}
+
+// Vertex 1 of the tetrahedron, (1,0,0): scaled to (2,0,0), turned to (0,2,0), moved to (10,2,0).
+void expect_tetra_transformed(const SceneData& d) {
+  ASSERT_EQ(d.meshes.size(), 2u);
+  const TriangleMesh& m = d.meshes[0];
+  ASSERT_EQ(m.positions.size(), 4u);
+  EXPECT_NEAR(m.positions[0].x, 10.0f, 1e-5f);
+  EXPECT_NEAR(m.positions[1].x, 10.0f, 1e-5f);
+  EXPECT_NEAR(m.positions[1].y, 2.0f, 1e-5f);
+  EXPECT_NEAR(m.positions[1].z, 0.0f, 1e-5f);
+  EXPECT_NEAR(m.positions[3].z, 2.0f, 1e-5f);
+  EXPECT_EQ(m.triangles.size(), 4u);
+}
+
+// ---- OpenMesh formats -------------------------------------------------------------------
+
+void expect_openmesh_cube(const SceneData& d, const std::string& name) {
+  ASSERT_EQ(d.meshes.size(), 1u);
+  EXPECT_EQ(d.meshes[0].name, name);
+  EXPECT_EQ(d.triangle_count(), 12u);
+  EXPECT_EQ(d.vertex_count(), 8u);
+  ASSERT_EQ(d.materials.size(), 1u);
+  EXPECT_NEAR(d.materials[0].base_color.r, 0.8f, 1e-6f);
+  expect_unit_normals(d.meshes[0]);
+  expect_outward_normals(d.meshes[0]);
+  const Bounds b = d.bounds();
+  EXPECT_EQ(b.lo, glm::vec3(0.0f));
+  EXPECT_EQ(b.hi, glm::vec3(1.0f));
+}
+
+void expect_openmesh_tetra(const SceneData& d) {
+  ASSERT_EQ(d.meshes.size(), 1u);
+  EXPECT_EQ(d.triangle_count(), 4u);
+  EXPECT_EQ(d.vertex_count(), 4u);
+  expect_unit_normals(d.meshes[0]);
+  expect_outward_normals(d.meshes[0]);
+}
+
+TEST(OpenMeshLoader, AsciiPlyCubeOfQuadsIsTriangulated) {
+  ScratchDir dir("ply");
+  write_text(dir.file("cube.ply"), cube_ply_ascii());
+  expect_openmesh_cube(load_scene(dir.file("cube.ply")), "cube");
+}
+
+TEST(OpenMeshLoader, BinaryPlyTetrahedron) {
+  ScratchDir dir("ply");
+  write_text(dir.file("tetra.ply"), tetra_ply_binary());
+  expect_openmesh_tetra(load_scene(dir.file("tetra.ply")));
+}
+
+TEST(OpenMeshLoader, ObjCubeOfQuadsIsTriangulated) {
+  ScratchDir dir("obj");
+  write_text(dir.file("box.OBJ"), cube_obj());  // the extension is matched case-insensitively
+  expect_openmesh_cube(load_scene(dir.file("box.OBJ")), "box");
+}
+
+TEST(OpenMeshLoader, OffTetrahedron) {
+  ScratchDir dir("off");
+  write_text(dir.file("tetra.off"), tetra_off());
+  expect_openmesh_tetra(load_scene(dir.file("tetra.off")));
+}
+
+TEST(OpenMeshLoader, AsciiStlTetrahedronSharesVertices) {
+  ScratchDir dir("stl");
+  write_text(dir.file("tetra.stl"), tetra_stl_ascii());
+  expect_openmesh_tetra(load_scene(dir.file("tetra.stl")));
+}
+
+TEST(OpenMeshLoader, BinaryStlTetrahedron) {
+  ScratchDir dir("stl");
+  write_text(dir.file("tetra.stl"), tetra_stl_binary());
+  expect_openmesh_tetra(load_scene(dir.file("tetra.stl")));
+}
+
+TEST(OpenMeshLoader, PlyNormalsFromTheFileAreKeptAndNormalised) {
+  ScratchDir dir("ply");
+  write_text(dir.file("tri.ply"),
+             "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+             "property float nx\nproperty float ny\nproperty float nz\nelement face 1\n"
+             "property list uchar int vertex_indices\nend_header\n"
+             "0 0 0 0 0 2\n1 0 0 0 3 0\n0 1 0 0 0 0\n3 0 1 2\n");
+  const SceneData d = load_scene(dir.file("tri.ply"));
+  const TriangleMesh& m = d.meshes.at(0);
+  expect_unit_normals(m);
+  EXPECT_EQ(m.normals[0], glm::vec3(0, 0, 1));  // given, normalised
+  EXPECT_EQ(m.normals[1], glm::vec3(0, 1, 0));  // given, normalised
+  EXPECT_EQ(m.normals[2], glm::vec3(0, 0, 1));  // zero in the file: computed from the face
+}
+
+TEST(OpenMeshLoader, ReportsReadConvertAndValidateSteps) {
+  ScratchDir dir("ply");
+  write_text(dir.file("cube.ply"), cube_ply_ascii());
+  std::vector<std::string> steps;
+  load_scene(dir.file("cube.ply"), {}, [&](const LoadStep& s) {
+    EXPECT_GE(s.ms, 0.0);
+    steps.push_back(s.name);
+  });
+  EXPECT_EQ(steps, (std::vector<std::string>{"read", "convert", "validate"}));
+}
+
+// ---- glTF -------------------------------------------------------------------------------
+
+TEST(GltfLoader, HierarchyTransformsComposeRootToLeaf) {
+  ScratchDir dir("gltf");
+  write_text(dir.file("tetra.gltf"), tetra_gltf_text());
+  const SceneData d = load_scene(dir.file("tetra.gltf"));
+  expect_tetra_transformed(d);
+  EXPECT_EQ(d.meshes[0].name, "tetra #0");
+}
+
+TEST(GltfLoader, MissingNormalsAreComputedUnitAndOutward) {
+  ScratchDir dir("gltf");
+  write_text(dir.file("tetra.gltf"), tetra_gltf_text());
+  const SceneData d = load_scene(dir.file("tetra.gltf"));
+  for (const TriangleMesh& m : d.meshes) {
+    expect_unit_normals(m);
+    expect_outward_normals(m);
+  }
+  // The corner at the origin touches three axis faces equally: its normal is -(1,1,1)/sqrt 3,
+  // turned by the node's 90 degrees about Z into (1,-1,-1)/sqrt 3.
+  const glm::vec3 n0 = d.meshes[0].normals[0];
+  EXPECT_NEAR(n0.x, 1.0f / std::sqrt(3.0f), 1e-5f);
+  EXPECT_NEAR(n0.y, -1.0f / std::sqrt(3.0f), 1e-5f);
+  EXPECT_NEAR(n0.z, -1.0f / std::sqrt(3.0f), 1e-5f);
+}
+
+TEST(GltfLoader, GivenNormalsAreTransformedByTheNodeRotation) {
+  ScratchDir dir("gltf");
+  write_text(dir.file("tetra.gltf"), tetra_gltf_text({.normals = true}));
+  const SceneData d = load_scene(dir.file("tetra.gltf"));
+  for (const glm::vec3& n : d.meshes[0].normals) {  // (1,0,0) turned 90 degrees about Z
+    EXPECT_NEAR(n.x, 0.0f, 1e-5f);
+    EXPECT_NEAR(n.y, 1.0f, 1e-5f);
+    EXPECT_NEAR(n.z, 0.0f, 1e-5f);
+  }
+}
+
+TEST(GltfLoader, BaseColorFactorAndTransmissionBecomeMaterials) {
+  ScratchDir dir("gltf");
+  write_text(dir.file("tetra.gltf"), tetra_gltf_text());
+  const SceneData d = load_scene(dir.file("tetra.gltf"));
+  ASSERT_EQ(d.materials.size(), 2u);
+  const Material& blue = d.materials.at(d.meshes[0].material);
+  EXPECT_EQ(blue.kind, MaterialKind::Opaque);
+  EXPECT_NEAR(blue.base_color.r, 0.2f, 1e-6f);
+  EXPECT_NEAR(blue.base_color.g, 0.4f, 1e-6f);
+  EXPECT_NEAR(blue.base_color.b, 0.6f, 1e-6f);
+  EXPECT_EQ(blue.base_color_texture, -1);
+  const Material& glass = d.materials.at(d.meshes[1].material);
+  EXPECT_EQ(glass.kind, MaterialKind::Glass);
+  EXPECT_NEAR(glass.ior, 1.33f, 1e-6f);
+}
+
+TEST(GltfLoader, GlbContainerLoadsLikeTheJsonForm) {
+  ScratchDir dir("glb");
+  write_text(dir.file("tetra.glb"), tetra_glb());
+  write_text(dir.file("tetra.gltf"), tetra_gltf_text());
+  const SceneData glb = load_scene(dir.file("tetra.glb"));
+  const SceneData gltf = load_scene(dir.file("tetra.gltf"));
+  expect_tetra_transformed(glb);
+  EXPECT_EQ(glb.meshes[1].positions, gltf.meshes[1].positions);
+  EXPECT_EQ(glb.meshes[1].triangles, gltf.meshes[1].triangles);
+}
+
+TEST(GltfLoader, ReportsReadConvertAndValidateSteps) {
+  ScratchDir dir("glb");
+  write_text(dir.file("tetra.glb"), tetra_glb());
+  std::vector<std::string> steps;
+  load_scene(dir.file("tetra.glb"), {}, [&](const LoadStep& s) { steps.push_back(s.name); });
+  EXPECT_EQ(steps, (std::vector<std::string>{"read", "convert", "validate"}));
+}
+
+// ---- determinism ------------------------------------------------------------------------
+
+void expect_same(const SceneData& a, const SceneData& b) {
+  EXPECT_EQ(a.source, b.source);
+  ASSERT_EQ(a.meshes.size(), b.meshes.size());
+  for (size_t i = 0; i < a.meshes.size(); ++i) {
+    EXPECT_EQ(a.meshes[i].name, b.meshes[i].name);
+    EXPECT_EQ(a.meshes[i].positions, b.meshes[i].positions);
+    EXPECT_EQ(a.meshes[i].normals, b.meshes[i].normals);
+    EXPECT_EQ(a.meshes[i].uvs, b.meshes[i].uvs);
+    EXPECT_EQ(a.meshes[i].triangles, b.meshes[i].triangles);
+    EXPECT_EQ(a.meshes[i].material, b.meshes[i].material);
+  }
+  ASSERT_EQ(a.materials.size(), b.materials.size());
+  for (size_t i = 0; i < a.materials.size(); ++i) {
+    EXPECT_EQ(a.materials[i].name, b.materials[i].name);
+    EXPECT_EQ(a.materials[i].kind, b.materials[i].kind);
+    EXPECT_EQ(a.materials[i].base_color, b.materials[i].base_color);
+    EXPECT_EQ(a.materials[i].base_color_texture, b.materials[i].base_color_texture);
+    EXPECT_EQ(a.materials[i].specular, b.materials[i].specular);
+    EXPECT_EQ(a.materials[i].shininess, b.materials[i].shininess);
+    EXPECT_EQ(a.materials[i].ior, b.materials[i].ior);
+  }
+  ASSERT_EQ(a.textures.size(), b.textures.size());
+  for (size_t i = 0; i < a.textures.size(); ++i) {
+    EXPECT_EQ(a.textures[i].width, b.textures[i].width);
+    EXPECT_EQ(a.textures[i].height, b.textures[i].height);
+    EXPECT_TRUE(a.textures[i].rgb == b.textures[i].rgb);
+  }
+}
+
+TEST(SceneLoading, SameFileTwiceGivesIdenticalSceneData) {
+  ScratchDir dir("det");
+  write_text(dir.file("tetra.gltf"), tetra_gltf_text());
+  write_text(dir.file("cube.obj"), cube_obj());
+  expect_same(load_scene(dir.file("tetra.gltf")), load_scene(dir.file("tetra.gltf")));
+  expect_same(load_scene(dir.file("cube.obj")), load_scene(dir.file("cube.obj")));
+}
+
+// ---- broken inputs: each names the file and the problem ----------------------------------
+
+TEST(SceneErrors, MissingFile) {
+  ScratchDir dir("err");
+  const std::string path = dir.file("nothing-here.ply");
+  const std::string msg = load_error(path);
+  EXPECT_THAT(msg, HasSubstr(path));
+  EXPECT_THAT(msg, HasSubstr("file not found"));
+}
+
+TEST(SceneErrors, Directory) {
+  ScratchDir dir("err");
+  const std::string msg = load_error(dir.path().string());
+  EXPECT_THAT(msg, HasSubstr(dir.path().string()));
+  EXPECT_THAT(msg, HasSubstr("directory"));
+}
+
+TEST(SceneErrors, UnknownExtension) {
+  ScratchDir dir("err");
+  write_text(dir.file("mesh.xyz"), "1 2 3\n");
+  const std::string msg = load_error(dir.file("mesh.xyz"));
+  EXPECT_THAT(msg, HasSubstr(dir.file("mesh.xyz")));
+  EXPECT_THAT(msg, HasSubstr("unsupported file type '.xyz'"));
+  EXPECT_THAT(msg, HasSubstr(".gltf"));  // lists what is supported
+}
+
+TEST(SceneErrors, UnknownBuiltin) {
+  const std::string msg = load_error("builtin:nope");
+  EXPECT_THAT(msg, HasSubstr("builtin:nope"));
+  EXPECT_THAT(msg, HasSubstr("unknown builtin scene; available: default"));
+}
+
+TEST(SceneErrors, TruncatedAsciiPly) {
+  ScratchDir dir("err");
+  const std::string path = dir.file("short.ply");
+  write_text(path,
+             "ply\nformat ascii 1.0\nelement vertex 8\nproperty float x\nproperty float y\nproperty float z\n"
+             "element face 2\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n");
+  const std::string msg = load_error(path);
+  EXPECT_THAT(msg, HasSubstr(path));
+  EXPECT_THAT(msg, HasSubstr("truncated: header declares 8 vertices, file has 3"));
+}
+
+TEST(SceneErrors, TruncatedBinaryPly) {
+  ScratchDir dir("err");
+  const std::string path = dir.file("short.ply");
+  const std::string full = tetra_ply_binary();
+  write_text(path, full.substr(0, full.size() - 20));  // the last faces are cut off
+  const std::string msg = load_error(path);
+  EXPECT_THAT(msg, HasSubstr(path));
+  EXPECT_THAT(msg, HasSubstr("truncated: header declares 4 faces, file has 2"));
+}
+
+TEST(SceneErrors, GarbageWithPlyExtension) {
+  ScratchDir dir("err");
+  const std::string path = dir.file("noise.ply");
+  std::string noise;
+  for (uint32_t i = 0, x = 12345; i < 4000; ++i) noise.push_back(char((x = x * 1664525u + 1013904223u) >> 24));
+  write_text(path, noise);
+  const std::string msg = load_error(path);
+  EXPECT_THAT(msg, HasSubstr(path));
+  EXPECT_THAT(msg, HasSubstr("cannot read as PLY"));
+}
+
+TEST(SceneErrors, PlyWithOnlyVertices) {
+  ScratchDir dir("err");
+  const std::string path = dir.file("points.ply");
+  write_text(path, "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                   "end_header\n0 0 0\n1 0 0\n0 1 0\n");
+  const std::string msg = load_error(path);
+  EXPECT_THAT(msg, HasSubstr(path));
+  EXPECT_THAT(msg, HasSubstr("no triangles"));
+}
+
+TEST(SceneErrors, ObjWithOnlyVertices) {
+  ScratchDir dir("err");
+  const std::string path = dir.file("points.obj");
+  write_text(path, "v 0 0 0\nv 1 0 0\nv 0 1 0\n");
+  const std::string msg = load_error(path);
+  EXPECT_THAT(msg, HasSubstr(path));
+  EXPECT_THAT(msg, HasSubstr("no triangles"));
+}
+
+TEST(SceneErrors, NanVertexInObj) {
+  ScratchDir dir("err");
+  const std::string path = dir.file("nan.obj");
+  write_text(path, "v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n");
+  const std::string msg = load_error(path);
+  EXPECT_THAT(msg, HasSubstr(path));
+  EXPECT_THAT(msg, HasSubstr("vertex 1 (line 2) is not finite"));
+}
+
+TEST(SceneErrors, NanVertexInAsciiPly) {
+  ScratchDir dir("err");
+  const std::string path = dir.file("nan.ply");
+  write_text(path, "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                   "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 inf 0\n0 1 0\n3 0 1 2\n");
+  const std::string msg = load_error(path);
+  EXPECT_THAT(msg, HasSubstr(path));
+  EXPECT_THAT(msg, HasSubstr("vertex 1 is not finite"));
+}
+
+TEST(SceneErrors, NanVertexInBinaryPly) {
+  ScratchDir dir("err");
+  const std::string path = dir.file("nan.ply");
+  write_text(path, tetra_ply_binary(std::numeric_limits<float>::quiet_NaN()));
+  const std::string msg = load_error(path);
+  EXPECT_THAT(msg, HasSubstr(path));
+  EXPECT_THAT(msg, HasSubstr("vertex 0 is not finite"));
+}
+
+TEST(SceneErrors, ObjFaceIndexOutOfRange) {
+  ScratchDir dir("err");
+  const std::string path = dir.file("bad.obj");
+  write_text(path, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 99\n");
+  const std::string msg = load_error(path);
+  EXPECT_THAT(msg, HasSubstr(path));
+  EXPECT_THAT(msg, HasSubstr("line 5: face refers to vertex 99 but the file has 3 vertices"));
+}
+
+TEST(SceneErrors, PlyFaceIndexOutOfRange) {
+  ScratchDir dir("err");
+  const std::string path = dir.file("bad.ply");
+  write_text(path, "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                   "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n");
+  const std::string msg = load_error(path);
+  EXPECT_THAT(msg, HasSubstr(path));
+  EXPECT_THAT(msg, HasSubstr("face 0 refers to vertex 7 but the file has 3 vertices"));
+}
+
+TEST(SceneErrors, OffFaceIndexOutOfRange) {
+  ScratchDir dir("err");
+  const std::string path = dir.file("bad.off");
+  write_text(path, "OFF\n3 2 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 1 9\n");
+  const std::string msg = load_error(path);
+  EXPECT_THAT(msg, HasSubstr(path));
+  EXPECT_THAT(msg, HasSubstr("face 1 refers to vertex 9 but the file has 3 vertices"));
+}
+
+TEST(SceneErrors, TruncatedOff) {
+  ScratchDir dir("err");
+  const std::string path = dir.file("short.off");
+  write_text(path, "OFF\n8 4 6\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n");
+  const std::string msg = load_error(path);
+  EXPECT_THAT(msg, HasSubstr(path));
+  EXPECT_THAT(msg, HasSubstr("truncated: header declares 8 vertices, file has 4"));
+}
+
+TEST(SceneErrors, GltfIndexOutOfRange) {
+  ScratchDir dir("err");
+  const std::string path = dir.file("bad.gltf");
+  write_text(path, tetra_gltf_text({.bad_index = 99}));
+  const std::string msg = load_error(path);
+  EXPECT_THAT(msg, HasSubstr(path));
+  EXPECT_THAT(msg, HasSubstr("mesh 'tetra #0': triangle 3 refers to vertex 99 but the mesh has 4 vertices"));
+}
+
+TEST(SceneErrors, GltfAccessorPastItsBuffer) {
+  ScratchDir dir("err");
+  const std::string path = dir.file("bad.gltf");
+  write_text(path, tetra_gltf_text({.position_count = 1000}));
+  const std::string msg = load_error(path);
+  EXPECT_THAT(msg, HasSubstr(path));
+  EXPECT_THAT(msg, HasSubstr("POSITION (accessor 0): 1000 elements from byte 0 lie past the end of bufferView 0"));
+}
+
+TEST(SceneErrors, GarbageGlb) {
+  ScratchDir dir("err");
+  const std::string path = dir.file("noise.glb");
+  write_text(path, std::string(1000, '\x5a'));
+  const std::string msg = load_error(path);
+  EXPECT_THAT(msg, HasSubstr(path));
+  EXPECT_THAT(msg, HasSubstr("cannot read as glTF"));
+}
+
+TEST(SceneErrors, TruncatedGlb) {
+  ScratchDir dir("err");
+  const std::string path = dir.file("half.glb");
+  const std::string full = tetra_glb();
+  write_text(path, full.substr(0, full.size() / 2));
+  const std::string msg = load_error(path);
+  EXPECT_THAT(msg, HasSubstr(path));
+  EXPECT_THAT(msg, HasSubstr("truncated"));
+}
+
+TEST(SceneErrors, TruncatedBinaryStl) {
+  ScratchDir dir("err");
+  const std::string path = dir.file("short.stl");
+  const std::string full = tetra_stl_binary();
+  write_text(path, full.substr(0, full.size() - 60));
+  const std::string msg = load_error(path);
+  EXPECT_THAT(msg, HasSubstr(path));
+  EXPECT_THAT(msg, HasSubstr("truncated: header declares 4 triangles, file has 2"));
+}
+
+TEST(SceneErrors, TriangleLimit) {
+  ScratchDir dir("err");
+  write_text(dir.file("quad.obj"), "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n");
+  write_text(dir.file("cube.ply"), cube_ply_ascii());
+  write_text(dir.file("tetra.gltf"), tetra_gltf_text());
+  const LoadOptions one{.max_triangles = 1};
+  for (const char* name : {"quad.obj", "cube.ply", "tetra.gltf"}) {
+    const std::string msg = load_error(dir.file(name), one);
+    EXPECT_THAT(msg, HasSubstr(dir.file(name)));
+    EXPECT_THAT(msg, HasSubstr("over the limit of 1"));
+    EXPECT_THAT(msg, HasSubstr("--max-triangles"));
+  }
+  EXPECT_NO_THROW(load_scene(dir.file("quad.obj"), LoadOptions{.max_triangles = 2}));
+}
+
+// ---- shared real-world data (skipped when absent) -----------------------------------------
+
+// Loads a shared file and prints how long each step took.
+SceneData load_timed(const std::string& path) {
+  std::string steps;
+  const auto start = std::chrono::steady_clock::now();
+  SceneData d = load_scene(path, {}, [&](const LoadStep& s) {
+    steps += " " + s.name + " " + std::to_string(int(s.ms + 0.5)) + " ms";
+  });
+  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  std::cout << "[ load     ] " << path << ": " << int(ms + 0.5) << " ms (" << steps.substr(1) << ")\n";
+  return d;
+}
+
+TEST(SharedData, StanfordBunny) {
+  const std::string path = test::shared_data("meshes/stanford_bunny.ply");
+  if (path.empty()) GTEST_SKIP() << "shared data absent: meshes/stanford_bunny.ply";
+  const SceneData d = load_timed(path);
+  EXPECT_EQ(d.triangle_count(), 69451u);
+  EXPECT_EQ(d.vertex_count(), 35947u);
+  expect_unit_normals(d.meshes.at(0));
+  EXPECT_GT(d.bounds().radius(), 0.05f);
+}
+
+TEST(SharedData, DamagedHelmetHasABaseColorTexture) {
+  const std::string path = test::shared_data("gltf/DamagedHelmet.glb");
+  if (path.empty()) GTEST_SKIP() << "shared data absent: gltf/DamagedHelmet.glb";
+  const SceneData d = load_timed(path);
+  EXPECT_EQ(d.triangle_count(), 15452u);
+  ASSERT_FALSE(d.textures.empty());
+  EXPECT_GT(d.textures[0].width, 0);
+  EXPECT_GT(d.textures[0].height, 0);
+  const Material& m = d.materials.at(d.meshes.at(0).material);
+  ASSERT_GE(m.base_color_texture, 0);
+  EXPECT_FALSE(d.meshes[0].uvs.empty());
+  for (float c : d.textures[m.base_color_texture].rgb) {  // linear, decoded from 8-bit sRGB
+    ASSERT_GE(c, 0.0f);
+    ASSERT_LE(c, 1.0f);
+  }
+}
+
+TEST(SharedData, IridescentDishHasGlass) {
+  const std::string path = test::shared_data("gltf/IridescentDishWithOlives.glb");
+  if (path.empty()) GTEST_SKIP() << "shared data absent: gltf/IridescentDishWithOlives.glb";
+  const SceneData d = load_timed(path);
+  EXPECT_EQ(d.triangle_count(), 24448u);
+  int glass = 0;
+  for (const Material& m : d.materials) glass += m.kind == MaterialKind::Glass;
+  EXPECT_GE(glass, 1);
+}
+
+TEST(SharedData, DracoCompressedGltfIsRefusedClearly) {
+  const std::string path = test::shared_data("gltf/IridescentDishWithOlives_draco.glb");
+  if (path.empty()) GTEST_SKIP() << "shared data absent: gltf/IridescentDishWithOlives_draco.glb";
+  const std::string msg = load_error(path);
+  EXPECT_THAT(msg, HasSubstr(path));
+  EXPECT_THAT(msg, HasSubstr("Draco-compressed glTF is not supported by this build (KHR_draco_mesh_compression)"));
+}
+
+}  // namespace
+}  // namespace hardline
