@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <map>
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -35,5 +36,6 @@ inline double percentile(std::vector<double> v, double q) {
 
 int trace_bench(int argc, char** argv);
 int lines_bench(int argc, char** argv);
+int reconstruct_bench(int argc, char** argv);
 
 }  // namespace hardline::bench

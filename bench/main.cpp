@@ -47,6 +47,7 @@ int main(int argc, char** argv) {
     const std::string which = argv[1];
     if (which == "trace") return hardline::bench::trace_bench(argc, argv);
     if (which == "lines") return hardline::bench::lines_bench(argc, argv);
+    if (which == "reconstruct") return hardline::bench::reconstruct_bench(argc, argv);
     std::fprintf(stderr, "hardline-bench: unknown benchmark '%s'\n%s", which.c_str(), usage);
     return 2;
   } catch (const std::exception& e) {

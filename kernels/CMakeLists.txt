@@ -27,3 +27,7 @@ target_link_libraries(hardline_kernels
   PRIVATE OpenMeshCore OpenMeshTools TinyGLTF::TinyGLTF OpenImageIO::OpenImageIO
           PkgConfig::OCIO libjpeg-turbo::turbojpeg nlohmann_json::nlohmann_json Threads::Threads)
 add_subdirectory(features)
+target_sources(hardline_kernels PRIVATE
+  sampling/fractal_pattern.cpp
+  reconstruct/fractal_reconstruct.cpp
+)

@@ -1,0 +1,26 @@
+#pragma once
+// Reconstruction on the fractal pattern (paper §4.4): every untraced pixel is interpolated
+// bilinearly in the finest square, or rotated-bilinearly in the finest diamond, of the
+// pattern whose four anchors are known; anchors that finer samples need but that were not
+// traced are first filled from the coarser level (an even mix of four). An affine image is
+// reconstructed exactly from any sample set that holds every level-0 pixel of the frame
+// (background counts as known).
+#include <cstddef>
+
+#include "common/image.h"
+#include "reconstruct/sample_set.h"
+
+namespace hardline {
+
+struct ReconstructStats {
+  size_t interpolated = 0;     // pixels that got an interpolated value
+  size_t anchors_filled = 0;   // untraced anchors filled from coarser levels
+  size_t base_missing = 0;     // level-0 pixels that were missing (an invalid set): filled
+                               // from their level-0 neighbours, not exact
+};
+
+// Writes the full frame to `out` (resized if needed). Traced and background pixels are
+// copied unchanged.
+ReconstructStats reconstruct_fractal(const SampleSet& samples, ImageRGBf& out);
+
+}  // namespace hardline
