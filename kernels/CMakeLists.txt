@@ -31,3 +31,7 @@ target_sources(hardline_kernels PRIVATE
   sampling/fractal_pattern.cpp
   reconstruct/fractal_reconstruct.cpp
 )
+target_sources(hardline_kernels PRIVATE
+  sampling/priority.cpp
+  sampling/ray_queue.cpp
+)

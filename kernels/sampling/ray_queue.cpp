@@ -1,0 +1,94 @@
+#include "sampling/ray_queue.h"
+
+#include <algorithm>
+#include <stdexcept>
+#include <string>
+
+#include "sampling/fractal_pattern.h"
+
+namespace hardline {
+
+namespace {
+
+// Small fast PRNG (PCG32, O'Neill) for the in-bucket shuffle: reproducible from the seed.
+struct Pcg32 {
+  uint64_t state;
+  explicit Pcg32(uint64_t seed) : state(seed * 6364136223846793005ull + 1442695040888963407ull) {}
+  uint32_t next() {
+    const uint64_t old = state;
+    state = old * 6364136223846793005ull + 1442695040888963407ull;
+    const uint32_t xorshifted = uint32_t(((old >> 18u) ^ old) >> 27u);
+    const uint32_t rot = uint32_t(old >> 59u);
+    return (xorshifted >> rot) | (xorshifted << ((32u - rot) & 31u));
+  }
+  uint32_t below(uint32_t n) { return uint32_t((uint64_t(next()) * n) >> 32); }  // Lemire, bias < 2^-32 n
+};
+
+void check(const RayQueueInput& in) {
+  if (in.width <= 0 || in.height <= 0 || !in.p_feat || !in.level)
+    throw std::invalid_argument("ray queue: needs a frame size, p_feat and pattern levels");
+  if (in.buckets < 1 || in.buckets > 4096)
+    throw std::invalid_argument("ray queue: buckets must be in [1, 4096], got " + std::to_string(in.buckets));
+}
+
+}  // namespace
+
+int RayQueue::buckets_done(size_t done) const {
+  int b = 0;
+  while (b < buckets() && bucket_begin[size_t(b) + 1] <= done) ++b;
+  return b;
+}
+
+RayQueue build_ray_queue(const RayQueueInput& in) {
+  check(in);
+  const size_t n = size_t(in.width) * size_t(in.height);
+  const int total_buckets = in.buckets + 1;  // bucket 0: the base lattice
+  float lo, hi;
+  in.map.range(lo, hi);
+  const float scale = hi > lo ? float(in.buckets) / (hi - lo) : 0.0f;
+  std::vector<uint16_t> bucket(n);
+  std::vector<uint32_t> count(size_t(total_buckets) + 1, 0);
+  for (size_t i = 0; i < n; ++i) {
+    if (in.p_feat[i] < 0.0f) {
+      bucket[i] = uint16_t(0xffff);
+      continue;
+    }
+    int b;
+    if (in.level[i] == 0) {
+      b = 0;
+    } else {
+      const float p = in.map(in.p_feat[i], pattern_priority(in.level[i]));
+      // Highest priority first: bucket 1 holds the top of the range.
+      b = 1 + std::clamp(int((hi - p) * scale), 0, in.buckets - 1);
+    }
+    bucket[i] = uint16_t(b);
+    ++count[size_t(b) + 1];
+  }
+  RayQueue q;
+  q.width = in.width;
+  q.bucket_begin.assign(size_t(total_buckets) + 1, 0);
+  for (int b = 0; b < total_buckets; ++b) q.bucket_begin[size_t(b) + 1] = q.bucket_begin[size_t(b)] + count[size_t(b) + 1];
+  q.pixels.resize(q.bucket_begin.back());
+  std::vector<uint32_t> fill(q.bucket_begin.begin(), q.bucket_begin.end() - 1);
+  for (size_t i = 0; i < n; ++i)
+    if (bucket[i] != 0xffff) q.pixels[fill[bucket[i]]++] = uint32_t(i);
+  // Fisher-Yates inside each bucket, one stream per bucket so buckets shuffle independently.
+  for (int b = 0; b < total_buckets; ++b) {
+    Pcg32 rng(uint64_t(in.seed) * 1000003ull + uint64_t(b));
+    const uint32_t begin = q.bucket_begin[size_t(b)], end = q.bucket_begin[size_t(b) + 1];
+    for (uint32_t i = end - begin; i > 1; --i) std::swap(q.pixels[begin + i - 1], q.pixels[begin + rng.below(i)]);
+  }
+  return q;
+}
+
+std::vector<uint32_t> threshold_selection(const RayQueueInput& in) {
+  check(in);
+  std::vector<uint32_t> out;
+  const size_t n = size_t(in.width) * size_t(in.height);
+  for (size_t i = 0; i < n; ++i)
+    if (in.p_feat[i] >= 0.0f && (in.level[i] == 0 || in.map(in.p_feat[i], pattern_priority(in.level[i])) > 0.0f))
+      out.push_back(uint32_t(i));
+  return out;
+}
+
+}  // namespace hardline

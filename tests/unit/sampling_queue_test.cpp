@@ -1,0 +1,122 @@
+#include <algorithm>
+#include <random>
+#include <set>
+
+#include <gtest/gtest.h>
+
+#include "sampling/fractal_pattern.h"
+#include "sampling/priority.h"
+#include "sampling/ray_queue.h"
+
+namespace hardline {
+namespace {
+
+TEST(Priority, DefaultMapIsMonotoneInFeatureAndPatternPriority) {
+  const PriorityMap m;
+  for (int i = 0; i <= 20; ++i)
+    for (int j = 0; j < 20; ++j) {
+      const float a = float(i) / 20, b = float(j) / 20, b2 = float(j + 1) / 20;
+      EXPECT_LE(m(a, b), m(a, b2));
+      EXPECT_LE(m(b, a), m(b2, a));
+    }
+  EXPECT_FLOAT_EQ(m(0.0f, 0.0f), m.a00);
+}
+
+TEST(Priority, ParseAlpha) {
+  const PriorityMap m = parse_alpha("-0.2,0.6,0.4,0.5,0.1,0");
+  EXPECT_FLOAT_EQ(m.a00, -0.2f);
+  EXPECT_FLOAT_EQ(m.a20, 0.1f);
+  EXPECT_THROW(parse_alpha("1,2,3"), std::invalid_argument);
+  EXPECT_THROW(parse_alpha("1,2,3,4,5,nan"), std::invalid_argument);
+}
+
+struct Frame {
+  int w, h;
+  FractalPattern pattern;
+  std::vector<float> p_feat;
+};
+
+Frame make_frame(int w, int h, uint32_t seed) {
+  Frame f{w, h, make_fractal_pattern(w, h), std::vector<float>(size_t(w) * size_t(h))};
+  std::mt19937 rng(seed);
+  for (auto& p : f.p_feat) {
+    const uint32_t r = rng() % 10;
+    p = r == 0 ? -1.0f : r < 3 ? 1.0f : r < 5 ? 0.5f : 0.0f;  // background, features, homogeneous
+  }
+  return f;
+}
+
+RayQueueInput input(const Frame& f, uint32_t seed) {
+  RayQueueInput in;
+  in.width = f.w;
+  in.height = f.h;
+  in.p_feat = f.p_feat.data();
+  in.level = f.pattern.level.data();
+  in.seed = seed;
+  return in;
+}
+
+TEST(RayQueue, IsAPermutationOfTheNonBackgroundPixels) {
+  const Frame f = make_frame(61, 45, 3);
+  const RayQueue q = build_ray_queue(input(f, 9));
+  std::set<uint32_t> seen(q.pixels.begin(), q.pixels.end());
+  EXPECT_EQ(seen.size(), q.pixels.size());
+  size_t expected = 0;
+  for (size_t i = 0; i < f.p_feat.size(); ++i) {
+    if (f.p_feat[i] >= 0.0f) ++expected;
+    EXPECT_EQ(seen.count(uint32_t(i)), f.p_feat[i] >= 0.0f ? 1u : 0u) << "background pixels never get a ray";
+  }
+  EXPECT_EQ(q.pixels.size(), expected);
+  EXPECT_EQ(q.buckets(), kDefaultBuckets + 1);
+}
+
+TEST(RayQueue, BaseLatticeFirstThenBucketsInPriorityOrder) {
+  const Frame f = make_frame(64, 48, 5);
+  const RayQueueInput in = input(f, 1);
+  const RayQueue q = build_ray_queue(in);
+  for (uint32_t i = q.bucket_begin[0]; i < q.bucket_begin[1]; ++i) EXPECT_EQ(f.pattern.level[q.pixels[i]], 0);
+  float prev_max = 1e9f;
+  for (int b = 1; b < q.buckets(); ++b) {
+    float lo = 1e9f, hi = -1e9f;
+    for (uint32_t i = q.bucket_begin[size_t(b)]; i < q.bucket_begin[size_t(b) + 1]; ++i) {
+      const uint32_t p = q.pixels[i];
+      EXPECT_NE(f.pattern.level[p], 0);
+      const float pr = in.map(f.p_feat[p], pattern_priority(f.pattern.level[p]));
+      lo = std::min(lo, pr);
+      hi = std::max(hi, pr);
+    }
+    if (lo > hi) continue;  // empty bucket
+    EXPECT_LE(hi, prev_max + 1e-6f) << "bucket " << b;
+    prev_max = lo;
+  }
+}
+
+TEST(RayQueue, OrderIsReproducibleFromTheSeedAndRandomWithinBuckets) {
+  const Frame f = make_frame(64, 48, 11);
+  const RayQueue a = build_ray_queue(input(f, 42)), b = build_ray_queue(input(f, 42)), c = build_ray_queue(input(f, 43));
+  EXPECT_EQ(a.pixels, b.pixels);
+  EXPECT_NE(a.pixels, c.pixels);
+  EXPECT_EQ(a.bucket_begin, c.bucket_begin);  // same buckets, other order inside them
+  // Not in scan order: a cut-off bucket must not leave a hole at the bottom of the frame.
+  size_t big = 1;
+  for (size_t b = 1; b + 1 < a.bucket_begin.size(); ++b)
+    if (a.bucket_begin[b + 1] - a.bucket_begin[b] > a.bucket_begin[big + 1] - a.bucket_begin[big]) big = b;
+  const uint32_t b0 = a.bucket_begin[big], b1 = a.bucket_begin[big + 1];
+  ASSERT_GT(b1 - b0, 10u);
+  EXPECT_FALSE(std::is_sorted(a.pixels.begin() + b0, a.pixels.begin() + b1));
+}
+
+TEST(RayQueue, ThresholdModeTracesRaysAbovezero) {
+  const Frame f = make_frame(40, 40, 2);
+  RayQueueInput in = input(f, 1);
+  const std::vector<uint32_t> sel = threshold_selection(in);
+  for (uint32_t p : sel) {
+    EXPECT_GE(f.p_feat[p], 0.0f);
+    if (f.pattern.level[p] != 0) EXPECT_GT(in.map(f.p_feat[p], pattern_priority(f.pattern.level[p])), 0.0f);
+  }
+  in.map.a00 = -2.0f;  // a higher threshold keeps only the base lattice
+  for (uint32_t p : threshold_selection(in)) EXPECT_EQ(f.pattern.level[p], 0);
+}
+
+}  // namespace
+}  // namespace hardline
