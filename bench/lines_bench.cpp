@@ -1,9 +1,94 @@
-// hardline-bench lines (issue 3): in progress.
+// hardline-bench lines: the feature-line pipeline on one mesh. One-time: curvature, its
+// derivative, ridges and valleys on the feature mesh (its preparation timed apart). Per
+// frame, over an orbit of views: contours + suggestive contours + highlights + visibility
+// (with silhouettes), the work the server repeats for every frame.
+#include <chrono>
+#include <cmath>
 #include <cstdio>
+#include <memory>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+#include <tbb/global_control.h>
+#include <tbb/info.h>
+
 #include "bench_common.h"
+#include "features/view_independent.h"
+#include "features/visibility.h"
+#include "scene/load_scene.h"
+#include "scene/scene.h"
+
 namespace hardline::bench {
-int lines_bench(int, char**) {
-  std::fprintf(stderr, "hardline-bench lines: not built yet\n");
-  return 2;
+
+int lines_bench(int argc, char** argv) {
+  const BenchArgs args(argc, argv, 2,
+                       {"scene", "width", "height", "threads", "views", "feature-faces", "elevation", "distance",
+                        "visibility"});
+  const std::string source = args.get("scene", "builtin:default");
+  const int width = args.get_int("width", 1024), height = args.get_int("height", 768);
+  const int threads = args.get_int("threads", 0);
+  const int views = std::max(60, args.get_int("views", 60));
+  const std::string vis_mode = args.get("visibility", "rays");
+  if (vis_mode != "rays" && vis_mode != "depth") throw std::invalid_argument("--visibility must be rays or depth");
+  std::unique_ptr<tbb::global_control> limit;
+  if (threads > 0)
+    limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, size_t(threads));
+
+  EmbreeDevice device;
+  auto scene = Scene::build(device, load_scene(source));
+  FeatureCacheOptions options;
+  options.prep.target_faces = size_t(args.get_int("feature-faces", int(kDefaultFeatureFaces)));
+  const FeatureCache cache = build_feature_cache(scene->data(), options);
+
+  const FeatureTypeMask per_frame_types = kViewDependentTypes;
+  ViewScratch scratch;
+  FeatureLines lines;
+  std::vector<double> t_frame, t_lines, t_vis;
+  std::vector<double> n_segments, n_visible;
+  const float elevation = float(std::stod(args.get("elevation", "20")));
+  const float distance = float(std::stod(args.get("distance", "2.5")));
+  for (int pass = 0; pass < 2; ++pass)  // pass 0 warms caches and the TBB pool, untimed
+    for (int v = 0; v < views; ++v) {
+      const Camera camera =
+          orbit_camera(scene->bounds(), Orbit{360.0f * float(v) / float(views), elevation, distance});
+      const auto t0 = std::chrono::steady_clock::now();
+      lines.clear();
+      view_lines(cache, camera.eye, per_frame_types, scratch, lines);
+      const auto t1 = std::chrono::steady_clock::now();
+      const FeatureLines visible =
+          vis_mode == "rays" ? visible_lines(*scene, camera, width, height, lines, per_frame_types)
+                             : visible_lines(cast_depth_buffer(*scene, camera, width, height), camera, lines,
+                                             per_frame_types, scene->bounds().radius());
+      const double total = ms_since(t0);
+      if (pass == 0) continue;
+      t_frame.push_back(total);
+      t_lines.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
+      t_vis.push_back(total - t_lines.back());
+      n_segments.push_back(double(lines.segments.size()));
+      n_visible.push_back(double(visible.segments.size()));
+    }
+
+  nlohmann::json out;
+  out["benchmark"] = "lines";
+  out["scene"] = source;
+  out["width"] = width;
+  out["height"] = height;
+  out["threads"] = threads > 0 ? threads : tbb::info::default_concurrency();
+  out["faces"] = cache.source_faces;
+  out["feature_faces"] = cache.mesh.face_count();
+  out["prep_ms"] = cache.prep_ms;
+  out["one_time_ms"] = cache.curvature_ms + cache.ridges_ms;
+  out["one_time_breakdown_ms"] = {{"curvature_and_dcurv", cache.curvature_ms}, {"ridges_valleys", cache.ridges_ms}};
+  out["ridge_valley_segments"] = cache.ridges_valleys.segments.size();
+  out["views"] = views;
+  out["visibility"] = vis_mode;
+  out["per_frame_ms"] = {{"median", percentile(t_frame, 0.5)}, {"p99", percentile(t_frame, 0.99)}};
+  out["per_frame_breakdown_ms"] = {{"lines_median", percentile(t_lines, 0.5)},
+                                   {"visibility_median", percentile(t_vis, 0.5)}};
+  out["segments_median"] = percentile(n_segments, 0.5);
+  out["visible_pieces_median"] = percentile(n_visible, 0.5);
+  std::printf("%s\n", out.dump(2).c_str());
+  return 0;
 }
+
 }  // namespace hardline::bench

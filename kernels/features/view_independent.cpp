@@ -1,0 +1,57 @@
+#include "features/view_independent.h"
+
+#include <chrono>
+
+#include "features/ridges_valleys.h"
+
+namespace hardline {
+
+namespace {
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+FeatureCache finish(FeatureCache cache, const FeatureCacheOptions& options) {
+  cache.thresholds = options.thresholds;
+  auto t0 = std::chrono::steady_clock::now();
+  cache.curvature = compute_curvature(cache.mesh);
+  cache.curvature_ms = ms_since(t0);
+  t0 = std::chrono::steady_clock::now();
+  extract_ridges_valleys(cache.mesh, cache.curvature, cache.thresholds, true, cache.ridges_valleys);
+  extract_ridges_valleys(cache.mesh, cache.curvature, cache.thresholds, false, cache.ridges_valleys);
+  cache.ridges_ms = ms_since(t0);
+  return cache;
+}
+}  // namespace
+
+FeatureCache build_feature_cache(const SceneData& scene, const FeatureCacheOptions& options) {
+  const auto t0 = std::chrono::steady_clock::now();
+  FeatureMesh full = feature_mesh_from_scene(scene);
+  FeatureCache cache;
+  cache.source_faces = full.face_count();
+  cache.mesh = options.prep.target_faces > 0 && full.face_count() > options.prep.target_faces
+                   ? prepare_feature_mesh(full, options.prep)
+                   : std::move(full);
+  cache.prep_ms = ms_since(t0);
+  return finish(std::move(cache), options);
+}
+
+FeatureCache build_feature_cache(FeatureMesh mesh, const FeatureCacheOptions& options) {
+  const auto t0 = std::chrono::steady_clock::now();
+  FeatureCache cache;
+  cache.source_faces = mesh.face_count();
+  cache.mesh = options.prep.target_faces > 0 && mesh.face_count() > options.prep.target_faces
+                   ? prepare_feature_mesh(mesh, options.prep)
+                   : std::move(mesh);
+  cache.prep_ms = ms_since(t0);
+  return finish(std::move(cache), options);
+}
+
+void view_lines(const FeatureCache& cache, const glm::vec3& eye, FeatureTypeMask types, ViewScratch& scratch,
+                FeatureLines& out) {
+  extract_view_lines(cache.mesh, cache.curvature, eye, types, cache.thresholds, scratch, out);
+  for (const LineSegment& s : cache.ridges_valleys.segments)
+    if (types & bit(s.type)) out.add(s);
+}
+
+}  // namespace hardline
