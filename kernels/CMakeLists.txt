@@ -17,6 +17,7 @@ add_library(hardline_kernels STATIC
   trace/surface.cpp
   trace/shade_packet.cpp
   trace/render_full.cpp
+  trace/trace_pixels.cpp
   color/display_transform.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/builtin_config.cpp
   image/encode.cpp
@@ -34,4 +35,11 @@ target_sources(hardline_kernels PRIVATE
 target_sources(hardline_kernels PRIVATE
   sampling/priority.cpp
   sampling/ray_queue.cpp
+)
+target_sources(hardline_kernels PRIVATE
+  featurebuf/feature_buffer.cpp
+)
+target_sources(hardline_kernels PRIVATE
+  reconstruct/subsample.cpp
+  schedule/adaptive_frame.cpp
 )

@@ -16,6 +16,8 @@
 #include "image/encode.h"
 #include "scene/load_scene.h"
 #include "scene/scene.h"
+#include "features/view_independent.h"
+#include "schedule/adaptive_frame.h"
 #include "trace/render_full.h"
 
 namespace hardline {
@@ -40,6 +42,25 @@ const char* kRenderUsage =
     "                              fast: primary + Lambert + shadow; primary: no shadow\n"
     "  --ao-samples N              ambient-occlusion rays per pixel (default 16)\n"
     "  --bounces N                 glass reflection/refraction depth (default 8)\n"
+    "  --mode full|adaptive|subsample|pattern\n"
+    "                              full: every pixel; adaptive: feature-line priorities on the\n"
+    "                              fractal pattern (paper); pattern: the pattern alone;\n"
+    "                              subsample: regular subsampling + bilinear (default full)\n"
+    "  --rays FRACTION             ray budget as a share of the frame's pixels (default 0.1)\n"
+    "  --threshold T               trace rays with p_ray > 0 for a00 = -T instead of a budget\n"
+    "  --alpha a00,a10,a01,a11,a20,a02\n"
+    "                              the priority map p_ray = sum a_ij p_feat^i p_patt^j\n"
+    "                              (default -0.3,0.5,0.5,0.5,0,0)\n"
+    "  --features TYPE=P,...       feature priorities in [0,1], 0 switches a type off: contours,\n"
+    "                              silhouettes, suggestive, highlights, ridges, valleys\n"
+    "                              (default contours=1,silhouettes=1,suggestive=0.5,\n"
+    "                              highlights=0.5,ridges=0.6,valleys=0.5)\n"
+    "  --feature-faces N           feature-mesh size (default 50000; 0 keeps the mesh)\n"
+    "  --featurebuf-scale K        feature buffer at 1/K of the frame per side (default 2)\n"
+    "  --seed N                    in-bucket ray order (default 1)\n"
+    "  --dump-featurebuf FILE.png  the feature buffer (red background, black primary, grey\n"
+    "                              secondary, white homogeneous)\n"
+    "  --dump-mask FILE.png        the traced pixels (white), background (red)\n"
     "  --jpeg-quality Q            1..100 (default 90)\n"
     "  --max-triangles N           refuse scenes with more triangles (default 50000000)\n"
     "  --stats FILE.json           write frame statistics as JSON ('-' for stdout)\n"
@@ -93,11 +114,42 @@ int run(const CliArgs& args) {
     camera = orbit_camera(scene->bounds(), parse_orbit(args.get_or("orbit", "30,20,2.5")), fov);
   }
 
+  const SamplingMode mode = parse_sampling_mode(args.get_or("mode", "full"));
+  AdaptiveSettings adaptive;
+  adaptive.mode = mode;
+  adaptive.ray_fraction = float(args.get_double("rays", 0.1, 1e-6, 1.0));
+  if (args.has("threshold")) adaptive.threshold = float(args.get_double("threshold", 0.3, -100.0, 100.0));
+  if (auto a = args.get("alpha")) adaptive.alpha = parse_alpha(*a);
+  if (auto f = args.get("features")) adaptive.features = parse_feature_priorities(*f);
+  adaptive.featurebuf.scale = args.get_int("featurebuf-scale", 2, 1, 16);
+  adaptive.seed = uint32_t(args.get_int("seed", 1, 0, 1 << 30));
+  if (mode == SamplingMode::Full || mode == SamplingMode::Subsample)
+    for (const char* opt : {"threshold", "alpha", "features", "dump-featurebuf", "dump-mask"})
+      if (args.has(opt)) throw UsageError(std::string("--") + opt + " needs --mode adaptive or pattern");
+
+  // The view-independent lines are computed once per scene (the server keeps them resident).
+  std::unique_ptr<FeatureCache> cache;
+  double feature_cache_ms = 0.0;
+  if (mode == SamplingMode::Adaptive) {
+    const auto t_cache = std::chrono::steady_clock::now();
+    FeatureCacheOptions cache_options;
+    cache_options.prep.target_faces = size_t(args.get_int("feature-faces", int(kDefaultFeatureFaces), 0, 100'000'000));
+    cache = std::make_unique<FeatureCache>(build_feature_cache(scene->data(), cache_options));
+    feature_cache_ms = ms_since(t_cache);
+    if (!quiet)
+      std::fprintf(stderr, "features: %zu -> %zu faces, curvature and ridges in %.1f ms\n", cache->source_faces,
+                   cache->mesh.faces.size(), feature_cache_ms);
+  }
+
   const TraceContext ctx(*scene, camera, shading, width, height);
   auto t_trace = std::chrono::steady_clock::now();
-  ImageRGBf image;
-  const RayCounters rays = render_full(ctx, image);
-  const double trace_ms = ms_since(t_trace);
+  AdaptiveFrame result = render_adaptive(ctx, camera, cache.get(), adaptive);
+  const double pipeline_ms = ms_since(t_trace);
+  const double trace_ms = result.trace_ms;
+  ImageRGBf& image = result.image;
+  const RayCounters& rays = result.rays;
+  if (auto path = args.get("dump-featurebuf")) write_image(*path, feature_buffer_image(result.featurebuf));
+  if (auto path = args.get("dump-mask")) write_image(*path, traced_mask_image(result.samples));
 
   double display_ms = 0.0, encode_ms = 0.0;
   if (format == ImageFormat::Exr) {
@@ -119,7 +171,13 @@ int run(const CliArgs& args) {
   stats["scene"] = source;
   stats["width"] = width;
   stats["height"] = height;
-  stats["mode"] = "full";
+  stats["mode"] = to_string(mode);
+  stats["pixels_traced"] = result.pixels_traced;
+  stats["traced_fraction"] = double(result.pixels_traced) / (double(width) * double(height));
+  if (mode == SamplingMode::Adaptive) {
+    stats["feature_faces"] = cache->mesh.faces.size();
+    stats["visible_segments"] = result.visible_segments;
+  }
   stats["shading"] = to_string(shading.preset);
   stats["ao_samples"] = shading.ao_samples;
   stats["bounces"] = shading.bounces;
@@ -130,9 +188,18 @@ int run(const CliArgs& args) {
                    {"ao", rays.ao},
                    {"secondary", rays.secondary},
                    {"total", rays.total()}};
-  stats["time_ms"] = {{"load", load_ms},       {"load_steps", load_steps}, {"bvh", scene->bvh_build_ms()},
-                      {"trace", trace_ms},     {"display", display_ms},    {"encode", encode_ms},
-                      {"frame", trace_ms + display_ms + encode_ms}};
+  stats["time_ms"] = {{"load", load_ms},
+                      {"load_steps", load_steps},
+                      {"bvh", scene->bvh_build_ms()},
+                      {"feature_cache", feature_cache_ms},
+                      {"features", result.features_ms},
+                      {"featurebuf", result.featurebuf_ms},
+                      {"queue", result.queue_ms},
+                      {"trace", trace_ms},
+                      {"reconstruct", result.reconstruct_ms},
+                      {"display", display_ms},
+                      {"encode", encode_ms},
+                      {"frame", pipeline_ms + display_ms + encode_ms}};
   stats["mrays_per_s"] = trace_ms > 0.0 ? double(rays.total()) / (trace_ms * 1e3) : 0.0;
   stats["out"] = *out_path;
   if (auto stats_path = args.get("stats")) {
@@ -162,7 +229,9 @@ int render_command(int argc, char** argv) {
       }
     const CliArgs args(argc, argv, 1,
                        {"scene", "width", "height", "orbit", "camera", "fov", "out", "threads", "shading",
-                        "ao-samples", "bounces", "jpeg-quality", "max-triangles", "stats"},
+                        "ao-samples", "bounces", "jpeg-quality", "max-triangles", "stats", "mode", "rays",
+                        "threshold", "alpha", "features", "feature-faces", "featurebuf-scale", "seed",
+                        "dump-featurebuf", "dump-mask"},
                        {"quiet"});
     return run(args);
   } catch (const UsageError& e) {

@@ -69,14 +69,36 @@ RayQueue build_ray_queue(const RayQueueInput& in) {
   q.bucket_begin.assign(size_t(total_buckets) + 1, 0);
   for (int b = 0; b < total_buckets; ++b) q.bucket_begin[size_t(b) + 1] = q.bucket_begin[size_t(b)] + count[size_t(b) + 1];
   q.pixels.resize(q.bucket_begin.back());
+  // Fill in block-major order, so each bucket holds its pixels grouped by block.
   std::vector<uint32_t> fill(q.bucket_begin.begin(), q.bucket_begin.end() - 1);
-  for (size_t i = 0; i < n; ++i)
-    if (bucket[i] != 0xffff) q.pixels[fill[bucket[i]]++] = uint32_t(i);
-  // Fisher-Yates inside each bucket, one stream per bucket so buckets shuffle independently.
+  for (int by = 0; by < in.height; by += kQueueBlock)
+    for (int bx = 0; bx < in.width; bx += kQueueBlock)
+      for (int y = by; y < std::min(by + kQueueBlock, in.height); ++y)
+        for (int x = bx; x < std::min(bx + kQueueBlock, in.width); ++x) {
+          const size_t i = size_t(y) * size_t(in.width) + size_t(x);
+          if (bucket[i] != 0xffff) q.pixels[fill[bucket[i]]++] = uint32_t(i);
+        }
+  // Fisher-Yates over each bucket's block runs, one stream per bucket.
+  const uint32_t blocks_x = uint32_t((in.width + kQueueBlock - 1) / kQueueBlock);
+  auto block_of = [&](uint32_t p) {
+    return (p / uint32_t(in.width) / kQueueBlock) * blocks_x + (p % uint32_t(in.width)) / kQueueBlock;
+  };
+  std::vector<uint32_t> run_start, shuffled;
   for (int b = 0; b < total_buckets; ++b) {
-    Pcg32 rng(uint64_t(in.seed) * 1000003ull + uint64_t(b));
     const uint32_t begin = q.bucket_begin[size_t(b)], end = q.bucket_begin[size_t(b) + 1];
-    for (uint32_t i = end - begin; i > 1; --i) std::swap(q.pixels[begin + i - 1], q.pixels[begin + rng.below(i)]);
+    run_start.clear();
+    for (uint32_t i = begin; i < end; ++i)
+      if (i == begin || block_of(q.pixels[i]) != block_of(q.pixels[i - 1])) run_start.push_back(i);
+    const size_t runs = run_start.size();
+    run_start.push_back(end);
+    std::vector<uint32_t> order(runs);
+    for (uint32_t r = 0; r < runs; ++r) order[r] = r;
+    Pcg32 rng(uint64_t(in.seed) * 1000003ull + uint64_t(b));
+    for (uint32_t i = uint32_t(runs); i > 1; --i) std::swap(order[i - 1], order[rng.below(i)]);
+    shuffled.clear();
+    for (uint32_t r : order)
+      shuffled.insert(shuffled.end(), q.pixels.begin() + run_start[r], q.pixels.begin() + run_start[r + 1]);
+    std::copy(shuffled.begin(), shuffled.end(), q.pixels.begin() + begin);
   }
   return q;
 }

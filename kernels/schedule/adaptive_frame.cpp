@@ -1,0 +1,141 @@
+#include "schedule/adaptive_frame.h"
+
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+
+#include "reconstruct/subsample.h"
+#include "sampling/fractal_pattern.h"
+#include "sampling/ray_queue.h"
+#include "trace/render_full.h"
+#include "trace/trace_pixels.h"
+
+namespace hardline {
+
+namespace {
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+}  // namespace
+
+SamplingMode parse_sampling_mode(const std::string& name) {
+  if (name == "full") return SamplingMode::Full;
+  if (name == "adaptive") return SamplingMode::Adaptive;
+  if (name == "pattern") return SamplingMode::Pattern;
+  if (name == "subsample") return SamplingMode::Subsample;
+  throw std::invalid_argument("unknown mode '" + name + "' (choose full, adaptive, pattern or subsample)");
+}
+
+std::string to_string(SamplingMode mode) {
+  switch (mode) {
+    case SamplingMode::Full: return "full";
+    case SamplingMode::Adaptive: return "adaptive";
+    case SamplingMode::Pattern: return "pattern";
+    case SamplingMode::Subsample: return "subsample";
+  }
+  return "full";
+}
+
+AdaptiveFrame render_adaptive(const TraceContext& ctx, const Camera& camera, const FeatureCache* cache,
+                              const AdaptiveSettings& settings) {
+  AdaptiveFrame frame;
+  const int w = ctx.width, h = ctx.height;
+  if (!(settings.ray_fraction > 0.0f) || settings.ray_fraction > 1.0f)
+    throw std::invalid_argument("ray fraction must be in (0, 1], got " + std::to_string(settings.ray_fraction));
+
+  if (settings.mode == SamplingMode::Full) {
+    const auto t0 = std::chrono::steady_clock::now();
+    frame.rays = render_full(ctx, frame.image);
+    frame.trace_ms = ms_since(t0);
+    frame.pixels_traced = size_t(w) * size_t(h);
+    return frame;
+  }
+  if (settings.mode == SamplingMode::Subsample) {
+    const int k = subsample_factor(settings.ray_fraction);
+    const int lw = std::max(1, w / k), lh = std::max(1, h / k);
+    const TraceContext low(ctx.scene, camera, ctx.shading, lw, lh);
+    ImageRGBf small;
+    auto t0 = std::chrono::steady_clock::now();
+    frame.rays = render_full(low, small);
+    frame.trace_ms = ms_since(t0);
+    t0 = std::chrono::steady_clock::now();
+    frame.image = upscale_bilinear(small, w, h);
+    frame.reconstruct_ms = ms_since(t0);
+    frame.pixels_traced = size_t(lw) * size_t(lh);
+    return frame;
+  }
+
+  // Feature lines and the feature buffer, from one depth buffer at the buffer's resolution.
+  auto t0 = std::chrono::steady_clock::now();
+  const int scale = settings.featurebuf.scale;
+  if (scale < 1) throw std::invalid_argument("feature buffer scale must be >= 1");
+  const int bw = (w + scale - 1) / scale, bh = (h + scale - 1) / scale;
+  const DepthBuffer depth = cast_depth_buffer(ctx.scene, camera, bw, bh);
+  FeatureLines visible;
+  const FeatureTypeMask types = settings.features.enabled();
+  if (settings.mode == SamplingMode::Adaptive && types != 0) {
+    if (!cache) throw std::invalid_argument("adaptive mode needs the scene's feature cache");
+    FeatureLines lines;
+    ViewScratch scratch;
+    view_lines(*cache, camera.eye, types, scratch, lines);
+    visible = visible_lines(depth, camera, lines, types, ctx.scene.bounds().radius());
+  }
+  frame.visible_segments = visible.segments.size();
+  frame.features_ms = ms_since(t0);
+  t0 = std::chrono::steady_clock::now();
+  frame.featurebuf = build_feature_buffer(depth, camera, visible, settings.features, w, h, settings.featurebuf);
+  const std::vector<float> p_feat = frame.featurebuf.frame_p_feat();
+  frame.featurebuf_ms = ms_since(t0);
+
+  // Priorities: the budget mode takes the front of the bucketed queue, the threshold mode
+  // every ray above zero.
+  t0 = std::chrono::steady_clock::now();
+  const FractalPattern pattern = make_fractal_pattern(w, h);
+  RayQueueInput in;
+  in.width = w;
+  in.height = h;
+  in.p_feat = p_feat.data();
+  in.level = pattern.level.data();
+  in.map = settings.alpha;
+  in.seed = settings.seed;
+  std::vector<uint32_t> selected;
+  if (settings.threshold) {
+    in.map.a00 = -*settings.threshold;
+    selected = threshold_selection(in);
+  } else {
+    const RayQueue queue = build_ray_queue(in);
+    const size_t budget = std::min(queue.pixels.size(), size_t(std::llround(double(settings.ray_fraction) * w * h)));
+    selected.assign(queue.pixels.begin(), queue.pixels.begin() + ptrdiff_t(budget));
+  }
+  frame.queue_ms = ms_since(t0);
+
+  t0 = std::chrono::steady_clock::now();
+  frame.samples = SampleSet(w, h);
+  const float* bg = &ctx.shading.background.x;
+  for (size_t i = 0; i < p_feat.size(); ++i)
+    if (p_feat[i] < 0.0f) frame.samples.set(int(i % size_t(w)), int(i / size_t(w)), bg, SampleState::Background);
+  frame.rays = trace_pixels(ctx, selected.data(), selected.size(), frame.samples);
+  frame.pixels_traced = selected.size();
+  frame.trace_ms = ms_since(t0);
+
+  t0 = std::chrono::steady_clock::now();
+  reconstruct_fractal(frame.samples, frame.image);
+  frame.reconstruct_ms = ms_since(t0);
+  return frame;
+}
+
+ImageRGB8 traced_mask_image(const SampleSet& samples) {
+  ImageRGB8 img(samples.width(), samples.height());
+  for (int y = 0; y < samples.height(); ++y)
+    for (int x = 0; x < samples.width(); ++x) {
+      uint8_t* p = img.pixel(x, y);
+      switch (samples.at(x, y)) {
+        case SampleState::Traced: p[0] = p[1] = p[2] = 255; break;
+        case SampleState::Background: p[0] = 160; p[1] = 0; p[2] = 0; break;
+        case SampleState::Missing: p[0] = p[1] = p[2] = 0; break;
+      }
+    }
+  return img;
+}
+
+}  // namespace hardline

@@ -1,0 +1,53 @@
+#pragma once
+// One adaptive frame, stage after stage (DESIGN.md "One frame, end to end"): visible
+// feature lines -> feature buffer -> ray priorities -> trace -> reconstruct. Also the two
+// baselines at the same ray budget: the pattern alone, and regular subsampling.
+#include <cstdint>
+#include <optional>
+#include <string>
+
+#include "featurebuf/feature_buffer.h"
+#include "features/view_independent.h"
+#include "reconstruct/fractal_reconstruct.h"
+#include "sampling/priority.h"
+#include "trace/trace_context.h"
+
+namespace hardline {
+
+enum class SamplingMode {
+  Full,       // every pixel traced
+  Adaptive,   // feature buffer + pattern priorities (the paper's method)
+  Pattern,    // the same budget on the pattern alone (p_feat = 0 on every object pixel)
+  Subsample,  // regular subsampling at the same budget, bilinear upscale
+};
+SamplingMode parse_sampling_mode(const std::string& name);  // throws std::invalid_argument
+std::string to_string(SamplingMode mode);
+
+struct AdaptiveSettings {
+  SamplingMode mode = SamplingMode::Adaptive;
+  float ray_fraction = 0.1f;        // budget mode: rays as a share of the frame's pixels
+  std::optional<float> threshold;   // threshold mode instead of a budget: a00 = -threshold
+  PriorityMap alpha;
+  FeaturePriorities features;
+  FeatureBufferOptions featurebuf;
+  uint32_t seed = 1;                // in-bucket order of the ray queue
+};
+
+struct AdaptiveFrame {
+  ImageRGBf image;          // scene-linear, every pixel
+  SampleSet samples;        // what was traced (not for Subsample)
+  FeatureBuffer featurebuf; // empty for Full and Subsample
+  RayCounters rays;
+  size_t pixels_traced = 0;
+  size_t visible_segments = 0;
+  double features_ms = 0, featurebuf_ms = 0, queue_ms = 0, trace_ms = 0, reconstruct_ms = 0;
+};
+
+// `cache` may be null for modes that need no lines (Full, Pattern, Subsample).
+AdaptiveFrame render_adaptive(const TraceContext& ctx, const Camera& camera, const FeatureCache* cache,
+                              const AdaptiveSettings& settings);
+
+// The traced-pixel mask for a person to look at: traced white, background red, rest black.
+ImageRGB8 traced_mask_image(const SampleSet& samples);
+
+}  // namespace hardline
