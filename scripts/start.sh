@@ -7,4 +7,4 @@ scripts/install-deps.sh
 scripts/build.sh
 mkdir -p build/out
 exec build/bin/hardline render --scene builtin:default --width 1024 --height 768 \
-  --out build/out/default.png --stats build/out/default.json "$@"
+  --orbit 30,25,1.6 --out build/out/default.png --stats build/out/default.json "$@"

@@ -159,7 +159,7 @@ SceneData default_scene() {
   glass.shininess = 256.0f;
   glass.ior = 1.5f;
   data.materials = {knot, ground, glass};
-  data.textures.push_back(checker(480, 24, 1.0f, 0.55f));  // 6 m ground: 0.25 m checks
+  data.textures.push_back(checker(480, 16, 1.0f, 0.55f));  // 4 m ground: 0.25 m checks
 
   TriangleMesh k = knot_mesh(768, 48);  // 73,728 triangles
   k.material = 0;
@@ -167,10 +167,10 @@ SceneData default_scene() {
   for (const glm::vec3& p : k.positions) lowest = std::fmin(lowest, p.y);
 
   // Large enough for the knot's shadow, small enough that framing the bounds frames the knot.
-  TriangleMesh plane = ground_mesh(lowest, 3.0f);
+  TriangleMesh plane = ground_mesh(lowest, 2.0f);
   plane.material = 1;
-  const float r = 0.6f;
-  TriangleMesh sphere = sphere_mesh({1.9f, lowest + r, 0.6f}, r, 64, 64);  // 8,064 triangles
+  const float r = 0.5f;
+  TriangleMesh sphere = sphere_mesh({1.35f, lowest + r, 0.75f}, r, 64, 64);  // 8,064 triangles
   sphere.material = 2;
 
   data.meshes.push_back(std::move(k));
