@@ -3,10 +3,12 @@
 
 #include <algorithm>
 #include <cfloat>
+#include <cstring>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
 #include <utility>
+#include <limits>
 #include <vector>
 
 #include <OpenColorIO/OpenColorIO.h>
@@ -40,6 +42,39 @@ inline uint8_t quantize(float v) {
 
 using ConfigLoader = OCIO::ConstConfigRcPtr (*)(const std::string&);
 
+inline uint32_t float_bits(float v) {
+  uint32_t b;
+  std::memcpy(&b, &v, sizeof b);
+  return b;
+}
+inline float bits_float(uint32_t b) {
+  float v;
+  std::memcpy(&v, &b, sizeof v);
+  return v;
+}
+
+// The display transform and quantisation of one channel, baked: for a monotone curve the
+// 8-bit code of v is the number of thresholds t_1..t_255 at or below v, found exactly by
+// bisection over float bit patterns. A table over the top 16 bits of v's float pattern
+// holds each bin's lowest code and the one threshold inside the bin (if any), so a lookup
+// is one load and one compare. Built only when it reproduces OCIO exactly (no crosstalk,
+// monotone, at most one threshold per bin); otherwise the exact path runs.
+struct BakedChannel {
+  static constexpr uint32_t kBins = 1u << 15;  // positive floats: bits >> 16 < 0x8000
+  struct Bin {
+    float threshold;  // +inf when the code does not change inside the bin
+    uint32_t low;
+  };
+  std::vector<Bin> bins;  // one array, so a lookup touches one cache line
+
+  uint8_t code(float v) const {
+    const uint32_t b = float_bits(v);
+    if (b >> 31) return uint8_t(bins[0].low);  // negative (and -0): the code of 0, checked at build
+    const Bin& bin = bins[b >> 16];
+    return uint8_t(bin.low + (v >= bin.threshold ? 1u : 0u));
+  }
+};
+
 OCIO::ConstConfigRcPtr load_builtin(const std::string& text) {
   std::istringstream in(text);
   return OCIO::Config::CreateFromStream(in);
@@ -54,6 +89,55 @@ struct DisplayTransform::Impl {
   std::string display;
   std::string view;
   OCIO::ConstCPUProcessorRcPtr cpu;
+  bool baked = false;
+  BakedChannel channel[3];
+
+  uint8_t exact_code(float v, int c) const {
+    float rgb[3] = {v, v, v};
+    cpu->applyRGB(rgb);
+    return quantize(rgb[c]);
+  }
+
+  // See BakedChannel. Leaves `baked` false when the shortcut would not be exact.
+  void bake(bool crosstalk) {
+    if (crosstalk) return;
+    for (int c = 0; c < 3; ++c) {
+      BakedChannel& ch = channel[c];
+      // thresholds[k]: the smallest non-negative float whose code is >= k + 1.
+      std::vector<uint32_t> thresholds;
+      const uint32_t top = float_bits(FLT_MAX);
+      if (exact_code(0.0f, c) != 0 || exact_code(FLT_MAX, c) != 255 || exact_code(-FLT_MAX, c) != 0 ||
+          exact_code(-1e-30f, c) != 0)
+        return;
+      for (int k = 1; k <= 255; ++k) {
+        uint32_t lo = 0, hi = top;  // code(lo) < k <= code(hi)
+        while (hi - lo > 1) {
+          const uint32_t mid = lo + (hi - lo) / 2;
+          (exact_code(bits_float(mid), c) >= k ? hi : lo) = mid;
+        }
+        if (!thresholds.empty() && hi < thresholds.back()) return;  // not monotone
+        thresholds.push_back(hi);
+      }
+      ch.bins.assign(BakedChannel::kBins, {std::numeric_limits<float>::infinity(), 0});
+      size_t next = 0;  // thresholds below the current bin
+      for (uint32_t bin = 0; bin < BakedChannel::kBins; ++bin) {
+        const uint32_t first = bin << 16, last = first | 0xffffu;
+        while (next < thresholds.size() && thresholds[next] <= first) ++next;
+        ch.bins[bin].low = uint32_t(next);
+        size_t inside = next;
+        while (inside < thresholds.size() && thresholds[inside] <= last) ++inside;
+        if (inside - next > 1) return;  // two codes change within one bin
+        if (inside - next == 1) ch.bins[bin].threshold = bits_float(thresholds[next]);
+      }
+    }
+    // Spot check against the exact path on values across the whole range.
+    for (uint32_t i = 0; i < 4096; ++i) {
+      const float v = bits_float(i * 0x9E3779B1u % 0x7F800000u);
+      for (int c = 0; c < 3; ++c)
+        if (channel[c].code(v) != exact_code(v, c)) return;
+    }
+    baked = true;
+  }
 
   Impl(ConfigLoader load, const std::string& arg, std::string source_name) : source(std::move(source_name)) {
     try {
@@ -70,6 +154,7 @@ struct DisplayTransform::Impl {
       OCIO::ConstProcessorRcPtr processor = config->getProcessor(dvt);
       // Exact pow() (OPTIMIZATION_FAST_LOG_EXP_POW measured no faster in Debian's 2.1 build).
       cpu = processor->getDefaultCPUProcessor();
+      bake(processor->hasChannelCrosstalk());
     } catch (const OCIO::Exception& e) {
       throw std::runtime_error("OpenColorIO: " + source + " is unusable: " + e.what());
     }
@@ -98,8 +183,15 @@ ImageRGB8 DisplayTransform::to_display(const ImageRGBf& linear) const {
   const size_t row_floats = size_t(linear.width) * 3;
   // Each task works on its own copy of a row block: OCIO applies in place, the input is const.
   auto process_rows = [&](int y0, int y1) {
-    std::vector<float> block(linear.rgb.begin() + std::ptrdiff_t(y0 * row_floats),
-                             linear.rgb.begin() + std::ptrdiff_t(y1 * row_floats));
+    uint8_t* dst = out.rgb.data() + y0 * row_floats;
+    const float* src = linear.rgb.data() + y0 * row_floats;
+    const size_t n = size_t(y1 - y0) * row_floats;
+    if (impl_->baked) {
+      for (size_t i = 0; i < n; i += 3)
+        for (int c = 0; c < 3; ++c) dst[i + size_t(c)] = impl_->channel[c].code(sanitize(src[i + size_t(c)]));
+      return;
+    }
+    std::vector<float> block(src, src + n);
     for (float& v : block) v = sanitize(v);
     try {
       OCIO::PackedImageDesc desc(block.data(), linear.width, y1 - y0, 3);
@@ -107,7 +199,6 @@ ImageRGB8 DisplayTransform::to_display(const ImageRGBf& linear) const {
     } catch (const OCIO::Exception& e) {
       throw std::runtime_error("OpenColorIO apply failed (" + impl_->source + "): " + e.what());
     }
-    uint8_t* dst = out.rgb.data() + y0 * row_floats;
     for (size_t i = 0; i < block.size(); ++i) dst[i] = quantize(block[i]);
   };
 
@@ -129,9 +220,11 @@ void DisplayTransform::apply(float rgb[3]) const {
   }
 }
 
+bool DisplayTransform::baked() const { return impl_->baked; }
+
 std::string DisplayTransform::description() const {
   return std::string(OCIO::ROLE_SCENE_LINEAR) + " -> " + impl_->display + " / " + impl_->view + " (OCIO " +
-         OCIO::GetVersion() + ", " + impl_->source + ")";
+         OCIO::GetVersion() + ", " + impl_->source + (impl_->baked ? ", baked per-channel table" : "") + ")";
 }
 
 }  // namespace hardline

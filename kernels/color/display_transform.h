@@ -22,7 +22,9 @@ class DisplayTransform {
   // Applies the display view to one linear value per channel (for tests and palettes).
   void apply(float rgb[3]) const;
 
-  std::string description() const;  // e.g. "scene_linear -> sRGB / display (OCIO 2.1)"
+  std::string description() const;
+  // True when the config is a per-channel monotone curve and the exact baked table is used.
+  bool baked() const;  // e.g. "scene_linear -> sRGB / display (OCIO 2.1)"
 
  private:
   struct Impl;

@@ -1,0 +1,44 @@
+// The baked per-channel display table must give exactly the codes of the OCIO path.
+#include <cmath>
+#include <cstring>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "color/display_transform.h"
+
+namespace hardline {
+namespace {
+
+uint8_t exact(const DisplayTransform& d, float v, int c) {
+  float rgb[3] = {v, v, v};
+  d.apply(rgb);
+  const float x = std::isnan(rgb[c]) ? 0.0f : std::clamp(rgb[c], 0.0f, 1.0f);
+  return uint8_t(int(x * 255.0f + 0.5f));
+}
+
+TEST(DisplayBaked, BuiltinConfigIsBakedAndExactEverywhere) {
+  const DisplayTransform d;
+  ASSERT_TRUE(d.baked()) << d.description();
+  std::mt19937 rng(17);
+  ImageRGBf img(512, 256);
+  for (size_t i = 0; i < img.rgb.size(); ++i) {
+    const uint32_t kind = rng() % 4;
+    if (kind == 0) {
+      img.rgb[i] = std::uniform_real_distribution<float>(0.0f, 1.2f)(rng);
+    } else if (kind == 1) {
+      img.rgb[i] = std::uniform_real_distribution<float>(0.0f, 0.01f)(rng);  // the linear toe
+    } else {
+      uint32_t bits = rng() % 0x3F900000u;  // any positive float up to ~1.1
+      std::memcpy(&img.rgb[i], &bits, 4);
+    }
+  }
+  img.rgb[0] = -0.5f;
+  img.rgb[1] = 1e30f;
+  const ImageRGB8 out = d.to_display(img);
+  for (size_t i = 0; i < img.rgb.size(); ++i)
+    ASSERT_EQ(out.rgb[i], exact(d, img.rgb[i], int(i % 3))) << "value " << img.rgb[i];
+}
+
+}  // namespace
+}  // namespace hardline
