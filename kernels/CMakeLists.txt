@@ -43,3 +43,8 @@ target_sources(hardline_kernels PRIVATE
   reconstruct/subsample.cpp
   schedule/adaptive_frame.cpp
 )
+target_sources(hardline_kernels PRIVATE
+  schedule/post_trace_reserve.cpp
+  schedule/deadline_trace.cpp
+  schedule/frame_session.cpp
+)

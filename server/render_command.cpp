@@ -18,6 +18,7 @@
 #include "scene/scene.h"
 #include "features/view_independent.h"
 #include "schedule/adaptive_frame.h"
+#include "schedule/frame_session.h"
 #include "trace/render_full.h"
 
 namespace hardline {
@@ -61,6 +62,9 @@ const char* kRenderUsage =
     "  --dump-featurebuf FILE.png  the feature buffer (red background, black primary, grey\n"
     "                              secondary, white homogeneous)\n"
     "  --dump-mask FILE.png        the traced pixels (white), background (red)\n"
+    "  --deadline-ms D             render as a streaming frame due D ms after the request:\n"
+    "                              adaptive/pattern trace by priority until the budget runs\n"
+    "                              out; subsample picks the largest resolution that fits\n"
     "  --jpeg-quality Q            1..100 (default 90)\n"
     "  --max-triangles N           refuse scenes with more triangles (default 50000000)\n"
     "  --stats FILE.json           write frame statistics as JSON ('-' for stdout)\n"
@@ -68,6 +72,71 @@ const char* kRenderUsage =
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+void write_stats(const CliArgs& args, const nlohmann::json& stats) {
+  auto stats_path = args.get("stats");
+  if (!stats_path) return;
+  if (*stats_path == "-") {
+    std::printf("%s\n", stats.dump(2).c_str());
+    return;
+  }
+  std::ofstream f(*stats_path);
+  if (!f) throw std::runtime_error("cannot write stats to " + *stats_path);
+  f << stats.dump(2) << "\n";
+}
+
+struct DeadlineRun {
+  const CliArgs& args;
+  std::shared_ptr<const Scene> scene;
+  std::shared_ptr<const FeatureCache> cache;
+  ShadingSettings shading;
+  Camera camera;
+  AdaptiveSettings adaptive;
+  SamplingMode mode;
+  ImageFormat format;
+  int width, height, jpeg_quality;
+};
+
+// One frame as a streaming session renders it: due at arrival + deadline, traced until the
+// budget, reconstructed, displayed and encoded (the reserve calibrated first, as a server
+// does at start-up).
+nlohmann::json render_deadline_frame(const DeadlineRun& r) {
+  FrameRequest req;
+  req.camera = r.camera;
+  req.width = r.width;
+  req.height = r.height;
+  req.deadline_ms = r.args.get_double("deadline-ms", 33.3, 0.1, 600000.0);
+  req.mode = r.mode;
+  req.settings = r.adaptive;
+  req.encoding = r.format;
+  req.jpeg_quality = r.jpeg_quality;
+  FrameSession session(r.scene, r.cache, r.shading);
+  session.calibrate(r.width, r.height, r.format);
+  req.arrival_ns = steady_now_ns();
+  const RenderedFrame f = session.render(req);
+  write_file(*r.args.get("out"), f.bytes);
+  const FrameStats& st = f.stats;
+  nlohmann::json j;
+  j["width"] = r.width;
+  j["height"] = r.height;
+  j["mode"] = to_string(r.mode);
+  j["shading"] = to_string(r.shading.preset);
+  j["deadline_ms"] = st.deadline_ms;
+  j["missed"] = st.missed;
+  j["overshoot_ms"] = st.overshoot_ms;
+  j["buckets_done"] = st.buckets_done;
+  j["pixels_traced"] = st.pixels_traced;
+  j["traced_fraction"] = st.traced_fraction;
+  if (r.mode == SamplingMode::Subsample) j["subsample_factor"] = st.subsample_factor;
+  j["rays"] = {{"primary", st.rays.primary}, {"shadow", st.rays.shadow}, {"ao", st.rays.ao},
+               {"secondary", st.rays.secondary}, {"total", st.rays.total()}};
+  j["time_ms"] = {{"budget", st.budget_ms},       {"plan", st.plan_ms},       {"trace", st.trace_ms},
+                  {"reconstruct", st.reconstruct_ms}, {"display", st.display_ms}, {"encode", st.encode_ms},
+                  {"frame", st.frame_ms},         {"reserve", ns_to_ms(session.reserve_ns())}};
+  j["mrays_per_s"] = st.trace_ms > 0 ? double(st.rays.total()) / (st.trace_ms * 1e3) : 0.0;
+  j["out"] = *r.args.get("out");
+  return j;
 }
 
 int run(const CliArgs& args) {
@@ -128,17 +197,37 @@ int run(const CliArgs& args) {
       if (args.has(opt)) throw UsageError(std::string("--") + opt + " needs --mode adaptive or pattern");
 
   // The view-independent lines are computed once per scene (the server keeps them resident).
-  std::unique_ptr<FeatureCache> cache;
+  std::shared_ptr<FeatureCache> cache;
   double feature_cache_ms = 0.0;
   if (mode == SamplingMode::Adaptive) {
     const auto t_cache = std::chrono::steady_clock::now();
     FeatureCacheOptions cache_options;
     cache_options.prep.target_faces = size_t(args.get_int("feature-faces", int(kDefaultFeatureFaces), 0, 100'000'000));
-    cache = std::make_unique<FeatureCache>(build_feature_cache(scene->data(), cache_options));
+    cache = std::make_shared<FeatureCache>(build_feature_cache(scene->data(), cache_options));
     feature_cache_ms = ms_since(t_cache);
     if (!quiet)
       std::fprintf(stderr, "features: %zu -> %zu faces, curvature and ridges in %.1f ms\n", cache->source_faces,
                    cache->mesh.faces.size(), feature_cache_ms);
+  }
+
+  if (args.has("deadline-ms")) {
+    if (mode == SamplingMode::Full) throw UsageError("--deadline-ms needs --mode adaptive, pattern or subsample");
+    if (format == ImageFormat::Exr) throw UsageError("--deadline-ms frames are JPEG or PNG (a frame as streamed)");
+    DeadlineRun run{args, scene, cache, shading, camera, adaptive, mode, format, width, height, jpeg_quality};
+    nlohmann::json stats = render_deadline_frame(run);
+    stats["scene"] = source;
+    stats["triangles"] = scene->triangle_count();
+    stats["threads"] = used_threads;
+    stats["time_ms"]["load"] = load_ms;
+    stats["time_ms"]["bvh"] = scene->bvh_build_ms();
+    stats["time_ms"]["feature_cache"] = feature_cache_ms;
+    write_stats(args, stats);
+    if (!quiet)
+      std::fprintf(stderr, "deadline frame: %.2f ms of %.2f ms, %.1f%% of pixels traced%s, wrote %s\n",
+                   stats["time_ms"]["frame"].get<double>(), stats["deadline_ms"].get<double>(),
+                   100.0 * stats["traced_fraction"].get<double>(), stats["missed"].get<bool>() ? " (MISSED)" : "",
+                   out_path->c_str());
+    return 0;
   }
 
   const TraceContext ctx(*scene, camera, shading, width, height);
@@ -202,15 +291,7 @@ int run(const CliArgs& args) {
                       {"frame", pipeline_ms + display_ms + encode_ms}};
   stats["mrays_per_s"] = trace_ms > 0.0 ? double(rays.total()) / (trace_ms * 1e3) : 0.0;
   stats["out"] = *out_path;
-  if (auto stats_path = args.get("stats")) {
-    if (*stats_path == "-") {
-      std::printf("%s\n", stats.dump(2).c_str());
-    } else {
-      std::ofstream f(*stats_path);
-      if (!f) throw std::runtime_error("cannot write stats to " + *stats_path);
-      f << stats.dump(2) << "\n";
-    }
-  }
+  write_stats(args, stats);
   if (!quiet)
     std::fprintf(stderr, "frame: %dx%d, %llu rays in %.1f ms (%.1f Mrays/s), wrote %s\n", width, height,
                  (unsigned long long)rays.total(), trace_ms, stats["mrays_per_s"].get<double>(),
@@ -231,7 +312,7 @@ int render_command(int argc, char** argv) {
                        {"scene", "width", "height", "orbit", "camera", "fov", "out", "threads", "shading",
                         "ao-samples", "bounces", "jpeg-quality", "max-triangles", "stats", "mode", "rays",
                         "threshold", "alpha", "features", "feature-faces", "featurebuf-scale", "seed",
-                        "dump-featurebuf", "dump-mask"},
+                        "dump-featurebuf", "dump-mask", "deadline-ms"},
                        {"quiet"});
     return run(args);
   } catch (const UsageError& e) {

@@ -42,19 +42,22 @@ int RayQueue::buckets_done(size_t done) const {
 RayQueue build_ray_queue(const RayQueueInput& in) {
   check(in);
   const size_t n = size_t(in.width) * size_t(in.height);
-  const int total_buckets = in.buckets + 1;  // bucket 0: the base lattice
+  // Bucket 0: the base lattice; then the priority buckets; then, optionally, background.
+  const int total_buckets = in.buckets + 1 + (in.background_last ? 1 : 0);
   float lo, hi;
   in.map.range(lo, hi);
   const float scale = hi > lo ? float(in.buckets) / (hi - lo) : 0.0f;
   std::vector<uint16_t> bucket(n);
   std::vector<uint32_t> count(size_t(total_buckets) + 1, 0);
   for (size_t i = 0; i < n; ++i) {
-    if (in.p_feat[i] < 0.0f) {
-      bucket[i] = uint16_t(0xffff);
-      continue;
-    }
     int b;
-    if (in.level[i] == 0) {
+    if (in.p_feat[i] < 0.0f) {
+      if (!in.background_last) {
+        bucket[i] = uint16_t(0xffff);
+        continue;
+      }
+      b = total_buckets - 1;
+    } else if (in.level[i] == 0) {
       b = 0;
     } else {
       const float p = in.map(in.p_feat[i], pattern_priority(in.level[i]));

@@ -32,6 +32,10 @@ struct RayQueueInput {
   PriorityMap map;
   int buckets = kDefaultBuckets;   // priority buckets after the base-lattice bucket
   uint32_t seed = 1;
+  // Background pixels in one last bucket instead of no ray at all: a progressive session
+  // that exhausts the queue then equals the full render even where the (lower-resolution)
+  // feature buffer called an object pixel background.
+  bool background_last = false;
 };
 
 RayQueue build_ray_queue(const RayQueueInput& in);

@@ -65,6 +65,32 @@ AdaptiveFrame render_adaptive(const TraceContext& ctx, const Camera& camera, con
     return frame;
   }
 
+  FramePlan plan = plan_frame(ctx, camera, cache, settings);
+  frame.visible_segments = plan.visible_segments;
+  frame.features_ms = plan.features_ms;
+  frame.featurebuf_ms = plan.featurebuf_ms;
+  frame.queue_ms = plan.queue_ms;
+  size_t budget = plan.order.size();
+  if (!settings.threshold)
+    budget = std::min(budget, size_t(std::llround(double(settings.ray_fraction) * double(w) * double(h))));
+
+  auto t0 = std::chrono::steady_clock::now();
+  frame.samples = initial_samples(plan, ctx);
+  frame.rays = trace_pixels(ctx, plan.order.data(), budget, frame.samples);
+  frame.pixels_traced = budget;
+  frame.trace_ms = ms_since(t0);
+  frame.featurebuf = std::move(plan.featurebuf);
+
+  t0 = std::chrono::steady_clock::now();
+  reconstruct_fractal(frame.samples, frame.image);
+  frame.reconstruct_ms = ms_since(t0);
+  return frame;
+}
+
+FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const FeatureCache* cache,
+                     const AdaptiveSettings& settings, bool background_last) {
+  FramePlan plan;
+  const int w = ctx.width, h = ctx.height;
   // Feature lines and the feature buffer, from one depth buffer at the buffer's resolution.
   auto t0 = std::chrono::steady_clock::now();
   const int scale = settings.featurebuf.scale;
@@ -80,48 +106,44 @@ AdaptiveFrame render_adaptive(const TraceContext& ctx, const Camera& camera, con
     view_lines(*cache, camera.eye, types, scratch, lines);
     visible = visible_lines(depth, camera, lines, types, ctx.scene.bounds().radius());
   }
-  frame.visible_segments = visible.segments.size();
-  frame.features_ms = ms_since(t0);
+  plan.visible_segments = visible.segments.size();
+  plan.features_ms = ms_since(t0);
   t0 = std::chrono::steady_clock::now();
-  frame.featurebuf = build_feature_buffer(depth, camera, visible, settings.features, w, h, settings.featurebuf);
-  const std::vector<float> p_feat = frame.featurebuf.frame_p_feat();
-  frame.featurebuf_ms = ms_since(t0);
+  plan.featurebuf = build_feature_buffer(depth, camera, visible, settings.features, w, h, settings.featurebuf);
+  plan.p_feat = plan.featurebuf.frame_p_feat();
+  plan.featurebuf_ms = ms_since(t0);
 
-  // Priorities: the budget mode takes the front of the bucketed queue, the threshold mode
-  // every ray above zero.
+  // Priorities: the budget mode orders the bucketed queue, the threshold mode keeps every
+  // ray above zero.
   t0 = std::chrono::steady_clock::now();
   const FractalPattern pattern = make_fractal_pattern(w, h);
   RayQueueInput in;
   in.width = w;
   in.height = h;
-  in.p_feat = p_feat.data();
+  in.p_feat = plan.p_feat.data();
   in.level = pattern.level.data();
   in.map = settings.alpha;
   in.seed = settings.seed;
-  std::vector<uint32_t> selected;
+  in.background_last = background_last;
   if (settings.threshold) {
     in.map.a00 = -*settings.threshold;
-    selected = threshold_selection(in);
+    plan.order = threshold_selection(in);
   } else {
-    const RayQueue queue = build_ray_queue(in);
-    const size_t budget = std::min(queue.pixels.size(), size_t(std::llround(double(settings.ray_fraction) * w * h)));
-    selected.assign(queue.pixels.begin(), queue.pixels.begin() + ptrdiff_t(budget));
+    RayQueue queue = build_ray_queue(in);
+    plan.order = std::move(queue.pixels);
+    plan.bucket_begin = std::move(queue.bucket_begin);
   }
-  frame.queue_ms = ms_since(t0);
+  plan.queue_ms = ms_since(t0);
+  return plan;
+}
 
-  t0 = std::chrono::steady_clock::now();
-  frame.samples = SampleSet(w, h);
+SampleSet initial_samples(const FramePlan& plan, const TraceContext& ctx) {
+  SampleSet samples(ctx.width, ctx.height);
   const float* bg = &ctx.shading.background.x;
-  for (size_t i = 0; i < p_feat.size(); ++i)
-    if (p_feat[i] < 0.0f) frame.samples.set(int(i % size_t(w)), int(i / size_t(w)), bg, SampleState::Background);
-  frame.rays = trace_pixels(ctx, selected.data(), selected.size(), frame.samples);
-  frame.pixels_traced = selected.size();
-  frame.trace_ms = ms_since(t0);
-
-  t0 = std::chrono::steady_clock::now();
-  reconstruct_fractal(frame.samples, frame.image);
-  frame.reconstruct_ms = ms_since(t0);
-  return frame;
+  const size_t w = size_t(ctx.width);
+  for (size_t i = 0; i < plan.p_feat.size(); ++i)
+    if (plan.p_feat[i] < 0.0f) samples.set(int(i % w), int(i / w), bg, SampleState::Background);
+  return samples;
 }
 
 ImageRGB8 traced_mask_image(const SampleSet& samples) {

@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "featurebuf/feature_buffer.h"
 #include "features/view_independent.h"
@@ -42,6 +43,21 @@ struct AdaptiveFrame {
   size_t visible_segments = 0;
   double features_ms = 0, featurebuf_ms = 0, queue_ms = 0, trace_ms = 0, reconstruct_ms = 0;
 };
+
+// The part of an adaptive frame before tracing: lines, feature buffer, ray order.
+struct FramePlan {
+  FeatureBuffer featurebuf;
+  std::vector<float> p_feat;      // per frame pixel; -1: background
+  std::vector<uint32_t> order;    // pixels to trace, in order (the queue, or the threshold set)
+  std::vector<uint32_t> bucket_begin;  // the queue's buckets (empty in threshold mode)
+  size_t visible_segments = 0;
+  double features_ms = 0, featurebuf_ms = 0, queue_ms = 0;
+};
+// For Adaptive and Pattern. `background_last` queues background pixels at the very end.
+FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const FeatureCache* cache,
+                     const AdaptiveSettings& settings, bool background_last = false);
+// The sample set before tracing: background pixels known, everything else missing.
+SampleSet initial_samples(const FramePlan& plan, const TraceContext& ctx);
 
 // `cache` may be null for modes that need no lines (Full, Pattern, Subsample).
 AdaptiveFrame render_adaptive(const TraceContext& ctx, const Camera& camera, const FeatureCache* cache,

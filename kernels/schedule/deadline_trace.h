@@ -1,0 +1,33 @@
+#pragma once
+// Tracing under a hard budget (paper §5): every worker claims small chunks from the front
+// of the ray queue and stops claiming once the clock passes `stop_ns`, so the overshoot is
+// bounded by one chunk per worker. The claim is one atomic add on a shared cursor, not work
+// stealing: it keeps the strict priority order the queue encodes, which stealing (each
+// worker popping its own range from the back) would break.
+#include <cstddef>
+#include <cstdint>
+
+#include "reconstruct/sample_set.h"
+#include "schedule/frame_clock.h"
+#include "trace/trace_context.h"
+
+namespace hardline {
+
+struct DeadlineTraceOptions {
+  size_t chunk = 256;  // rays per claim; 256 rays of the SciVis look are ~0.1-0.3 ms on a core
+  int workers = 0;     // 0: one per TBB thread of the current arena
+};
+
+struct DeadlineTraceResult {
+  size_t end = 0;          // queue position reached: [begin, end) is traced
+  size_t chunks = 0;
+  RayCounters rays;
+  int64_t stopped_ns = 0;  // clock when the last worker finished
+};
+
+// Traces pixels[begin, count) in order until the clock passes `stop_ns` or the queue ends.
+DeadlineTraceResult trace_until(const TraceContext& ctx, const uint32_t* pixels, size_t begin, size_t count,
+                                SampleSet& samples, const Clock& clock, int64_t stop_ns,
+                                const DeadlineTraceOptions& options = {});
+
+}  // namespace hardline

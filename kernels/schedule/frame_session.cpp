@@ -1,0 +1,209 @@
+#include "schedule/frame_session.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include "reconstruct/subsample.h"
+#include "trace/render_full.h"
+
+namespace hardline {
+
+struct FrameSession::Progressive {
+  FrameRequest request;  // the view this state belongs to
+  FramePlan plan;
+  SampleSet samples;
+  size_t cursor = 0;
+  ImageRGBf image;
+};
+
+namespace {
+
+bool same_camera(const Camera& a, const Camera& b) {
+  return a.eye == b.eye && a.target == b.target && a.up == b.up && a.vfov_deg == b.vfov_deg;
+}
+
+bool same_settings(const AdaptiveSettings& a, const AdaptiveSettings& b) {
+  const PriorityMap &x = a.alpha, &y = b.alpha;
+  return x.a00 == y.a00 && x.a10 == y.a10 && x.a01 == y.a01 && x.a11 == y.a11 && x.a20 == y.a20 && x.a02 == y.a02 &&
+         a.features.p == b.features.p && a.featurebuf.scale == b.featurebuf.scale &&
+         a.featurebuf.falloff_px == b.featurebuf.falloff_px &&
+         a.featurebuf.coverage_dilation == b.featurebuf.coverage_dilation && a.seed == b.seed &&
+         a.threshold == b.threshold;
+}
+
+// Continue the previous frame's queue only for exactly the same view of the same frame.
+bool same_view(const FrameRequest& a, const FrameRequest& b) {
+  return same_camera(a.camera, b.camera) && a.width == b.width && a.height == b.height && a.mode == b.mode &&
+         a.control == b.control && same_settings(a.settings, b.settings);
+}
+
+void validate(const FrameRequest& r) {
+  if (r.width < 1 || r.height < 1 || r.width > 16384 || r.height > 16384)
+    throw std::invalid_argument("frame size must be between 1x1 and 16384x16384, got " + std::to_string(r.width) +
+                                "x" + std::to_string(r.height));
+  if (!std::isfinite(r.deadline_ms) || r.deadline_ms <= 0.0 || r.deadline_ms > 600'000.0)
+    throw std::invalid_argument("deadline must be a positive number of milliseconds (at most 600000)");
+  if (r.encoding == ImageFormat::Exr) throw std::invalid_argument("frames stream as JPEG or PNG, not EXR");
+}
+
+}  // namespace
+
+FrameSession::FrameSession(std::shared_ptr<const Scene> scene, std::shared_ptr<const FeatureCache> cache,
+                           ShadingSettings shading, Clock clock, SessionOptions options)
+    : scene_(std::move(scene)), cache_(std::move(cache)), shading_(shading), clock_(std::move(clock)),
+      options_(options), reserve_(options.initial_reserve_ns, options.reserve_margin) {
+  if (!scene_) throw std::invalid_argument("frame session: no scene");
+}
+
+const ImageRGBf* FrameSession::progressive_image() const { return state_ ? &state_->image : nullptr; }
+
+void FrameSession::calibrate(int width, int height, ImageFormat encoding) {
+  SampleSet empty(width, height);
+  ImageRGBf image;
+  const int64_t t0 = clock_();
+  reconstruct_fractal(empty, image);
+  const ImageRGB8 shown = display_.to_display(image);
+  if (encoding == ImageFormat::Png) encode_png(shown); else encode_jpeg(shown, 85);
+  reserve_ = PostTraceReserve(clock_() - t0, options_.reserve_margin);
+}
+
+RenderedFrame FrameSession::finish(const FrameRequest& request, const ImageRGBf& image, FrameStats st,
+                                   int64_t due_ns, int64_t post_start_ns) {
+  RenderedFrame out;
+  int64_t t = clock_();
+  out.display = display_.to_display(image);
+  st.display_ms = ns_to_ms(clock_() - t);
+  t = clock_();
+  out.encoding = request.encoding;
+  out.bytes = request.encoding == ImageFormat::Png ? encode_png(out.display)
+                                                   : encode_jpeg(out.display, request.jpeg_quality);
+  st.encode_ms = ns_to_ms(clock_() - t);
+  const int64_t done = clock_();
+  reserve_.record(done - post_start_ns);
+  st.frame_ms = ns_to_ms(done - request.arrival_ns);
+  st.missed = done > due_ns;
+  st.overshoot_ms = std::max(0.0, ns_to_ms(done - due_ns));
+  out.stats = st;
+  return out;
+}
+
+RenderedFrame FrameSession::render(const FrameRequest& req) {
+  validate(req);
+  const int64_t due = req.arrival_ns + ms_to_ns(req.deadline_ms);
+  const TraceContext ctx(*scene_, req.camera, shading_, req.width, req.height);
+  const double frame_pixels = double(req.width) * double(req.height);
+  FrameStats st;
+  st.deadline_ms = req.deadline_ms;
+
+  if (req.mode == SamplingMode::Full) {  // full quality on request: no deadline cut
+    state_.reset();
+    ImageRGBf image;
+    const int64_t t0 = clock_();
+    st.rays = render_full(ctx, image);
+    st.trace_ms = ns_to_ms(clock_() - t0);
+    st.pixels_traced = st.rays_this_frame = size_t(frame_pixels);
+    st.traced_fraction = 1.0;
+    st.converged = true;
+    return finish(req, image, st, due, clock_());
+  }
+
+  if (req.mode == SamplingMode::Subsample) {  // the paper's baseline: the largest k that fits
+    state_.reset();
+    const int64_t t_start = clock_();
+    if (subsample_ns_per_pixel_ <= 0.0) {  // probe at 1/8 resolution once
+      const int pw = std::max(1, req.width / 8), ph = std::max(1, req.height / 8);
+      ImageRGBf probe;
+      const int64_t t0 = clock_();
+      render_full(TraceContext(*scene_, req.camera, shading_, pw, ph), probe);
+      subsample_ns_per_pixel_ = double(clock_() - t0) / (double(pw) * double(ph));
+    }
+    const double budget_ns = double(due - clock_() - reserve_.reserve_ns());
+    int k = 1;
+    while (k < 64 && double(req.width / k) * double(req.height / k) * subsample_ns_per_pixel_ > budget_ns) ++k;
+    const int lw = std::max(1, req.width / k), lh = std::max(1, req.height / k);
+    ImageRGBf small;
+    const int64_t t0 = clock_();
+    st.rays = render_full(TraceContext(*scene_, req.camera, shading_, lw, lh), small);
+    const int64_t traced = clock_() - t0;
+    subsample_ns_per_pixel_ = 0.5 * subsample_ns_per_pixel_ + 0.5 * double(traced) / (double(lw) * double(lh));
+    st.trace_ms = ns_to_ms(traced);
+    st.budget_ms = budget_ns / 1e6;
+    st.subsample_factor = k;
+    st.pixels_traced = st.rays_this_frame = size_t(lw) * size_t(lh);
+    st.traced_fraction = double(st.pixels_traced) / frame_pixels;
+    st.plan_ms = ns_to_ms(t0 - t_start);
+    const int64_t post = clock_();
+    const ImageRGBf image = upscale_bilinear(small, req.width, req.height);
+    st.reconstruct_ms = ns_to_ms(clock_() - post);
+    return finish(req, image, st, due, post);
+  }
+
+  // Adaptive / Pattern: plan once per view, then trace until the budget, frame after frame.
+  const bool refined = state_ && same_view(state_->request, req);
+  const int64_t t_plan = clock_();
+  const bool reactive = req.control == ControlMode::Reactive;
+  if (!refined || reactive) {
+    auto p = std::make_shared<Progressive>();
+    p->request = req;
+    AdaptiveSettings settings = req.settings;
+    settings.mode = req.mode;
+    if (reactive) {
+      if (!reactive_a00_) reactive_a00_ = req.settings.alpha.a00;
+      settings.threshold = -*reactive_a00_;
+    }
+    p->plan = plan_frame(ctx, req.camera, cache_.get(), settings, !reactive);
+    if (refined) {  // reactive, still view: keep every sample, trace only what the new threshold adds
+      p->samples = std::move(state_->samples);
+      p->image = std::move(state_->image);
+      std::erase_if(p->plan.order, [&](uint32_t px) { return p->samples.state[px] == SampleState::Traced; });
+      p->plan.bucket_begin.clear();
+    } else {
+      p->samples = initial_samples(p->plan, ctx);
+    }
+    state_ = std::move(p);
+  }
+  Progressive& s = *state_;
+  st.refined = refined;
+  st.plan_ms = ns_to_ms(clock_() - t_plan);
+
+  const int64_t stop = due - reserve_.reserve_ns();
+  st.budget_ms = std::max(0.0, ns_to_ms(stop - clock_()));
+  const size_t before = s.cursor;
+  const int64_t t_trace = clock_();
+  const DeadlineTraceResult traced =
+      trace_until(ctx, s.plan.order.data(), s.cursor, s.plan.order.size(), s.samples, clock_, stop, options_.trace);
+  s.cursor = traced.end;
+  st.rays = traced.rays;
+  st.trace_ms = ns_to_ms(traced.stopped_ns - t_trace);
+  st.rays_this_frame = s.cursor - before;
+  st.pixels_traced = size_t(std::count(s.samples.state.begin(), s.samples.state.end(), SampleState::Traced));
+  st.traced_fraction = double(st.pixels_traced) / frame_pixels;
+  const bool queue_done = s.cursor == s.plan.order.size();
+  st.converged = st.pixels_traced == size_t(frame_pixels);
+  if (!s.plan.bucket_begin.empty()) {
+    int b = 0;
+    while (b + 1 < int(s.plan.bucket_begin.size()) && s.plan.bucket_begin[size_t(b) + 1] <= s.cursor) ++b;
+    st.buckets_done = b;
+  }
+
+  const int64_t post = clock_();
+  reconstruct_fractal(s.samples, s.image);
+  st.reconstruct_ms = ns_to_ms(clock_() - post);
+  RenderedFrame out = finish(req, s.image, st, due, post);
+
+  if (req.control == ControlMode::Reactive) {  // paper §5: fewer rays when late, more with headroom
+    float lo, hi;
+    req.settings.alpha.range(lo, hi);
+    const float step = options_.reactive_step;
+    float a00 = *reactive_a00_;
+    if (out.stats.frame_ms > 0.9 * req.deadline_ms || !queue_done) a00 -= step;
+    else if (out.stats.frame_ms < 0.6 * req.deadline_ms) a00 += step;
+    reactive_a00_ = std::clamp(a00, -hi - 1.0f, -lo + 1.0f);
+    out.stats.reactive_a00 = *reactive_a00_;
+  }
+  return out;
+}
+
+}  // namespace hardline

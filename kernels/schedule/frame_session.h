@@ -1,0 +1,105 @@
+#pragma once
+// One viewer's stream of frames under a hard deadline (paper §5, DESIGN.md "Deadline
+// accounting"). A frame is due at arrival + deadline; tracing gets what is left after the
+// time already spent (lines, feature buffer, queue) and a calibrated reserve for what comes
+// after it (reconstruction, display, encoding). While camera, size and settings stay the
+// same, the next frame continues the queue where it stopped and keeps every sample: the
+// image converges to the full render, and the session reports when it has.
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "color/display_transform.h"
+#include "image/encode.h"
+#include "schedule/adaptive_frame.h"
+#include "schedule/deadline_trace.h"
+#include "schedule/frame_clock.h"
+#include "schedule/post_trace_reserve.h"
+
+namespace hardline {
+
+enum class ControlMode {
+  HardDeadline,  // the bucketed queue, cut by the clock
+  Reactive,      // threshold mode, a00 nudged from the previous frame's time (coherent sequences)
+};
+
+struct FrameRequest {
+  Camera camera;
+  int width = 1024, height = 768;
+  double deadline_ms = 33.3;
+  int64_t arrival_ns = 0;  // on the session's clock
+  SamplingMode mode = SamplingMode::Adaptive;  // Adaptive, Pattern or Subsample
+  ControlMode control = ControlMode::HardDeadline;
+  AdaptiveSettings settings;  // priorities, features, seed (mode and ray_fraction unused)
+  ImageFormat encoding = ImageFormat::Jpeg;
+  int jpeg_quality = 85;
+};
+
+struct FrameStats {
+  double deadline_ms = 0, budget_ms = 0;  // budget: the trace window this frame got
+  double frame_ms = 0;                    // arrival to encoded bytes
+  bool missed = false;                    // done after arrival + deadline
+  double overshoot_ms = 0;                // max(0, done - due)
+  double plan_ms = 0, trace_ms = 0, reconstruct_ms = 0, display_ms = 0, encode_ms = 0;
+  size_t pixels_traced = 0;               // in total so far (progressive frames accumulate)
+  size_t rays_this_frame = 0;             // primary rays traced by this frame
+  double traced_fraction = 0;             // pixels_traced / frame pixels
+  int buckets_done = 0;
+  bool refined = false;                   // continued the previous frame's queue
+  bool converged = false;                 // the queue is exhausted: the frame is the full render
+  float reactive_a00 = 0;
+  int subsample_factor = 0;               // Subsample mode
+  RayCounters rays;
+};
+
+struct RenderedFrame {
+  std::vector<uint8_t> bytes;  // encoded image
+  ImageFormat encoding = ImageFormat::Jpeg;
+  ImageRGB8 display;           // what was encoded (for tests and for --save-frames)
+  FrameStats stats;
+};
+
+struct SessionOptions {
+  DeadlineTraceOptions trace;
+  int64_t initial_reserve_ns = 8'000'000;  // until frames measure it
+  double reserve_margin = 1.25;
+  float reactive_step = 0.05f;
+};
+
+class FrameSession {
+ public:
+  FrameSession(std::shared_ptr<const Scene> scene, std::shared_ptr<const FeatureCache> cache, ShadingSettings shading,
+               Clock clock = steady_clock_source(), SessionOptions options = {});
+
+  RenderedFrame render(const FrameRequest& request);
+
+  // Measures reconstruction + display + encoding of a frame of this size once, so the
+  // first deadline frame already has a realistic reserve.
+  void calibrate(int width, int height, ImageFormat encoding);
+  int64_t reserve_ns() const { return reserve_.reserve_ns(); }
+  // Forget the progressive state (scene or settings changed outside the request).
+  void reset() { state_.reset(); }
+  // The scene-linear image of the last adaptive frame (null before one, or after Full and
+  // Subsample frames).
+  const ImageRGBf* progressive_image() const;
+  float reactive_a00() const { return reactive_a00_.value_or(0.0f); }
+
+ private:
+  struct Progressive;  // the queue, samples and cursor of the current still view
+  RenderedFrame finish(const FrameRequest& request, const ImageRGBf& image, FrameStats stats, int64_t due_ns,
+                       int64_t post_start_ns);
+
+  std::shared_ptr<const Scene> scene_;
+  std::shared_ptr<const FeatureCache> cache_;
+  ShadingSettings shading_;
+  Clock clock_;
+  SessionOptions options_;
+  PostTraceReserve reserve_;
+  DisplayTransform display_;
+  std::shared_ptr<Progressive> state_;
+  std::optional<float> reactive_a00_;
+  double subsample_ns_per_pixel_ = 0;  // measured cost of a full-quality pixel
+};
+
+}  // namespace hardline

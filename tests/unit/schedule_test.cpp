@@ -1,0 +1,171 @@
+// Deadline scheduling with injected clocks: nothing here measures real time.
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "reconstruct/sample_set.h"
+#include "schedule/deadline_trace.h"
+#include "schedule/frame_session.h"
+#include "schedule/post_trace_reserve.h"
+#include "scene/load_scene.h"
+#include "trace/render_full.h"
+#include "trace_scenes.h"
+
+namespace hardline {
+namespace {
+
+size_t traced_count(const SampleSet& s) {
+  return size_t(std::count(s.state.begin(), s.state.end(), SampleState::Traced));
+}
+
+struct SphereFixture : testing::Test {
+  EmbreeDevice device;
+  std::shared_ptr<const Scene> scene = Scene::build(device, test::single_sphere_scene(1.0f, 64));
+  Camera camera = orbit_camera(scene->bounds(), Orbit{20.0f, 10.0f, 2.0f});
+};
+
+TEST_F(SphereFixture, TracingStopsClaimingOnceTheBudgetIsSpent) {
+  const TraceContext ctx(*scene, camera, shading_preset(ShadingPreset::Primary), 64, 64);
+  std::vector<uint32_t> order(64 * 64);
+  for (uint32_t i = 0; i < order.size(); ++i) order[i] = (i * 2654435761u) % uint32_t(order.size());
+  std::sort(order.begin(), order.end());
+  order.erase(std::unique(order.begin(), order.end()), order.end());
+  for (int workers : {1, 2, 4}) {
+    SampleSet samples(64, 64);
+    // Time is the number of rays traced so far: one nanosecond per ray.
+    const Clock clock = [&] { return int64_t(traced_count(samples)); };
+    DeadlineTraceOptions opt;
+    opt.chunk = 32;
+    opt.workers = workers;
+    const int64_t budget = 1000;
+    const DeadlineTraceResult r = trace_until(ctx, order.data(), 0, order.size(), samples, clock, budget, opt);
+    EXPECT_GE(r.end, size_t(budget)) << "workers keep claiming until the budget is spent";
+    EXPECT_LE(r.end, size_t(budget) + size_t(workers) * opt.chunk) << "overshoot is at most one chunk per worker";
+    EXPECT_EQ(traced_count(samples), r.end);
+    // In order: exactly the front of the queue is traced.
+    for (size_t i = 0; i < order.size(); ++i)
+      EXPECT_EQ(samples.state[order[i]] == SampleState::Traced, i < r.end) << i;
+  }
+}
+
+TEST_F(SphereFixture, NoBudgetTracesNothingAndAWholeBudgetTracesAll) {
+  const TraceContext ctx(*scene, camera, shading_preset(ShadingPreset::Primary), 32, 32);
+  std::vector<uint32_t> order(32 * 32);
+  for (uint32_t i = 0; i < order.size(); ++i) order[i] = i;
+  SampleSet a(32, 32), b(32, 32);
+  const Clock late = [] { return int64_t(100); };
+  EXPECT_EQ(trace_until(ctx, order.data(), 0, order.size(), a, late, 50).end, 0u);
+  EXPECT_EQ(trace_until(ctx, order.data(), 0, order.size(), b, late, 1000).end, order.size());
+}
+
+TEST(PostTraceReserve, StartsAtTheCalibrationThenFollowsTheWorstRecentFrame) {
+  PostTraceReserve r(10'000'000, 1.5);
+  EXPECT_EQ(r.reserve_ns(), 15'000'000);
+  r.record(2'000'000);
+  r.record(4'000'000);
+  EXPECT_EQ(r.reserve_ns(), 6'000'000);
+  for (size_t i = 0; i < PostTraceReserve::kWindow; ++i) r.record(1'000'000);
+  EXPECT_EQ(r.reserve_ns(), 1'500'000);  // old outliers age out of the window
+}
+
+// A session clock that moves by `step` every time anything reads it.
+struct SteppingClock {
+  std::atomic<int64_t> t{0};
+  int64_t step;
+  explicit SteppingClock(int64_t s) : step(s) {}
+  Clock source() {
+    return [this] { return t.fetch_add(step) + step; };
+  }
+};
+
+TEST(FrameSession, StillCameraConvergesToTheFullRenderBitForBit) {
+  EmbreeDevice device;
+  auto scene = Scene::build(device, load_scene("builtin:default"));
+  ShadingSettings shading = shading_preset(ShadingPreset::SciVis);
+  shading.ao_samples = 2;
+  SteppingClock clock(200'000);  // 0.2 ms per reading
+  SessionOptions opt;
+  opt.initial_reserve_ns = 1'000'000;
+  opt.trace.chunk = 64;
+  FrameSession session(scene, nullptr, shading, clock.source(), opt);
+  FrameRequest req;
+  req.width = 48;
+  req.height = 40;
+  req.mode = SamplingMode::Pattern;  // no feature cache needed
+  req.camera = orbit_camera(scene->bounds(), Orbit{30.0f, 25.0f, 1.6f});
+  req.deadline_ms = 4.0;
+  req.encoding = ImageFormat::Png;
+  int frames = 0;
+  size_t last_traced = 0;
+  bool refined_seen = false;
+  RenderedFrame f;
+  do {
+    req.arrival_ns = clock.t.load();
+    f = session.render(req);
+    EXPECT_GE(f.stats.pixels_traced, last_traced) << "samples are kept between frames";
+    last_traced = f.stats.pixels_traced;
+    refined_seen |= f.stats.refined;
+    ++frames;
+  } while (!f.stats.converged && frames < 500);
+  ASSERT_TRUE(f.stats.converged);
+  EXPECT_GT(frames, 1) << "the budget should need several frames";
+  EXPECT_TRUE(refined_seen);
+  ImageRGBf full;
+  render_full(TraceContext(*scene, req.camera, shading, req.width, req.height), full);
+  ASSERT_NE(session.progressive_image(), nullptr);
+  EXPECT_TRUE(session.progressive_image()->rgb == full.rgb);
+  // A moved camera starts over.
+  req.camera = orbit_camera(scene->bounds(), Orbit{35.0f, 25.0f, 1.6f});
+  req.arrival_ns = clock.t.load();
+  EXPECT_FALSE(session.render(req).stats.refined);
+}
+
+TEST(FrameSession, ReactiveModeLowersA00WhenLateAndRaisesItWithHeadroom) {
+  EmbreeDevice device;
+  auto scene = Scene::build(device, test::single_sphere_scene(1.0f, 32));
+  FrameRequest req;
+  req.width = 32;
+  req.height = 32;
+  req.mode = SamplingMode::Pattern;
+  req.control = ControlMode::Reactive;
+  req.camera = orbit_camera(scene->bounds(), Orbit{0.0f, 0.0f, 2.0f});
+  req.encoding = ImageFormat::Png;
+  const float start = req.settings.alpha.a00;
+  {
+    SteppingClock slow(5'000'000);  // every reading costs 5 ms: always late
+    FrameSession session(scene, nullptr, shading_preset(ShadingPreset::Primary), slow.source());
+    req.deadline_ms = 10.0;
+    req.arrival_ns = slow.t.load();
+    session.render(req);
+    EXPECT_LT(session.reactive_a00(), start);
+  }
+  {
+    SteppingClock fast(1);  // time barely moves: plenty of headroom
+    FrameSession session(scene, nullptr, shading_preset(ShadingPreset::Primary), fast.source());
+    req.deadline_ms = 1000.0;
+    req.arrival_ns = fast.t.load();
+    session.render(req);
+    EXPECT_GT(session.reactive_a00(), start);
+  }
+}
+
+TEST(FrameSession, RejectsBadRequests) {
+  EmbreeDevice device;
+  auto scene = Scene::build(device, test::single_sphere_scene(1.0f, 16));
+  FrameSession session(scene, nullptr, shading_preset(ShadingPreset::Primary));
+  FrameRequest req;
+  req.mode = SamplingMode::Pattern;
+  req.deadline_ms = -1.0;
+  EXPECT_THROW(session.render(req), std::invalid_argument);
+  req.deadline_ms = 30.0;
+  req.width = 0;
+  EXPECT_THROW(session.render(req), std::invalid_argument);
+  req.width = 64;
+  req.camera.eye.x = NAN;
+  EXPECT_THROW(session.render(req), CameraError);
+}
+
+}  // namespace
+}  // namespace hardline
