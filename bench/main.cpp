@@ -48,6 +48,7 @@ int main(int argc, char** argv) {
     if (which == "trace") return hardline::bench::trace_bench(argc, argv);
     if (which == "lines") return hardline::bench::lines_bench(argc, argv);
     if (which == "reconstruct") return hardline::bench::reconstruct_bench(argc, argv);
+    if (which == "deadline") return hardline::bench::deadline_bench(argc, argv);
     std::fprintf(stderr, "hardline-bench: unknown benchmark '%s'\n%s", which.c_str(), usage);
     return 2;
   } catch (const std::exception& e) {

@@ -48,3 +48,6 @@ target_sources(hardline_kernels PRIVATE
   schedule/deadline_trace.cpp
   schedule/frame_session.cpp
 )
+target_sources(hardline_kernels PRIVATE
+  schedule/frame_scheduler.cpp
+)

@@ -169,3 +169,67 @@ TEST(FrameSession, RejectsBadRequests) {
 
 }  // namespace
 }  // namespace hardline
+
+#include "schedule/frame_scheduler.h"
+
+namespace hardline {
+namespace {
+
+TEST(AdmissionControl, RefusesASessionBeyondCapacityAndAdmitsItWhenCapacityFrees) {
+  CostModel model;
+  model.fixed_ns_per_pixel = 10.0;
+  model.ns_per_ray = 100.0;
+  model.utilization = 0.8;
+  AdmissionControl ac(model);
+  SessionDemand d;  // 1024x768 at 30 fps: 786432 * (10 + 0.02 * 100) ns = 9.4 ms a frame, 28% of the machine
+  d.min_ray_fraction = 0.02;
+  EXPECT_TRUE(ac.admit(1, d).admitted);
+  EXPECT_TRUE(ac.admit(2, d).admitted);
+  const AdmissionDecision third = ac.admit(3, d);
+  EXPECT_FALSE(third.admitted);
+  EXPECT_NE(third.reason.find("capacity"), std::string::npos) << third.reason;
+  EXPECT_NEAR(ac.load(), 2 * 30 * 9.437184e-3, 1e-6);
+  ac.release(1);
+  EXPECT_TRUE(ac.admit(3, d).admitted);
+  SessionDemand huge = d;
+  huge.deadline_ms = 5.0;  // a single frame cannot fit
+  const AdmissionDecision no = ac.admit(4, huge);
+  EXPECT_FALSE(no.admitted);
+  EXPECT_NE(no.reason.find("deadline"), std::string::npos) << no.reason;
+  SessionDemand bad = d;
+  bad.fps = NAN;
+  EXPECT_FALSE(ac.admit(5, bad).admitted);
+}
+
+TEST(FrameScheduler, RunsQueuedFramesEarliestDueFirst) {
+  FrameScheduler s;
+  std::promise<void> gate;
+  std::shared_future<void> open = gate.get_future().share();
+  std::vector<int> order;
+  std::mutex m;
+  auto first = s.submit(0, [open] { open.wait(); });  // holds the worker while we queue
+  while (s.pending() != 0) std::this_thread::yield();
+  std::vector<std::future<void>> done;
+  for (auto [due, id] : {std::pair{300, 3}, std::pair{100, 1}, std::pair{200, 2}, std::pair{100, 4}})
+    done.push_back(s.submit(due, [&, id = id] {
+      std::lock_guard<std::mutex> lock(m);
+      order.push_back(id);
+    }));
+  gate.set_value();
+  first.get();
+  for (auto& f : done) f.get();
+  EXPECT_EQ(order, (std::vector<int>{1, 4, 2, 3}));  // by due time, FIFO among equals
+}
+
+TEST(FrameScheduler, AJobThatThrowsFailsOnlyItsOwnFuture) {
+  FrameScheduler s;
+  auto bad = s.submit(1, [] { throw std::runtime_error("boom"); });
+  auto good = s.submit(2, [] {});
+  EXPECT_THROW(bad.get(), std::runtime_error);
+  EXPECT_NO_THROW(good.get());
+  s.stop();
+  EXPECT_THROW(s.submit(3, [] {}), std::runtime_error);
+}
+
+}  // namespace
+}  // namespace hardline

@@ -1,0 +1,184 @@
+// hardline-bench deadline: an orbit camera path rendered as streaming frames under a hard
+// deadline, by one or several sessions sharing the machine through the EDF scheduler after
+// admission control. Every frame is timed from its request to its encoded bytes.
+#include <cstdio>
+#include <filesystem>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+#include <tbb/global_control.h>
+#include <tbb/info.h>
+
+#include "bench_common.h"
+#include "image/encode.h"
+#include "scene/load_scene.h"
+#include "schedule/frame_scheduler.h"
+#include "trace/render_full.h"
+
+namespace hardline::bench {
+
+namespace {
+
+struct FrameRecord {
+  double frame_ms, overshoot_ms, traced_fraction;
+  bool within_1ms;
+};
+
+nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline_ms) {
+  std::vector<double> ms, over, frac;
+  size_t ok = 0;
+  for (const FrameRecord& f : frames) {
+    ms.push_back(f.frame_ms);
+    over.push_back(f.overshoot_ms);
+    frac.push_back(f.traced_fraction);
+    ok += f.within_1ms ? 1 : 0;
+  }
+  double mean = 0.0, lo = frames.empty() ? 0.0 : 1.0;
+  for (double v : frac) {
+    mean += v;
+    lo = std::min(lo, v);
+  }
+  nlohmann::json j;
+  j["frames"] = frames.size();
+  j["within_deadline_1ms"] = frames.empty() ? 0.0 : double(ok) / double(frames.size());
+  j["frame_ms"] = {{"p50", percentile(ms, 0.5)}, {"p99", percentile(ms, 0.99)}, {"max", percentile(ms, 1.0)}};
+  j["overshoot_ms"] = {{"p99", percentile(over, 0.99)}, {"max", percentile(over, 1.0)}};
+  j["traced_fraction"] = {{"mean", frames.empty() ? 0.0 : mean / double(frames.size())}, {"min", lo}};
+  (void)deadline_ms;
+  return j;
+}
+
+}  // namespace
+
+int deadline_bench(int argc, char** argv) {
+  const BenchArgs args(argc, argv, 2,
+                       {"scene", "width", "height", "deadline-ms", "frames", "sessions", "mode", "save-frames",
+                        "threads", "fps", "ao-samples", "save-every"});
+  const std::string source = args.get("scene", "builtin:default");
+  const int width = args.get_int("width", 1024), height = args.get_int("height", 768);
+  const double deadline_ms = std::stod(args.get("deadline-ms", "33.3"));
+  const double fps = std::stod(args.get("fps", std::to_string(1000.0 / deadline_ms)));
+  const int frames = args.get_int("frames", 120), sessions = args.get_int("sessions", 1);
+  const SamplingMode mode = parse_sampling_mode(args.get("mode", "adaptive"));
+  if (mode != SamplingMode::Adaptive && mode != SamplingMode::Subsample && mode != SamplingMode::Pattern)
+    throw std::invalid_argument("--mode must be adaptive, pattern or subsample");
+  const int threads = args.get_int("threads", 0);
+  std::unique_ptr<tbb::global_control> limit;
+  if (threads > 0)
+    limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, size_t(threads));
+
+  EmbreeDevice device;
+  std::shared_ptr<const Scene> scene = Scene::build(device, load_scene(source));
+  std::shared_ptr<const FeatureCache> cache;
+  if (mode == SamplingMode::Adaptive) cache = std::make_shared<FeatureCache>(build_feature_cache(scene->data()));
+  ShadingSettings shading = shading_preset(ShadingPreset::SciVis);
+  shading.ao_samples = args.get_int("ao-samples", shading.ao_samples);
+
+  // Calibrate the cost model on this machine with one unhurried frame.
+  CostModel model;
+  {
+    FrameSession probe(scene, cache, shading);
+    probe.calibrate(width, height, ImageFormat::Jpeg);
+    FrameRequest req;
+    req.width = width;
+    req.height = height;
+    req.mode = mode == SamplingMode::Subsample ? SamplingMode::Pattern : mode;
+    req.camera = orbit_camera(scene->bounds(), Orbit{0.0f, 20.0f, 2.5f});
+    req.deadline_ms = 1000.0;
+    req.arrival_ns = steady_now_ns();
+    probe.render(req);  // cold: first-touch allocations, caches
+    req.camera = orbit_camera(scene->bounds(), Orbit{5.0f, 20.0f, 2.5f});  // a new view, planned again
+    req.arrival_ns = steady_now_ns();
+    const FrameStats st = probe.render(req).stats;
+    const double pixels = double(width) * double(height);
+    model.fixed_ns_per_pixel = (st.plan_ms + st.reconstruct_ms + st.display_ms + st.encode_ms) * 1e6 / pixels;
+    model.ns_per_ray = st.rays_this_frame ? st.trace_ms * 1e6 / double(st.rays_this_frame) : model.ns_per_ray;
+  }
+  AdmissionControl admission(model);
+  FrameScheduler scheduler;
+
+  SessionDemand demand;
+  demand.width = width;
+  demand.height = height;
+  demand.fps = fps;
+  demand.deadline_ms = deadline_ms;
+  std::vector<uint64_t> admitted;
+  nlohmann::json refusals = nlohmann::json::array();
+  for (int s = 0; s < sessions; ++s) {
+    const AdmissionDecision d = admission.admit(uint64_t(s), demand);
+    if (d.admitted) admitted.push_back(uint64_t(s));
+    else refusals.push_back({{"session", s}, {"reason", d.reason}});
+  }
+
+  const std::string save_dir = args.get("save-frames", "");
+  const int save_every = std::max(1, args.get_int("save-every", 10));
+  if (!save_dir.empty()) std::filesystem::create_directories(save_dir);
+  std::vector<std::vector<FrameRecord>> records(admitted.size());
+  std::vector<std::thread> viewers;
+  const int64_t start = steady_now_ns() + 20 * kNsPerMs;
+  for (size_t v = 0; v < admitted.size(); ++v)
+    viewers.emplace_back([&, v] {
+      FrameSession session(scene, cache, shading);
+      session.calibrate(width, height, ImageFormat::Jpeg);
+      const int64_t period = int64_t(1e9 / fps);
+      for (int i = 0; i < frames; ++i) {
+        const int64_t at = start + int64_t(i) * period + int64_t(v) * period / int64_t(admitted.size());
+        while (steady_now_ns() < at) std::this_thread::sleep_for(std::chrono::microseconds(200));
+        FrameRequest req;
+        req.width = width;
+        req.height = height;
+        req.mode = mode;
+        req.deadline_ms = deadline_ms;
+        req.camera = orbit_camera(scene->bounds(), Orbit{float(v) * 90.0f + 360.0f * float(i) / float(frames), 20.0f, 2.5f});
+        req.arrival_ns = steady_now_ns();
+        const RenderedFrame f = scheduler.submit_frame(session, req).get();
+        records[v].push_back({f.stats.frame_ms, f.stats.overshoot_ms, f.stats.traced_fraction,
+                              f.stats.frame_ms <= deadline_ms + 1.0});
+        if (!save_dir.empty() && i % save_every == 0) {
+          char name[64];
+          std::snprintf(name, sizeof name, "/s%zu_f%04d.jpg", v, i);
+          write_file(save_dir + name, f.bytes);
+        }
+      }
+    });
+  for (auto& t : viewers) t.join();
+
+  // References for bench/quality, rendered after the timed run so they disturb nothing.
+  if (!save_dir.empty()) {
+    DisplayTransform display;
+    for (size_t v = 0; v < admitted.size(); ++v)
+      for (int i = 0; i < frames; i += save_every) {
+        const Camera cam = orbit_camera(scene->bounds(), Orbit{float(v) * 90.0f + 360.0f * float(i) / float(frames), 20.0f, 2.5f});
+        ImageRGBf full;
+        render_full(TraceContext(*scene, cam, shading, width, height), full);
+        char name[64];
+        std::snprintf(name, sizeof name, "/s%zu_f%04d_full.png", v, i);
+        write_image(save_dir + name, display.to_display(full));
+      }
+  }
+
+  std::vector<FrameRecord> all;
+  nlohmann::json per_session = nlohmann::json::array();
+  for (size_t v = 0; v < records.size(); ++v) {
+    per_session.push_back(summarize(records[v], deadline_ms));
+    all.insert(all.end(), records[v].begin(), records[v].end());
+  }
+  nlohmann::json out = summarize(all, deadline_ms);
+  out["benchmark"] = "deadline";
+  out["scene"] = source;
+  out["mode"] = to_string(mode);
+  out["width"] = width;
+  out["height"] = height;
+  out["deadline_ms"] = deadline_ms;
+  out["fps"] = fps;
+  out["threads"] = threads > 0 ? threads : tbb::info::default_concurrency();
+  out["sessions_requested"] = sessions;
+  out["sessions_admitted"] = admitted.size();
+  out["refused"] = refusals;
+  out["cost_model"] = {{"fixed_ns_per_pixel", model.fixed_ns_per_pixel}, {"ns_per_ray", model.ns_per_ray}};
+  out["per_session"] = per_session;
+  std::printf("%s\n", out.dump(2).c_str());
+  return 0;
+}
+
+}  // namespace hardline::bench
