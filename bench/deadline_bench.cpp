@@ -22,6 +22,8 @@ namespace {
 struct FrameRecord {
   double frame_ms, overshoot_ms, traced_fraction;
   bool within_1ms;
+  double plan_ms, trace_ms, reconstruct_ms, display_ms, encode_ms;
+  double depth_ms, lines_ms, visibility_ms, featurebuf_ms, queue_ms, samples_ms;
 };
 
 nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline_ms) {
@@ -44,7 +46,26 @@ nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline
   j["frame_ms"] = {{"p50", percentile(ms, 0.5)}, {"p99", percentile(ms, 0.99)}, {"max", percentile(ms, 1.0)}};
   j["overshoot_ms"] = {{"p99", percentile(over, 0.99)}, {"max", percentile(over, 1.0)}};
   j["traced_fraction"] = {{"mean", frames.empty() ? 0.0 : mean / double(frames.size())}, {"min", lo}};
-  (void)deadline_ms;
+  // The fixed per-frame costs as a share of the deadline (DESIGN.md "Measures that matter").
+  auto median_of = [&](double FrameRecord::*field) {
+    std::vector<double> v;
+    for (const FrameRecord& f : frames) v.push_back(f.*field);
+    return percentile(v, 0.5);
+  };
+  j["stage_ms_p50"] = {{"plan", median_of(&FrameRecord::plan_ms)},
+                       {"plan.depth", median_of(&FrameRecord::depth_ms)},
+                       {"plan.lines", median_of(&FrameRecord::lines_ms)},
+                       {"plan.visibility", median_of(&FrameRecord::visibility_ms)},
+                       {"plan.featurebuf", median_of(&FrameRecord::featurebuf_ms)},
+                       {"plan.queue", median_of(&FrameRecord::queue_ms)},
+                       {"plan.samples", median_of(&FrameRecord::samples_ms)},
+                       {"trace", median_of(&FrameRecord::trace_ms)},
+                       {"reconstruct", median_of(&FrameRecord::reconstruct_ms)},
+                       {"display", median_of(&FrameRecord::display_ms)},
+                       {"encode", median_of(&FrameRecord::encode_ms)}};
+  const double fixed = median_of(&FrameRecord::plan_ms) + median_of(&FrameRecord::reconstruct_ms) +
+                       median_of(&FrameRecord::display_ms) + median_of(&FrameRecord::encode_ms);
+  j["fixed_share_of_deadline"] = fixed / deadline_ms;
   return j;
 }
 
@@ -133,7 +154,10 @@ int deadline_bench(int argc, char** argv) {
         req.arrival_ns = steady_now_ns();
         const RenderedFrame f = scheduler.submit_frame(session, req).get();
         records[v].push_back({f.stats.frame_ms, f.stats.overshoot_ms, f.stats.traced_fraction,
-                              f.stats.frame_ms <= deadline_ms + 1.0});
+                              f.stats.frame_ms <= deadline_ms + 1.0, f.stats.plan_ms, f.stats.trace_ms,
+                              f.stats.reconstruct_ms, f.stats.display_ms, f.stats.encode_ms, f.stats.depth_ms,
+                              f.stats.lines_ms, f.stats.visibility_ms, f.stats.featurebuf_ms, f.stats.queue_ms,
+                              f.stats.samples_ms});
         if (!save_dir.empty() && i % save_every == 0) {
           char name[64];
           std::snprintf(name, sizeof name, "/s%zu_f%04d.jpg", v, i);

@@ -48,6 +48,8 @@ RayQueue build_ray_queue(const RayQueueInput& in) {
   in.map.range(lo, hi);
   const float scale = hi > lo ? float(in.buckets) / (hi - lo) : 0.0f;
   std::vector<uint16_t> bucket(n);
+  float p_patt[kPatternLevels];
+  for (int l = 0; l < kPatternLevels; ++l) p_patt[l] = pattern_priority(l);
   std::vector<uint32_t> count(size_t(total_buckets) + 1, 0);
   for (size_t i = 0; i < n; ++i) {
     int b;
@@ -60,7 +62,7 @@ RayQueue build_ray_queue(const RayQueueInput& in) {
     } else if (in.level[i] == 0) {
       b = 0;
     } else {
-      const float p = in.map(in.p_feat[i], pattern_priority(in.level[i]));
+      const float p = in.map(in.p_feat[i], p_patt[in.level[i]]);
       // Highest priority first: bucket 1 holds the top of the range.
       b = 1 + std::clamp(int((hi - p) * scale), 0, in.buckets - 1);
     }
@@ -72,32 +74,37 @@ RayQueue build_ray_queue(const RayQueueInput& in) {
   q.bucket_begin.assign(size_t(total_buckets) + 1, 0);
   for (int b = 0; b < total_buckets; ++b) q.bucket_begin[size_t(b) + 1] = q.bucket_begin[size_t(b)] + count[size_t(b) + 1];
   q.pixels.resize(q.bucket_begin.back());
-  // Fill in block-major order, so each bucket holds its pixels grouped by block.
+  // Fill in block-major order, so each bucket holds its pixels grouped by block, and note
+  // where each bucket's run of one block starts.
   std::vector<uint32_t> fill(q.bucket_begin.begin(), q.bucket_begin.end() - 1);
+  std::vector<std::vector<uint32_t>> runs{size_t(total_buckets)};
+  std::vector<uint32_t> last_block(size_t(total_buckets), ~0u);
+  uint32_t block = 0;
   for (int by = 0; by < in.height; by += kQueueBlock)
-    for (int bx = 0; bx < in.width; bx += kQueueBlock)
-      for (int y = by; y < std::min(by + kQueueBlock, in.height); ++y)
+    for (int bx = 0; bx < in.width; bx += kQueueBlock, ++block)
+      for (int y = by; y < std::min(by + kQueueBlock, in.height); ++y) {
+        const size_t row = size_t(y) * size_t(in.width);
         for (int x = bx; x < std::min(bx + kQueueBlock, in.width); ++x) {
-          const size_t i = size_t(y) * size_t(in.width) + size_t(x);
-          if (bucket[i] != 0xffff) q.pixels[fill[bucket[i]]++] = uint32_t(i);
+          const uint16_t b = bucket[row + size_t(x)];
+          if (b == 0xffff) continue;
+          if (last_block[b] != block) {
+            last_block[b] = block;
+            runs[b].push_back(fill[b]);
+          }
+          q.pixels[fill[b]++] = uint32_t(row + size_t(x));
         }
+      }
   // Fisher-Yates over each bucket's block runs, one stream per bucket.
-  const uint32_t blocks_x = uint32_t((in.width + kQueueBlock - 1) / kQueueBlock);
-  auto block_of = [&](uint32_t p) {
-    return (p / uint32_t(in.width) / kQueueBlock) * blocks_x + (p % uint32_t(in.width)) / kQueueBlock;
-  };
-  std::vector<uint32_t> run_start, shuffled;
+  std::vector<uint32_t> shuffled;
   for (int b = 0; b < total_buckets; ++b) {
+    std::vector<uint32_t>& run_start = runs[size_t(b)];
     const uint32_t begin = q.bucket_begin[size_t(b)], end = q.bucket_begin[size_t(b) + 1];
-    run_start.clear();
-    for (uint32_t i = begin; i < end; ++i)
-      if (i == begin || block_of(q.pixels[i]) != block_of(q.pixels[i - 1])) run_start.push_back(i);
-    const size_t runs = run_start.size();
+    const size_t n_runs = run_start.size();
     run_start.push_back(end);
-    std::vector<uint32_t> order(runs);
-    for (uint32_t r = 0; r < runs; ++r) order[r] = r;
+    std::vector<uint32_t> order(n_runs);
+    for (uint32_t r = 0; r < n_runs; ++r) order[r] = r;
     Pcg32 rng(uint64_t(in.seed) * 1000003ull + uint64_t(b));
-    for (uint32_t i = uint32_t(runs); i > 1; --i) std::swap(order[i - 1], order[rng.below(i)]);
+    for (uint32_t i = uint32_t(n_runs); i > 1; --i) std::swap(order[i - 1], order[rng.below(i)]);
     shuffled.clear();
     for (uint32_t r : order)
       shuffled.insert(shuffled.end(), q.pixels.begin() + run_start[r], q.pixels.begin() + run_start[r + 1]);

@@ -5,7 +5,6 @@
 #include <stdexcept>
 
 #include "reconstruct/subsample.h"
-#include "sampling/fractal_pattern.h"
 #include "sampling/ray_queue.h"
 #include "trace/render_full.h"
 #include "trace/trace_pixels.h"
@@ -88,7 +87,7 @@ AdaptiveFrame render_adaptive(const TraceContext& ctx, const Camera& camera, con
 }
 
 FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const FeatureCache* cache,
-                     const AdaptiveSettings& settings, bool background_last) {
+                     const AdaptiveSettings& settings, bool background_last, const FractalPattern* given) {
   FramePlan plan;
   const int w = ctx.width, h = ctx.height;
   // Feature lines and the feature buffer, from one depth buffer at the buffer's resolution.
@@ -97,14 +96,19 @@ FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const Featur
   if (scale < 1) throw std::invalid_argument("feature buffer scale must be >= 1");
   const int bw = (w + scale - 1) / scale, bh = (h + scale - 1) / scale;
   const DepthBuffer depth = cast_depth_buffer(ctx.scene, camera, bw, bh);
+  plan.depth_ms = ms_since(t0);
   FeatureLines visible;
   const FeatureTypeMask types = settings.features.enabled();
   if (settings.mode == SamplingMode::Adaptive && types != 0) {
     if (!cache) throw std::invalid_argument("adaptive mode needs the scene's feature cache");
     FeatureLines lines;
     ViewScratch scratch;
+    const auto t_lines = std::chrono::steady_clock::now();
     view_lines(*cache, camera.eye, types, scratch, lines);
+    plan.lines_ms = ms_since(t_lines);
+    const auto t_vis = std::chrono::steady_clock::now();
     visible = visible_lines(depth, camera, lines, types, ctx.scene.bounds().radius());
+    plan.visibility_ms = ms_since(t_vis);
   }
   plan.visible_segments = visible.segments.size();
   plan.features_ms = ms_since(t0);
@@ -116,7 +120,9 @@ FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const Featur
   // Priorities: the budget mode orders the bucketed queue, the threshold mode keeps every
   // ray above zero.
   t0 = std::chrono::steady_clock::now();
-  const FractalPattern pattern = make_fractal_pattern(w, h);
+  FractalPattern made;
+  if (!given || given->width != w || given->height != h) made = make_fractal_pattern(w, h);
+  const FractalPattern& pattern = given && given->width == w && given->height == h ? *given : made;
   RayQueueInput in;
   in.width = w;
   in.height = h;
@@ -138,12 +144,23 @@ FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const Featur
 }
 
 SampleSet initial_samples(const FramePlan& plan, const TraceContext& ctx) {
-  SampleSet samples(ctx.width, ctx.height);
-  const float* bg = &ctx.shading.background.x;
-  const size_t w = size_t(ctx.width);
-  for (size_t i = 0; i < plan.p_feat.size(); ++i)
-    if (plan.p_feat[i] < 0.0f) samples.set(int(i % w), int(i / w), bg, SampleState::Background);
+  SampleSet samples;
+  reset_samples(samples, plan, ctx);
   return samples;
+}
+
+void reset_samples(SampleSet& samples, const FramePlan& plan, const TraceContext& ctx) {
+  if (samples.width() != ctx.width || samples.height() != ctx.height) {
+    samples = SampleSet(ctx.width, ctx.height);
+  } else {  // values are only read where the state says so: clearing the states is enough
+    std::fill(samples.state.begin(), samples.state.end(), SampleState::Missing);
+  }
+  const float* bg = &ctx.shading.background.x;
+  for (int y = 0; y < ctx.height; ++y) {
+    const float* p = &plan.p_feat[size_t(y) * size_t(ctx.width)];
+    for (int x = 0; x < ctx.width; ++x)
+      if (p[x] < 0.0f) samples.set(x, y, bg, SampleState::Background);
+  }
 }
 
 ImageRGB8 traced_mask_image(const SampleSet& samples) {

@@ -10,6 +10,7 @@
 #include "featurebuf/feature_buffer.h"
 #include "features/view_independent.h"
 #include "reconstruct/fractal_reconstruct.h"
+#include "sampling/fractal_pattern.h"
 #include "sampling/priority.h"
 #include "trace/trace_context.h"
 
@@ -52,12 +53,18 @@ struct FramePlan {
   std::vector<uint32_t> bucket_begin;  // the queue's buckets (empty in threshold mode)
   size_t visible_segments = 0;
   double features_ms = 0, featurebuf_ms = 0, queue_ms = 0;
+  double depth_ms = 0, lines_ms = 0, visibility_ms = 0;  // the parts of features_ms
 };
 // For Adaptive and Pattern. `background_last` queues background pixels at the very end.
+// `pattern` may be given when the caller keeps one for the frame size (it is the same for
+// every frame of that size).
 FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const FeatureCache* cache,
-                     const AdaptiveSettings& settings, bool background_last = false);
+                     const AdaptiveSettings& settings, bool background_last = false,
+                     const FractalPattern* pattern = nullptr);
 // The sample set before tracing: background pixels known, everything else missing.
 SampleSet initial_samples(const FramePlan& plan, const TraceContext& ctx);
+// The same into `samples`, reusing its storage when it has the frame's size.
+void reset_samples(SampleSet& samples, const FramePlan& plan, const TraceContext& ctx);
 
 // `cache` may be null for modes that need no lines (Full, Pattern, Subsample).
 AdaptiveFrame render_adaptive(const TraceContext& ctx, const Camera& camera, const FeatureCache* cache,

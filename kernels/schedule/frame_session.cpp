@@ -153,15 +153,28 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
       if (!reactive_a00_) reactive_a00_ = req.settings.alpha.a00;
       settings.threshold = -*reactive_a00_;
     }
-    p->plan = plan_frame(ctx, req.camera, cache_.get(), settings, !reactive);
+    if (pattern_.width != req.width || pattern_.height != req.height)
+      pattern_ = make_fractal_pattern(req.width, req.height);
+    p->plan = plan_frame(ctx, req.camera, cache_.get(), settings, !reactive, &pattern_);
     if (refined) {  // reactive, still view: keep every sample, trace only what the new threshold adds
       p->samples = std::move(state_->samples);
       p->image = std::move(state_->image);
       std::erase_if(p->plan.order, [&](uint32_t px) { return p->samples.state[px] == SampleState::Traced; });
       p->plan.bucket_begin.clear();
     } else {
-      p->samples = initial_samples(p->plan, ctx);
+      const int64_t t_samples = clock_();
+      if (state_) {  // reuse the last view's buffers: no new pages to fault in every frame
+        p->samples = std::move(state_->samples);
+        p->image = std::move(state_->image);
+      }
+      reset_samples(p->samples, p->plan, ctx);
+      st.samples_ms = ns_to_ms(clock_() - t_samples);
     }
+    st.depth_ms = p->plan.depth_ms;
+    st.lines_ms = p->plan.lines_ms;
+    st.visibility_ms = p->plan.visibility_ms;
+    st.featurebuf_ms = p->plan.featurebuf_ms;
+    st.queue_ms = p->plan.queue_ms;
     state_ = std::move(p);
   }
   Progressive& s = *state_;

@@ -42,6 +42,8 @@ struct FrameStats {
   bool missed = false;                    // done after arrival + deadline
   double overshoot_ms = 0;                // max(0, done - due)
   double plan_ms = 0, trace_ms = 0, reconstruct_ms = 0, display_ms = 0, encode_ms = 0;
+  // The parts of plan_ms for a newly planned view (0 when the frame refined the last one).
+  double depth_ms = 0, lines_ms = 0, visibility_ms = 0, featurebuf_ms = 0, queue_ms = 0, samples_ms = 0;
   size_t pixels_traced = 0;               // in total so far (progressive frames accumulate)
   size_t rays_this_frame = 0;             // primary rays traced by this frame
   double traced_fraction = 0;             // pixels_traced / frame pixels
@@ -98,6 +100,7 @@ class FrameSession {
   PostTraceReserve reserve_;
   DisplayTransform display_;
   std::shared_ptr<Progressive> state_;
+  FractalPattern pattern_;  // of the last frame size
   std::optional<float> reactive_a00_;
   double subsample_ns_per_pixel_ = 0;  // measured cost of a full-quality pixel
 };
