@@ -1,0 +1,103 @@
+// The adaptive frame pipeline end to end on analytic scenes.
+#include <algorithm>
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "features/view_independent.h"
+#include "reconstruct/subsample.h"
+#include "schedule/adaptive_frame.h"
+#include "trace/render_full.h"
+#include "trace_scenes.h"
+
+namespace hardline {
+namespace {
+
+struct AdaptiveFixture : testing::Test {
+  EmbreeDevice device;
+  std::shared_ptr<const Scene> scene = Scene::build(device, test::single_sphere_scene(1.0f, 96));
+  Camera camera = orbit_camera(scene->bounds(), Orbit{10.0f, 15.0f, 3.0f});
+  ShadingSettings shading = shading_preset(ShadingPreset::Fast);
+};
+
+TEST_F(AdaptiveFixture, BackgroundPixelsAreNeverTracedAndTheBudgetIsKept) {
+  const int w = 160, h = 120;
+  const TraceContext ctx(*scene, camera, shading, w, h);
+  AdaptiveSettings s;
+  s.mode = SamplingMode::Pattern;
+  s.ray_fraction = 0.05f;
+  const AdaptiveFrame f = render_adaptive(ctx, camera, nullptr, s);
+  const size_t traced = size_t(std::count(f.samples.state.begin(), f.samples.state.end(), SampleState::Traced));
+  EXPECT_EQ(traced, f.pixels_traced);
+  EXPECT_EQ(traced, size_t(std::llround(0.05 * w * h)));
+  const std::vector<float> p_feat = f.featurebuf.frame_p_feat();
+  size_t background = 0;
+  for (size_t i = 0; i < p_feat.size(); ++i) {
+    if (p_feat[i] < 0.0f) {
+      ++background;
+      EXPECT_EQ(f.samples.state[i], SampleState::Background) << "pixel " << i;
+    }
+  }
+  EXPECT_GT(background, size_t(w * h / 4));  // the sphere leaves plenty of background
+  EXPECT_EQ(f.rays.primary, traced);
+  for (float v : f.image.rgb) ASSERT_TRUE(std::isfinite(v));
+}
+
+TEST_F(AdaptiveFixture, AdaptiveSpendsRaysOnTheContourFirst) {
+  const int w = 160, h = 120;
+  const TraceContext ctx(*scene, camera, shading, w, h);
+  const FeatureCache cache = build_feature_cache(scene->data());
+  AdaptiveSettings s;
+  s.mode = SamplingMode::Adaptive;
+  s.ray_fraction = 0.06f;
+  s.features = parse_feature_priorities("contours=1,silhouettes=1,suggestive=0,highlights=0,ridges=0,valleys=0");
+  const AdaptiveFrame f = render_adaptive(ctx, camera, &cache, s);
+  ASSERT_GT(f.visible_segments, 0u);
+  // Traced pixels concentrate where p_feat is high: the mean p_feat of traced object pixels
+  // is well above that of the object as a whole.
+  const std::vector<float> p_feat = f.featurebuf.frame_p_feat();
+  double traced_sum = 0, all_sum = 0;
+  size_t traced_n = 0, all_n = 0;
+  for (size_t i = 0; i < p_feat.size(); ++i) {
+    if (p_feat[i] < 0.0f) continue;
+    all_sum += p_feat[i];
+    ++all_n;
+    if (f.samples.state[i] == SampleState::Traced) {
+      traced_sum += p_feat[i];
+      ++traced_n;
+    }
+  }
+  ASSERT_GT(traced_n, 0u);
+  EXPECT_GT(traced_sum / double(traced_n), 2.0 * all_sum / double(all_n));
+}
+
+TEST_F(AdaptiveFixture, FullModeIsTheFullRenderAndSubsampleUsesTheBudget) {
+  const TraceContext ctx(*scene, camera, shading, 64, 48);
+  AdaptiveSettings s;
+  s.mode = SamplingMode::Full;
+  const AdaptiveFrame full = render_adaptive(ctx, camera, nullptr, s);
+  ImageRGBf ref;
+  render_full(ctx, ref);
+  EXPECT_TRUE(full.image.rgb == ref.rgb);
+  s.mode = SamplingMode::Subsample;
+  s.ray_fraction = 0.25f;
+  const AdaptiveFrame sub = render_adaptive(ctx, camera, nullptr, s);
+  EXPECT_EQ(subsample_factor(0.25f), 2);
+  EXPECT_EQ(sub.pixels_traced, size_t(32 * 24));
+  EXPECT_EQ(sub.image.width, 64);
+}
+
+TEST(Subsample, BilinearUpscaleOfAConstantAndOfARamp) {
+  ImageRGBf low(4, 4);
+  for (int y = 0; y < 4; ++y)
+    for (int x = 0; x < 4; ++x) low.pixel(x, y)[0] = float(x);
+  const ImageRGBf up = upscale_bilinear(low, 8, 8);
+  // Interior pixel centres map linearly: x_up = 2 x_low + 0.5.
+  EXPECT_NEAR(up.pixel(3, 3)[0], 1.25f, 1e-6f);
+  EXPECT_NEAR(up.pixel(4, 5)[0], 1.75f, 1e-6f);
+  EXPECT_FLOAT_EQ(up.pixel(0, 0)[0], 0.0f);  // edges clamp
+  EXPECT_THROW(subsample_factor(0.0f), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace hardline
