@@ -30,6 +30,13 @@ find_package(OpenMesh CONFIG REQUIRED)
 find_package(TinyGLTF CONFIG REQUIRED)
 find_package(glm CONFIG REQUIRED)
 find_package(nlohmann_json 3 CONFIG REQUIRED)
+# OpenVDB 10 ships only a Find module (TOOLCHAIN.md); its folder is searched for this one
+# package so its FindTBB does not shadow TBB's config elsewhere. Only kernels/scene/volume.cpp
+# includes OpenVDB.
+set(_hl_module_path ${CMAKE_MODULE_PATH})
+list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
+find_package(OpenVDB REQUIRED)
+set(CMAKE_MODULE_PATH ${_hl_module_path})
 find_package(libjpeg-turbo CONFIG REQUIRED)
 find_package(OpenImageIO 2.4 CONFIG REQUIRED)
 # The Debian target names /usr/include/opencv4, which is not installed (TOOLCHAIN.md).
@@ -44,6 +51,8 @@ find_package(benchmark CONFIG QUIET)
 enable_testing()
 
 add_subdirectory(kernels)
+add_subdirectory(protocol)
+add_subdirectory(client)
 add_subdirectory(server)
 add_subdirectory(bench)
 add_subdirectory(tests)

@@ -37,6 +37,7 @@ inline double percentile(std::vector<double> v, double q) {
 int trace_bench(int argc, char** argv);
 int lines_bench(int argc, char** argv);
 int reconstruct_bench(int argc, char** argv);
+int featurebuf_bench(int argc, char** argv);
 int deadline_bench(int argc, char** argv);
 
 }  // namespace hardline::bench

@@ -38,7 +38,9 @@ int main(int argc, char** argv) {
   const char* usage =
       "usage: hardline-bench <benchmark> [options]\n"
       "  trace --scene PATH [--width W --height H --threads N --frames N --orbit AZ,EL,DIST]\n"
-      "        hardline's full-quality path (primary + Lambert) against bare Embree loops\n";
+      "        hardline's full-quality path (primary + Lambert) against bare Embree loops\n"
+      "  featurebuf --scene PATH [--width W --height H --threads N --views N --scale S]\n"
+      "        the feature-buffer path per view: depth buffer, lines, visibility, feature buffer\n";
   if (argc < 2 || !std::strcmp(argv[1], "--help")) {
     std::fputs(usage, argc < 2 ? stderr : stdout);
     return argc < 2 ? 2 : 0;
@@ -48,6 +50,7 @@ int main(int argc, char** argv) {
     if (which == "trace") return hardline::bench::trace_bench(argc, argv);
     if (which == "lines") return hardline::bench::lines_bench(argc, argv);
     if (which == "reconstruct") return hardline::bench::reconstruct_bench(argc, argv);
+    if (which == "featurebuf") return hardline::bench::featurebuf_bench(argc, argv);
     if (which == "deadline") return hardline::bench::deadline_bench(argc, argv);
     std::fprintf(stderr, "hardline-bench: unknown benchmark '%s'\n%s", which.c_str(), usage);
     return 2;

@@ -12,6 +12,7 @@ add_library(hardline_kernels STATIC
   scene/openmesh_loader.cpp
   scene/builtin_scenes.cpp
   scene/scene.cpp
+  scene/volume.cpp
   trace/camera.cpp
   trace/shading.cpp
   trace/surface.cpp
@@ -28,6 +29,12 @@ target_link_libraries(hardline_kernels
   PRIVATE OpenMeshCore OpenMeshTools TinyGLTF::TinyGLTF OpenImageIO::OpenImageIO
           PkgConfig::OCIO libjpeg-turbo::turbojpeg nlohmann_json::nlohmann_json Threads::Threads)
 add_subdirectory(features)
+# Volumes (issue 8): OpenVDB only in scene/volume.cpp.
+target_sources(hardline_kernels PRIVATE
+  trace/transfer_function.cpp
+  trace/volume_render.cpp
+)
+target_link_libraries(hardline_kernels PRIVATE OpenVDB::openvdb)
 target_sources(hardline_kernels PRIVATE
   sampling/fractal_pattern.cpp
   reconstruct/fractal_reconstruct.cpp

@@ -3,4 +3,5 @@
 namespace hardline {
 int render_command(int argc, char** argv);  // argv[0] is "render"
 int lines_command(int argc, char** argv);   // argv[0] is "lines"
+int serve_command(int argc, char** argv);   // argv[0] is "serve"
 }

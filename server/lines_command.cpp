@@ -15,11 +15,13 @@
 #include "commands.h"
 #include "features/line_drawing.h"
 #include "features/view_independent.h"
+#include "features/volume_isosurface.h"
 #include "features/visibility.h"
 #include "image/encode.h"
 #include "scene/load_scene.h"
 #include "scene/scene.h"
 #include "trace/render_full.h"
+#include "trace/volume_render.h"
 
 namespace hardline {
 
@@ -41,6 +43,7 @@ const char* kLinesUsage =
     "                              mesh of N faces (default 50000; 0 keeps the mesh as it is)\n"
     "  --line-width X              scale the stroke widths (default 1)\n"
     "  --visibility rays|depth     depth-test samples with rays (default) or a depth buffer\n"
+    "  --tf PRESET|FILE.json       volume scenes: the transfer function (default ct-bone)\n"
     "  --threads N                 worker threads (default: all cores)\n"
     "  --stats FILE.json           write counts and timings as JSON ('-' for stdout)\n"
     "  --quiet                     no progress on stderr\n";
@@ -92,7 +95,16 @@ int run(const CliArgs& args) {
   SceneData data = load_scene(source);
   const double load_ms = ms_since(t_load);
   auto scene = Scene::build(device, data);
-  const FeatureCache cache = build_feature_cache(scene->data(), cache_options);
+  // Volume scenes (issue 8): iso-surfaces at the histogram peaks the transfer function shows.
+  ShadingSettings shading = shading_preset(ShadingPreset::Fast);
+  if (scene->data().volume)
+    shading.volume = std::make_shared<const VolumeStyle>(load_transfer_function(args.get_or("tf", "ct-bone")));
+  VolumeFeatureOptions volume_options;
+  volume_options.cache = cache_options;
+  const FeatureCache cache = scene->data().volume
+                                 ? build_volume_feature_cache(*scene->data().volume, shading.volume->tf(), volume_options)
+                                 : build_feature_cache(scene->data(), cache_options);
+  const Scene& hiding = cache.depth_scene ? *cache.depth_scene : *scene;  // what hides lines
   if (!quiet)
     std::fprintf(stderr,
                  "lines: %zu faces -> feature mesh %zu faces (prep %.0f ms), curvature %.0f ms, ridges/valleys %.0f "
@@ -114,8 +126,8 @@ int run(const CliArgs& args) {
   const double lines_ms = ms_since(t_frame);
   auto t_vis = std::chrono::steady_clock::now();
   const FeatureLines visible =
-      vis_mode == "rays" ? visible_lines(*scene, camera, width, height, all, types)
-                         : visible_lines(cast_depth_buffer(*scene, camera, width, height), camera, all, types,
+      vis_mode == "rays" ? visible_lines(hiding, camera, width, height, all, types)
+                         : visible_lines(cast_depth_buffer(hiding, camera, width, height), camera, all, types,
                                          scene->bounds().radius());
   const double vis_ms = ms_since(t_vis);
 
@@ -128,7 +140,7 @@ int run(const CliArgs& args) {
     if (!f) throw std::runtime_error("error writing " + *out_path);
   } else {
     // A light shading under the lines: the fast preset, pulled two thirds of the way to white.
-    const TraceContext ctx(*scene, camera, shading_preset(ShadingPreset::Fast), width, height);
+    const TraceContext ctx(*scene, camera, shading, width, height);
     ImageRGBf shaded;
     render_full(ctx, shaded);
     ImageRGB8 img = DisplayTransform().to_display(shaded);
@@ -184,7 +196,7 @@ int lines_command(int argc, char** argv) {
       }
     const CliArgs args(argc, argv, 1,
                        {"scene", "width", "height", "orbit", "camera", "fov", "out", "types", "feature-faces",
-                        "line-width", "visibility", "threads", "stats"},
+                        "line-width", "visibility", "threads", "stats", "tf"},
                        {"quiet"});
     return run(args);
   } catch (const UsageError& e) {

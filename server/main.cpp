@@ -15,6 +15,7 @@ const char* kUsage =
     "commands:\n"
     "  render   render one frame of a scene to an image file (see hardline render --help)\n"
     "  lines    draw a scene's visible feature lines to SVG or PNG (see hardline lines --help)\n"
+    "  serve    run the render service: HTTP + WebSocket (see hardline serve --help)\n"
     "\n"
     "Scenes are files (.gltf .glb .ply .obj .off .stl) or builtin:default.\n";
 }
@@ -27,6 +28,7 @@ int main(int argc, char** argv) {
   const std::string command = argv[1];
   if (command == "render") return hardline::render_command(argc - 1, argv + 1);
   if (command == "lines") return hardline::lines_command(argc - 1, argv + 1);
+  if (command == "serve") return hardline::serve_command(argc - 1, argv + 1);
   std::fprintf(stderr, "hardline: unknown command '%s'\n\n%s", command.c_str(), kUsage);
   return 2;
 }

@@ -17,9 +17,11 @@
 #include "scene/load_scene.h"
 #include "scene/scene.h"
 #include "features/view_independent.h"
+#include "features/volume_isosurface.h"
 #include "schedule/adaptive_frame.h"
 #include "schedule/frame_session.h"
 #include "trace/render_full.h"
+#include "trace/volume_render.h"
 
 namespace hardline {
 
@@ -65,6 +67,9 @@ const char* kRenderUsage =
     "  --deadline-ms D             render as a streaming frame due D ms after the request:\n"
     "                              adaptive/pattern trace by priority until the budget runs\n"
     "                              out; subsample picks the largest resolution that fits\n"
+    "  --tf PRESET|FILE.json       volume transfer function: ct-bone (default), ct-skin,\n"
+    "                              ct-soft-tissue, or a JSON file (README: volumes)\n"
+    "  --volume-step S             volume sample spacing in voxels (default 1)\n"
     "  --jpeg-quality Q            1..100 (default 90)\n"
     "  --max-triangles N           refuse scenes with more triangles (default 50000000)\n"
     "  --stats FILE.json           write frame statistics as JSON ('-' for stdout)\n"
@@ -174,6 +179,11 @@ int run(const CliArgs& args) {
   auto scene = Scene::build(device, std::move(data));
   if (!quiet)
     std::fprintf(stderr, "bvh: %zu triangles in %.1f ms\n", scene->triangle_count(), scene->bvh_build_ms());
+  if (args.has("tf") || args.has("volume-step") || scene->data().volume) {  // volumes (issue 8)
+    VolumeStyleOptions vo;
+    vo.step = float(args.get_double("volume-step", 1.0, 1e-3, 64.0));
+    shading.volume = std::make_shared<const VolumeStyle>(load_transfer_function(args.get_or("tf", "ct-bone")), vo);
+  }
 
   Camera camera;
   if (auto c = args.get("camera")) {
@@ -203,7 +213,13 @@ int run(const CliArgs& args) {
     const auto t_cache = std::chrono::steady_clock::now();
     FeatureCacheOptions cache_options;
     cache_options.prep.target_faces = size_t(args.get_int("feature-faces", int(kDefaultFeatureFaces), 0, 100'000'000));
-    cache = std::make_shared<FeatureCache>(build_feature_cache(scene->data(), cache_options));
+    if (const auto& volume = scene->data().volume) {  // volumes: iso-surfaces at the histogram peaks
+      VolumeFeatureOptions volume_options;
+      volume_options.cache = cache_options;
+      cache = std::make_shared<FeatureCache>(build_volume_feature_cache(*volume, shading.volume->tf(), volume_options));
+    } else {
+      cache = std::make_shared<FeatureCache>(build_feature_cache(scene->data(), cache_options));
+    }
     feature_cache_ms = ms_since(t_cache);
     if (!quiet)
       std::fprintf(stderr, "features: %zu -> %zu faces, curvature and ridges in %.1f ms\n", cache->source_faces,
@@ -312,7 +328,7 @@ int render_command(int argc, char** argv) {
                        {"scene", "width", "height", "orbit", "camera", "fov", "out", "threads", "shading",
                         "ao-samples", "bounces", "jpeg-quality", "max-triangles", "stats", "mode", "rays",
                         "threshold", "alpha", "features", "feature-faces", "featurebuf-scale", "seed",
-                        "dump-featurebuf", "dump-mask", "deadline-ms"},
+                        "dump-featurebuf", "dump-mask", "deadline-ms", "tf", "volume-step"},
                        {"quiet"});
     return run(args);
   } catch (const UsageError& e) {

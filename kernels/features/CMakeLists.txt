@@ -11,4 +11,5 @@ target_sources(hardline_kernels PRIVATE
   view_independent.cpp
   analytic_meshes.cpp
   line_drawing.cpp
+  volume_isosurface.cpp
 )

@@ -9,6 +9,7 @@
 #include "features/feature_mesh.h"
 #include "features/mesh_prep.h"
 #include "features/view_lines.h"
+#include "scene/scene.h"
 #include "scene/scene_data.h"
 
 namespace hardline {
@@ -27,6 +28,9 @@ struct FeatureCache {
   double prep_ms = 0.0;         // merge + weld + Taubin + decimation + Taubin
   double curvature_ms = 0.0;    // curvature and its derivative
   double ridges_ms = 0.0;       // ridges and valleys
+  // Volume scenes (features/volume_isosurface.h): the iso-surfaces as a resident scene, what
+  // the lines are depth-tested against (a volume has no surface of its own). Null for meshes.
+  std::shared_ptr<const Scene> depth_scene;
 };
 
 // Throws FeatureError for a scene without triangles.

@@ -228,6 +228,111 @@ FeatureLines split_visible(const ScreenProjection& proj, const DepthSource& sour
   return result;
 }
 
+// The same test against a cast depth buffer, in one pass: each sample looks its depth up
+// as it is made (no query list, no sort by tile: a buffer lookup gains nothing from
+// coherence), and each segment's runs are cut at once. Same samples, same arithmetic and
+// the same pieces in the same order as split_visible with BufferDepth.
+FeatureLines split_visible_buffer(const ScreenProjection& proj, const DepthBuffer& buffer, const FeatureLines& lines,
+                                  FeatureTypeMask types, float scene_radius, const VisibilityOptions& opt) {
+  const float bias = opt.bias >= 0.0f ? opt.bias : 2e-3f * scene_radius;
+  const float near = 1e-5f * std::max(scene_radius, 1e-6f);
+  const float spacing = std::max(opt.sample_spacing_px, 0.25f);
+  const bool want_contour = types & bit(FeatureType::Contour);
+  const bool want_sil = types & bit(FeatureType::Silhouette);
+  const size_t ns = lines.segments.size();
+  const size_t chunks = (ns + kSegmentChunk - 1) / kSegmentChunk;
+  const float W = float(proj.width), H = float(proj.height);
+  const int bw = buffer.width, bh = buffer.height;
+  const float* const depth = buffer.depth.data();
+  auto lookup = [&](glm::vec2 p) {
+    const int x = int(std::floor(p.x)), y = int(std::floor(p.y));
+    return x >= 0 && y >= 0 && x < bw && y < bh ? depth[size_t(y) * size_t(bw) + size_t(x)] : kInf;
+  };
+  std::vector<std::vector<LineSegment>> out_parts(chunks);
+  tbb::parallel_for(size_t(0), chunks, [&](size_t ci) {
+    std::vector<LineSegment>& out = out_parts[ci];
+    std::vector<LineSegment> sil;  // a segment's silhouette pieces, after its own pieces
+    const size_t s0 = ci * kSegmentChunk, s1 = std::min(ns, s0 + kSegmentChunk);
+    for (size_t si = s0; si < s1; ++si) {
+      LineSegment s = lines.segments[si];
+      const bool keep = (types & bit(s.type)) || (s.type == FeatureType::Contour && want_sil);
+      if (!keep) continue;
+      const float za = glm::dot(s.a - proj.rays.origin, proj.rays.forward);
+      const float zb = glm::dot(s.b - proj.rays.origin, proj.rays.forward);
+      if (za < near && zb < near) continue;
+      if (za < near || zb < near) {  // clip to the space in front of the eye
+        const float t = (near - za) / (zb - za);
+        s = za < near ? piece(s, t, 1.0f, s.type) : piece(s, 0.0f, t, s.type);
+      }
+      glm::vec2 pa, pb;
+      float da, db;
+      proj.project(s.a, pa, da);
+      proj.project(s.b, pb, db);
+      if ((pa.x < 0 && pb.x < 0) || (pa.y < 0 && pb.y < 0) || (pa.x > W && pb.x > W) || (pa.y > H && pb.y > H))
+        continue;  // wholly off one side of the frame
+      const glm::vec2 d = pb - pa;
+      const float len = glm::length(d);
+      const int n = std::clamp(int(std::ceil(len / spacing)), 1, kMaxSamplesPerSegment);
+      const glm::vec2 side = len > 1e-6f ? glm::vec2(-d.y, d.x) * (opt.side_offset_px / len) : glm::vec2(0.0f);
+      const bool contour = s.type == FeatureType::Contour;
+      const bool own_pass = !contour || want_contour, sil_pass = contour && want_sil;
+      // Open runs: first and last sample index, -1 when none.
+      int own_a = -1, own_b = -1, sil_a = -1, sil_b = -1;
+      const FeatureType own_type = s.type;
+      auto flush = [&](int& a, int& b, FeatureType type, std::vector<LineSegment>& dst) {
+        if (a >= 0) dst.push_back(piece(s, float(a) / float(n), float(b + 1) / float(n), type));
+        a = b = -1;
+      };
+      sil.clear();
+      for (int k = 0; k < n; ++k) {
+        const float t = (float(k) + 0.5f) / float(n);
+        glm::vec2 c;
+        float z;
+        bool visible = false, background_side = false, present = false;
+        if (proj.project(s.a + t * (s.b - s.a), c, z) && c.x >= 0.0f && c.y >= 0.0f && c.x < W && c.y < H) {
+          present = true;
+          const float need = z * (1.0f - opt.depth_eps) - bias;
+          const float d0 = lookup(c);
+          if (contour) {
+            const float d1 = lookup(c + side), d2 = lookup(c - side);
+            visible = d0 >= need || d1 >= need || d2 >= need;
+            background_side = d1 == kInf || d2 == kInf;
+          } else {
+            visible = d0 >= need;
+          }
+        }
+        // A dropped (off-frame) sample ends a run too.
+        const bool own_on = present && visible;
+        if (own_pass) {
+          if (own_on && own_a >= 0 && own_b == k - 1)
+            own_b = k;
+          else {
+            flush(own_a, own_b, own_type, out);
+            if (own_on) own_a = own_b = k;
+          }
+        }
+        if (sil_pass) {
+          const bool on = own_on && background_side;
+          if (on && sil_a >= 0 && sil_b == k - 1)
+            sil_b = k;
+          else {
+            flush(sil_a, sil_b, FeatureType::Silhouette, sil);
+            if (on) sil_a = sil_b = k;
+          }
+        }
+      }
+      if (own_pass) flush(own_a, own_b, own_type, out);
+      if (sil_pass) {
+        flush(sil_a, sil_b, FeatureType::Silhouette, sil);
+        out.insert(out.end(), sil.begin(), sil.end());
+      }
+    }
+  });
+  FeatureLines result;
+  for (const auto& p : out_parts) result.append(p);
+  return result;
+}
+
 }  // namespace
 
 ScreenProjection::ScreenProjection(const Camera& camera, int w, int h) : rays(camera, w, h), width(w), height(h) {
@@ -291,7 +396,7 @@ FeatureLines visible_lines(const Scene& scene, const Camera& camera, int width, 
 FeatureLines visible_lines(const DepthBuffer& depth, const Camera& camera, const FeatureLines& lines,
                            FeatureTypeMask types, float scene_radius, const VisibilityOptions& options) {
   const ScreenProjection proj(camera, depth.width, depth.height);
-  return split_visible(proj, BufferDepth{depth}, lines, types, scene_radius, options);
+  return split_visible_buffer(proj, depth, lines, types, scene_radius, options);
 }
 
 }  // namespace hardline

@@ -6,6 +6,7 @@
 // reconstructed exactly from any sample set that holds every level-0 pixel of the frame
 // (background counts as known).
 #include <cstddef>
+#include <memory>
 
 #include "common/image.h"
 #include "reconstruct/sample_set.h"
@@ -19,8 +20,32 @@ struct ReconstructStats {
                                // from their level-0 neighbours, not exact
 };
 
+// A reusable workspace: keeps its flag grid and row buffers between frames, so a session
+// that reconstructs frame after frame allocates nothing after the first. Not thread-safe:
+// one reconstruction at a time per object (it parallelises inside).
+class FractalReconstructor {
+ public:
+  FractalReconstructor();
+  ~FractalReconstructor();
+  FractalReconstructor(FractalReconstructor&&) noexcept;
+  FractalReconstructor& operator=(FractalReconstructor&&) noexcept;
+
+  // Writes the full frame to `out` (resized if needed). Traced and background pixels are
+  // copied unchanged.
+  ReconstructStats reconstruct(const SampleSet& samples, ImageRGBf& out);
+
+  // At most this many row strips reconstructed in parallel (0: chosen from the thread
+  // count). The result does not depend on it; for tests and benchmarks.
+  void set_max_chunks(int n);
+
+  struct Impl;
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
 // Writes the full frame to `out` (resized if needed). Traced and background pixels are
-// copied unchanged.
+// copied unchanged. Uses a per-thread FractalReconstructor.
 ReconstructStats reconstruct_fractal(const SampleSet& samples, ImageRGBf& out);
 
 }  // namespace hardline

@@ -27,12 +27,15 @@ namespace hardline {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+constexpr int kMaxDepth = 1000;  // real assets nest a few dozen levels; this bounds the recursion
 
 double ms_since(Clock::time_point start) {
   return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
 }
 
+// tinygltf's messages, on one line and short enough for a log or an HTTP error body.
 std::string one_line(std::string s) {
+  if (s.size() > 1000) s = s.substr(0, 1000) + "...";
   std::replace(s.begin(), s.end(), '\n', ' ');
   while (!s.empty() && s.back() == ' ') s.pop_back();
   return s;
@@ -65,7 +68,7 @@ int component_count(int type) {
 
 // One accessor's bytes, checked to lie inside its bufferView and buffer.
 struct AccessorView {
-  const unsigned char* data = nullptr;  // nullptr: no bufferView, all elements are zero
+  const unsigned char* data = nullptr;
   size_t count = 0;
   size_t stride = 0;
   int component_type = 0;
@@ -119,7 +122,8 @@ AccessorView Converter::view(int accessor_index, const std::string& what) const 
   v.normalized = acc.normalized;
   const size_t element = static_cast<size_t>(component_size(acc.componentType)) * v.components;
   if (element == 0) fail(name + " has an invalid component type or element type");
-  if (acc.bufferView < 0) return v;  // the spec says: zero-initialised
+  // Zero-filled accessors only make sense with sparse data, which is refused above.
+  if (acc.bufferView < 0) fail(name + " has no bufferView (zero-filled accessors are not supported)");
 
   if (static_cast<size_t>(acc.bufferView) >= model_.bufferViews.size())
     fail(name + " refers to bufferView " + std::to_string(acc.bufferView) + ", which does not exist");
@@ -180,7 +184,6 @@ std::vector<float> Converter::read_floats(int accessor_index, const std::string&
          "-component float" + (allow_normalized_ints ? " or normalized unsigned byte/short" : "") +
          " (quantized meshes, KHR_mesh_quantization, are not supported)");
   std::vector<float> out(v.count * components, 0.0f);
-  if (!v.data) return out;
   const int size = component_size(v.component_type);
   for (size_t i = 0; i < v.count; ++i)
     for (int c = 0; c < components; ++c)
@@ -195,7 +198,6 @@ std::vector<uint32_t> Converter::read_indices(int accessor_index, const std::str
                             v.component_type != TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT))
     fail(what + " (accessor " + std::to_string(accessor_index) + ") must be scalar unsigned byte/short/int");
   std::vector<uint32_t> out(v.count, 0);
-  if (!v.data) return out;
   for (size_t i = 0; i < v.count; ++i) {
     const unsigned char* p = v.data + i * v.stride;
     switch (v.component_type) {
@@ -258,8 +260,8 @@ int Converter::texture_for(int gltf_texture) {
          ", which does not exist");
   if (auto it = texture_map_.find(source); it != texture_map_.end()) return it->second;
   const tinygltf::Image& image = model_.images[source];
-  const std::string name = !image.name.empty() ? image.name : !image.uri.empty() ? image.uri
-                                                                                  : "image " + std::to_string(source);
+  const bool named_file = !image.uri.empty() && image.uri.rfind("data:", 0) != 0;  // not a data URI
+  const std::string name = !image.name.empty() ? image.name : named_file ? image.uri : "image " + std::to_string(source);
   data_.textures.push_back(decode_texture(image, name, path_));
   const int index = static_cast<int>(data_.textures.size()) - 1;
   texture_map_[source] = index;
@@ -279,14 +281,18 @@ Material convert_material(const tinygltf::Material& m, int index) {
   const tinygltf::PbrMetallicRoughness& pbr = m.pbrMetallicRoughness;
   Material out;
   out.name = m.name.empty() ? "material " + std::to_string(index) : m.name;
+  // The spec bounds colours to [0,1] and the IOR to >= 1; out-of-range files are clamped.
+  const auto unit = [](double v) { return std::isfinite(v) ? static_cast<float>(std::clamp(v, 0.0, 1.0)) : 1.0f; };
   if (pbr.baseColorFactor.size() >= 3)
-    out.base_color = glm::vec3(pbr.baseColorFactor[0], pbr.baseColorFactor[1], pbr.baseColorFactor[2]);
+    out.base_color = glm::vec3(unit(pbr.baseColorFactor[0]), unit(pbr.baseColorFactor[1]), unit(pbr.baseColorFactor[2]));
   out.specular = pbr.metallicFactor >= 0.5 ? 0.5f : 0.1f;
-  const double alpha = std::max(pbr.roughnessFactor * pbr.roughnessFactor, 1e-3);
+  const double rough = std::isfinite(pbr.roughnessFactor) ? std::clamp(pbr.roughnessFactor, 0.0, 1.0) : 1.0;
+  const double alpha = std::max(rough * rough, 1e-3);
   out.shininess = static_cast<float>(std::clamp(2.0 / (alpha * alpha) - 2.0, 4.0, 1024.0));
   if (number(m.extensions, "KHR_materials_transmission", "transmissionFactor", 0.0) > 0.0) {
     out.kind = MaterialKind::Glass;
-    out.ior = static_cast<float>(number(m.extensions, "KHR_materials_ior", "ior", 1.5));
+    const double ior = number(m.extensions, "KHR_materials_ior", "ior", 1.5);
+    out.ior = std::isfinite(ior) && ior >= 1.0 ? static_cast<float>(std::min(ior, 10.0)) : 1.5f;
   }
   return out;
 }
@@ -391,10 +397,15 @@ void Converter::add_primitive(const tinygltf::Mesh& mesh, int mesh_index, int pr
     for (size_t i = 0; i < nv; ++i)  // validate_and_complete normalises (and repairs zero ones)
       out.normals[i] = glm::vec3(normal_matrix * glm::dvec3(nrm[3 * i], nrm[3 * i + 1], nrm[3 * i + 2]));
   }
-  if (const auto it = prim.attributes.find("TEXCOORD_0"); it != prim.attributes.end()) {
-    const std::vector<float> uv = read_floats(it->second, label + " TEXCOORD_0", 2, true);
+  // The UV set the base-colour texture names (almost always 0).
+  int uv_set = 0;
+  if (prim.material >= 0 && static_cast<size_t>(prim.material) < model_.materials.size())
+    uv_set = std::max(0, model_.materials[prim.material].pbrMetallicRoughness.baseColorTexture.texCoord);
+  const std::string uv_name = "TEXCOORD_" + std::to_string(uv_set);
+  if (const auto it = prim.attributes.find(uv_name); it != prim.attributes.end()) {
+    const std::vector<float> uv = read_floats(it->second, label + " " + uv_name, 2, true);
     if (uv.size() / 2 != nv)
-      fail(label + ": TEXCOORD_0 has " + std::to_string(uv.size() / 2) + " elements but POSITION has " +
+      fail(label + ": " + uv_name + " has " + std::to_string(uv.size() / 2) + " elements but POSITION has " +
            std::to_string(nv));
     out.uvs.resize(nv);
     for (size_t i = 0; i < nv; ++i) out.uvs[i] = glm::vec2(uv[2 * i], uv[2 * i + 1]);
@@ -419,6 +430,7 @@ void Converter::visit(int node_index, const glm::dmat4& parent, int depth) {
   if (static_cast<size_t>(depth) > model_.nodes.size() ||
       ++visits_ > model_.nodes.size() * std::max<size_t>(1, model_.scenes.size()))
     fail("the node hierarchy is not a tree (a node is its own ancestor or has several parents)");
+  if (depth > kMaxDepth) fail("the node hierarchy is deeper than " + std::to_string(kMaxDepth) + " levels");
   const tinygltf::Node& node = model_.nodes[node_index];
   const glm::dmat4 world = parent * local_transform(node);
   add_mesh(node.mesh, world);
@@ -451,20 +463,22 @@ SceneData Converter::run() {
 
 // Whether the file's JSON (the whole .gltf, or a .glb's first chunk) names the Draco extension.
 bool mentions_draco(const std::string& path) {
+  std::error_code ec;
+  const uint64_t file_size = std::filesystem::file_size(path, ec);
+  if (ec) return false;
   std::ifstream in(path, std::ios::binary);
-  std::string head(20, '\0');
-  in.read(head.data(), 20);
-  size_t json_size = 64u << 20;  // a .gltf: search its first 64 MiB
-  size_t json_start = 0;
-  if (in.gcount() == 20 && head.compare(0, 4, "glTF") == 0) {
+  char head[20] = {};
+  in.read(head, sizeof head);
+  uint64_t start = 0, size = file_size;
+  if (in.gcount() == 20 && std::memcmp(head, "glTF", 4) == 0) {
     uint32_t chunk0 = 0;
-    std::memcpy(&chunk0, head.data() + 12, 4);
-    json_size = chunk0;
-    json_start = 20;
+    std::memcpy(&chunk0, head + 12, 4);
+    start = 20;
+    size = std::min<uint64_t>(chunk0, file_size - 20);
   }
+  std::string json(static_cast<size_t>(std::min<uint64_t>(size, 64u << 20)), '\0');  // the first 64 MiB
   in.clear();
-  in.seekg(static_cast<std::streamoff>(json_start));
-  std::string json(std::min<size_t>(json_size, 64u << 20), '\0');
+  in.seekg(static_cast<std::streamoff>(start));
   in.read(json.data(), static_cast<std::streamsize>(json.size()));
   json.resize(static_cast<size_t>(std::max<std::streamsize>(in.gcount(), 0)));
   return json.find("KHR_draco_mesh_compression") != std::string::npos;

@@ -1,6 +1,8 @@
 // load_scene: picks the loader for a source, then validates, timing each step.
 #include "scene/load_scene.h"
 
+#include "scene/volume.h"
+
 #include <algorithm>
 #include <cctype>
 #include <chrono>
@@ -11,7 +13,7 @@ namespace hardline {
 namespace {
 
 constexpr const char* kBuiltinPrefix = "builtin:";
-constexpr const char* kSupported = ".gltf, .glb (glTF 2.0), .ply, .obj, .off, .stl (OpenMesh), or builtin:NAME";
+constexpr const char* kSupported = ".gltf, .glb (glTF 2.0), .ply, .obj, .off, .stl (OpenMesh), .vdb (OpenVDB volume), or builtin:NAME";
 
 std::string lower_extension(const std::string& path) {
   std::string ext = std::filesystem::path(path).extension().string();
@@ -40,6 +42,14 @@ SceneData load_by_kind(const std::string& source, const LoadOptions& options, co
   const std::string ext = lower_extension(source);
   const bool gltf = ext == ".gltf" || ext == ".glb";
   const bool openmesh = ext == ".ply" || ext == ".obj" || ext == ".off" || ext == ".stl";
+  if (ext == ".vdb") {  // a volume scene: the float grid, no meshes
+    const auto start = std::chrono::steady_clock::now();
+    SceneData data;
+    data.volume = load_vdb(source);
+    const std::chrono::duration<double, std::milli> ms = std::chrono::steady_clock::now() - start;
+    if (progress) progress({"read", ms.count()});
+    return data;
+  }
   if (!gltf && !openmesh)
     throw SceneError(source, "unsupported file type '" + ext + "'; supported: " + kSupported);
   return gltf ? load_gltf(source, options, progress) : load_openmesh(source, options, progress);

@@ -38,7 +38,7 @@ SceneData load_openmesh(const std::string& path, const LoadOptions& options, con
 SceneData builtin_scene(const std::string& name);  // "default"; throws SceneError if unknown
 std::vector<std::string> builtin_scene_names();
 
-// Checks a loaded scene: at least one triangle, finite vertices, indices in range, the
+// Checks a loaded scene: at least one triangle (or a volume), finite vertices, indices in range, the
 // triangle limit, material/texture indices valid. Computes missing or invalid normals
 // (area-weighted). Throws SceneError naming `data.source`.
 void validate_and_complete(SceneData& data, const LoadOptions& options);

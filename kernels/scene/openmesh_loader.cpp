@@ -13,7 +13,6 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <iostream>
 #include <mutex>
 #include <optional>
 #include <sstream>
@@ -49,6 +48,14 @@ bool parse_number(std::string_view token, T& value) {
   if (!token.empty() && token.front() == '+') token.remove_prefix(1);
   const auto [end, ec] = std::from_chars(token.data(), token.data() + token.size(), value);
   return ec == std::errc() && end == token.data() + token.size();
+}
+
+// An index as the file wrote it, without undefined double -> integer conversions.
+std::string number_text(double v) {
+  if (v == std::floor(v) && std::fabs(v) < 1e15) return std::to_string(static_cast<int64_t>(v));
+  std::ostringstream out;
+  out << v;
+  return out.str();
 }
 
 bool is_space(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n' || c == '\v' || c == '\f'; }
@@ -102,6 +109,8 @@ int ply_type_size(PlyType t) {
   }
 }
 
+// Strict on purpose: OpenMesh's own header parser hangs or aborts on some malformed lines
+// (a non-numeric version, a list without an element type, a negative count).
 PlyHeader parse_ply_header(const std::string& path, const std::string& file) {
   const auto bad = [&](const std::string& why) {
     return SceneError(path, "cannot read as PLY (file is truncated, corrupt or not a PLY file): " + why);
@@ -112,49 +121,60 @@ PlyHeader parse_ply_header(const std::string& path, const std::string& file) {
   for (int line_no = 1;; ++line_no) {
     const size_t eol = file.find('\n', pos);
     if (eol == std::string::npos) throw bad("no end_header line");
-    std::string_view line(file.data() + pos, eol - pos);
-    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+    std::istringstream line{file.substr(pos, eol - pos)};
     pos = eol + 1;
-    std::istringstream words{std::string(line)};
-    std::string key;
-    words >> key;
+    std::vector<std::string> w;
+    for (std::string word; line >> word;) w.push_back(word);
+    const std::string where = "header line " + std::to_string(line_no) + ": ";
     if (line_no == 1) {
-      if (key != "ply") throw bad("the first line is not 'ply'");
+      if (w.size() != 1 || w[0] != "ply") throw bad("the first line is not 'ply'");
       continue;
     }
-    if (key == "end_header") break;
+    if (w.empty()) throw bad(where + "empty");
+    const std::string& key = w[0];
+    if (key == "end_header" && w.size() == 1) break;
+    if (key == "comment" || key == "obj_info") continue;
     if (key == "format") {
-      std::string fmt;
-      words >> fmt;
-      if (fmt == "ascii") h.format = PlyHeader::Format::Ascii;
-      else if (fmt == "binary_little_endian") h.format = PlyHeader::Format::BinaryLittle;
-      else if (fmt == "binary_big_endian") h.format = PlyHeader::Format::BinaryBig;
-      else throw bad("unknown format '" + fmt + "'");
+      double version = 0.0;
+      if (saw_format || w.size() != 3 || !parse_number(w[2], version)) throw bad(where + "expected 'format TYPE 1.0'");
+      if (w[1] == "ascii") h.format = PlyHeader::Format::Ascii;
+      else if (w[1] == "binary_little_endian") h.format = PlyHeader::Format::BinaryLittle;
+      else if (w[1] == "binary_big_endian") h.format = PlyHeader::Format::BinaryBig;
+      else throw bad(where + "unknown format '" + w[1] + "'");
       saw_format = true;
     } else if (key == "element") {
       PlyElement e;
-      std::string count;
-      words >> e.name >> count;
-      if (!parse_number(count, e.count)) throw bad("line " + std::to_string(line_no) + ": bad element count");
+      if (w.size() != 3 || !parse_number(w[2], e.count)) throw bad(where + "expected 'element NAME COUNT'");
+      e.name = w[1];
       h.elements.push_back(std::move(e));
     } else if (key == "property") {
-      if (h.elements.empty()) throw bad("property before any element");
+      if (h.elements.empty()) throw bad(where + "property before any element");
       PlyProperty p;
-      std::string type, count_type;
-      words >> type;
-      const bool list = type == "list";
-      if (list) words >> count_type >> type;
-      words >> p.name;
-      p.type = ply_type(type);
-      p.count_type = list ? ply_type(count_type) : PlyType::None;
-      if (p.type == PlyType::None || (list && p.count_type == PlyType::None))
-        throw bad("line " + std::to_string(line_no) + ": unknown property type");
+      const bool list = w.size() == 5 && w[1] == "list";
+      if (!list && w.size() != 3) throw bad(where + "expected 'property TYPE NAME' or 'property list TYPE TYPE NAME'");
+      p.type = ply_type(w[list ? 3 : 1]);
+      p.count_type = list ? ply_type(w[2]) : PlyType::None;
+      p.name = w.back();
+      const bool integer_count = p.count_type != PlyType::F32 && p.count_type != PlyType::F64;
+      if (p.type == PlyType::None || (list && (p.count_type == PlyType::None || !integer_count)))
+        throw bad(where + "unknown property type");
       h.elements.back().properties.push_back(std::move(p));
-    } else if (key != "comment" && key != "obj_info" && !key.empty()) {
-      throw bad("line " + std::to_string(line_no) + ": unexpected '" + key + "' in the header");
+    } else {
+      throw bad(where + "unexpected '" + key + "'");
     }
   }
   if (!saw_format) throw bad("no format line");
+  for (const PlyElement& e : h.elements) {
+    const auto has = [&e](const char* name, bool list) {
+      return std::any_of(e.properties.begin(), e.properties.end(), [&](const PlyProperty& p) {
+        return p.name == name && (p.count_type != PlyType::None) == list;
+      });
+    };
+    if (e.name == "vertex" && !(has("x", false) && has("y", false) && has("z", false)))
+      throw bad("the vertex element has no x, y and z properties");
+    if (e.name == "face" && !(has("vertex_indices", true) || has("vertex_index", true)))
+      throw bad("the face element has no vertex_indices list");
+  }
   h.body = pos;
   return h;
 }
@@ -173,6 +193,13 @@ class PlyCursor {
       const size_t start = pos_;
       while (pos_ < file_.size() && !is_space(file_[pos_])) ++pos_;
       const std::string_view token(file_.data() + start, pos_ - start);
+      // Integers (face lists: most of a mesh's tokens) parse several times faster as such.
+      int64_t integer = 0;
+      const bool is_float = type == PlyType::F32 || type == PlyType::F64;
+      if (!is_float && parse_number(token, integer)) {
+        value = static_cast<double>(integer);
+        return true;
+      }
       if (!parse_number(token, value)) throw bad("'" + std::string(token.substr(0, 32)) + "' is not a number");
       return true;
     }
@@ -245,12 +272,13 @@ PlyCounts check_ply(const std::string& path, const std::string& file, const Load
         }
         double n = 0.0;
         if (!cursor.next(p.count_type, n, bad)) throw truncated();
-        if (n < 0 || n != std::floor(n)) throw bad("list length " + std::to_string(n) + " is not a count");
+        if (!(n >= 0 && n <= 4294967295.0) || n != std::floor(n))
+          throw bad("list length " + std::to_string(n) + " is not a count");
         const bool indices = is_face && (p.name == "vertex_indices" || p.name == "vertex_index");
         for (uint64_t k = 0; k < static_cast<uint64_t>(n); ++k) {
           if (!cursor.next(p.type, v, bad)) throw truncated();
           if (indices && !(v >= 0 && v < static_cast<double>(declared.vertices)))
-            throw SceneError(path, "face " + std::to_string(r) + " refers to vertex " + std::to_string(int64_t(v)) +
+            throw SceneError(path, "face " + std::to_string(r) + " refers to vertex " + number_text(v) +
                                        " but the file has " + std::to_string(declared.vertices) + " vertices");
         }
       }
@@ -294,8 +322,9 @@ void check_obj(const std::string& path, const std::string& file) {
       int64_t index = 0;  // "i", "i/t", "i//n", "i/t/n": the vertex is the first number
       if (!parse_number(token.substr(0, token.find('/')), index) || index == 0)
         throw SceneError(path, where + ": face index '" + std::string(token) + "' is not a vertex number");
-      const int64_t resolved = index < 0 ? static_cast<int64_t>(vertices) + index + 1 : index;
-      if (resolved < 1 || resolved > static_cast<int64_t>(vertices))
+      // Negative indices count back from the latest vertex (-1 is the last one).
+      const uint64_t magnitude = index > 0 ? static_cast<uint64_t>(index) : 0 - static_cast<uint64_t>(index);
+      if (magnitude > vertices)
         throw SceneError(path, where + ": face refers to vertex " + std::to_string(index) + " but the file has " +
                                    std::to_string(vertices) + " vertices before it");
     }
@@ -362,7 +391,7 @@ std::optional<uint64_t> check_off(const std::string& path, const std::string& fi
     if (!next_line(file, pos, t))
       throw SceneError(path, "truncated: header declares " + std::to_string(nf) + " faces, file has " + std::to_string(f));
     uint64_t n = 0;
-    if (!parse_number(t[0], n) || t.size() < n + 1)
+    if (!parse_number(t[0], n) || n >= t.size())
       throw SceneError(path, "corrupt OFF: face " + std::to_string(f) + " lists fewer vertices than it says");
     for (size_t k = 1; k <= n; ++k) {
       int64_t index = -1;
@@ -370,7 +399,8 @@ std::optional<uint64_t> check_off(const std::string& path, const std::string& fi
         throw SceneError(path, "face " + std::to_string(f) + " refers to vertex " + std::string(t[k]) +
                                    " but the file has " + std::to_string(nv) + " vertices");
     }
-  }  return nv;
+  }
+  return nv;
 }
 
 // ---- STL: a binary file states its triangle count ------------------------------------
@@ -395,35 +425,23 @@ void check_stl(const std::string& path) {
 
 // ---- reading ------------------------------------------------------------------------
 
-// OpenMesh's readers are process-wide singletons holding per-read state, and its log streams
-// are global: reads are serialised, and while one runs its messages are captured, not printed.
+// OpenMesh's readers are process-wide singletons holding per-read state, so reads are
+// serialised. Its log streams print straight to stderr; they are muted while a read runs
+// (muted, not redirected: OpenMesh's stream disconnect() leaks each target it removes).
 class OpenMeshSession {
  public:
-  OpenMeshSession() : lock_(mutex()) {
-    err_to_cerr_ = ::omerr().disconnect(std::cerr);
-    log_to_clog_ = ::omlog().disconnect(std::clog);
-    ::omerr().connect(captured_);
-    ::omlog().connect(captured_);
+  OpenMeshSession() : lock_(mutex()), err_was_on_(::omerr().is_enabled()), log_was_on_(::omlog().is_enabled()) {
+    ::omerr().disable();
+    ::omlog().disable();
   }
   ~OpenMeshSession() {
     ::omerr().flush();
     ::omlog().flush();
-    ::omerr().disconnect(captured_);
-    ::omlog().disconnect(captured_);
-    if (err_to_cerr_) ::omerr().connect(std::cerr);
-    if (log_to_clog_) ::omlog().connect(std::clog);
+    if (err_was_on_) ::omerr().enable();
+    if (log_was_on_) ::omlog().enable();
   }
   OpenMeshSession(const OpenMeshSession&) = delete;
   OpenMeshSession& operator=(const OpenMeshSession&) = delete;
-
-  std::string messages() {
-    ::omerr().flush();
-    ::omlog().flush();
-    std::string s = captured_.str();
-    std::replace(s.begin(), s.end(), '\n', ' ');
-    while (!s.empty() && s.back() == ' ') s.pop_back();
-    return s;
-  }
 
  private:
   static std::mutex& mutex() {
@@ -431,9 +449,8 @@ class OpenMeshSession {
     return m;
   }
   std::lock_guard<std::mutex> lock_;
-  std::ostringstream captured_;
-  bool err_to_cerr_ = false;
-  bool log_to_clog_ = false;
+  bool err_was_on_;
+  bool log_was_on_;
 };
 
 std::string upper_extension(const std::string& path) {
@@ -506,23 +523,16 @@ SceneData load_openmesh(const std::string& path, const LoadOptions& options, con
     mesh.request_vertex_normals();
     opts += OpenMesh::IO::Options::VertexNormal;
   }
-  std::string messages;
   bool ok = false;
   {
     OpenMeshSession session;
     ok = OpenMesh::IO::read_mesh(mesh, path, opts);
-    messages = session.messages();
   }
-  const std::string said = messages.empty() ? "" : " (OpenMesh: " + messages + ")";
   if (!ok)
-    throw SceneError(path, "cannot read as " + format + " (file is truncated, corrupt or not a " + format +
-                               " file)" + said);
+    throw SceneError(path, "cannot read as " + format + " (file is truncated, corrupt or not a " + format + " file)");
   if (file_vertices && mesh.n_vertices() < *file_vertices)
     throw SceneError(path, "truncated: header declares " + std::to_string(*file_vertices) + " vertices, file has " +
                                std::to_string(mesh.n_vertices()));
-  // What our own checks did not cover (OFF, STL): OpenMesh skips such faces, we refuse.
-  if (messages.find("invalid vertex index") != std::string::npos)
-    throw SceneError(path, "a face refers to a vertex that does not exist" + said);
   if (progress) progress({"read", ms_since(start)});
 
   start = Clock::now();

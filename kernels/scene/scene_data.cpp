@@ -1,5 +1,7 @@
 #include "scene/scene_data.h"
 
+#include "scene/volume.h"
+
 #include <glm/common.hpp>
 #include <glm/geometric.hpp>
 
@@ -28,6 +30,13 @@ Bounds SceneData::bounds() const {
   Bounds b;
   for (const TriangleMesh& m : meshes)
     for (const glm::vec3& p : m.positions) b.extend(p);
+  if (volume) {
+    const Bounds vb = volume->world_bounds();
+    if (!vb.empty()) {
+      b.extend(vb.lo);
+      b.extend(vb.hi);
+    }
+  }
   return b;
 }
 

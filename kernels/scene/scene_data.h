@@ -3,6 +3,7 @@
 // materials and textures. Loaders produce it; Scene (scene.h) makes it resident with a BVH.
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -51,15 +52,20 @@ struct Bounds {
   float radius() const;  // half the diagonal
 };
 
+struct VolumeData;  // scene/volume.h
+
 struct SceneData {
   std::string source;  // path or builtin:NAME, for messages
   std::vector<TriangleMesh> meshes;
   std::vector<Material> materials;
   std::vector<Texture> textures;
+  // A scalar volume (.vdb scenes), ray-marched by the tracer inside its box; may come with
+  // or without meshes. Shared: resident once, never copied per session.
+  std::shared_ptr<const VolumeData> volume;
 
   size_t triangle_count() const;
   size_t vertex_count() const;
-  Bounds bounds() const;
+  Bounds bounds() const;  // meshes and the volume's box
 };
 
 }  // namespace hardline

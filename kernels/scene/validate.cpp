@@ -5,6 +5,7 @@
 #include <vector>
 
 #include <glm/geometric.hpp>
+#include <glm/vector_relational.hpp>
 
 #include "scene/load_scene.h"
 
@@ -88,10 +89,17 @@ void complete_normals(TriangleMesh& m) {
 void check_materials(const SceneData& data) {
   for (size_t i = 0; i < data.materials.size(); ++i) {
     const Material& mat = data.materials[i];
+    const std::string label = "material '" + mat.name + "' (" + std::to_string(i) + "): ";
+    // The shaders divide by and exponentiate these: a NaN would spread through a whole frame.
+    if (!finite(mat.base_color) || glm::any(glm::lessThan(mat.base_color, glm::vec3(0.0f))))
+      throw SceneError(data.source, label + "base colour must be finite and not negative");
+    if (!std::isfinite(mat.specular) || mat.specular < 0.0f || !std::isfinite(mat.shininess) || mat.shininess < 0.0f)
+      throw SceneError(data.source, label + "specular and shininess must be finite and not negative");
+    if (mat.kind == MaterialKind::Glass && !(std::isfinite(mat.ior) && mat.ior >= 1.0f))
+      throw SceneError(data.source, label + "glass needs an index of refraction >= 1, not " + std::to_string(mat.ior));
     const int tex = mat.base_color_texture;
     if (tex < -1 || (tex >= 0 && static_cast<size_t>(tex) >= data.textures.size()))
-      throw SceneError(data.source, "material '" + mat.name + "' (" + std::to_string(i) + "): texture " +
-                                        std::to_string(tex) + " does not exist (the scene has " +
+      throw SceneError(data.source, label + "texture " + std::to_string(tex) + " does not exist (the scene has " +
                                         std::to_string(data.textures.size()) + " textures)");
   }
   for (size_t i = 0; i < data.textures.size(); ++i) {
@@ -108,7 +116,7 @@ void check_materials(const SceneData& data) {
 
 void validate_and_complete(SceneData& data, const LoadOptions& options) {
   const size_t triangles = data.triangle_count();
-  if (triangles == 0) throw SceneError(data.source, "no triangles (nothing to render in this file)");
+  if (triangles == 0 && !data.volume) throw SceneError(data.source, "no triangles (nothing to render in this file)");
   if (triangles > options.max_triangles)
     throw SceneError(data.source, "scene has " + std::to_string(triangles) + " triangles, over the limit of " +
                                       std::to_string(options.max_triangles) +

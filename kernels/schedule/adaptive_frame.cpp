@@ -4,6 +4,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "features/volume_isosurface.h"
 #include "reconstruct/subsample.h"
 #include "sampling/ray_queue.h"
 #include "trace/render_full.h"
@@ -95,7 +96,9 @@ FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const Featur
   const int scale = settings.featurebuf.scale;
   if (scale < 1) throw std::invalid_argument("feature buffer scale must be >= 1");
   const int bw = (w + scale - 1) / scale, bh = (h + scale - 1) / scale;
-  const DepthBuffer depth = cast_depth_buffer(ctx.scene, camera, bw, bh);
+  // Volume scenes: coverage from the volume's occupied box, depth from its iso-surfaces.
+  const DepthBuffer depth = ctx.scene.data().volume ? volume_depth_buffer(ctx.scene, ctx.shading, cache, camera, bw, bh)
+                                                    : cast_depth_buffer(ctx.scene, camera, bw, bh);
   plan.depth_ms = ms_since(t0);
   FeatureLines visible;
   const FeatureTypeMask types = settings.features.enabled();

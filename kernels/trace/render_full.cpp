@@ -12,20 +12,8 @@ namespace {
 
 void render_tile(const TraceContext& ctx, int tx0, int ty0, ImageRGBf& image, RayCounters& counters) {
   const int tx1 = std::min(tx0 + kTileSize, ctx.width), ty1 = std::min(ty0 + kTileSize, ctx.height);
-  PixelCoord px[16];
-  glm::vec3 out[16];
-  for (int by = ty0; by < ty1; by += kPacketSide) {
-    for (int bx = tx0; bx < tx1; bx += kPacketSide) {
-      int n = 0;
-      for (int y = by; y < std::min(by + kPacketSide, ty1); ++y)
-        for (int x = bx; x < std::min(bx + kPacketSide, tx1); ++x) px[n++] = {uint16_t(x), uint16_t(y)};
-      shade_packet(ctx, px, n, out, counters);
-      for (int i = 0; i < n; ++i) {
-        float* dst = image.pixel(px[i].x, px[i].y);
-        dst[0] = out[i].x; dst[1] = out[i].y; dst[2] = out[i].z;
-      }
-    }
-  }
+  for (int by = ty0; by < ty1; by += kPacketSide)
+    for (int bx = tx0; bx < tx1; bx += kPacketSide) shade_block(ctx, bx, by, image, counters);
 }
 
 }  // namespace

@@ -8,6 +8,7 @@
 #include "trace/sample_hash.h"
 #include "trace/surface.h"
 #include "trace/trace_context.h"
+#include "trace/volume_render.h"
 
 namespace hardline {
 
@@ -18,8 +19,8 @@ constexpr float kPathCutoff = 0.01f;  // glass branches weighing less than this 
 constexpr uint32_t kPurposeAO = 1;
 
 // SciVis shading of an opaque point: ambient scaled by AO, Lambert + Phong from the light.
-glm::vec3 shade_opaque(const TraceContext& ctx, const SurfacePoint& sp, const glm::vec3& dir, float shadow_vis,
-                       float ao_vis) {
+inline glm::vec3 shade_opaque(const TraceContext& ctx, const SurfacePoint& sp, const glm::vec3& dir, float shadow_vis,
+                              float ao_vis) {
   const ShadingSettings& s = ctx.shading;
   const float ndl = std::max(0.0f, glm::dot(sp.normal, ctx.light));
   glm::vec3 c = sp.base_color * (s.ambient_intensity * ao_vis + s.light_intensity * ndl * shadow_vis);
@@ -101,29 +102,47 @@ glm::vec3 trace_path(const TraceContext& ctx, const glm::vec3& origin, const glm
   return shade_opaque(ctx, sp, dir, shadow_vis, 1.0f);
 }
 
-void shade_packet(const TraceContext& ctx, const PixelCoord* pixels, int count, glm::vec3* out,
-                  RayCounters& counters) {
-  if (count <= 0) return;
+namespace {
+
+// The packet core, shared by pixel lists and 4x4 blocks: `lane(i, x, y)` says whether lane
+// i is on and which pixel it traces, `emit(i, colour)` takes each on lane's result.
+template <class Lane, class Emit>
+inline void shade_lanes(const TraceContext& ctx, Lane&& lane, Emit&& emit, RayCounters& counters) {
   const RTCScene rtc = ctx.scene.rtc();
+  const SceneData& data = ctx.scene.data();
   alignas(64) int valid[16];
   alignas(64) RTCRayHit16 rh;
-  glm::vec3 dirs[16];
+  uint16_t px[16], py[16];
+  int count = 0;
+  // Locals, not ctx members: stores into the ray packet would otherwise force reloads.
+  const glm::vec3 o = ctx.rays.origin, corner = ctx.rays.corner, right = ctx.rays.right, down = ctx.rays.down;
   for (int i = 0; i < 16; ++i) {
-    const bool on = i < count;
+    int x = 0, y = 0;
+    const bool on = lane(i, x, y);
     valid[i] = on ? -1 : 0;
-    const glm::vec3 d = on ? ctx.rays.direction(pixels[i].x + 0.5f, pixels[i].y + 0.5f) : ctx.rays.forward;
-    dirs[i] = d;
-    rh.ray.org_x[i] = ctx.rays.origin.x; rh.ray.org_y[i] = ctx.rays.origin.y; rh.ray.org_z[i] = ctx.rays.origin.z;
+    count += on ? 1 : 0;
+    px[i] = uint16_t(x);
+    py[i] = uint16_t(y);
+    const glm::vec3 d = corner + right * (float(x) + 0.5f) + down * (float(y) + 0.5f);
+    rh.ray.org_x[i] = o.x; rh.ray.org_y[i] = o.y; rh.ray.org_z[i] = o.z;
     rh.ray.dir_x[i] = d.x; rh.ray.dir_y[i] = d.y; rh.ray.dir_z[i] = d.z;
     rh.ray.tnear[i] = 0.0f; rh.ray.tfar[i] = kInf; rh.ray.time[i] = 0.0f;
     rh.ray.mask[i] = ~0u; rh.ray.id[i] = unsigned(i); rh.ray.flags[i] = 0;
     rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID; rh.hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;
   }
+  if (count == 0) return;
   RTCIntersectContext ic;
   rtcInitIntersectContext(&ic);
   ic.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
   rtcIntersect16(valid, rtc, &ic, &rh);
   counters.primary += uint64_t(count);
+  // Volume scenes (trace/volume_render.h): the volume in front of each hit (or to the box
+  // exit on a miss), composited over whatever the lane emits.
+  glm::vec4 vol[16];
+  const bool volume = volume_lanes(ctx, valid, rh, vol);
+  auto emit_lane = [&](int i, const glm::vec3& c) {
+    emit(i, volume ? glm::vec3(vol[i]) + (1.0f - vol[i].a) * c : c);
+  };
 
   // Opaque hits that need occlusion rays are shaded together so those rays go out as
   // packets too; without shadows or AO they are shaded at once.
@@ -135,15 +154,16 @@ void shade_packet(const TraceContext& ctx, const PixelCoord* pixels, int count, 
     opaque[i] = 0;
     if (!valid[i]) continue;
     if (rh.hit.geomID[i] == RTC_INVALID_GEOMETRY_ID) {
-      out[i] = ctx.shading.background;
+      emit_lane(i, ctx.shading.background);
       continue;
     }
-    sp[i] = surface_at(ctx.scene.data(), rh.hit.geomID[i], rh.hit.primID[i], rh.hit.u[i], rh.hit.v[i], ctx.rays.origin, dirs[i],
-                       rh.ray.tfar[i], {rh.hit.Ng_x[i], rh.hit.Ng_y[i], rh.hit.Ng_z[i]});
+    const glm::vec3 dir{rh.ray.dir_x[i], rh.ray.dir_y[i], rh.ray.dir_z[i]};
+    sp[i] = surface_at(data, rh.hit.geomID[i], rh.hit.primID[i], rh.hit.u[i], rh.hit.v[i], o, dir, rh.ray.tfar[i],
+                       {rh.hit.Ng_x[i], rh.hit.Ng_y[i], rh.hit.Ng_z[i]});
     if (sp[i].material->kind == MaterialKind::Glass) {
-      out[i] = shade_glass(ctx, sp[i], glm::normalize(dirs[i]), 0, 1.0f, counters);
+      emit_lane(i, shade_glass(ctx, sp[i], glm::normalize(dir), 0, 1.0f, counters));
     } else if (!occlusion) {
-      out[i] = shade_opaque(ctx, sp[i], dirs[i], 1.0f, 1.0f);
+      emit_lane(i, shade_opaque(ctx, sp[i], dir, 1.0f, 1.0f));
     } else {
       opaque[i] = -1;
       ++opaque_count;
@@ -153,45 +173,75 @@ void shade_packet(const TraceContext& ctx, const PixelCoord* pixels, int count, 
 
   float shadow_vis[16], ao_vis[16];
   for (int i = 0; i < 16; ++i) shadow_vis[i] = ao_vis[i] = 1.0f;
-  {
-    RTCIntersectContext oc;
-    rtcInitIntersectContext(&oc);
-    alignas(64) RTCRay16 sr;
-    auto set_ray = [&](int i, const glm::vec3& d, float tfar) {
-      const glm::vec3 o = sp[i].position + sp[i].geometric * ctx.epsilon;
-      sr.org_x[i] = o.x; sr.org_y[i] = o.y; sr.org_z[i] = o.z; sr.tnear[i] = 0.0f;
-      sr.dir_x[i] = d.x; sr.dir_y[i] = d.y; sr.dir_z[i] = d.z; sr.time[i] = 0.0f;
-      sr.tfar[i] = tfar; sr.mask[i] = kMaskOpaque; sr.id[i] = unsigned(i); sr.flags[i] = 0;
-    };
-    if (ctx.shading.shadows) {
+  RTCIntersectContext oc;
+  rtcInitIntersectContext(&oc);
+  alignas(64) RTCRay16 sr;
+  auto set_ray = [&](int i, const glm::vec3& d, float tfar) {
+    const glm::vec3 so = sp[i].position + sp[i].geometric * ctx.epsilon;
+    sr.org_x[i] = so.x; sr.org_y[i] = so.y; sr.org_z[i] = so.z; sr.tnear[i] = 0.0f;
+    sr.dir_x[i] = d.x; sr.dir_y[i] = d.y; sr.dir_z[i] = d.z; sr.time[i] = 0.0f;
+    sr.tfar[i] = tfar; sr.mask[i] = kMaskOpaque; sr.id[i] = unsigned(i); sr.flags[i] = 0;
+  };
+  if (ctx.shading.shadows) {
+    for (int i = 0; i < 16; ++i)
+      if (opaque[i]) set_ray(i, ctx.light, kInf);
+    oc.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;  // parallel rays from nearby points
+    rtcOccluded16(opaque, rtc, &oc, &sr);
+    counters.shadow += uint64_t(opaque_count);
+    for (int i = 0; i < 16; ++i)
+      if (opaque[i]) shadow_vis[i] = sr.tfar[i] < 0.0f ? 0.0f : 1.0f;
+  }
+  const int n_ao = ctx.shading.ao_samples;
+  if (n_ao > 0) {
+    int unoccluded[16] = {0};
+    oc.flags = RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
+    for (int s = 0; s < n_ao; ++s) {
       for (int i = 0; i < 16; ++i)
-        if (opaque[i]) set_ray(i, ctx.light, kInf);
-      oc.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;  // parallel rays from nearby points
+        if (opaque[i])
+          set_ray(i, cosine_hemisphere(sp[i].normal, sample_seed(px[i], py[i], uint32_t(s), kPurposeAO)),
+                  ctx.ao_distance);
       rtcOccluded16(opaque, rtc, &oc, &sr);
-      counters.shadow += uint64_t(opaque_count);
       for (int i = 0; i < 16; ++i)
-        if (opaque[i]) shadow_vis[i] = sr.tfar[i] < 0.0f ? 0.0f : 1.0f;
+        if (opaque[i] && sr.tfar[i] >= 0.0f) ++unoccluded[i];
     }
-    const int n_ao = ctx.shading.ao_samples;
-    if (n_ao > 0) {
-      int unoccluded[16] = {0};
-      oc.flags = RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
-      for (int s = 0; s < n_ao; ++s) {
-        for (int i = 0; i < 16; ++i)
-          if (opaque[i])
-            set_ray(i, cosine_hemisphere(sp[i].normal, sample_seed(pixels[i].x, pixels[i].y, uint32_t(s), kPurposeAO)),
-                    ctx.ao_distance);
-        rtcOccluded16(opaque, rtc, &oc, &sr);
-        for (int i = 0; i < 16; ++i)
-          if (opaque[i] && sr.tfar[i] >= 0.0f) ++unoccluded[i];
-      }
-      counters.ao += uint64_t(opaque_count) * uint64_t(n_ao);
-      for (int i = 0; i < 16; ++i)
-        if (opaque[i]) ao_vis[i] = float(unoccluded[i]) / float(n_ao);
-    }
+    counters.ao += uint64_t(opaque_count) * uint64_t(n_ao);
+    for (int i = 0; i < 16; ++i)
+      if (opaque[i]) ao_vis[i] = float(unoccluded[i]) / float(n_ao);
   }
   for (int i = 0; i < 16; ++i)
-    if (opaque[i]) out[i] = shade_opaque(ctx, sp[i], dirs[i], shadow_vis[i], ao_vis[i]);
+    if (opaque[i])
+      emit_lane(i, shade_opaque(ctx, sp[i], {rh.ray.dir_x[i], rh.ray.dir_y[i], rh.ray.dir_z[i]}, shadow_vis[i], ao_vis[i]));
+}
+
+}  // namespace
+
+void shade_packet(const TraceContext& ctx, const PixelCoord* pixels, int count, glm::vec3* out,
+                  RayCounters& counters) {
+  shade_lanes(
+      ctx,
+      [&](int i, int& x, int& y) {
+        if (i >= count) return false;
+        x = pixels[i].x;
+        y = pixels[i].y;
+        return true;
+      },
+      [&](int i, const glm::vec3& c) { out[i] = c; }, counters);
+}
+
+void shade_block(const TraceContext& ctx, int x0, int y0, ImageRGBf& image, RayCounters& counters) {
+  const int x_end = std::min(x0 + 4, ctx.width), y_end = std::min(y0 + 4, ctx.height);
+  shade_lanes(
+      ctx,
+      [&](int i, int& x, int& y) {
+        x = x0 + (i & 3);
+        y = y0 + (i >> 2);
+        return x < x_end && y < y_end;
+      },
+      [&](int i, const glm::vec3& c) {
+        float* p = image.pixel(x0 + (i & 3), y0 + (i >> 2));
+        p[0] = c.x; p[1] = c.y; p[2] = c.z;
+      },
+      counters);
 }
 
 }  // namespace hardline

@@ -1,12 +1,15 @@
 #pragma once
 // What a full-quality frame looks like: the OSPRay SciVis look (Lambert/Phong, one
 // directional light plus ambient, hard shadows, ambient occlusion, glass).
+#include <memory>
 #include <stdexcept>
 #include <string>
 
 #include <glm/vec3.hpp>
 
 namespace hardline {
+
+class VolumeStyle;  // trace/volume_render.h
 
 enum class ShadingPreset {
   SciVis,   // the full-quality look: shadows, AO, specular, glass
@@ -25,6 +28,8 @@ struct ShadingSettings {
   glm::vec3 light_direction{-0.45f, 0.8f, 0.4f};  // towards the light; normalised at use
   float light_intensity = 0.9f;
   float ambient_intensity = 0.35f;
+  // Volume scenes: transfer function and marching parameters (null: default_volume_style()).
+  std::shared_ptr<const VolumeStyle> volume;
 };
 
 ShadingSettings shading_preset(ShadingPreset preset);

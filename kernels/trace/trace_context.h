@@ -4,6 +4,7 @@
 
 #include <glm/vec3.hpp>
 
+#include "common/image.h"
 #include "scene/scene.h"
 #include "trace/camera.h"
 #include "trace/shading.h"
@@ -46,6 +47,9 @@ struct PixelCoord {
 // Pixels need not be adjacent, but adjacent pixels (a 4x4 block) trace fastest.
 void shade_packet(const TraceContext& ctx, const PixelCoord* pixels, int count, glm::vec3* out,
                   RayCounters& counters);
+
+// Traces the 4x4 block at (x0, y0) (clipped to the frame) as one packet, writing `image`.
+void shade_block(const TraceContext& ctx, int x0, int y0, ImageRGBf& image, RayCounters& counters);
 
 // Radiance arriving along one ray (used for glass paths): opaque hits get direct light,
 // shadow and ambient; glass hits recurse up to ctx.shading.bounces.

@@ -1,6 +1,14 @@
 #include <cmath>
 #include <functional>
+#include <algorithm>
+#include <atomic>
+#include <cstring>
 #include <random>
+#include <string>
+#include <vector>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 #include <gtest/gtest.h>
 
@@ -144,6 +152,355 @@ TEST(FractalReconstruct, InvalidSetMissingBaseSamplesStillGivesAFrame) {
   EXPECT_EQ(out.width, 16);
   EXPECT_GT(st2.base_missing, 0u);
   for (float v : out.rgb) EXPECT_TRUE(std::isfinite(v));
+}
+
+}  // namespace
+}  // namespace hardline
+
+// ---------------------------------------------------------------------------------------
+// The straightforward implementation the optimised one replaced, kept verbatim as the
+// reference: the optimised reconstruction must give the same bits and the same counts.
+namespace hardline {
+namespace reference {
+
+namespace {
+
+enum : uint8_t { kUnknown = 0, kKnown = 1, kNeeded = 2, kActivated = 4 };
+constexpr int kMargin = kPatternBase;  // flags beyond the padded grid read as unknown
+
+class PaddedGrid {
+ public:
+  PaddedGrid(ImageRGBf& out, int w, int h)
+      : out_(out), w_(w), h_(h), wp_(padded(w)), hp_(padded(h)), stride_(wp_ + 2 * kMargin),
+        flags_(size_t(stride_) * size_t(hp_ + 2 * kMargin), kUnknown),
+        right_(size_t(wp_ - w_) * size_t(hp_) * 3, 0.0f), bottom_(size_t(w_) * size_t(hp_ - h_) * 3, 0.0f) {}
+
+  // At least one whole level-0 square, so a 1-pixel frame still has a lattice.
+  static int padded(int n) {
+    return std::max(kPatternBase + 1, ((n - 1 + kPatternBase - 1) / kPatternBase) * kPatternBase + 1);
+  }
+  int wp() const { return wp_; }
+  int hp() const { return hp_; }
+  bool inside(int x, int y) const { return x >= 0 && y >= 0 && x < wp_ && y < hp_; }
+  bool in_frame(int x, int y) const { return x < w_ && y < h_; }
+  // Valid for x, y within kMargin of the padded grid.
+  uint8_t& flag(int x, int y) { return flags_[size_t(y + kMargin) * size_t(stride_) + size_t(x + kMargin)]; }
+  bool known(int x, int y) { return flag(x, y) & kKnown; }
+  void require(int x, int y) {
+    if (!inside(x, y)) return;
+    std::atomic_ref<uint8_t> f(flag(x, y));  // set from several threads; same bit, order-free
+    if (!(f.load(std::memory_order_relaxed) & kKnown)) f.fetch_or(kNeeded, std::memory_order_relaxed);
+  }
+  float* value(int x, int y) {
+    if (x < w_ && y < h_) return out_.pixel(x, y);
+    if (x >= w_) return &right_[(size_t(y) * size_t(wp_ - w_) + size_t(x - w_)) * 3];
+    return &bottom_[(size_t(y - h_) * size_t(w_) + size_t(x)) * 3];
+  }
+
+ private:
+  ImageRGBf& out_;
+  int w_, h_, wp_, hp_, stride_;
+  std::vector<uint8_t> flags_;
+  std::vector<float> right_, bottom_;
+};
+
+struct Anchors {
+  int x[4], y[4];  // 0/2 and 1/3 are opposite pairs
+};
+
+inline int spacing_shift(int level) { return 3 - (level + 1) / 2; }  // spacing is 8, 4, 4, 2, 2, 1, 1
+inline int spacing(int level) { return 1 << spacing_shift(level); }
+
+// Diagonal anchors at odd levels (square centres), axial at even levels (diamond centres).
+inline Anchors anchors_of(int x, int y, int level) {
+  const int s = spacing(level);
+  if (level & 1) return {{x - s, x + s, x + s, x - s}, {y - s, y - s, y + s, y + s}};
+  return {{x - s, x, x + s, x}, {y, y - s, y, y + s}};
+}
+
+// Calls fn(x, y) for the points of `level` in rows [y0, y1) of the padded grid.
+template <class Fn>
+void for_rows_on_level(int level, int wp, int y0, int y1, Fn&& fn) {
+  if (level == 0) {
+    for (int y = (y0 + 7) / 8 * 8; y < y1; y += 8)
+      for (int x = 0; x < wp; x += 8) fn(x, y);
+    return;
+  }
+  const int k = spacing_shift(level), s = 1 << k;
+  for (int y = y0; y < y1; ++y) {
+    if (y & (s - 1)) continue;
+    const bool odd_row = (y >> k) & 1;
+    if (level & 1) {
+      if (!odd_row) continue;
+      for (int x = s; x < wp; x += 2 * s) fn(x, y);
+    } else {
+      for (int x = odd_row ? 0 : s; x < wp; x += 2 * s) fn(x, y);
+    }
+  }
+}
+
+template <class Fn>
+void for_each_on_level_parallel(int level, int wp, int hp, Fn&& fn) {
+  tbb::parallel_for(tbb::blocked_range<int>(0, hp, 16), [&](const tbb::blocked_range<int>& r) {
+    for_rows_on_level(level, wp, r.begin(), r.end(), fn);
+  });
+}
+
+// The centre pair of a level-L point: its two anchors of level L-1. At odd levels the
+// point is (s(2i+1), s(2j+1)) and anchor 0 is (2si, 2sj), a level L-1 point iff i+j is odd;
+// at even levels the pair runs across the point's odd coordinate.
+inline int centre_pair(int x, int y, int level) {
+  const int k = spacing_shift(level), s = 1 << k;
+  if (level & 1) return ((((x - s) >> (k + 1)) + ((y - s) >> (k + 1))) & 1) ? 0 : 1;
+  return ((x >> k) & 1) ? 1 : 0;
+}
+
+inline void mean2(float* out, const float* a, const float* b) {
+  for (int c = 0; c < 3; ++c) out[c] = 0.5f * (a[c] + b[c]);
+}
+
+inline void mean4(float* out, const float* a, const float* b, const float* c, const float* d) {
+  for (int k = 0; k < 3; ++k) out[k] = 0.25f * ((a[k] + c[k]) + (b[k] + d[k]));
+}
+
+// Shapes centred at level-`level` points get their anchors; so do their two parents.
+void activate(PaddedGrid& g, int x, int y, int level) {
+  if (level < 1 || !g.inside(x, y) || (g.flag(x, y) & kActivated)) return;
+  g.flag(x, y) |= kActivated;
+  const Anchors a = anchors_of(x, y, level);
+  for (int i = 0; i < 4; ++i) g.require(a.x[i], a.y[i]);
+  if (level >= 2) {
+    const int p = centre_pair(x, y, level);
+    activate(g, a.x[p], a.y[p], level - 1);
+    activate(g, a.x[p + 2], a.y[p + 2], level - 1);
+  }
+}
+
+}  // namespace
+
+ReconstructStats reference_reconstruct(const SampleSet& samples, ImageRGBf& out) {
+  ReconstructStats stats;
+  const int w = samples.width(), h = samples.height();
+  if (out.width != w || out.height != h) out = ImageRGBf(w, h);
+  if (w <= 0 || h <= 0) return stats;
+  PaddedGrid g(out, w, h);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      if (samples.at(x, y) != SampleState::Missing) g.flag(x, y) = kKnown;
+
+  // 1. Activation by traced points (levels 1..5; level 6 points are anchors of nothing).
+  for (int level = 1; level < kPatternLevels - 1; ++level)
+    for_rows_on_level(level, g.wp(), 0, h, [&](int x, int y) {
+      if (x >= w || samples.at(x, y) != SampleState::Traced) return;
+      const Anchors children = anchors_of(x, y, level + 1);  // child centres, by symmetry
+      for (int i = 0; i < 4; ++i) activate(g, children.x[i], children.y[i], level + 1);
+    });
+  // 2. Needed points need their anchors, finest first.
+  for (int level = kPatternLevels - 1; level >= 1; --level)
+    for_each_on_level_parallel(level, g.wp(), g.hp(), [&](int x, int y) {
+      if (!(g.flag(x, y) & kNeeded)) return;
+      const Anchors a = anchors_of(x, y, level);
+      for (int i = 0; i < 4; ++i) g.require(a.x[i], a.y[i]);
+    });
+
+  // 3a. Level 0: copy; a missing in-frame anchor (an invalid set) takes its known
+  //     neighbours' mean; virtual anchors are extrapolated linearly (exact for affine).
+  for (int y = 0; y < h; y += kPatternBase)
+    for (int x = 0; x < w; x += kPatternBase) {
+      if (samples.at(x, y) != SampleState::Missing) {
+        const float* s = samples.values.pixel(x, y);
+        float* d = g.value(x, y);
+        d[0] = s[0]; d[1] = s[1]; d[2] = s[2];
+      }
+    }
+  for (int pass = 0; pass < 64; ++pass) {
+    bool left = false, changed = false;
+    for (int y = 0; y < h; y += kPatternBase)
+      for (int x = 0; x < w; x += kPatternBase) {
+        if (g.known(x, y)) continue;
+        float sum[3] = {0, 0, 0};
+        int n = 0;
+        const int nx[4] = {x - 8, x + 8, x, x}, ny[4] = {y, y, y - 8, y + 8};
+        for (int i = 0; i < 4; ++i)
+          if (nx[i] >= 0 && ny[i] >= 0 && nx[i] < w && ny[i] < h && g.known(nx[i], ny[i])) {
+            const float* v = g.value(nx[i], ny[i]);
+            sum[0] += v[0]; sum[1] += v[1]; sum[2] += v[2];
+            ++n;
+          }
+        if (n == 0) { left = true; continue; }
+        float* d = g.value(x, y);
+        for (int c = 0; c < 3; ++c) d[c] = sum[c] / float(n);
+        g.flag(x, y) |= kKnown;
+        ++stats.base_missing;
+        changed = true;
+      }
+    if (!left) break;
+    if (!changed || pass == 63) {  // nothing known on the base lattice: black, not a crash
+      for (int y = 0; y < h; y += kPatternBase)
+        for (int x = 0; x < w; x += kPatternBase)
+          if (!g.known(x, y)) {
+            float* d = g.value(x, y);
+            d[0] = d[1] = d[2] = 0.0f;
+            g.flag(x, y) |= kKnown;
+            ++stats.base_missing;
+          }
+      break;
+    }
+  }
+  auto extrapolate = [&](int x, int y, int dx, int dy) {
+    float* d = g.value(x, y);
+    const float* a = g.value(x - dx, y - dy);
+    const bool two = x - 2 * dx >= 0 && y - 2 * dy >= 0;
+    const float* b = two ? g.value(x - 2 * dx, y - 2 * dy) : a;
+    for (int c = 0; c < 3; ++c) d[c] = two ? 2.0f * a[c] - b[c] : a[c];
+    g.flag(x, y) |= kKnown;
+  };
+  const int xv = g.wp() - 1, yv = g.hp() - 1;
+  if (xv >= w)
+    for (int y = 0; y < h; y += kPatternBase) extrapolate(xv, y, kPatternBase, 0);
+  if (yv >= h)
+    for (int x = 0; x <= xv; x += kPatternBase) extrapolate(x, yv, 0, kPatternBase);
+
+  // 3b. Levels 1..6, coarse to fine; points of one level are independent.
+  std::atomic<size_t> filled{0}, interpolated{0};
+  float* const frame_rgb = out.rgb.data();
+  const SampleState* const state = samples.state.data();
+  const float* const sample_rgb = samples.values.rgb.data();
+  for (int level = 1; level < kPatternLevels; ++level) {
+    const int s = spacing(level);
+    // Anchor offsets in floats of `out` and in flags, for points whose anchors are all in the frame.
+    const Anchors rel = anchors_of(0, 0, level);
+    ptrdiff_t val_off[4], flag_off[4];
+    for (int i = 0; i < 4; ++i) {
+      val_off[i] = (ptrdiff_t(rel.y[i]) * w + rel.x[i]) * 3;
+      flag_off[i] = &g.flag(rel.x[i] + kMargin, rel.y[i] + kMargin) - &g.flag(kMargin, kMargin);
+    }
+    tbb::parallel_for(tbb::blocked_range<int>(0, g.hp(), 16), [&](const tbb::blocked_range<int>& r) {
+      size_t local_filled = 0, local_interp = 0;
+      for_rows_on_level(level, g.wp(), r.begin(), r.end(), [&](int x, int y) {
+        uint8_t& f = g.flag(x, y);
+        const bool frame = g.in_frame(x, y);
+        const size_t pix = size_t(y) * size_t(w) + size_t(x);
+        if (frame && state[pix] != SampleState::Missing) {
+          const float* src = sample_rgb + pix * 3;
+          float* d = frame_rgb + pix * 3;
+          d[0] = src[0]; d[1] = src[1]; d[2] = src[2];
+          return;
+        }
+        const int c = level == 1 ? 0 : centre_pair(x, y, level);
+        if (x >= s && y >= s && x + s < w && y + s < h) {  // fast path: every anchor in the frame
+          float* d = frame_rgb + pix * 3;
+          const bool all = level == 1 || (f & kNeeded) || (((&f)[flag_off[c]] & kKnown) && ((&f)[flag_off[c + 2]] & kKnown));
+          if (all) {
+            mean4(d, d + val_off[0], d + val_off[1], d + val_off[2], d + val_off[3]);
+          } else {
+            const int e = 1 - c;
+            mean2(d, d + val_off[e], d + val_off[e + 2]);
+          }
+          if (f & kNeeded) {
+            f = uint8_t((f | kKnown) & ~kNeeded);
+            ++local_filled;
+          } else {
+            ++local_interp;
+          }
+          return;
+        }
+        const Anchors a = anchors_of(x, y, level);
+        // On the padded grid's border one pair reaches outside: the other pair lies along
+        // the border and gives the exact value for affine images on its own.
+        const bool pair0 = g.inside(a.x[0], a.y[0]) && g.inside(a.x[2], a.y[2]);
+        const bool pair1 = g.inside(a.x[1], a.y[1]) && g.inside(a.x[3], a.y[3]);
+        const bool needed = f & kNeeded;
+        const bool all = level == 1 || needed || (g.known(a.x[c], a.y[c]) && g.known(a.x[c + 2], a.y[c + 2]));
+        // Without the centre pair, the edge pair: always inside, on a coarser shape's edge.
+        const int e = all ? (pair0 ? 0 : 1) : 1 - c;
+        if (all && pair0 && pair1)
+          mean4(g.value(x, y), g.value(a.x[0], a.y[0]), g.value(a.x[1], a.y[1]), g.value(a.x[2], a.y[2]),
+                g.value(a.x[3], a.y[3]));
+        else
+          mean2(g.value(x, y), g.value(a.x[e], a.y[e]), g.value(a.x[e + 2], a.y[e + 2]));
+        if (needed) {
+          f = uint8_t((f | kKnown) & ~kNeeded);
+          if (frame) ++local_filled;
+        } else if (frame) {
+          ++local_interp;
+        }
+      });
+      filled += local_filled;
+      interpolated += local_interp;
+    });
+  }
+  stats.anchors_filled = filled;
+  stats.interpolated = interpolated + stats.anchors_filled;
+  return stats;
+}
+
+
+}  // namespace reference
+
+namespace {
+
+SampleSet random_sample_set(std::mt19937& rng, int w, int h) {
+  SampleSet s(w, h);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  const int mode = int(rng() % 4);
+  const double base_keep = mode == 3 ? 0.9 : 1.0;  // mode 3: an invalid set, some level-0 pixels missing
+  const int upto = int(rng() % kPatternLevels);
+  const double keep = u(rng), fine = 0.2 * u(rng), bg = mode == 2 ? 0.3 : 0.0;
+  // Bands of fine samples, like features.
+  const int bx = int(rng() % uint32_t(w)), by = int(rng() % uint32_t(h));
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const int l = pattern_level(x, y);
+      bool on = l == 0 ? u(rng) < base_keep : (l < upto || (l == upto && u(rng) < keep) || u(rng) < fine);
+      if (mode == 1) on = on || (std::abs((x - bx) + (y - by)) < 3 && std::abs(x - bx) < w / 3);
+      if (!on) continue;
+      const float v[3] = {u(rng), u(rng), u(rng)};
+      s.set(x, y, v, bg > 0.0 && x > bx && u(rng) < 0.9 ? SampleState::Background : SampleState::Traced);
+    }
+  return s;
+}
+
+void expect_same_as_reference(const SampleSet& s, const std::string& what) {
+  ImageRGBf want, got;
+  const ReconstructStats a = reference::reference_reconstruct(s, want);
+  const ReconstructStats b = reconstruct_fractal(s, got);
+  ASSERT_EQ(got.width, want.width) << what;
+  ASSERT_EQ(got.height, want.height) << what;
+  ASSERT_EQ(0, std::memcmp(got.rgb.data(), want.rgb.data(), want.rgb.size() * sizeof(float))) << what;
+  EXPECT_EQ(a.interpolated, b.interpolated) << what;
+  EXPECT_EQ(a.anchors_filled, b.anchors_filled) << what;
+  EXPECT_EQ(a.base_missing, b.base_missing) << what;
+}
+
+TEST(FractalReconstruct, BitForBitTheSameAsTheReferenceOnRandomSets) {
+  std::mt19937 rng(2024);
+  for (int trial = 0; trial < 120; ++trial) {
+    const int w = 1 + int(rng() % 150), h = 1 + int(rng() % 120);
+    expect_same_as_reference(random_sample_set(rng, w, h), "trial " + std::to_string(trial) + " " +
+                                                             std::to_string(w) + "x" + std::to_string(h));
+  }
+}
+
+TEST(FractalReconstruct, BitForBitTheSameAsTheReferenceOnLargeFramesAndReusedWorkspace) {
+  std::mt19937 rng(99);
+  FractalReconstructor rec;
+  for (auto [w, h] : {std::pair{1024, 768}, std::pair{333, 517}, std::pair{1024, 768}, std::pair{64, 1000}}) {
+    const SampleSet s = random_sample_set(rng, w, h);
+    ImageRGBf want, got, got2;
+    const ReconstructStats a = reference::reference_reconstruct(s, want);
+    const ReconstructStats b = rec.reconstruct(s, got);
+    ASSERT_EQ(0, std::memcmp(got.rgb.data(), want.rgb.data(), want.rgb.size() * sizeof(float))) << w << "x" << h;
+    EXPECT_EQ(a.interpolated, b.interpolated);
+    EXPECT_EQ(a.anchors_filled, b.anchors_filled);
+    EXPECT_EQ(a.base_missing, b.base_missing);
+    for (int chunks : {1, 3, 7}) {  // the result does not depend on how the frame is split
+      rec.set_max_chunks(chunks);
+      rec.reconstruct(s, got2);
+      ASSERT_TRUE(got2.rgb == got.rgb) << w << "x" << h << " chunks " << chunks;
+    }
+    rec.set_max_chunks(0);
+  }
 }
 
 }  // namespace

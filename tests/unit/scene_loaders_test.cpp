@@ -170,7 +170,32 @@ struct GltfSpec {
   bool normals = false;            // give NORMAL = (1,0,0) everywhere
   uint16_t bad_index = 0;          // non-zero: replaces the last index
   size_t position_count = 4;       // > 4 points the POSITION accessor past its data
+  bool textured = false;           // material 0 gets a 2x2 BMP base-colour texture and UVs
 };
+
+// A 2x2 24-bit BMP (rows stored bottom-up, BGR): top row red (255,0,0) and grey (128,128,128),
+// bottom row black and white.
+std::string bmp_2x2() {
+  const uint8_t rows[2][2][3] = {{{0, 0, 0}, {255, 255, 255}}, {{255, 0, 0}, {128, 128, 128}}};  // bottom, top (RGB)
+  std::string px;
+  for (const auto& row : rows) {
+    for (const auto& c : row) px += {char(c[2]), char(c[1]), char(c[0])};
+    px += std::string(2, '\0');  // rows pad to 4 bytes
+  }
+  std::string out = "BM";
+  append(out, uint32_t(14 + 40 + px.size()));
+  append(out, uint32_t(0));
+  append(out, uint32_t(14 + 40));
+  append(out, uint32_t(40));
+  append(out, int32_t(2));
+  append(out, int32_t(2));
+  append(out, uint16_t(1));
+  append(out, uint16_t(24));
+  append(out, uint32_t(0));
+  append(out, uint32_t(px.size()));
+  for (int i = 0; i < 4; ++i) append(out, uint32_t(0));
+  return out + px;
+}
 
 // A tetrahedron under a 2-level hierarchy: root translates by (10,0,0); its child turns 90
 // degrees about +Z and scales by 2. Primitive 0 has a plain coloured material, primitive 1
@@ -182,6 +207,9 @@ nlohmann::json tetra_gltf(const GltfSpec& spec, std::string& bin) {
   const size_t normals_offset = bin.size();
   if (spec.normals)
     for (int i = 0; i < 4; ++i) append(bin, glm::vec3(1.0f, 0.0f, 0.0f));
+  const size_t uv_offset = bin.size();
+  if (spec.textured)
+    for (const auto& v : kTetra) append(bin, glm::vec2(v[0], v[1]));
   const size_t indices_offset = bin.size();
   for (int f = 0; f < 4; ++f)
     for (int k = 0; k < 3; ++k) append(bin, uint16_t(spec.bad_index && f == 3 && k == 2 ? spec.bad_index : kTetraFaces[f][k]));
@@ -201,8 +229,13 @@ nlohmann::json tetra_gltf(const GltfSpec& spec, std::string& bin) {
     accessors.push_back({{"bufferView", 2}, {"componentType", 5126}, {"count", 4}, {"type", "VEC3"}});
     attributes["NORMAL"] = 2;
   }
+  if (spec.textured) {
+    views.push_back({{"buffer", 0}, {"byteOffset", uv_offset}, {"byteLength", 32}});
+    accessors.push_back({{"bufferView", views.size() - 1}, {"componentType", 5126}, {"count", 4}, {"type", "VEC2"}});
+    attributes["TEXCOORD_0"] = accessors.size() - 1;
+  }
   const double s45 = std::sqrt(0.5);
-  return json{
+  json j{
       {"asset", {{"version", "2.0"}}},
       {"extensionsUsed", {"KHR_materials_transmission", "KHR_materials_ior"}},
       {"scene", 0},
@@ -224,6 +257,12 @@ nlohmann::json tetra_gltf(const GltfSpec& spec, std::string& bin) {
       {"bufferViews", views},
       {"buffers", {{{"byteLength", bin.size()}}}},
   };
+  if (spec.textured) {
+    j["images"] = {{{"uri", "data:image/bmp;base64," + base64(bmp_2x2())}}};
+    j["textures"] = {{{"source", 0}}};
+    j["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"] = {{"index", 0}};
+  }
+  return j;
 }
 
 std::string tetra_gltf_text(const GltfSpec& spec = {}) {
@@ -399,6 +438,24 @@ TEST(GltfLoader, BaseColorFactorAndTransmissionBecomeMaterials) {
   const Material& glass = d.materials.at(d.meshes[1].material);
   EXPECT_EQ(glass.kind, MaterialKind::Glass);
   EXPECT_NEAR(glass.ior, 1.33f, 1e-6f);
+}
+
+TEST(GltfLoader, BaseColorTextureIsDecodedToLinearTopRowFirst) {
+  ScratchDir dir("gltf");
+  write_text(dir.file("tex.gltf"), tetra_gltf_text({.textured = true}));
+  const SceneData d = load_scene(dir.file("tex.gltf"));
+  const Material& m = d.materials.at(d.meshes.at(0).material);
+  ASSERT_EQ(m.base_color_texture, 0);
+  ASSERT_EQ(d.textures.size(), 1u);
+  const Texture& t = d.textures[0];
+  ASSERT_EQ(t.width, 2);
+  ASSERT_EQ(t.height, 2);
+  ASSERT_EQ(t.rgb.size(), 12u);
+  const float grey = std::pow((128.0f / 255.0f + 0.055f) / 1.055f, 2.4f);  // sRGB 128 -> 0.2159 linear
+  const std::vector<float> expected = {1, 0, 0, grey, grey, grey, 0, 0, 0, 1, 1, 1};
+  for (size_t i = 0; i < expected.size(); ++i) EXPECT_NEAR(t.rgb[i], expected[i], 1e-5f) << i;
+  EXPECT_EQ(d.meshes[0].uvs.size(), 4u);
+  EXPECT_EQ(d.meshes[0].uvs[1], glm::vec2(1.0f, 0.0f));
 }
 
 TEST(GltfLoader, GlbContainerLoadsLikeTheJsonForm) {
@@ -667,6 +724,84 @@ TEST(SceneErrors, TriangleLimit) {
     EXPECT_THAT(msg, HasSubstr("--max-triangles"));
   }
   EXPECT_NO_THROW(load_scene(dir.file("quad.obj"), LoadOptions{.max_triangles = 2}));
+}
+
+// ---- validate_and_complete on hand-built scenes -------------------------------------------
+
+SceneData one_triangle_scene() {
+  SceneData d;
+  d.source = "test:validate";
+  d.materials.push_back(Material{});
+  TriangleMesh m;
+  m.name = "x";
+  m.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
+  m.triangles = {{0, 1, 2}};
+  d.meshes.push_back(m);
+  return d;
+}
+
+std::string validate_error(SceneData d, const LoadOptions& options = {}) {
+  return scene_error([&] { validate_and_complete(d, options); });
+}
+
+TEST(Validate, ComputesAndNormalisesNormals) {
+  SceneData d = one_triangle_scene();
+  d.meshes[0].normals = {{0, 0, 5}, {0, 0, 0}, {NAN, 0, 0}};  // kept (normalised), zero, NaN
+  validate_and_complete(d, {});
+  for (const glm::vec3& n : d.meshes[0].normals) EXPECT_EQ(n, glm::vec3(0, 0, 1));
+  SceneData e = one_triangle_scene();
+  e.meshes[0].normals = {{1, 0, 0}};  // wrong size: all computed
+  validate_and_complete(e, {});
+  EXPECT_EQ(e.meshes[0].normals, std::vector<glm::vec3>(3, glm::vec3(0, 0, 1)));
+}
+
+TEST(Validate, DropsEmptyMeshesBesideOthers) {
+  SceneData d = one_triangle_scene();
+  TriangleMesh points;
+  points.name = "points";
+  points.positions = {{0, 0, 0}};
+  d.meshes.insert(d.meshes.begin(), points);
+  validate_and_complete(d, {});
+  ASSERT_EQ(d.meshes.size(), 1u);
+  EXPECT_EQ(d.meshes[0].name, "x");
+}
+
+TEST(Validate, NamesTheMeshAndTheVertexOrTriangle) {
+  SceneData d = one_triangle_scene();
+  d.meshes[0].positions[2].y = INFINITY;
+  EXPECT_THAT(validate_error(d), HasSubstr("test:validate: mesh 'x': vertex 2 is not finite (NaN or Inf)"));
+  d = one_triangle_scene();
+  d.meshes[0].triangles.push_back({0, 1, 900});
+  EXPECT_THAT(validate_error(d), HasSubstr("mesh 'x': triangle 1 refers to vertex 900 but the mesh has 3 vertices"));
+}
+
+TEST(Validate, RefusesBadMaterialTextureAndUvReferences) {
+  SceneData d = one_triangle_scene();
+  d.meshes[0].material = -1;
+  EXPECT_THAT(validate_error(d), HasSubstr("mesh 'x': material -1 does not exist"));
+  d.meshes[0].material = 1;
+  EXPECT_THAT(validate_error(d), HasSubstr("mesh 'x': material 1 does not exist (the scene has 1 materials)"));
+  d = one_triangle_scene();
+  d.materials[0].base_color_texture = 0;
+  EXPECT_THAT(validate_error(d), HasSubstr("texture 0 does not exist"));
+  d = one_triangle_scene();
+  d.materials[0].base_color.g = NAN;
+  EXPECT_THAT(validate_error(d), HasSubstr("base colour must be finite and not negative"));
+  d = one_triangle_scene();
+  d.materials[0].kind = MaterialKind::Glass;
+  d.materials[0].ior = 0.5f;
+  EXPECT_THAT(validate_error(d), HasSubstr("glass needs an index of refraction >= 1"));
+  d = one_triangle_scene();
+  d.meshes[0].uvs = {{0, 0}};
+  EXPECT_THAT(validate_error(d), HasSubstr("has 1 texture coordinates for 3 vertices"));
+}
+
+TEST(Validate, NoTrianglesAndTheLimit) {
+  SceneData d = one_triangle_scene();
+  d.meshes[0].triangles.clear();
+  EXPECT_THAT(validate_error(d), HasSubstr("test:validate: no triangles"));
+  EXPECT_THAT(validate_error(one_triangle_scene(), LoadOptions{.max_triangles = 0}),
+              HasSubstr("scene has 1 triangles, over the limit of 0 (LoadOptions::max_triangles / --max-triangles)"));
 }
 
 // ---- shared real-world data (skipped when absent) -----------------------------------------

@@ -1,0 +1,327 @@
+// hardline-client: a still over HTTP (render) and the load-test harness (load). Depends on
+// the protocol library and Beast (net.cpp), never on the engine.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <set>
+#include <stdexcept>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "net.h"
+#include "protocol/messages.h"
+
+namespace hc = hardline::client;
+namespace hp = hardline::protocol;
+using nlohmann::json;
+
+namespace {
+
+const char* kUsage =
+    "usage: hardline-client <command> [options]\n"
+    "\n"
+    "  render --url URL --scene NAME [--orbit AZ,EL,DIST | --camera EX,EY,EZ,TX,TY,TZ,UX,UY,UZ]\n"
+    "         [--fov DEG] --width W --height H [--deadline-ms D] [--mode M] [--shading S]\n"
+    "         -o FILE.png|.jpg        a still over POST /api/render; prints its stats (JSON)\n"
+    "  load   --url URL --scene NAME --sessions N --fps F --duration S [--width W --height H]\n"
+    "         [--deadline-ms D] [--mode M] [--shading S]\n"
+    "                                 N streaming sessions, each an orbiting camera; prints a\n"
+    "                                 JSON report (achieved fps, server frame time, share\n"
+    "                                 within deadline + 1 ms, latency, bytes/s, refusals)\n"
+    "  scenes --url URL               the server's scenes and their state (JSON)\n"
+    "\n"
+    "  --token-file F                 bearer token for servers that want one\n"
+    "  --wait-s S                     wait up to S seconds for the scene to be ready (default 60)\n";
+
+struct UsageError : std::invalid_argument {
+  using std::invalid_argument::invalid_argument;
+};
+
+class Args {
+ public:
+  Args(int argc, char** argv, const std::set<std::string>& options) {
+    for (int i = 2; i < argc; ++i) {
+      std::string a = argv[i];
+      if (a == "-o") a = "--out";
+      if (a.rfind("--", 0) != 0) throw UsageError("unexpected argument '" + a + "'");
+      a = a.substr(2);
+      if (!options.count(a)) throw UsageError("unknown option --" + a);
+      if (i + 1 >= argc) throw UsageError("--" + a + " needs a value");
+      values_[a] = argv[++i];
+    }
+  }
+  bool has(const std::string& k) const { return values_.count(k) > 0; }
+  std::string get(const std::string& k, const std::string& fallback = "") const {
+    auto it = values_.find(k);
+    return it == values_.end() ? fallback : it->second;
+  }
+  std::string need(const std::string& k) const {
+    if (!has(k)) throw UsageError("--" + k + " is required");
+    return get(k);
+  }
+  double number(const std::string& k, double fallback, double lo, double hi) const {
+    if (!has(k)) return fallback;
+    char* end = nullptr;
+    const std::string s = get(k);
+    const double v = std::strtod(s.c_str(), &end);
+    if (s.empty() || *end || !std::isfinite(v) || v < lo || v > hi)
+      throw UsageError("--" + k + " wants a number in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got '" + s + "'");
+    return v;
+  }
+  int integer(const std::string& k, int fallback, int lo, int hi) const {
+    const double v = number(k, fallback, lo, hi);
+    if (v != std::floor(v)) throw UsageError("--" + k + " wants an integer");
+    return int(v);
+  }
+
+ private:
+  std::map<std::string, std::string> values_;
+};
+
+std::vector<double> numbers(const std::string& text, size_t n, const std::string& what) {
+  std::vector<double> out;
+  size_t pos = 0;
+  while (pos <= text.size()) {
+    const size_t comma = text.find(',', pos);
+    const std::string part = text.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
+    char* end = nullptr;
+    const double v = std::strtod(part.c_str(), &end);
+    if (part.empty() || *end || !std::isfinite(v)) throw UsageError(what + ": '" + part + "' is not a number");
+    out.push_back(v);
+    if (comma == std::string::npos) break;
+    pos = comma + 1;
+  }
+  if (out.size() != n) throw UsageError(what + " wants " + std::to_string(n) + " comma-separated numbers");
+  return out;
+}
+
+std::optional<std::string> token_of(const Args& args) {
+  if (!args.has("token-file")) return std::nullopt;
+  std::ifstream f(args.get("token-file"));
+  if (!f) throw UsageError("--token-file " + args.get("token-file") + ": cannot read");
+  std::string line;
+  std::getline(f, line);
+  const auto b = line.find_first_not_of(" \t\r\n");
+  const auto e = line.find_last_not_of(" \t\r\n");
+  return b == std::string::npos ? std::string() : line.substr(b, e - b + 1);
+}
+
+hp::RenderSettings settings_of(const Args& args) {
+  hp::RenderSettings s;
+  if (args.has("mode")) s.mode = args.get("mode");
+  if (args.has("shading")) s.shading = args.get("shading");
+  return s;
+}
+
+std::string error_text(const hc::HttpResult& r) {
+  try {
+    const json j = json::parse(r.body);
+    return j.at("error").at("code").get<std::string>() + ": " + j.at("error").at("message").get<std::string>();
+  } catch (...) {
+    return "HTTP " + std::to_string(r.status);
+  }
+}
+
+// Waits until the scene is listed as ready; throws with the listing's error otherwise.
+void wait_for_scene(const hc::Url& url, const std::string& scene, const std::optional<std::string>& token, double wait_s) {
+  const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(int64_t(wait_s * 1000));
+  for (;;) {
+    const hc::HttpResult r = hc::http_request(url, "GET", "/api/scenes", "", token);
+    if (r.status != 200) throw std::runtime_error("GET /api/scenes: " + error_text(r));
+    bool found = false;
+    const json listing = json::parse(r.body);
+    for (const json& s : listing.at("scenes")) {
+      if (s.at("name") != scene) continue;
+      found = true;
+      if (s.at("state") == "ready") return;
+      if (s.at("state") == "error") throw std::runtime_error("scene '" + scene + "' failed to load: " + s.value("error", ""));
+    }
+    if (!found) throw std::runtime_error("the server has no scene '" + scene + "'");
+    if (std::chrono::steady_clock::now() > until) throw std::runtime_error("scene '" + scene + "' is not ready in time");
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  }
+}
+
+double percentile(std::vector<double> v, double p) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const double rank = p * double(v.size() - 1);
+  const size_t lo = size_t(std::floor(rank)), hi = size_t(std::ceil(rank));
+  return v[lo] + (v[hi] - v[lo]) * (rank - double(lo));
+}
+double round3(double x) { return std::round(x * 1000.0) / 1000.0; }
+
+int render(const Args& args) {
+  const hc::Url url = hc::parse_url(args.need("url"));
+  const auto token = token_of(args);
+  const std::string out = args.need("out");
+  hp::RenderRequest r;
+  r.scene = args.need("scene");
+  r.width = args.integer("width", 1024, 1, 1 << 20);
+  r.height = args.integer("height", 768, 1, 1 << 20);
+  if (args.has("deadline-ms")) r.deadline_ms = args.number("deadline-ms", 0, 0, 1e9);
+  const std::string ext = out.size() >= 4 ? out.substr(out.rfind('.') == std::string::npos ? 0 : out.rfind('.')) : "";
+  r.format = (ext == ".jpg" || ext == ".jpeg") ? hp::Encoding::Jpeg : hp::Encoding::Png;
+  if (ext != ".jpg" && ext != ".jpeg" && ext != ".png") throw UsageError("-o wants FILE.png or FILE.jpg");
+  const double fov = args.number("fov", 40.0, 0.0, 180.0);
+  if (args.has("orbit") && args.has("camera")) throw UsageError("give --orbit or --camera, not both");
+  if (args.has("camera")) {
+    const auto v = numbers(args.get("camera"), 9, "--camera");
+    r.camera = hp::LookAtCamera{{v[0], v[1], v[2]}, {v[3], v[4], v[5]}, {v[6], v[7], v[8]}, fov};
+  } else {
+    const auto v = numbers(args.get("orbit", "30,20,2.5"), 3, "--orbit");
+    r.camera = hp::OrbitCamera{v[0], v[1], v[2], fov};
+  }
+  r.settings = settings_of(args);
+  wait_for_scene(url, r.scene, token, args.number("wait-s", 60, 0, 3600));
+  const hc::HttpResult res = hc::http_request(url, "POST", "/api/render", hp::to_json(r), token);
+  if (res.status != 200) {
+    std::fprintf(stderr, "hardline-client render: %s\n", error_text(res).c_str());
+    return 1;
+  }
+  std::ofstream f(out, std::ios::binary);
+  f.write(res.body.data(), std::streamsize(res.body.size()));
+  if (!f) throw std::runtime_error("cannot write " + out);
+  json stats{{"out", out}, {"bytes", res.body.size()}};
+  for (const auto& [k, v] : res.headers)
+    if (k.rfind("x-hardline-", 0) == 0) stats[k.substr(11)] = v;
+  std::printf("%s\n", stats.dump(2).c_str());
+  return 0;
+}
+
+json figures(const std::vector<const hc::FrameRecord*>& frames, double active_s, double fallback_deadline) {
+  std::vector<double> ft, lat;
+  uint64_t within = 0, bytes = 0, deadline_frames = 0;
+  for (const auto* f : frames) {
+    ft.push_back(f->frame_ms);
+    if (f->latency_ms >= 0.0) lat.push_back(f->latency_ms);
+    bytes += f->bytes;
+    const double d = f->deadline_ms > 0 ? f->deadline_ms : fallback_deadline;
+    if (f->deadline_ms > 0) {
+      ++deadline_frames;
+      if (f->frame_ms <= d + 1.0) ++within;
+    }
+  }
+  return {{"frames", frames.size()},
+          {"achieved_fps", active_s > 0 ? round3(double(frames.size()) / active_s) : 0.0},
+          {"within_deadline_1ms", deadline_frames ? round3(double(within) / double(deadline_frames)) : 0.0},
+          {"server_frame_ms",
+           {{"p50", round3(percentile(ft, 0.5))},
+            {"p99", round3(percentile(ft, 0.99))},
+            {"max", ft.empty() ? 0.0 : round3(*std::max_element(ft.begin(), ft.end()))}}},
+          {"latency_ms", {{"p50", round3(percentile(lat, 0.5))}, {"p99", round3(percentile(lat, 0.99))}}},
+          {"bytes_per_s", active_s > 0 ? std::round(double(bytes) / active_s) : 0.0}};
+}
+
+int load(const Args& args) {
+  hc::LoadOptions o;
+  o.url = hc::parse_url(args.need("url"));
+  o.token = token_of(args);
+  o.scene = args.need("scene");
+  o.sessions = args.integer("sessions", 1, 1, 4096);
+  o.fps = args.number("fps", 30, 0.1, 1000);
+  o.duration_s = args.number("duration", 10, 0.1, 86400);
+  o.width = args.integer("width", 640, 1, 1 << 20);
+  o.height = args.integer("height", 480, 1, 1 << 20);
+  if (args.has("deadline-ms")) o.deadline_ms = args.number("deadline-ms", 0, 0, 1e9);
+  o.settings = settings_of(args);
+  wait_for_scene(o.url, o.scene, o.token, args.number("wait-s", 60, 0, 3600));
+  const std::vector<hc::SessionRecord> records = hc::run_load(o);
+
+  json per = json::array();
+  std::vector<const hc::FrameRecord*> all;
+  int refused = 0, admitted = 0;
+  uint64_t errors = 0;
+  double fps_sum = 0.0, active_sum = 0.0;
+  std::map<std::string, int> error_kinds;
+  for (const auto& r : records) {
+    std::vector<const hc::FrameRecord*> frames;
+    for (const auto& f : r.frames) frames.push_back(&f);
+    json s = figures(frames, r.active_s, r.deadline_ms);
+    s["session"] = r.index;
+    s["refused"] = r.refused;
+    s["errors"] = r.errors;
+    s["camera_updates"] = r.camera_updates;
+    per.push_back(s);
+    if (r.refused) ++refused;
+    if (r.welcomed) {
+      ++admitted;
+      fps_sum += s["achieved_fps"].get<double>();
+      active_sum += r.active_s;
+    }
+    for (const auto& e : r.errors)
+      if (!r.refused) ++errors, ++error_kinds[e];
+    all.insert(all.end(), frames.begin(), frames.end());
+  }
+  const double mean_active = admitted ? active_sum / admitted : o.duration_s;
+  json report = figures(all, mean_active, o.deadline_ms.value_or(1000.0 / o.fps));
+  report["achieved_fps"] = admitted ? round3(fps_sum / admitted) : 0.0;  // per session, averaged
+  report["total_fps"] = round3(mean_active > 0 ? double(all.size()) / mean_active : 0.0);
+  report["bytes_per_s"] = std::round(report["bytes_per_s"].get<double>());
+  json out{{"scene", o.scene},
+           {"url", args.get("url")},
+           {"sessions", o.sessions},
+           {"admitted", admitted},
+           {"refused", refused},
+           {"requested_fps", o.fps},
+           {"duration_s", o.duration_s},
+           {"width", o.width},
+           {"height", o.height},
+           {"deadline_ms", o.deadline_ms ? *o.deadline_ms : 1000.0 / o.fps},
+           {"errors", errors},
+           {"error_kinds", error_kinds}};
+  for (auto it = report.begin(); it != report.end(); ++it) out[it.key()] = it.value();
+  out["per_session"] = per;
+  std::printf("%s\n", out.dump(2).c_str());
+  return errors == 0 ? 0 : 1;
+}
+
+int scenes(const Args& args) {
+  const hc::Url url = hc::parse_url(args.need("url"));
+  const hc::HttpResult r = hc::http_request(url, "GET", "/api/scenes", "", token_of(args));
+  if (r.status != 200) {
+    std::fprintf(stderr, "hardline-client scenes: %s\n", error_text(r).c_str());
+    return 1;
+  }
+  std::printf("%s\n", json::parse(r.body).dump(2).c_str());
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2 || !std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h")) {
+    std::fputs(kUsage, argc < 2 ? stderr : stdout);
+    return argc < 2 ? 2 : 0;
+  }
+  const std::string command = argv[1];
+  try {
+    const std::set<std::string> common{"url", "token-file", "wait-s"};
+    auto with = [&](std::set<std::string> extra) {
+      extra.insert(common.begin(), common.end());
+      return extra;
+    };
+    if (command == "render")
+      return render(Args(argc, argv, with({"scene", "orbit", "camera", "fov", "width", "height", "deadline-ms", "out",
+                                           "mode", "shading"})));
+    if (command == "load")
+      return load(Args(argc, argv, with({"scene", "sessions", "fps", "duration", "width", "height", "deadline-ms",
+                                         "mode", "shading"})));
+    if (command == "scenes") return scenes(Args(argc, argv, common));
+    std::fprintf(stderr, "hardline-client: unknown command '%s'\n\n%s", command.c_str(), kUsage);
+    return 2;
+  } catch (const UsageError& e) {
+    std::fprintf(stderr, "hardline-client %s: %s\n(see hardline-client --help)\n", command.c_str(), e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "hardline-client %s: error: %s\n", command.c_str(), e.what());
+    return 1;
+  }
+}

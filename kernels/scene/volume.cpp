@@ -1,0 +1,236 @@
+// The one translation unit that includes OpenVDB (TOOLCHAIN.md): .vdb loading and
+// iso-surface extraction. Everything else works on the dense VolumeData.
+#include "scene/volume.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <mutex>
+
+#include <glm/geometric.hpp>
+#include <glm/matrix.hpp>
+
+#include <openvdb/io/File.h>
+#include <openvdb/openvdb.h>
+#include <openvdb/tools/Dense.h>
+#include <openvdb/tools/VolumeToMesh.h>
+#include <tbb/parallel_for.h>
+
+#include "scene/load_scene.h"
+
+namespace hardline {
+
+namespace {
+
+void init_openvdb() {
+  static std::once_flag once;
+  std::call_once(once, [] { openvdb::initialize(); });
+}
+
+glm::vec3 to_world(const VolumeData& v, const glm::vec3& index) { return v.linear * index + v.translation; }
+
+// A sparse grid from dense samples (x fastest), index (0,0,0) at the first sample.
+openvdb::FloatGrid::Ptr grid_from_dense(const std::vector<float>& values, const glm::ivec3& dims, float background,
+                                        const glm::mat3& linear, const glm::vec3& translation) {
+  init_openvdb();
+  openvdb::FloatGrid::Ptr grid = openvdb::FloatGrid::create(background);
+  const openvdb::CoordBBox box(openvdb::Coord(0, 0, 0), openvdb::Coord(dims.x - 1, dims.y - 1, dims.z - 1));
+  openvdb::tools::Dense<const float, openvdb::tools::LayoutXYZ> dense(box, values.data());
+  openvdb::tools::copyFromDense(dense, *grid, 0.0f);
+  openvdb::math::Mat4d m = openvdb::math::Mat4d::identity();
+  for (int c = 0; c < 3; ++c)
+    for (int r = 0; r < 3; ++r) m(c, r) = linear[c][r];  // OpenVDB: row vectors, world = index * M
+  for (int r = 0; r < 3; ++r) m(3, r) = translation[r];
+  grid->setTransform(openvdb::math::Transform::createLinearTransform(m));
+  return grid;
+}
+
+openvdb::FloatGrid::ConstPtr native_grid(const VolumeData& v) {
+  if (v.native) return std::static_pointer_cast<const openvdb::FloatGrid>(v.native);
+  // A volume made in memory (tests).
+  return grid_from_dense(v.values, v.dims, v.background, v.linear, v.linear * glm::vec3(v.origin) + v.translation);
+}
+
+// Box-filtered by f per axis; the returned grid's index i' is the block starting at f i'.
+openvdb::FloatGrid::ConstPtr downsampled_grid(const VolumeData& v, int f) {
+  const glm::ivec3 d = (v.dims + glm::ivec3(f - 1)) / f;
+  std::vector<float> out(size_t(d.x) * size_t(d.y) * size_t(d.z), v.background);
+  const float inv = 1.0f / float(f * f * f);
+  tbb::parallel_for(0, d.z, [&](int kz) {
+    for (int jy = 0; jy < d.y; ++jy)
+      for (int ix = 0; ix < d.x; ++ix) {
+        float sum = 0.0f;
+        for (int k = kz * f; k < kz * f + f; ++k)
+          for (int j = jy * f; j < jy * f + f; ++j)
+            for (int i = ix * f; i < ix * f + f; ++i)
+              sum += (i < v.dims.x && j < v.dims.y && k < v.dims.z) ? v.at(i, j, k) : v.background;
+        out[(size_t(kz) * size_t(d.y) + size_t(jy)) * size_t(d.x) + size_t(ix)] = sum * inv;
+      }
+  });
+  const glm::vec3 centre = glm::vec3(v.origin) + glm::vec3(0.5f * float(f - 1));
+  return grid_from_dense(out, d, v.background, v.linear * float(f), v.linear * centre + v.translation);
+}
+
+}  // namespace
+
+Bounds VolumeData::world_bounds() const {
+  Bounds b;
+  if (dims.x <= 0 || dims.y <= 0 || dims.z <= 0) return b;
+  const glm::vec3 lo(origin), hi(origin + dims - glm::ivec3(1));
+  for (int c = 0; c < 8; ++c)
+    b.extend(to_world(*this, {(c & 1) ? hi.x : lo.x, (c & 2) ? hi.y : lo.y, (c & 4) ? hi.z : lo.z}));
+  return b;
+}
+
+void finish_volume(VolumeData& v, bool values_are_active_only) {
+  v.inverse = glm::inverse(v.linear);
+  float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+  size_t active = 0;
+  for (float x : v.values)
+    if (!values_are_active_only || x != v.background) {
+      lo = std::min(lo, x);
+      hi = std::max(hi, x);
+      ++active;
+    }
+  if (active == 0) lo = hi = v.background;
+  v.value_min = lo;
+  v.value_max = hi;
+  v.active_voxels = active;
+  v.tf_lo = std::min(lo, v.background);
+  v.tf_hi = std::max(hi, v.background);
+  if (!(v.tf_hi > v.tf_lo)) v.tf_hi = v.tf_lo + 1.0f;
+  v.histogram.assign(kVolumeHistogramBins, 0);
+  const float scale = float(kVolumeHistogramBins) / (v.tf_hi - v.tf_lo);
+  for (float x : v.values)
+    if (!values_are_active_only || x != v.background)
+      ++v.histogram[size_t(std::clamp(int((x - v.tf_lo) * scale), 0, kVolumeHistogramBins - 1))];
+
+  // Bricks over the sample positions [0, dims - 1]: brick b covers [8b, 8b + 8) and reads
+  // samples 8b .. 8b + 8 (the trilinear apron).
+  const glm::ivec3 cells = glm::max(v.dims - glm::ivec3(1), glm::ivec3(1));
+  v.bricks = (cells + glm::ivec3(kBrickSize - 1)) / kBrickSize;
+  const size_t nb = size_t(v.bricks.x) * size_t(v.bricks.y) * size_t(v.bricks.z);
+  v.brick_min.assign(nb, std::numeric_limits<float>::infinity());
+  v.brick_max.assign(nb, -std::numeric_limits<float>::infinity());
+  for (int bz = 0; bz < v.bricks.z; ++bz)
+    for (int by = 0; by < v.bricks.y; ++by)
+      for (int bx = 0; bx < v.bricks.x; ++bx) {
+        float mn = std::numeric_limits<float>::infinity(), mx = -mn;
+        const int k1 = std::min(bz * kBrickSize + kBrickSize, v.dims.z - 1);
+        const int j1 = std::min(by * kBrickSize + kBrickSize, v.dims.y - 1);
+        const int i1 = std::min(bx * kBrickSize + kBrickSize, v.dims.x - 1);
+        for (int k = bz * kBrickSize; k <= k1; ++k)
+          for (int j = by * kBrickSize; j <= j1; ++j) {
+            const float* row = &v.values[v.index(0, j, k)];
+            for (int i = bx * kBrickSize; i <= i1; ++i) {
+              mn = std::min(mn, row[i]);
+              mx = std::max(mx, row[i]);
+            }
+          }
+        const size_t b = (size_t(bz) * size_t(v.bricks.y) + size_t(by)) * size_t(v.bricks.x) + size_t(bx);
+        v.brick_min[b] = mn;
+        v.brick_max[b] = mx;
+      }
+}
+
+std::shared_ptr<const VolumeData> load_vdb(const std::string& path, const VolumeLoadOptions& options) {
+  init_openvdb();
+  openvdb::FloatGrid::Ptr grid;
+  try {
+    openvdb::io::File file(path);
+    file.open(false);  // no delayed loading: the file is read now, errors surface here
+    openvdb::GridPtrVecPtr meta = file.readAllGridMetadata();
+    std::string chosen;
+    std::string names;
+    for (const openvdb::GridBase::Ptr& g : *meta) {
+      names += (names.empty() ? "" : ", ") + g->getName() + " (" + g->valueType() + ")";
+      if (!g->isType<openvdb::FloatGrid>()) continue;
+      if (g->getName() == "density") {
+        chosen = "density";
+        break;
+      }
+      if (chosen.empty()) chosen = g->getName();
+    }
+    if (meta->empty()) throw SceneError(path, "the .vdb file holds no grids");
+    if (chosen.empty() && !meta->empty())
+      throw SceneError(path, "no float grid in the file (grids: " + names + ")");
+    grid = openvdb::gridPtrCast<openvdb::FloatGrid>(file.readGrid(chosen));
+    file.close();
+  } catch (const SceneError&) {
+    throw;
+  } catch (const openvdb::Exception& e) {
+    throw SceneError(path, std::string("cannot read the OpenVDB file: ") + e.what());
+  } catch (const std::exception& e) {
+    throw SceneError(path, std::string("cannot read the OpenVDB file: ") + e.what());
+  }
+  if (!grid) throw SceneError(path, "cannot read the float grid");
+  if (!grid->transform().isLinear())
+    throw SceneError(path, "grid '" + grid->getName() + "' has a non-linear (frustum) transform, not supported");
+  const openvdb::CoordBBox box = grid->evalActiveVoxelBoundingBox();
+  if (box.empty() || grid->activeVoxelCount() == 0)
+    throw SceneError(path, "grid '" + grid->getName() + "' has no active voxels (nothing to render)");
+
+  auto v = std::make_shared<VolumeData>();
+  v->name = grid->getName();
+  v->background = grid->background();
+  v->origin = glm::ivec3(box.min().x() - 1, box.min().y() - 1, box.min().z() - 1);
+  v->dims = glm::ivec3(box.dim().x() + 2, box.dim().y() + 2, box.dim().z() + 2);
+  const double samples = double(v->dims.x) * double(v->dims.y) * double(v->dims.z);
+  if (samples > double(options.max_voxels))
+    throw SceneError(path, "the active box " + std::to_string(box.dim().x()) + "x" + std::to_string(box.dim().y()) +
+                               "x" + std::to_string(box.dim().z()) + " is over the limit of " +
+                               std::to_string(options.max_voxels) + " voxels");
+  const openvdb::math::Mat4d m = grid->transform().baseMap()->getAffineMap()->getMat4();
+  for (int c = 0; c < 3; ++c)
+    for (int r = 0; r < 3; ++r) v->linear[c][r] = float(m(c, r));
+  for (int r = 0; r < 3; ++r) v->translation[r] = float(m(3, r));
+  if (!(std::abs(glm::determinant(v->linear)) > 1e-20f))
+    throw SceneError(path, "grid '" + grid->getName() + "' has a singular transform");
+
+  v->values.assign(size_t(samples), v->background);
+  const glm::ivec3 o = v->origin;
+  for (auto it = grid->cbeginValueOn(); it; ++it) {
+    float x = *it;
+    if (!std::isfinite(x))
+      throw SceneError(path, "grid '" + grid->getName() + "' holds a value that is not finite (NaN or Inf)");
+    if (it.isVoxelValue()) {
+      const openvdb::Coord c = it.getCoord();
+      v->values[v->index(c.x() - o.x, c.y() - o.y, c.z() - o.z)] = x;
+    } else {  // an active tile: fill its box
+      openvdb::CoordBBox tb;
+      it.getBoundingBox(tb);
+      tb.intersect(box);
+      for (int k = tb.min().z(); k <= tb.max().z(); ++k)
+        for (int j = tb.min().y(); j <= tb.max().y(); ++j)
+          for (int i = tb.min().x(); i <= tb.max().x(); ++i) v->values[v->index(i - o.x, j - o.y, k - o.z)] = x;
+    }
+  }
+  finish_volume(*v);
+  v->native = std::shared_ptr<const void>(openvdb::FloatGrid::ConstPtr(grid));
+  return v;
+}
+
+IsoSurface extract_isosurfaces(const VolumeData& volume, const std::vector<float>& isovalues, float adaptivity,
+                               int downsample) {
+  const openvdb::FloatGrid::ConstPtr grid = downsample > 1 ? downsampled_grid(volume, downsample) : native_grid(volume);
+  IsoSurface s;
+  for (float isovalue : isovalues) {
+    std::vector<openvdb::Vec3s> points;
+    std::vector<openvdb::Vec3I> tris;
+    std::vector<openvdb::Vec4I> quads;
+    openvdb::tools::volumeToMesh(*grid, points, tris, quads, double(isovalue), double(adaptivity));
+    const uint32_t base = uint32_t(s.positions.size());
+    for (const openvdb::Vec3s& p : points) s.positions.emplace_back(p.x(), p.y(), p.z());
+    // volumeToMesh orients faces for level sets (inside < isovalue); a density is inside
+    // where it is above, so the winding is flipped to point the normals out of the material.
+    const glm::uvec3 b(base);
+    for (const openvdb::Vec3I& t : tris) s.triangles.push_back(glm::uvec3(t.x(), t.z(), t.y()) + b);
+    for (const openvdb::Vec4I& q : quads) {
+      s.triangles.push_back(glm::uvec3(q[0], q[2], q[1]) + b);
+      s.triangles.push_back(glm::uvec3(q[0], q[3], q[2]) + b);
+    }
+  }
+  return s;
+}
+
+}  // namespace hardline

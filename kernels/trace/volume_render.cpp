@@ -1,0 +1,228 @@
+#include "trace/volume_render.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include <glm/geometric.hpp>
+#include <glm/matrix.hpp>
+
+#include "trace/trace_context.h"
+
+namespace hardline {
+
+namespace {
+
+constexpr float kInf = std::numeric_limits<float>::infinity();
+
+// The smallest voxel spacing in world units: the reference length of TF opacities and steps.
+float reference_length(const VolumeData& v) {
+  return std::min({glm::length(v.linear[0]), glm::length(v.linear[1]), glm::length(v.linear[2])});
+}
+
+// Trilinear sample at local index-space point p (clamped into the sample box).
+inline float trilinear(const VolumeData& v, glm::vec3 p) {
+  const float mx = float(v.dims.x - 1), my = float(v.dims.y - 1), mz = float(v.dims.z - 1);
+  p.x = p.x < 0.0f ? 0.0f : (p.x > mx ? mx : p.x);
+  p.y = p.y < 0.0f ? 0.0f : (p.y > my ? my : p.y);
+  p.z = p.z < 0.0f ? 0.0f : (p.z > mz ? mz : p.z);
+  int i = int(p.x), j = int(p.y), k = int(p.z);
+  i = i > v.dims.x - 2 ? v.dims.x - 2 : i;
+  j = j > v.dims.y - 2 ? v.dims.y - 2 : j;
+  k = k > v.dims.z - 2 ? v.dims.z - 2 : k;
+  const float fx = p.x - float(i), fy = p.y - float(j), fz = p.z - float(k);
+  const size_t sx = 1, sy = size_t(v.dims.x), sz = size_t(v.dims.x) * size_t(v.dims.y);
+  const float* c = &v.values[v.index(i, j, k)];
+  const float c00 = c[0] + (c[sx] - c[0]) * fx;
+  const float c10 = c[sy] + (c[sy + sx] - c[sy]) * fx;
+  const float c01 = c[sz] + (c[sz + sx] - c[sz]) * fx;
+  const float c11 = c[sz + sy] + (c[sz + sy + sx] - c[sz + sy]) * fx;
+  const float c0 = c00 + (c10 - c00) * fy;
+  const float c1 = c01 + (c11 - c01) * fy;
+  return c0 + (c1 - c0) * fz;
+}
+
+// Slab test of p + t d against [lo, hi]; returns the overlap with [t0, t1].
+inline bool slab(const glm::vec3& p, const glm::vec3& d, const glm::vec3& lo, const glm::vec3& hi, float& t0,
+                 float& t1) {
+  for (int a = 0; a < 3; ++a) {
+    if (d[a] == 0.0f) {
+      if (p[a] < lo[a] || p[a] > hi[a]) return false;
+      continue;
+    }
+    const float inv = 1.0f / d[a];
+    float ta = (lo[a] - p[a]) * inv, tb = (hi[a] - p[a]) * inv;
+    if (ta > tb) std::swap(ta, tb);
+    t0 = std::max(t0, ta);
+    t1 = std::min(t1, tb);
+  }
+  return t0 <= t1;
+}
+
+inline size_t brick_index(const VolumeData& v, int bx, int by, int bz) {
+  return (size_t(bz) * size_t(v.bricks.y) + size_t(by)) * size_t(v.bricks.x) + size_t(bx);
+}
+
+}  // namespace
+
+VolumeOccupancy compute_occupancy(const VolumeData& v, const TransferFunction& tf) {
+  VolumeOccupancy occ;
+  occ.occupied.assign(v.brick_min.size(), 0);
+  glm::ivec3 lo(std::numeric_limits<int>::max()), hi(-1);
+  for (int bz = 0; bz < v.bricks.z; ++bz)
+    for (int by = 0; by < v.bricks.y; ++by)
+      for (int bx = 0; bx < v.bricks.x; ++bx) {
+        const size_t b = brick_index(v, bx, by, bz);
+        if (!(tf.max_opacity(v.normalized(v.brick_min[b]), v.normalized(v.brick_max[b])) > 0.0f)) continue;
+        occ.occupied[b] = 1;
+        lo = glm::min(lo, glm::ivec3(bx, by, bz));
+        hi = glm::max(hi, glm::ivec3(bx, by, bz));
+      }
+  occ.any = hi.x >= 0;
+  if (occ.any) {
+    occ.box_lo = glm::vec3(lo * kBrickSize);
+    occ.box_hi = glm::min(glm::vec3((hi + glm::ivec3(1)) * kBrickSize), glm::vec3(v.dims - glm::ivec3(1)));
+  }
+  return occ;
+}
+
+VolumeStyle::VolumeStyle(TransferFunction tf, const VolumeStyleOptions& options)
+    : tf_(std::move(tf)), options_(options) {
+  if (tf_.empty()) throw TransferFunctionError("volume style: the transfer function is empty");
+  if (!(options_.step > 0.0f) || !std::isfinite(options_.step) || options_.step > 64.0f)
+    throw TransferFunctionError("volume sample step must be in (0, 64] voxels, got " + std::to_string(options_.step));
+  if (!(options_.termination > 0.0f) || options_.termination > 1.0f)
+    throw TransferFunctionError("early-termination opacity must be in (0, 1]");
+  // Opacity correction for the step: a voxel-length opacity a becomes 1 - (1 - a)^step.
+  step_lut_.resize(TransferFunction::kLutSize);
+  for (int i = 0; i < TransferFunction::kLutSize; ++i) {
+    glm::vec4 c = tf_.lookup(float(i) / float(TransferFunction::kLutSize - 1));
+    c.a = 1.0f - std::pow(std::max(0.0f, 1.0f - c.a), options_.step);
+    step_lut_[size_t(i)] = c;
+  }
+}
+
+const VolumeOccupancy& VolumeStyle::occupancy(const std::shared_ptr<const VolumeData>& volume) const {
+  const VolumeData* v = volume.get();
+  if (cached_for_.load(std::memory_order_acquire) == v && !cached_volume_.expired()) return *cached_;
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (cached_for_.load(std::memory_order_relaxed) == v && !cached_volume_.expired()) return *cached_;
+  if (cached_) retired_.push_back(cached_);
+  cached_ = std::make_shared<const VolumeOccupancy>(compute_occupancy(*v, tf_));
+  cached_volume_ = volume;
+  cached_for_.store(v, std::memory_order_release);
+  return *cached_;
+}
+
+std::shared_ptr<const VolumeStyle> default_volume_style() {
+  static const std::shared_ptr<const VolumeStyle> style =
+      std::make_shared<const VolumeStyle>(transfer_function_preset("ct-bone"));
+  return style;
+}
+
+const VolumeStyle& volume_style_of(const ShadingSettings& shading) {
+  return shading.volume ? *shading.volume : *default_volume_style();
+}
+
+bool volume_ray_box(const VolumeData& v, const VolumeOccupancy& occ, const glm::vec3& origin, const glm::vec3& dir,
+                    float& t0, float& t1) {
+  if (!occ.any) return false;
+  const glm::vec3 o = v.inverse * (origin - v.translation) - glm::vec3(v.origin);
+  const glm::vec3 d = v.inverse * dir;
+  t0 = 0.0f;
+  t1 = kInf;
+  return slab(o, d, occ.box_lo, occ.box_hi, t0, t1);
+}
+
+glm::vec4 march_volume(const VolumeData& v, const VolumeStyle& style, const VolumeOccupancy& occ,
+                       const glm::vec3& origin, const glm::vec3& dir, float t_near, float t_far,
+                       const glm::vec3& light, const ShadingSettings& shading, uint64_t* samples) {
+  glm::vec4 acc(0.0f);
+  if (!occ.any || !(t_far > t_near)) return acc;
+  const VolumeStyleOptions& opt = style.options();
+  // The ray in local index space: the affine map keeps t.
+  const glm::vec3 o = v.inverse * (origin - v.translation) - glm::vec3(v.origin);
+  const glm::vec3 d = v.inverse * dir;
+  // Sample positions sit on a grid anchored at the entry into the whole sample box, so
+  // marching with and without skipping (and over the tight occupied box) samples the same t.
+  float g0 = t_near, g1 = t_far;
+  if (!slab(o, d, glm::vec3(0.0f), glm::vec3(v.dims - glm::ivec3(1)), g0, g1)) return acc;
+  float t0 = t_near, t1 = t_far;
+  if (!slab(o, d, occ.box_lo, occ.box_hi, t0, t1)) return acc;
+  const float dir_len = glm::length(dir);
+  if (!(dir_len > 0.0f)) return acc;
+  const float dt = opt.step * reference_length(v) / dir_len;
+  const glm::mat3 normal_map = glm::transpose(v.inverse);  // index gradient -> world gradient
+  const glm::vec3 view = dir / dir_len;
+  const glm::vec3 half = glm::normalize(light - view);
+  const bool specular = shading.specular && opt.specular > 0.0f;
+  const float ambient = shading.ambient_intensity, diffuse = shading.light_intensity;
+  const float inv_range = 1.0f / (v.tf_hi - v.tf_lo);
+  const float termination = opt.termination;
+
+  float kf = std::ceil((t0 - g0) / dt - 0.5f);  // first k with g0 + (k + 0.5) dt >= t0
+  if (kf < 0.0f) kf = 0.0f;
+  uint64_t taken = 0;
+  for (float t = g0 + (kf + 0.5f) * dt; t <= t1; t = g0 + (kf + 0.5f) * dt) {
+    const glm::vec3 p = o + d * t;
+    if (opt.skip_empty) {
+      const int bx = std::clamp(int(p.x) / kBrickSize, 0, v.bricks.x - 1);
+      const int by = std::clamp(int(p.y) / kBrickSize, 0, v.bricks.y - 1);
+      const int bz = std::clamp(int(p.z) / kBrickSize, 0, v.bricks.z - 1);
+      if (!occ.occupied[brick_index(v, bx, by, bz)]) {
+        // Jump to the first grid sample past this brick's box.
+        const glm::vec3 blo(float(bx * kBrickSize), float(by * kBrickSize), float(bz * kBrickSize));
+        float e0 = -kInf, e1 = kInf;
+        slab(o, d, blo, blo + glm::vec3(float(kBrickSize)), e0, e1);
+        const float next = std::ceil((e1 - g0) / dt - 0.5f);
+        kf = std::max(kf + 1.0f, next);
+        continue;
+      }
+    }
+    kf += 1.0f;
+    ++taken;
+    const float value = trilinear(v, p);
+    const glm::vec4 c = style.sample((value - v.tf_lo) * inv_range);
+    if (!(c.a > 0.0f)) continue;
+    // Central differences of the trilinear field, one voxel apart.
+    const glm::vec3 g((trilinear(v, p + glm::vec3(1, 0, 0)) - trilinear(v, p - glm::vec3(1, 0, 0))),
+                      (trilinear(v, p + glm::vec3(0, 1, 0)) - trilinear(v, p - glm::vec3(0, 1, 0))),
+                      (trilinear(v, p + glm::vec3(0, 0, 1)) - trilinear(v, p - glm::vec3(0, 0, 1))));
+    glm::vec3 n = -(normal_map * g);  // towards lower values: out of the material
+    const float len = glm::length(n);
+    glm::vec3 rgb;
+    if (len > 1e-12f) {
+      n /= len;
+      if (glm::dot(n, view) > 0.0f) n = -n;  // face the viewer
+      const float ndl = std::max(0.0f, glm::dot(n, light));
+      rgb = glm::vec3(c) * (ambient + diffuse * ndl);
+      if (specular && ndl > 0.0f)
+        rgb += glm::vec3(opt.specular * diffuse * std::pow(std::max(0.0f, glm::dot(n, half)), opt.shininess));
+    } else {
+      rgb = glm::vec3(c) * (ambient + diffuse);
+    }
+    const float w = (1.0f - acc.a) * c.a;
+    acc += glm::vec4(rgb * w, w);
+    if (acc.a >= termination) break;
+  }
+  if (samples) *samples += taken;
+  return acc;
+}
+
+bool volume_lanes(const TraceContext& ctx, const int* valid, const RTCRayHit16& rh, glm::vec4* vol) {
+  const std::shared_ptr<const VolumeData>& volume = ctx.scene.data().volume;
+  if (!volume) return false;
+  const VolumeStyle& style = volume_style_of(ctx.shading);
+  const VolumeOccupancy& occ = style.occupancy(volume);
+  for (int i = 0; i < 16; ++i) {
+    vol[i] = glm::vec4(0.0f);
+    if (!valid[i] || !occ.any) continue;
+    const glm::vec3 o(rh.ray.org_x[i], rh.ray.org_y[i], rh.ray.org_z[i]);
+    const glm::vec3 d(rh.ray.dir_x[i], rh.ray.dir_y[i], rh.ray.dir_z[i]);
+    const float t_hit = rh.hit.geomID[i] == RTC_INVALID_GEOMETRY_ID ? kInf : rh.ray.tfar[i];
+    vol[i] = march_volume(*volume, style, occ, o, d, 0.0f, t_hit, ctx.light, ctx.shading);
+  }
+  return true;
+}
+
+}  // namespace hardline

@@ -1,0 +1,98 @@
+#pragma once
+// Direct volume rendering (paper §7.2): rays are marched through the volume's box in index
+// space (the affine index->world map keeps the ray parameter t), with trilinear samples of
+// the dense grid, the transfer function's colour and step-corrected opacity, Phong shading
+// from the central-difference gradient and the scene's light, front-to-back compositing
+// and early termination. Empty-space skipping uses the volume's 8^3 min/max bricks: a brick
+// whose value range maps to zero opacity under the transfer function is jumped over, landing
+// on the same sample positions plain marching would use (so both give the same image).
+//
+// The box is not an Embree geometry: the tracer intersects it analytically per ray, and
+// composites the segment in front of the first surface hit (or to the box exit on a miss)
+// over the surface or background colour. Meshes and a volume can share a scene.
+#include <atomic>
+#include <memory>
+#include <mutex>
+#include <vector>
+
+#include <embree3/rtcore.h>
+#include <glm/vec3.hpp>
+#include <glm/vec4.hpp>
+
+#include "scene/volume.h"
+#include "trace/transfer_function.h"
+
+namespace hardline {
+
+struct TraceContext;
+struct ShadingSettings;
+
+// Which bricks can contribute under one transfer function, and the index-space box of
+// those bricks (local coordinates, 0 = VolumeData::origin).
+struct VolumeOccupancy {
+  std::vector<uint8_t> occupied;  // per brick, VolumeData brick order
+  bool any = false;
+  glm::vec3 box_lo{0.0f}, box_hi{0.0f};  // local index space, tight around occupied bricks
+};
+VolumeOccupancy compute_occupancy(const VolumeData& volume, const TransferFunction& tf);
+
+struct VolumeStyleOptions {
+  float step = 1.0f;                // sample spacing, in the volume's smallest voxel spacing
+  bool skip_empty = true;           // empty-space skipping on the brick grid
+  float termination = 0.99f;        // stop once accumulated opacity reaches this
+  float specular = 0.25f;           // Phong weight of the gradient shading
+  float shininess = 32.0f;
+};
+
+// A transfer function with the marching parameters: what ShadingSettings::volume points to.
+// Immutable apart from the per-volume occupancy it caches (thread-safe).
+class VolumeStyle {
+ public:
+  explicit VolumeStyle(TransferFunction tf, const VolumeStyleOptions& options = {});
+  const TransferFunction& tf() const { return tf_; }
+  const VolumeStyleOptions& options() const { return options_; }
+  // Colour and opacity for one step of options().step reference lengths.
+  glm::vec4 sample(float u) const {
+    float x = u * float(TransferFunction::kLutSize - 1);
+    x = x < 0.0f ? 0.0f : (x > float(TransferFunction::kLutSize - 1) ? float(TransferFunction::kLutSize - 1) : x);
+    const int i = int(x);
+    const int j = i + 1 < TransferFunction::kLutSize ? i + 1 : i;
+    const float f = x - float(i);
+    return step_lut_[size_t(i)] * (1.0f - f) + step_lut_[size_t(j)] * f;
+  }
+  const VolumeOccupancy& occupancy(const std::shared_ptr<const VolumeData>& volume) const;
+
+ private:
+  TransferFunction tf_;
+  VolumeStyleOptions options_;
+  std::vector<glm::vec4> step_lut_;
+  mutable std::mutex mutex_;
+  mutable std::atomic<const VolumeData*> cached_for_{nullptr};
+  mutable std::weak_ptr<const VolumeData> cached_volume_;
+  mutable std::shared_ptr<const VolumeOccupancy> cached_;
+  mutable std::vector<std::shared_ptr<const VolumeOccupancy>> retired_;  // readers may still hold these
+};
+
+// The style a volume scene gets when the settings name none: ct-bone, step 1.
+std::shared_ptr<const VolumeStyle> default_volume_style();
+const VolumeStyle& volume_style_of(const ShadingSettings& shading);
+
+// Premultiplied colour and opacity of one ray segment [t_near, t_far] (world ray; t as in
+// origin + t * dir, dir need not be unit). `samples` counts the samples taken, if given.
+// `occ` is style.occupancy(volume); `skip_empty` false forces plain marching.
+glm::vec4 march_volume(const VolumeData& volume, const VolumeStyle& style, const VolumeOccupancy& occ,
+                       const glm::vec3& origin, const glm::vec3& dir, float t_near, float t_far,
+                       const glm::vec3& light, const ShadingSettings& shading, uint64_t* samples = nullptr);
+
+// The tracer's hook (shade_packet.cpp): after the primary packet `rh` is intersected, the
+// premultiplied volume colour and opacity of each valid lane, up to its surface hit (or the
+// box exit on a miss); the lane's colour c becomes vol.rgb + (1 - vol.a) c. Returns false
+// (and leaves vol alone) for scenes without a volume.
+bool volume_lanes(const TraceContext& ctx, const int* valid, const RTCRayHit16& rh, glm::vec4* vol);
+
+// Ray/box test of a world ray against the occupied part of the volume (what the feature
+// buffer counts as object coverage); t range of the overlap, false on a miss.
+bool volume_ray_box(const VolumeData& volume, const VolumeOccupancy& occ, const glm::vec3& origin,
+                    const glm::vec3& dir, float& t0, float& t1);
+
+}  // namespace hardline

@@ -1,0 +1,47 @@
+#include "auth.h"
+
+#include <algorithm>
+#include <fstream>
+#include <stdexcept>
+
+namespace hardline {
+
+bool is_loopback_host(const std::string& host) {
+  if (host == "localhost" || host == "::1" || host == "[::1]") return true;
+  return host.rfind("127.", 0) == 0;
+}
+
+std::string load_token_file(const std::string& path) {
+  std::ifstream f(path);
+  if (!f) throw std::runtime_error("--token-file " + path + ": cannot read");
+  std::string line;
+  std::getline(f, line);
+  const auto b = line.find_first_not_of(" \t\r\n");
+  const auto e = line.find_last_not_of(" \t\r\n");
+  const std::string token = b == std::string::npos ? "" : line.substr(b, e - b + 1);
+  if (token.size() < 8) throw std::runtime_error("--token-file " + path + ": the token needs at least 8 characters");
+  return token;
+}
+
+bool token_equal(std::string_view a, std::string_view b) {
+  unsigned char diff = a.size() == b.size() ? 0 : 1;
+  const size_t n = std::max(a.size(), b.size());
+  for (size_t i = 0; i < n; ++i) {
+    const unsigned char x = i < a.size() ? static_cast<unsigned char>(a[i]) : 0;
+    const unsigned char y = i < b.size() ? static_cast<unsigned char>(b[i]) : 0;
+    diff |= static_cast<unsigned char>(x ^ y);
+  }
+  return diff == 0;
+}
+
+std::optional<std::string> bearer_token(std::string_view h) {
+  constexpr std::string_view prefix = "Bearer ";
+  if (h.size() <= prefix.size() || h.substr(0, prefix.size()) != prefix) return std::nullopt;
+  h.remove_prefix(prefix.size());
+  while (!h.empty() && h.front() == ' ') h.remove_prefix(1);
+  while (!h.empty() && (h.back() == ' ' || h.back() == '\r')) h.remove_suffix(1);
+  if (h.empty()) return std::nullopt;
+  return std::string(h);
+}
+
+}  // namespace hardline

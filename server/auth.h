@@ -1,0 +1,20 @@
+#pragma once
+// Bearer tokens (PROTOCOL.md "Security"): required on every endpoint but /healthz whenever
+// a token is configured, and a token must be configured to listen beyond loopback.
+#include <optional>
+#include <string>
+#include <string_view>
+
+namespace hardline {
+
+// 127.0.0.0/8, ::1, "localhost".
+bool is_loopback_host(const std::string& host);
+// The file's first line, surrounding whitespace removed; throws std::runtime_error if the
+// file is unreadable or the token is shorter than 8 characters.
+std::string load_token_file(const std::string& path);
+// Compares in time independent of where the strings differ.
+bool token_equal(std::string_view a, std::string_view b);
+// "Bearer TOKEN" -> TOKEN; anything else -> nullopt.
+std::optional<std::string> bearer_token(std::string_view authorization);
+
+}  // namespace hardline

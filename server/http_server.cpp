@@ -1,0 +1,682 @@
+// Every use of Boost.Beast/Asio in the server lives in this file (TOOLCHAIN.md "Build cost").
+#include "http_server.h"
+
+#include <array>
+#include <atomic>
+#include <limits>
+#include <utility>
+#include <csignal>
+#include <cstdio>
+#include <deque>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+#include <boost/asio.hpp>
+#include <boost/beast/core.hpp>
+#include <boost/beast/http.hpp>
+#include <boost/beast/websocket.hpp>
+#include <nlohmann/json.hpp>
+
+#include "auth.h"
+#include "protocol/errors.h"
+#include "protocol/messages.h"
+
+namespace hardline {
+
+namespace beast = boost::beast;
+namespace http = beast::http;
+namespace websocket = beast::websocket;
+namespace net = boost::asio;
+using tcp = net::ip::tcp;
+namespace hp = protocol;
+using hp::ErrorCode;
+using Request = http::request<http::string_body>;
+using Response = http::response<http::string_body>;
+
+namespace {
+
+constexpr const char* kServerName = "hardline/0.1";
+
+std::string_view sv(beast::string_view s) { return {s.data(), s.size()}; }
+
+std::string dump(const nlohmann::json& j) { return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace); }
+
+// Stills and uploads run here, never on the network threads.
+class JobPool {
+ public:
+  JobPool(int threads, size_t max_pending) : max_pending_(max_pending) {
+    for (int i = 0; i < threads; ++i) threads_.emplace_back([this] { loop(); });
+  }
+  ~JobPool() { stop(); }
+  bool submit(std::function<void()> job) {
+    std::lock_guard lock(mutex_);
+    if (stopping_ || jobs_.size() >= max_pending_) return false;
+    jobs_.push_back(std::move(job));
+    cv_.notify_one();
+    return true;
+  }
+  size_t busy() const {
+    std::lock_guard lock(mutex_);
+    return jobs_.size() + running_;
+  }
+  void stop() {
+    {
+      std::lock_guard lock(mutex_);
+      stopping_ = true;
+    }
+    cv_.notify_all();
+    for (auto& t : threads_)
+      if (t.joinable()) t.join();
+  }
+
+ private:
+  void loop() {
+    for (;;) {
+      std::function<void()> job;
+      {
+        std::unique_lock lock(mutex_);
+        cv_.wait(lock, [&] { return stopping_ || !jobs_.empty(); });
+        if (jobs_.empty()) return;
+        job = std::move(jobs_.front());
+        jobs_.pop_front();
+        ++running_;
+      }
+      try {
+        job();
+      } catch (...) {
+      }
+      std::lock_guard lock(mutex_);
+      --running_;
+    }
+  }
+  mutable std::mutex mutex_;
+  std::condition_variable cv_;
+  std::deque<std::function<void()>> jobs_;
+  std::vector<std::thread> threads_;
+  size_t max_pending_;
+  size_t running_ = 0;
+  bool stopping_ = false;
+};
+
+std::string percent_decode(std::string_view s) {
+  auto hex = [](char c) -> int {
+    if (c >= '0' && c <= '9') return c - '0';
+    if (c >= 'a' && c <= 'f') return c - 'a' + 10;
+    if (c >= 'A' && c <= 'F') return c - 'A' + 10;
+    return -1;
+  };
+  std::string out;
+  for (size_t i = 0; i < s.size(); ++i) {
+    if (s[i] == '%' && i + 2 < s.size() + 1 && i + 2 <= s.size() - 1 && hex(s[i + 1]) >= 0 && hex(s[i + 2]) >= 0) {
+      out += char(hex(s[i + 1]) * 16 + hex(s[i + 2]));
+      i += 2;
+    } else {
+      out += s[i] == '+' ? ' ' : s[i];
+    }
+  }
+  return out;
+}
+
+struct Target {
+  std::string path;
+  std::map<std::string, std::string> query;
+};
+Target split_target(std::string_view t) {
+  Target out;
+  const size_t q = t.find('?');
+  out.path = std::string(t.substr(0, q));
+  if (q == std::string_view::npos) return out;
+  std::string_view rest = t.substr(q + 1);
+  while (!rest.empty()) {
+    const size_t amp = rest.find('&');
+    const std::string_view kv = rest.substr(0, amp);
+    const size_t eq = kv.find('=');
+    out.query[percent_decode(kv.substr(0, eq))] = eq == std::string_view::npos ? "" : percent_decode(kv.substr(eq + 1));
+    if (amp == std::string_view::npos) break;
+    rest.remove_prefix(amp + 1);
+  }
+  return out;
+}
+
+}  // namespace
+
+class ServerCore;
+
+// A WebSocket session's transport: an ordered queue of outgoing messages, one write at a time.
+class WsConnection final : public SessionTransport, public std::enable_shared_from_this<WsConnection> {
+ public:
+  WsConnection(tcp::socket&& socket, ServerCore& core, uint64_t id) : ws_(std::move(socket)), core_(core), id_(id) {}
+  ~WsConnection() override;
+  void run(Request req, bool authorized);
+  void shutdown() {
+    if (auto s = session()) s->shutdown();
+  }
+
+  void send_text(std::string text) override {
+    auto data = std::make_shared<std::string>(std::move(text));
+    net::post(ws_.get_executor(), [self = shared_from_this(), data] {
+      self->queue_.push_back(Out{false, false, data, {}, 0, {}});
+      self->pump();
+    });
+  }
+  void send_frame(std::vector<uint8_t> bytes, std::function<void(bool)> done) override {
+    auto data = std::make_shared<std::string>(bytes.begin(), bytes.end());
+    net::post(ws_.get_executor(), [self = shared_from_this(), data, done = std::move(done)]() mutable {
+      self->queue_.push_back(Out{true, false, data, std::move(done), 0, {}});
+      self->pump();
+    });
+  }
+  void close(int code, std::string reason) override {
+    net::post(ws_.get_executor(), [self = shared_from_this(), code, reason] {
+      self->queue_.push_back(Out{false, true, nullptr, {}, code, reason});
+      self->pump();
+    });
+  }
+
+ private:
+  struct Out {
+    bool binary;
+    bool close;
+    std::shared_ptr<std::string> data;
+    std::function<void(bool)> done;
+    int code;
+    std::string reason;
+  };
+  std::shared_ptr<Session> session() {
+    std::lock_guard lock(session_mutex_);
+    return session_;
+  }
+  void do_read();
+  void pump();
+  void drop_queue() {
+    while (!queue_.empty()) {
+      if (queue_.front().done) queue_.front().done(false);
+      queue_.pop_front();
+    }
+  }
+  void finish();
+
+  websocket::stream<beast::tcp_stream> ws_;
+  ServerCore& core_;
+  uint64_t id_;
+  Request req_;
+  beast::flat_buffer buffer_;
+  std::deque<Out> queue_;
+  bool writing_ = false;
+  bool closed_ = false;  // a close was sent or the socket failed: no more writes
+  bool finished_ = false;
+  std::mutex session_mutex_;
+  std::shared_ptr<Session> session_;
+};
+
+class HttpConnection;
+
+class ServerCore {
+ public:
+  ServerCore(const ServerOptions& options, ServiceContext& ctx)
+      : options_(options), ctx_(ctx), ioc_(std::max(1, options.io_threads)), acceptor_(ioc_),
+        signals_(ioc_, SIGINT, SIGTERM), jobs_(std::max(1, options.job_threads), options.max_pending_jobs),
+        shutdown_timer_(ioc_) {}
+
+  int run();
+  const ServerOptions& options() const { return options_; }
+  ServiceContext& ctx() { return ctx_; }
+  JobPool& jobs() { return jobs_; }
+  std::atomic<size_t>& connections() { return connections_; }
+  uint64_t next_session_id() { return ++session_ids_; }
+
+  void add_ws(uint64_t id, const std::shared_ptr<WsConnection>& ws) {
+    std::lock_guard lock(ws_mutex_);
+    ws_[id] = ws;
+  }
+  void remove_ws(uint64_t id) {
+    std::lock_guard lock(ws_mutex_);
+    ws_.erase(id);
+  }
+  size_t ws_count() {
+    std::lock_guard lock(ws_mutex_);
+    return ws_.size();
+  }
+
+ private:
+  void do_accept();
+  void begin_shutdown();
+  void poll_shutdown(std::chrono::steady_clock::time_point until);
+
+  ServerOptions options_;
+  ServiceContext& ctx_;
+  net::io_context ioc_;
+  tcp::acceptor acceptor_;
+  net::signal_set signals_;
+  JobPool jobs_;
+  net::steady_timer shutdown_timer_;
+  std::atomic<size_t> connections_{0};
+  std::atomic<uint64_t> session_ids_{0};
+  std::mutex ws_mutex_;
+  std::map<uint64_t, std::weak_ptr<WsConnection>> ws_;
+};
+
+WsConnection::~WsConnection() { core_.connections()--; }
+
+void WsConnection::run(Request req, bool authorized) {
+  req_ = std::move(req);
+  auto session = std::make_shared<Session>(core_.ctx(), shared_from_this(), id_, authorized);
+  {
+    std::lock_guard lock(session_mutex_);
+    session_ = session;
+  }
+  core_.add_ws(id_, shared_from_this());
+  beast::get_lowest_layer(ws_).expires_never();
+  ws_.set_option(websocket::stream_base::timeout::suggested(beast::role_type::server));
+  ws_.set_option(websocket::stream_base::decorator(
+      [](websocket::response_type& res) { res.set(http::field::server, kServerName); }));
+  // The protocol limit is checked by the parser (an error message, close 4009); far larger
+  // messages are cut off by Beast itself (close 1009) before they take memory.
+  ws_.read_message_max(core_.ctx().limits.max_message_bytes * 16);
+  ws_.async_accept(req_, [self = shared_from_this()](beast::error_code ec) {
+    if (ec) return self->finish();
+    if (auto s = self->session()) s->start();
+    self->do_read();
+  });
+}
+
+void WsConnection::do_read() {
+  ws_.async_read(buffer_, [self = shared_from_this()](beast::error_code ec, size_t bytes) {
+    if (ec) return self->finish();
+    auto s = self->session();
+    if (s) {
+      if (self->ws_.got_text()) {
+        const auto data = self->buffer_.cdata();
+        s->on_text(std::string_view(static_cast<const char*>(data.data()), data.size()));
+      } else {
+        s->on_binary(bytes);
+      }
+    }
+    self->buffer_.consume(self->buffer_.size());
+    self->do_read();
+  });
+}
+
+void WsConnection::pump() {
+  if (writing_ || queue_.empty()) return;
+  if (closed_) return drop_queue();
+  Out& out = queue_.front();
+  writing_ = true;
+  if (out.close) {
+    closed_ = true;
+    websocket::close_reason reason(static_cast<websocket::close_code>(out.code), out.reason);
+    ws_.async_close(reason, [self = shared_from_this()](beast::error_code) {
+      self->writing_ = false;
+      self->drop_queue();
+    });
+    return;
+  }
+  ws_.binary(out.binary);
+  ws_.async_write(net::buffer(*out.data), [self = shared_from_this()](beast::error_code ec, size_t) {
+    self->writing_ = false;
+    if (!self->queue_.empty()) {
+      if (self->queue_.front().done) self->queue_.front().done(!ec);
+      self->queue_.pop_front();
+    }
+    if (ec) {
+      self->closed_ = true;
+      self->drop_queue();
+      return;
+    }
+    self->pump();
+  });
+}
+
+void WsConnection::finish() {
+  if (finished_) return;
+  finished_ = true;
+  closed_ = true;
+  if (!writing_) drop_queue();  // a write in progress completes (with an error) and drops the rest
+  std::shared_ptr<Session> s;
+  {
+    std::lock_guard lock(session_mutex_);
+    s.swap(session_);
+  }
+  if (s) s->on_peer_gone();
+  core_.remove_ws(id_);
+}
+
+// One HTTP connection: requests in order, keep-alive, upgrade to a WebSocket session.
+class HttpConnection final : public std::enable_shared_from_this<HttpConnection> {
+ public:
+  HttpConnection(tcp::socket&& socket, ServerCore& core) : stream_(std::move(socket)), core_(core) {}
+  ~HttpConnection() {
+    if (!upgraded_) core_.connections()--;
+  }
+  void run() { do_read(); }
+
+ private:
+  void do_read() {
+    parser_.emplace();
+    parser_->header_limit(16 * 1024);
+    // No limit while the header is read (Beast would fail the header on a large Content-Length
+    // without a response); the endpoint's limit is set, and checked, once the header is in.
+    parser_->body_limit(std::numeric_limits<std::uint64_t>::max());
+    stream_.expires_after(std::chrono::seconds(30));
+    http::async_read_header(stream_, buffer_, *parser_, [self = shared_from_this()](beast::error_code ec, size_t) {
+      if (ec) return self->close();
+      const Target t = split_target(sv(self->parser_->get().target()));
+      const bool upload = t.path == "/api/scenes" && self->parser_->get().method() == http::verb::post;
+      const uint64_t limit = upload ? core_upload_limit(self->core_) : self->core_.ctx().limits.max_message_bytes;
+      self->parser_->body_limit(limit);
+      if (upload) self->stream_.expires_after(std::chrono::seconds(300));
+      if (auto length = self->parser_->content_length(); length && *length > limit) {
+        self->keep_alive_ = false;  // the body is not read: the connection cannot continue
+        self->lingering_ = true;
+        return self->send(self->error_response(ErrorCode::MessageTooLarge, "the request body of " +
+                                                   std::to_string(*length) + " bytes is over the limit of " +
+                                                   std::to_string(limit)));
+      }
+      auto read_body = [self] {
+        http::async_read(self->stream_, self->buffer_, *self->parser_,
+                         [self](beast::error_code ec2, size_t) { self->on_read(ec2); });
+      };
+      // curl and others wait for "100 Continue" before sending a large body.
+      auto expect = self->parser_->get().find(http::field::expect);
+      if (expect != self->parser_->get().end() && beast::iequals(expect->value(), "100-continue")) {
+        auto cont = std::make_shared<http::response<http::empty_body>>(http::status::continue_, 11);
+        return http::async_write(self->stream_, *cont, [self, cont, read_body](beast::error_code ec2, size_t) {
+          if (ec2) return self->close();
+          read_body();
+        });
+      }
+      read_body();
+    });
+  }
+  static uint64_t core_upload_limit(ServerCore& core) { return core.options().max_upload_bytes; }
+
+  void on_read(beast::error_code ec) {
+    if (ec == http::error::body_limit) {
+      keep_alive_ = false;
+      lingering_ = true;
+      return send(error_response(ErrorCode::MessageTooLarge, "the request body is over the limit"));
+    }
+    if (ec) return close();
+    handle(parser_->release());
+  }
+
+  Response error_response(ErrorCode code, const std::string& message) {
+    Response res{static_cast<http::status>(hp::http_status(code)), 11};
+    res.set(http::field::content_type, "application/json");
+    if (code == ErrorCode::Unauthorized) res.set(http::field::www_authenticate, "Bearer");
+    res.body() = dump({{"error", {{"code", std::string(hp::error_name(code))}, {"message", message}}}});
+    return res;
+  }
+  Response json_response(http::status status, const nlohmann::json& body) {
+    Response res{status, 11};
+    res.set(http::field::content_type, "application/json");
+    res.body() = dump(body);
+    return res;
+  }
+
+  bool authorized(const Request& req) const {
+    const auto& token = core_.ctx().token;
+    if (!token) return true;
+    auto it = req.find(http::field::authorization);
+    if (it == req.end()) return false;
+    auto given = bearer_token(std::string_view(it->value().data(), it->value().size()));
+    return given && token_equal(*given, *token);
+  }
+
+  void handle(Request req) {
+    ServiceContext& ctx = core_.ctx();
+    keep_alive_ = req.keep_alive();
+    const Target t = split_target(sv(req.target()));
+    const auto method = req.method();
+    if (t.path == "/healthz") {
+      if (method != http::verb::get && method != http::verb::head)
+        return send(error_response(ErrorCode::MethodNotAllowed, "GET /healthz"));
+      return send(json_response(ctx.stopping ? http::status::service_unavailable : http::status::ok,
+                                {{"status", ctx.stopping ? "stopping" : "ok"}}));
+    }
+    const bool known = t.path == "/api/scenes" || t.path == "/api/render" || t.path == "/api/stream" || t.path == "/metrics";
+    if (!known) return send(error_response(ErrorCode::NotFound, "no endpoint " + t.path));
+    if (!authorized(req)) {
+      // A WebSocket without the header may still authenticate in its hello.
+      const bool ws_hello_auth = t.path == "/api/stream" && websocket::is_upgrade(req) &&
+                                 req.find(http::field::authorization) == req.end();
+      if (!ws_hello_auth) return send(error_response(ErrorCode::Unauthorized, "a bearer token is required"));
+    }
+    if (t.path == "/api/stream") {
+      if (!websocket::is_upgrade(req))
+        return send(error_response(ErrorCode::UnexpectedMessage, "GET /api/stream is a WebSocket endpoint"));
+      if (ctx.stopping) return send(error_response(ErrorCode::ShuttingDown, "the server is stopping"));
+      upgraded_ = true;  // the WsConnection takes over the connection count
+      const bool by_header = authorized(req);
+      auto ws = std::make_shared<WsConnection>(stream_.release_socket(), core_, core_.next_session_id());
+      ws->run(std::move(req), by_header);
+      return;
+    }
+    if (t.path == "/metrics") {
+      if (method != http::verb::get) return send(error_response(ErrorCode::MethodNotAllowed, "GET /metrics"));
+      Response res{http::status::ok, 11};
+      res.set(http::field::content_type, "text/plain; version=0.0.4");
+      res.body() = ctx.metrics.prometheus(ctx.scenes.list());
+      return send(std::move(res));
+    }
+    if (t.path == "/api/scenes") {
+      if (method == http::verb::get) return send(json_response(http::status::ok, scenes_json()));
+      if (method != http::verb::post) return send(error_response(ErrorCode::MethodNotAllowed, "GET or POST /api/scenes"));
+      auto name = t.query.count("name") ? t.query.at("name") : std::string();
+      auto format = t.query.count("format") ? t.query.at("format") : std::string();
+      return run_job([&ctx, name, format, body = std::move(req.body())]() -> Response {
+        SceneListing l = ctx.scenes.upload(name, format, body);
+        Response res{http::status::accepted, 11};
+        res.set(http::field::content_type, "application/json");
+        res.body() = dump(listing_json(l));
+        return res;
+      });
+    }
+    // /api/render
+    if (method != http::verb::post) return send(error_response(ErrorCode::MethodNotAllowed, "POST /api/render"));
+    return run_job([&ctx, body = std::move(req.body())]() -> Response { return render_still(ctx, body); });
+  }
+
+  static nlohmann::json listing_json(const SceneListing& l) {
+    nlohmann::json j{{"name", l.name},         {"origin", l.origin},       {"state", l.state},
+                     {"step", l.step},         {"features", l.features},   {"triangles", l.triangles},
+                     {"bytes", l.bytes},       {"load_ms", l.load_ms}};
+    if (!l.error.empty()) j["error"] = l.error;
+    return j;
+  }
+  nlohmann::json scenes_json() {
+    nlohmann::json list = nlohmann::json::array();
+    for (const auto& l : core_.ctx().scenes.list()) list.push_back(listing_json(l));
+    return {{"scenes", list}};
+  }
+
+  static Response render_still(ServiceContext& ctx, const std::string& body) {
+    const hp::RenderRequest r = hp::parse_render_request(body, ctx.limits);
+    auto scene = ctx.scenes.get(r.scene);
+    FrameRequest req;
+    req.scene = scene;
+    req.camera = to_engine_camera(r.camera.value_or(hp::OrbitCamera{}), *scene->scene);
+    req.width = r.width;
+    req.height = r.height;
+    req.deadline_ms = r.deadline_ms.value_or(0.0);
+    req.mode = r.deadline_ms ? FrameMode::Deadline : FrameMode::Full;
+    req.settings = r.settings;
+    req.settings.encoding = r.format;
+    if (!r.settings.shading && !r.deadline_ms) req.settings.shading = "scivis";  // a still: the full look
+    auto state = ctx.renderer.new_session_state();
+    const auto t0 = std::chrono::steady_clock::now();
+    RenderedFrame f = ctx.renderer.render(req, *state);
+    const double frame_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    const bool late = r.deadline_ms && frame_ms > *r.deadline_ms;
+    ctx.metrics.frame(false, frame_ms, late, f.stats.rays, f.bytes.size());
+    Response res{http::status::ok, 11};
+    res.set(http::field::content_type, f.encoding == hp::Encoding::Png ? "image/png" : "image/jpeg");
+    res.set("X-Hardline-Frame-Ms", std::to_string(frame_ms));
+    res.set("X-Hardline-Trace-Ms", std::to_string(f.stats.trace_ms));
+    res.set("X-Hardline-Encode-Ms", std::to_string(f.stats.encode_ms));
+    res.set("X-Hardline-Traced-Share", std::to_string(f.stats.traced_share));
+    res.set("X-Hardline-Rays", std::to_string(f.stats.rays));
+    res.set("X-Hardline-Mode", f.stats.mode);
+    res.set("X-Hardline-Width", std::to_string(f.width));
+    res.set("X-Hardline-Height", std::to_string(f.height));
+    if (r.deadline_ms) {
+      res.set("X-Hardline-Deadline-Ms", std::to_string(*r.deadline_ms));
+      res.set("X-Hardline-Within-Deadline", late ? "false" : "true");
+    }
+    res.body().assign(f.bytes.begin(), f.bytes.end());
+    return res;
+  }
+
+  // Runs `job` on the pool and sends its response (or its error) from the network thread.
+  template <typename Job>
+  void run_job(Job job) {
+    auto self = shared_from_this();
+    auto task = [self, job = std::move(job)]() mutable {
+      Response res;
+      try {
+        res = job();
+      } catch (const hp::ProtocolError& e) {
+        res = self->error_response(e.code(), e.what());
+      } catch (const CameraError& e) {
+        res = self->error_response(ErrorCode::InvalidCamera, e.what());
+      } catch (const std::exception& e) {
+        res = self->error_response(ErrorCode::Internal, e.what());
+      }
+      net::post(self->stream_.get_executor(), [self, res = std::move(res)]() mutable { self->send(std::move(res)); });
+    };
+    if (core_.ctx().stopping) return send(error_response(ErrorCode::ShuttingDown, "the server is stopping"));
+    if (!core_.jobs().submit(std::move(task)))
+      send(error_response(ErrorCode::LimitExceeded, "too many requests in progress; retry later"));
+  }
+
+  void send(Response res) {
+    res.set(http::field::server, kServerName);
+    if (core_.ctx().stopping) keep_alive_ = false;
+    res.keep_alive(keep_alive_);
+    res.prepare_payload();
+    core_.ctx().metrics.http_request(res.result_int());
+    auto sp = std::make_shared<Response>(std::move(res));
+    stream_.expires_after(std::chrono::seconds(60));
+    http::async_write(stream_, *sp, [self = shared_from_this(), sp](beast::error_code ec, size_t) {
+      if (ec || !self->keep_alive_) return self->close();
+      self->do_read();
+    });
+  }
+
+  void close() {
+    beast::error_code ec;
+    stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
+    if (lingering_) linger();
+  }
+  // After refusing a body we did not read: drain what the peer still sends (up to 64 MiB,
+  // 5 s), so closing does not reset the connection before it reads the refusal.
+  void linger() {
+    auto buf = std::make_shared<std::array<char, 16384>>();
+    stream_.expires_after(std::chrono::seconds(5));
+    stream_.async_read_some(net::buffer(*buf), [self = shared_from_this(), buf](beast::error_code ec, size_t n) {
+      self->drained_ += n;
+      if (!ec && self->drained_ < (size_t(64) << 20)) self->linger();
+    });
+  }
+
+  beast::tcp_stream stream_;
+  ServerCore& core_;
+  beast::flat_buffer buffer_;
+  std::optional<http::request_parser<http::string_body>> parser_;
+  bool keep_alive_ = true;
+  bool upgraded_ = false;
+  bool lingering_ = false;  // a request body was refused unread
+  size_t drained_ = 0;
+};
+
+int ServerCore::run() {
+  tcp::endpoint endpoint;
+  {
+    tcp::resolver resolver(ioc_);
+    beast::error_code ec;
+    auto results = resolver.resolve(options_.host, std::to_string(options_.port), ec);
+    if (ec || results.empty()) throw std::runtime_error("--listen " + options_.host + ": " + ec.message());
+    endpoint = results.begin()->endpoint();
+  }
+  beast::error_code ec;
+  acceptor_.open(endpoint.protocol(), ec);
+  if (!ec) acceptor_.set_option(net::socket_base::reuse_address(true), ec);
+  if (!ec) acceptor_.bind(endpoint, ec);
+  if (!ec) acceptor_.listen(net::socket_base::max_listen_connections, ec);
+  if (ec)
+    throw std::runtime_error("cannot listen on " + options_.host + ":" + std::to_string(options_.port) + ": " +
+                             ec.message());
+  const auto bound = acceptor_.local_endpoint();
+  std::string host = bound.address().to_string();
+  if (bound.address().is_v6()) host = "[" + host + "]";
+  std::printf("listening on %s:%u\n", host.c_str(), unsigned(bound.port()));
+  std::fflush(stdout);
+
+  signals_.async_wait([this](beast::error_code ec2, int) {
+    if (!ec2) begin_shutdown();
+  });
+  do_accept();
+  std::vector<std::thread> threads;
+  for (int i = 1; i < std::max(1, options_.io_threads); ++i) threads.emplace_back([this] { ioc_.run(); });
+  ioc_.run();
+  for (auto& t : threads) t.join();
+  jobs_.stop();
+  return 0;
+}
+
+void ServerCore::do_accept() {
+  acceptor_.async_accept(net::make_strand(ioc_), [this](beast::error_code ec, tcp::socket socket) {
+    if (ec) {
+      if (!acceptor_.is_open()) return;  // shutting down
+      return do_accept();
+    }
+    if (connections_.load() >= options_.max_connections) {
+      beast::error_code ignored;
+      socket.close(ignored);
+    } else {
+      ++connections_;
+      std::make_shared<HttpConnection>(std::move(socket), *this)->run();
+    }
+    do_accept();
+  });
+}
+
+void ServerCore::begin_shutdown() {
+  if (ctx_.stopping.exchange(true)) return;
+  if (!options_.quiet) std::fprintf(stderr, "serve: stopping (finishing frames in flight)\n");
+  beast::error_code ec;
+  acceptor_.close(ec);
+  std::vector<std::shared_ptr<WsConnection>> live;
+  {
+    std::lock_guard lock(ws_mutex_);
+    for (auto& [id, weak] : ws_)
+      if (auto ws = weak.lock()) live.push_back(ws);
+  }
+  for (auto& ws : live) ws->shutdown();
+  poll_shutdown(std::chrono::steady_clock::now() +
+                std::chrono::milliseconds(int64_t(options_.shutdown_grace_s * 1000.0)));
+}
+
+void ServerCore::poll_shutdown(std::chrono::steady_clock::time_point until) {
+  int threads;
+  {
+    std::lock_guard lock(ctx_.threads_mutex);
+    threads = ctx_.live_threads;
+  }
+  if ((threads == 0 && ws_count() == 0 && jobs_.busy() == 0) || std::chrono::steady_clock::now() >= until) {
+    ioc_.stop();
+    return;
+  }
+  shutdown_timer_.expires_after(std::chrono::milliseconds(20));
+  shutdown_timer_.async_wait([this, until](beast::error_code) { poll_shutdown(until); });
+}
+
+int run_http_server(const ServerOptions& options, ServiceContext& ctx) {
+  ServerCore core(options, ctx);
+  return core.run();
+}
+
+}  // namespace hardline

@@ -1,0 +1,28 @@
+#pragma once
+// The network side of `hardline serve`: HTTP and WebSocket on one port (Boost.Beast, all of
+// it in http_server.cpp). Endpoints: PROTOCOL.md "HTTP endpoints".
+#include <cstdint>
+#include <string>
+
+#include "session.h"
+
+namespace hardline {
+
+struct ServerOptions {
+  std::string host = "127.0.0.1";
+  uint16_t port = 8080;          // 0: an ephemeral port (printed)
+  int io_threads = 2;
+  int job_threads = 2;           // stills and uploads, off the network threads
+  size_t max_connections = 256;
+  size_t max_pending_jobs = 32;  // stills/uploads queued beyond this get 503
+  size_t max_upload_bytes = size_t(256) << 20;
+  double shutdown_grace_s = 5.0; // SIGTERM: how long frames in flight and closes may take
+  bool quiet = false;
+};
+
+// Listens, prints "listening on HOST:PORT" on stdout, serves until SIGTERM or SIGINT, then
+// finishes the frames in flight, closes sessions with 1001 and returns 0. Throws
+// std::runtime_error when it cannot listen.
+int run_http_server(const ServerOptions& options, ServiceContext& ctx);
+
+}  // namespace hardline

@@ -1,0 +1,92 @@
+#pragma once
+// The resident scenes of a server: builtin:default and every mesh file in --scenes DIR,
+// loaded in the background at start and kept; uploads join them. A file that fails to
+// load leaves an error entry, never a crash, and nothing resident is lost.
+#include <condition_variable>
+#include <cstdint>
+#include <deque>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "frame_source.h"
+#include "scene/scene.h"
+
+namespace hardline {
+
+struct SceneListing {
+  std::string name;
+  std::string origin;  // "builtin", "dir", "upload"
+  std::string state;   // "queued", "loading", "ready", "error"
+  std::string step;    // the loading step last finished ("read", "convert", ..., "bvh")
+  std::string error;   // for state "error"
+  std::string features = "none";  // view-independent lines: "none", "queued", "building", "ready", "error"
+  uint64_t triangles = 0;
+  uint64_t bytes = 0;  // file size (0 for builtins)
+  double load_ms = 0.0;
+};
+
+class SceneRegistry {
+ public:
+  struct Options {
+    std::string dir;                      // --scenes DIR ("" : none; uploads go to a temp dir)
+    size_t max_upload_bytes = size_t(256) << 20;
+    size_t max_scenes = 64;
+    size_t max_triangles = 50'000'000;
+    bool feature_cache = true;            // build the lines for adaptive sampling
+    bool quiet = false;
+  };
+
+  SceneRegistry(const EmbreeDevice& device, Options options);
+  ~SceneRegistry();  // stops the loader (a load in progress finishes first)
+  SceneRegistry(const SceneRegistry&) = delete;
+  SceneRegistry& operator=(const SceneRegistry&) = delete;
+
+  // Queues builtin:default and the mesh files directly in DIR (symlinks leading out of DIR
+  // get an error entry). Returns the number queued.
+  size_t start();
+
+  std::vector<SceneListing> list() const;
+  // A ready scene. Throws protocol::ProtocolError: InvalidSceneName, UnknownScene, SceneNotReady.
+  std::shared_ptr<const ResidentScene> get(const std::string& name) const;
+  // Stores an uploaded file as DIR/NAME.EXT and queues its load; returns its entry.
+  // Throws ProtocolError: InvalidSceneName, InvalidField (extension), SceneExists,
+  // MessageTooLarge, LimitExceeded (scene count), Internal (cannot write).
+  SceneListing upload(const std::string& name, const std::string& extension, const std::string& bytes);
+  // True when nothing is queued or loading (features included); for tests and start-up logs.
+  bool idle() const;
+  void stop();
+
+  static bool supported_extension(const std::string& extension);  // ".ply", ".glb", ... (lower case)
+
+ private:
+  struct Entry {
+    SceneListing listing;
+    std::string path;  // "" for builtins
+    std::shared_ptr<const ResidentScene> resident;
+  };
+  struct Job {
+    std::string name;
+    bool features;  // build the feature cache instead of loading
+  };
+  void queue(Job job);  // with mutex_ held
+  void worker();
+  void load(const std::string& name);
+  void build_features(const std::string& name);
+
+  const EmbreeDevice& device_;
+  Options options_;
+  std::string upload_dir_;
+  mutable std::mutex mutex_;
+  std::condition_variable cv_;
+  std::map<std::string, Entry> entries_;
+  std::deque<Job> jobs_;
+  bool busy_ = false;
+  bool stopping_ = false;
+  std::thread thread_;
+};
+
+}  // namespace hardline

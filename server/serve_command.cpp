@@ -1,0 +1,125 @@
+// `hardline serve`: the render service (PROTOCOL.md). Scenes stay resident; HTTP stills,
+// WebSocket streaming sessions, metrics, health, on one port.
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include <tbb/global_control.h>
+
+#include "auth.h"
+#include "cli_args.h"
+#include "commands.h"
+#include "frame_source.h"
+#include "http_server.h"
+#include "metrics.h"
+#include "scene_registry.h"
+#include "session.h"
+
+namespace hardline {
+
+namespace {
+
+const char* kServeUsage =
+    "usage: hardline serve [options]\n"
+    "\n"
+    "  --listen HOST:PORT     address to listen on (default 127.0.0.1:8080; port 0 picks a free\n"
+    "                         one; the bound address is printed as 'listening on HOST:PORT')\n"
+    "  --scenes DIR           load every .gltf .glb .ply .obj .off .stl in DIR at start (named\n"
+    "                         by file stem); uploads are stored there\n"
+    "  --token-file F         bearer token (first line of F, >= 8 characters): required on every\n"
+    "                         endpoint but /healthz; mandatory when HOST is not loopback\n"
+    "  --threads N            render threads (default: all cores)\n"
+    "  --max-sessions N       streaming sessions at once (default 16)\n"
+    "  --max-upload-mb N      scene upload size limit (default 256)\n"
+    "  --max-scenes N         resident scenes (default 64)\n"
+    "  --max-triangles N      refuse scenes with more triangles (default 50000000)\n"
+    "  --io-threads N         network threads (default 2)\n"
+    "  --no-feature-cache     skip the feature lines (adaptive sampling falls back to pattern)\n"
+    "  --quiet                no log on stderr\n";
+
+int run(const CliArgs& args) {
+  const bool quiet = args.has("quiet");
+  const std::string listen = args.get_or("listen", "127.0.0.1:8080");
+  const size_t colon = listen.rfind(':');
+  if (colon == std::string::npos || colon == 0) throw UsageError("--listen wants HOST:PORT, got '" + listen + "'");
+  ServerOptions options;
+  options.host = listen.substr(0, colon);
+  if (options.host.size() > 2 && options.host.front() == '[' && options.host.back() == ']')
+    options.host = options.host.substr(1, options.host.size() - 2);
+  try {
+    size_t used = 0;
+    const int port = std::stoi(listen.substr(colon + 1), &used);
+    if (used != listen.size() - colon - 1 || port < 0 || port > 65535) throw std::invalid_argument("port");
+    options.port = uint16_t(port);
+  } catch (const std::exception&) {
+    throw UsageError("--listen wants HOST:PORT with a port in 0..65535, got '" + listen + "'");
+  }
+  options.io_threads = args.get_int("io-threads", 2, 1, 64);
+  options.quiet = quiet;
+  options.max_upload_bytes = size_t(args.get_int("max-upload-mb", 256, 1, 16384)) << 20;
+
+  std::optional<std::string> token;
+  if (auto f = args.get("token-file")) token = load_token_file(*f);
+  if (!token && !is_loopback_host(options.host))
+    throw UsageError("listening on " + options.host + " (not loopback) needs --token-file");
+
+  const int threads = args.get_int("threads", 0, 0, 1024);
+  std::unique_ptr<tbb::global_control> limit;
+  if (threads > 0)
+    limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, size_t(threads));
+
+  EmbreeDevice device;
+  SceneRegistry::Options so;
+  so.dir = args.get_or("scenes", "");
+  so.max_upload_bytes = options.max_upload_bytes;
+  so.max_scenes = size_t(args.get_int("max-scenes", 64, 1, 100000));
+  so.max_triangles = size_t(args.get_double("max-triangles", 50e6, 1, 4e9));
+  so.feature_cache = !args.has("no-feature-cache");
+  so.quiet = quiet;
+  SceneRegistry scenes(device, so);
+  scenes.start();
+  std::unique_ptr<FrameRenderer> renderer = make_default_renderer();
+  Metrics metrics;
+  ServiceContext ctx(scenes, *renderer, metrics);
+  ctx.token = token;
+  ctx.max_sessions = size_t(args.get_int("max-sessions", 16, 1, 4096));
+
+  const int rc = run_http_server(options, ctx);
+  {
+    // Frames in flight finish before the engine goes away.
+    std::unique_lock lock(ctx.threads_mutex);
+    if (!ctx.threads_cv.wait_for(lock, std::chrono::seconds(10), [&] { return ctx.live_threads == 0; })) {
+      std::fprintf(stderr, "serve: sessions did not stop in time\n");
+      std::fflush(nullptr);
+      std::_Exit(rc);
+    }
+  }
+  scenes.stop();
+  if (!quiet) std::fprintf(stderr, "serve: stopped\n");
+  return rc;
+}
+
+}  // namespace
+
+int serve_command(int argc, char** argv) {
+  try {
+    for (int i = 1; i < argc; ++i)
+      if (std::string(argv[i]) == "--help" || std::string(argv[i]) == "-h") {
+        std::fputs(kServeUsage, stdout);
+        return 0;
+      }
+    const CliArgs args(argc, argv, 1,
+                       {"listen", "scenes", "token-file", "threads", "max-sessions", "max-upload-mb", "max-scenes",
+                        "max-triangles", "io-threads"},
+                       {"quiet", "no-feature-cache"});
+    return run(args);
+  } catch (const UsageError& e) {
+    std::fprintf(stderr, "hardline serve: %s\n(see hardline serve --help)\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "hardline serve: error: %s\n", e.what());
+    return 1;
+  }
+}
+
+}  // namespace hardline

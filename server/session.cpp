@@ -1,0 +1,300 @@
+#include "session.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "auth.h"
+
+namespace hardline {
+
+namespace hp = protocol;
+using hp::ErrorCode;
+
+namespace {
+double ms_between(std::chrono::steady_clock::time_point a, std::chrono::steady_clock::time_point b) {
+  return std::chrono::duration<double, std::milli>(b - a).count();
+}
+double percentile(std::vector<double> v, double p) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const size_t i = std::min(v.size() - 1, size_t(std::ceil(p * double(v.size()))) - (p > 0 ? 1 : 0));
+  return v[i];
+}
+void merge(hp::RenderSettings& into, const hp::RenderSettings& s) {
+  if (s.mode) into.mode = s.mode;
+  if (s.ray_fraction) into.ray_fraction = s.ray_fraction;
+  if (s.alpha) into.alpha = s.alpha;
+  if (s.features) {
+    if (!into.features) into.features.emplace();
+    for (const auto& [k, v] : *s.features) (*into.features)[k] = v;
+  }
+  if (s.view) into.view = s.view;
+  if (s.shading) into.shading = s.shading;
+  if (s.ao_samples) into.ao_samples = s.ao_samples;
+  if (s.jpeg_quality) into.jpeg_quality = s.jpeg_quality;
+  if (s.encoding) into.encoding = s.encoding;
+}
+}  // namespace
+
+Session::Session(ServiceContext& ctx, std::shared_ptr<SessionTransport> transport, uint64_t id, bool authorized)
+    : ctx_(ctx), transport_(std::move(transport)), id_(id), authorized_(authorized) {}
+
+Session::~Session() = default;
+
+void Session::start() {
+  std::lock_guard lock(mutex_);
+  if (ctx_.stopping) {
+    state_ = State::Closed;
+    transport_->send_text(hp::to_json(hp::ServerMessage{hp::ErrorMessage{ErrorCode::ShuttingDown, "the server is stopping", true}}));
+    transport_->close(hp::close_code(ErrorCode::ShuttingDown), "shutting_down");
+    return;
+  }
+  if (ctx_.admitted.fetch_add(1) >= int64_t(ctx_.max_sessions)) {
+    --ctx_.admitted;
+    ctx_.metrics.session_refused();
+    state_ = State::Closed;
+    transport_->send_text(hp::to_json(hp::ServerMessage{hp::ErrorMessage{
+        ErrorCode::TooManySessions, "the server serves " + std::to_string(ctx_.max_sessions) + " sessions, its limit", true}}));
+    transport_->close(hp::close_code(ErrorCode::TooManySessions), "too_many_sessions");
+    return;
+  }
+  admitted_ = true;
+  ctx_.metrics.session_opened();
+  render_state_ = ctx_.renderer.new_session_state();
+  {
+    std::lock_guard tl(ctx_.threads_mutex);
+    ++ctx_.live_threads;
+  }
+  // The thread owns a reference: the session lives until its loop ends, whatever the socket does.
+  std::thread([self = shared_from_this()] { self->render_loop(); }).detach();
+}
+
+void Session::fail(ErrorCode code, const std::string& message) {
+  if (state_ == State::Closed) return;
+  state_ = State::Closed;
+  stop_ = true;
+  ctx_.metrics.session_error();
+  transport_->send_text(hp::to_json(hp::ServerMessage{hp::ErrorMessage{code, message, true}}));
+  transport_->close(hp::close_code(code), std::string(hp::error_name(code)));
+  cv_.notify_all();
+}
+
+void Session::on_text(std::string_view text) {
+  std::lock_guard lock(mutex_);
+  if (state_ == State::Closed) return;
+  try {
+    handle(hp::parse_client_message(text, ctx_.limits));
+  } catch (const hp::ProtocolError& e) {
+    fail(e.code(), e.what());
+  } catch (const CameraError& e) {
+    fail(ErrorCode::InvalidCamera, e.what());
+  } catch (const std::exception& e) {
+    fail(ErrorCode::Internal, e.what());
+  }
+}
+
+void Session::on_binary(size_t bytes) {
+  std::lock_guard lock(mutex_);
+  fail(ErrorCode::UnexpectedMessage, "clients send text messages only (got " + std::to_string(bytes) + " binary bytes)");
+}
+
+void Session::on_transport_error(ErrorCode code, const std::string& message) {
+  std::lock_guard lock(mutex_);
+  fail(code, message);
+}
+
+void Session::on_peer_gone() {
+  std::lock_guard lock(mutex_);
+  state_ = State::Closed;
+  stop_ = true;
+  cv_.notify_all();
+}
+
+void Session::shutdown() {
+  std::lock_guard lock(mutex_);
+  shutdown_ = true;
+  cv_.notify_all();
+}
+
+void Session::handle(const hp::ClientMessage& message) {
+  if (const auto* hello = std::get_if<hp::Hello>(&message)) {
+    if (state_ != State::AwaitingHello) throw hp::ProtocolError(ErrorCode::UnexpectedMessage, "hello was already sent");
+    if (ctx_.token && !authorized_ && !(hello->token && token_equal(*hello->token, *ctx_.token)))
+      throw hp::ProtocolError(ErrorCode::Unauthorized, hello->token ? "wrong token" : "this server needs a token");
+    auto scene = ctx_.scenes.get(hello->scene);
+    const hp::CameraSpec camera = hello->camera.value_or(hp::OrbitCamera{});
+    to_engine_camera(camera, *scene->scene);  // throws CameraError
+    fps_ = hello->fps.value_or(hello->deadline_ms ? std::clamp(1000.0 / *hello->deadline_ms, ctx_.limits.min_fps, ctx_.limits.max_fps) : 30.0);
+    deadline_ms_ = hello->deadline_ms.value_or(1000.0 / fps_);
+    scene_ = scene;
+    camera_ = camera;
+    width_ = hello->width;
+    height_ = hello->height;
+    settings_ = hello->settings;
+    state_ = State::Running;
+    changed_ = true;
+    hp::Welcome w;
+    w.session = id_;
+    w.scene = scene->name;
+    w.triangles = scene->scene->triangle_count();
+    const Bounds& b = scene->scene->bounds();
+    w.bounds_lo = {b.lo.x, b.lo.y, b.lo.z};
+    w.bounds_hi = {b.hi.x, b.hi.y, b.hi.z};
+    w.width = width_;
+    w.height = height_;
+    w.fps = fps_;
+    w.deadline_ms = deadline_ms_;
+    w.limits = ctx_.limits;
+    transport_->send_text(hp::to_json(hp::ServerMessage{w}));
+    cv_.notify_all();
+    return;
+  }
+  if (state_ != State::Running) throw hp::ProtocolError(ErrorCode::UnexpectedMessage, "send hello first");
+  if (const auto* c = std::get_if<hp::CameraUpdate>(&message)) {
+    to_engine_camera(c->camera, *scene_->scene);  // throws CameraError
+    camera_ = c->camera;
+    camera_seq_ = c->seq;
+  } else if (const auto* v = std::get_if<hp::ViewportUpdate>(&message)) {
+    width_ = v->width;
+    height_ = v->height;
+  } else if (const auto* s = std::get_if<hp::SettingsUpdate>(&message)) {
+    if (s->fps) fps_ = *s->fps;
+    if (s->deadline_ms) deadline_ms_ = *s->deadline_ms;
+    else if (s->fps) deadline_ms_ = 1000.0 / fps_;
+    merge(settings_, s->settings);
+  }
+  changed_ = true;
+  cv_.notify_all();
+}
+
+void Session::send_stats(Clock::time_point now) {
+  const double seconds = ms_between(interval_start_, now) / 1000.0;
+  hp::Stats s;
+  s.frames = frames_;
+  s.late = late_;
+  s.skipped = skipped_;
+  s.fps = seconds > 0 ? double(interval_ms_.size()) / seconds : 0.0;
+  s.frame_ms_p50 = percentile(interval_ms_, 0.5);
+  s.frame_ms_p99 = percentile(interval_ms_, 0.99);
+  s.frame_ms_max = interval_ms_.empty() ? 0.0 : *std::max_element(interval_ms_.begin(), interval_ms_.end());
+  s.bytes = bytes_;
+  s.traced_share = last_share_;
+  transport_->send_text(hp::to_json(hp::ServerMessage{s}));
+  interval_ms_.clear();
+  interval_start_ = now;
+}
+
+void Session::render_loop() {
+  Clock::time_point next_due = Clock::now();
+  interval_start_ = next_due;
+  std::unique_lock lock(mutex_);
+  for (;;) {
+    cv_.wait(lock, [&] {
+      return stop_ || shutdown_ || (state_ == State::Running && !in_flight_ && (changed_ || !converged_));
+    });
+    if (stop_ || shutdown_) break;
+    // Pace: at most one frame start per period.
+    if (Clock::now() < next_due) {
+      cv_.wait_until(lock, next_due, [&] { return stop_ || shutdown_; });
+      if (stop_ || shutdown_) break;
+    }
+    const Clock::time_point t0 = Clock::now();
+    const double period_ms = 1000.0 / fps_;
+    if (frame_id_ > 0 && ms_between(next_due, t0) > period_ms) {
+      const auto lost = uint64_t(ms_between(next_due, t0) / period_ms);
+      skipped_ += lost;
+      for (uint64_t i = 0; i < lost; ++i) ctx_.metrics.frame_skipped();
+    }
+    next_due = (ms_between(next_due, t0) < period_ms ? next_due : t0) +
+               std::chrono::microseconds(int64_t(period_ms * 1000.0));
+    // The latest scene (its lines may have been built since), camera and settings.
+    try {
+      scene_ = ctx_.scenes.get(scene_->name);
+    } catch (const std::exception&) {
+      // keep the one we hold: resident scenes are never dropped under a session
+    }
+    FrameRequest req;
+    req.scene = scene_;
+    req.width = width_;
+    req.height = height_;
+    req.deadline_ms = deadline_ms_;
+    req.settings = settings_;
+    req.mode = changed_ ? FrameMode::Deadline : FrameMode::Refine;
+    pass_ = changed_ ? 0 : pass_ + 1;
+    req.pass = pass_;
+    const uint64_t seq = camera_seq_;
+    const hp::CameraSpec spec = camera_;
+    changed_ = false;
+    lock.unlock();
+
+    RenderedFrame frame;
+    std::string failure;
+    try {
+      req.camera = to_engine_camera(spec, *req.scene->scene);
+      frame = ctx_.renderer.render(req, *render_state_);
+    } catch (const std::exception& e) {
+      failure = e.what();
+    }
+    std::vector<uint8_t> message;
+    hp::FrameHeader h;
+    if (failure.empty()) {
+      h.frame_id = ++frame_id_;
+      h.camera_seq = seq;
+      h.width = uint32_t(frame.width);
+      h.height = uint32_t(frame.height);
+      h.encoding = frame.encoding;
+      h.trace_ms = float(frame.stats.trace_ms);
+      h.encode_ms = float(frame.stats.encode_ms);
+      h.deadline_ms = req.mode == FrameMode::Deadline ? float(req.deadline_ms) : 0.0f;
+      h.traced_share = float(frame.stats.traced_share);
+      h.pass = req.pass;
+      h.flags = uint8_t((req.mode == FrameMode::Refine ? hp::kFlagRefine : 0) |
+                        (frame.stats.converged ? hp::kFlagConverged : 0));
+      h.frame_ms = float(ms_between(t0, Clock::now()));
+      if (req.mode == FrameMode::Deadline && h.frame_ms > h.deadline_ms) h.flags |= hp::kFlagLate;
+      message = hp::encode_frame(h, frame.bytes.data(), frame.bytes.size());
+    }
+
+    lock.lock();
+    if (!failure.empty()) {
+      fail(ErrorCode::Internal, "rendering failed: " + failure);
+      break;
+    }
+    if (stop_) break;
+    const bool late = (h.flags & hp::kFlagLate) != 0;
+    in_flight_ = true;
+    converged_ = frame.stats.converged;
+    std::weak_ptr<Session> weak = weak_from_this();
+    transport_->send_frame(std::move(message), [weak](bool) {
+      if (auto self = weak.lock()) {
+        std::lock_guard l(self->mutex_);
+        self->in_flight_ = false;
+        self->cv_.notify_all();
+      }
+    });
+    ++frames_;
+    if (late) ++late_;
+    bytes_ += frame.bytes.size();
+    last_share_ = frame.stats.traced_share;
+    interval_ms_.push_back(h.frame_ms);
+    ctx_.metrics.frame(true, h.frame_ms, late, frame.stats.rays, frame.bytes.size());
+    const auto now = Clock::now();
+    if (ms_between(interval_start_, now) >= 1000.0) send_stats(now);
+  }
+  if (shutdown_ && !stop_) {
+    // Finish the frame in flight, then say goodbye with "going away".
+    cv_.wait_for(lock, std::chrono::seconds(5), [&] { return !in_flight_ || stop_; });
+    state_ = State::Closed;
+    transport_->close(hp::close_code(ErrorCode::ShuttingDown), "shutting_down");
+  }
+  lock.unlock();
+  if (admitted_) {
+    --ctx_.admitted;
+    ctx_.metrics.session_closed();
+  }
+  std::lock_guard tl(ctx_.threads_mutex);
+  --ctx_.live_threads;
+  ctx_.threads_cv.notify_all();
+}
+
+}  // namespace hardline

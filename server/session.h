@@ -1,0 +1,107 @@
+#pragma once
+// A streaming session (PROTOCOL.md "Session"): the message state machine and the paced
+// render loop, without any networking. The WebSocket side (http_server.cpp) hands it
+// messages and gives it a SessionTransport to send through.
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "frame_source.h"
+#include "metrics.h"
+#include "protocol/messages.h"
+#include "scene_registry.h"
+
+namespace hardline {
+
+// What every session and request shares.
+struct ServiceContext {
+  SceneRegistry& scenes;
+  FrameRenderer& renderer;
+  Metrics& metrics;
+  protocol::Limits limits;
+  std::optional<std::string> token;  // required everywhere but /healthz when set
+  size_t max_sessions = 16;
+  std::atomic<bool> stopping{false};
+
+  // Session render threads alive, so shutdown can wait for the frames in flight.
+  std::mutex threads_mutex;
+  std::condition_variable threads_cv;
+  int live_threads = 0;
+  std::atomic<int64_t> admitted{0};
+
+  ServiceContext(SceneRegistry& s, FrameRenderer& r, Metrics& m) : scenes(s), renderer(r), metrics(m) {}
+};
+
+// The session's way out; implemented over a WebSocket. Callable from any thread; after the
+// connection is gone every call does nothing, and a pending send_frame's `done` gets false.
+class SessionTransport {
+ public:
+  virtual ~SessionTransport() = default;
+  virtual void send_text(std::string text) = 0;
+  virtual void send_frame(std::vector<uint8_t> bytes, std::function<void(bool ok)> done) = 0;
+  virtual void close(int code, std::string reason) = 0;  // after the queued messages
+};
+
+class Session : public std::enable_shared_from_this<Session> {
+ public:
+  // `authorized`: the upgrade request carried the right bearer token (else hello must).
+  Session(ServiceContext& ctx, std::shared_ptr<SessionTransport> transport, uint64_t id, bool authorized);
+  ~Session();
+
+  void start();  // admission; starts the render thread
+  void on_text(std::string_view text);
+  void on_binary(size_t bytes);       // clients send no binary messages: a protocol error
+  void on_transport_error(protocol::ErrorCode code, const std::string& message);  // e.g. too big
+  void on_peer_gone();                // the socket closed or failed: stop, silently
+  void shutdown();                    // the server stops: finish the frame in flight, close 1001
+
+  uint64_t id() const { return id_; }
+
+ private:
+  using Clock = std::chrono::steady_clock;
+  void fail(protocol::ErrorCode code, const std::string& message);  // error + close, with mutex_ held
+  void handle(const protocol::ClientMessage& message);               // with mutex_ held
+  void render_loop();
+  void send_stats(Clock::time_point now);
+
+  ServiceContext& ctx_;
+  std::shared_ptr<SessionTransport> transport_;
+  const uint64_t id_;
+  bool authorized_;
+  bool admitted_ = false;
+
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  enum class State { AwaitingHello, Running, Closed } state_ = State::AwaitingHello;
+  bool stop_ = false;       // peer gone or error: the thread exits
+  bool shutdown_ = false;   // server stopping: close 1001 after the frame in flight
+  bool in_flight_ = false;  // a frame handed to the transport, not yet written
+  bool changed_ = true;     // camera, viewport or settings changed since the last frame
+  bool converged_ = false;  // the last frame traced every pixel
+  std::shared_ptr<const ResidentScene> scene_;
+  protocol::CameraSpec camera_ = protocol::OrbitCamera{};
+  uint64_t camera_seq_ = 0;
+  int width_ = 640, height_ = 480;
+  double fps_ = 30.0, deadline_ms_ = 1000.0 / 30.0;
+  protocol::RenderSettings settings_;
+  std::unique_ptr<SessionState> render_state_;
+  std::thread thread_;
+
+  // Render-thread only.
+  uint64_t frame_id_ = 0;
+  uint32_t pass_ = 0;
+  uint64_t frames_ = 0, late_ = 0, skipped_ = 0, bytes_ = 0;
+  double last_share_ = 0.0;
+  std::vector<double> interval_ms_;
+  Clock::time_point interval_start_;
+};
+
+}  // namespace hardline

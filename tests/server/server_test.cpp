@@ -1,0 +1,577 @@
+// Integration tests of `hardline serve` (PROTOCOL.md): the real binary on an ephemeral
+// loopback port, driven over HTTP and WebSocket by the client library. No timings are
+// asserted; rates are checked as "frames arrive" and "never more than the pacing allows".
+#include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "net.h"
+#include "protocol/errors.h"
+#include "protocol/frame.h"
+#include "protocol/messages.h"
+
+namespace hc = hardline::client;
+namespace hp = hardline::protocol;
+namespace fs = std::filesystem;
+using nlohmann::json;
+using Clock = std::chrono::steady_clock;
+using namespace std::chrono_literals;
+using Kind = hc::WsClient::Message::Kind;
+
+namespace {
+
+// `hardline serve` in a child process; stopped with SIGTERM (then SIGKILL) at the end.
+class Server {
+ public:
+  explicit Server(std::vector<std::string> extra, const std::string& listen = "127.0.0.1:0") {
+    int out[2];
+    if (pipe(out) != 0) throw std::runtime_error("pipe");
+    pid_ = fork();
+    if (pid_ == 0) {
+      dup2(out[1], 1);
+      const int devnull = open("/dev/null", O_WRONLY);
+      if (!getenv("HARDLINE_TEST_SERVER_LOG")) dup2(devnull, 2);
+      close(out[0]);
+      std::vector<std::string> args{HARDLINE_CLI, "serve", "--listen", listen, "--threads", "2"};
+      args.insert(args.end(), extra.begin(), extra.end());
+      std::vector<char*> argv;
+      for (auto& a : args) argv.push_back(a.data());
+      argv.push_back(nullptr);
+      execv(argv[0], argv.data());
+      _exit(127);
+    }
+    close(out[1]);
+    out_ = out[0];
+    // "listening on HOST:PORT"
+    std::string line;
+    const auto until = Clock::now() + 30s;
+    while (line.find('\n') == std::string::npos && Clock::now() < until) {
+      pollfd p{out_, POLLIN, 0};
+      if (poll(&p, 1, 100) <= 0) {
+        int status;
+        if (waitpid(pid_, &status, WNOHANG) == pid_) {
+          exited_ = true;
+          exit_status_ = status;
+          return;
+        }
+        continue;
+      }
+      char buf[256];
+      const ssize_t n = read(out_, buf, sizeof buf);
+      if (n <= 0) break;
+      line.append(buf, size_t(n));
+    }
+    const auto colon = line.rfind(':');
+    if (line.rfind("listening on ", 0) == 0 && colon != std::string::npos)
+      port_ = std::stoi(line.substr(colon + 1));
+  }
+  ~Server() {
+    if (!exited_) {
+      kill(pid_, SIGTERM);
+      if (wait_exit(20s) < 0) {
+        kill(pid_, SIGKILL);
+        waitpid(pid_, nullptr, 0);
+      }
+    }
+    close(out_);
+  }
+  int port() const { return port_; }
+  hc::Url url() const { return {"127.0.0.1", std::to_string(port_)}; }
+  pid_t pid() const { return pid_; }
+  bool alive() {
+    if (exited_) return false;
+    int status;
+    if (waitpid(pid_, &status, WNOHANG) == pid_) {
+      exited_ = true;
+      exit_status_ = status;
+    }
+    return !exited_;
+  }
+  // Waits for the process; returns its exit code, or -1 if it is still running.
+  int wait_exit(std::chrono::milliseconds timeout) {
+    const auto until = Clock::now() + timeout;
+    while (!exited_ && Clock::now() < until) {
+      int status;
+      if (waitpid(pid_, &status, WNOHANG) == pid_) {
+        exited_ = true;
+        exit_status_ = status;
+        break;
+      }
+      std::this_thread::sleep_for(20ms);
+    }
+    if (!exited_) return -1;
+    return WIFEXITED(exit_status_) ? WEXITSTATUS(exit_status_) : 128 + WTERMSIG(exit_status_);
+  }
+
+ private:
+  pid_t pid_ = -1;
+  int out_ = -1;
+  int port_ = 0;
+  bool exited_ = false;
+  int exit_status_ = 0;
+};
+
+void wait_ready(const Server& s, const std::string& scene, const std::optional<std::string>& token = std::nullopt) {
+  const auto until = Clock::now() + 60s;
+  while (Clock::now() < until) {
+    const auto r = hc::http_request(s.url(), "GET", "/api/scenes", "", token);
+    ASSERT_EQ(r.status, 200) << r.body;
+    const json listing = json::parse(r.body);
+    for (const json& e : listing["scenes"])
+      if (e["name"] == scene && (e["state"] == "ready" || e["state"] == "error")) return;
+    std::this_thread::sleep_for(50ms);
+  }
+  FAIL() << scene << " not loaded in time";
+}
+
+json scene_entry(const Server& s, const std::string& scene) {
+  const auto r = hc::http_request(s.url(), "GET", "/api/scenes");
+  const json listing = json::parse(r.body);
+  for (const json& e : listing["scenes"])
+    if (e["name"] == scene) return e;
+  return {};
+}
+
+std::string hello(const std::string& scene, int w = 64, int h = 48, double fps = 10, std::string extra = "") {
+  return R"({"type":"hello","protocol":1,"scene":")" + scene + R"(","width":)" + std::to_string(w) +
+         R"(,"height":)" + std::to_string(h) + R"(,"fps":)" + std::to_string(fps) + extra + "}";
+}
+std::string camera(uint64_t seq, double azimuth) {
+  return R"({"type":"camera","seq":)" + std::to_string(seq) + R"(,"camera":{"orbit":{"azimuth":)" +
+         std::to_string(azimuth) + R"(,"elevation":20,"distance":2.5}}})";
+}
+
+// Reads until a text message (skipping frames); returns its parse.
+std::optional<hp::ServerMessage> next_text(hc::WsClient& ws, std::chrono::milliseconds timeout = 20s,
+                                           hc::WsClient::Message* last = nullptr) {
+  const auto until = Clock::now() + timeout;
+  while (Clock::now() < until) {
+    auto m = ws.read(std::chrono::duration_cast<std::chrono::milliseconds>(until - Clock::now()));
+    if (last) *last = m;
+    if (m.kind == Kind::Text) return hp::parse_server_message(m.data);
+    if (m.kind != Kind::Binary) return std::nullopt;
+  }
+  return std::nullopt;
+}
+
+std::optional<hp::FrameHeader> next_frame(hc::WsClient& ws, std::chrono::milliseconds timeout = 20s) {
+  const auto until = Clock::now() + timeout;
+  while (Clock::now() < until) {
+    auto m = ws.read(std::chrono::duration_cast<std::chrono::milliseconds>(until - Clock::now()));
+    if (m.kind == Kind::Binary)
+      return hp::decode_frame_header(reinterpret_cast<const uint8_t*>(m.data.data()), m.data.size());
+    if (m.kind != Kind::Text) return std::nullopt;
+  }
+  return std::nullopt;
+}
+
+void open_session(hc::WsClient& ws, const Server& s, const std::string& hello_text,
+                  const std::optional<std::string>& bearer = std::nullopt) {
+  int status = 0;
+  std::string error;
+  ASSERT_TRUE(ws.connect(s.url(), "/api/stream", bearer, &status, &error)) << status << " " << error;
+  ASSERT_TRUE(ws.send_text(hello_text));
+}
+
+// Expects the error message with `code`, then the close with its close code.
+void expect_error_and_close(hc::WsClient& ws, hp::ErrorCode code) {
+  hc::WsClient::Message last;
+  auto m = next_text(ws, 20s, &last);
+  ASSERT_TRUE(m) << "no error message (last read kind " << int(last.kind) << " " << last.data << ")";
+  const auto* e = std::get_if<hp::ErrorMessage>(&*m);
+  ASSERT_NE(e, nullptr) << hp::to_json(*m);
+  EXPECT_EQ(e->code, code) << e->message;
+  EXPECT_TRUE(e->fatal);
+  hc::WsClient::Message c;
+  for (int i = 0; i < 50; ++i) {
+    c = ws.read(10s);
+    if (c.kind != Kind::Binary && c.kind != Kind::Text) break;
+  }
+  ASSERT_EQ(c.kind, Kind::Closed) << c.data;
+  EXPECT_EQ(c.close_code, hp::close_code(code));
+}
+
+fs::path temp_dir(const std::string& name) {
+  fs::path d = fs::temp_directory_path() / ("hardline-test-" + name + "-" + std::to_string(getpid()));
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+const std::string kTriangleObj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 3 4\nf 1 4 2\nf 2 4 3\n";
+
+}  // namespace
+
+TEST(Server, HealthScenesMetricsAndABrokenFileThatStaysAnErrorEntry) {
+  const fs::path dir = temp_dir("scenes");
+  std::ofstream(dir / "tetra.obj") << kTriangleObj;
+  std::ofstream(dir / "broken.ply") << "ply\nformat nonsense\n";
+  std::ofstream(dir / "notes.txt") << "not a scene";
+  Server s({"--scenes", dir.string(), "--no-feature-cache"});
+  ASSERT_GT(s.port(), 0);
+  const auto h = hc::http_request(s.url(), "GET", "/healthz");
+  EXPECT_EQ(h.status, 200);
+  EXPECT_EQ(json::parse(h.body)["status"], "ok");
+  wait_ready(s, "tetra");
+  wait_ready(s, "broken");
+  wait_ready(s, "builtin:default");
+  EXPECT_EQ(scene_entry(s, "tetra")["state"], "ready");
+  EXPECT_EQ(scene_entry(s, "tetra")["triangles"], 4);
+  EXPECT_EQ(scene_entry(s, "broken")["state"], "error");
+  EXPECT_NE(scene_entry(s, "broken")["error"].get<std::string>().find("broken.ply"), std::string::npos);
+  EXPECT_TRUE(scene_entry(s, "notes").is_null());
+  const auto m = hc::http_request(s.url(), "GET", "/metrics");
+  EXPECT_EQ(m.status, 200);
+  EXPECT_NE(m.body.find("hardline_frames_total{kind=\"stream\"} 0"), std::string::npos);
+  EXPECT_NE(m.body.find("hardline_frame_seconds_bucket"), std::string::npos);
+  EXPECT_NE(m.body.find("hardline_scenes{state=\"error\"} 1"), std::string::npos);
+  EXPECT_EQ(hc::http_request(s.url(), "GET", "/nothing").status, 404);
+  EXPECT_EQ(hc::http_request(s.url(), "DELETE", "/api/render").status, 405);
+  // A broken scene is refused by name, not by a crash.
+  const auto r = hc::http_request(s.url(), "POST", "/api/render", R"({"scene":"broken","width":8,"height":8})");
+  EXPECT_EQ(r.status, 409);
+  EXPECT_TRUE(s.alive());
+  fs::remove_all(dir);
+}
+
+TEST(Server, StillRenderOverHttpWithStatsHeaders) {
+  Server s({"--no-feature-cache"});
+  wait_ready(s, "builtin:default");
+  const auto r = hc::http_request(s.url(), "POST", "/api/render",
+                                  R"({"scene":"builtin:default","width":48,"height":32,"format":"png",)"
+                                  R"("settings":{"shading":"fast"}})");
+  ASSERT_EQ(r.status, 200) << r.body;
+  EXPECT_EQ(r.headers.at("content-type"), "image/png");
+  ASSERT_GT(r.body.size(), 8u);
+  EXPECT_EQ(r.body.substr(1, 3), "PNG");
+  EXPECT_EQ(r.headers.at("x-hardline-width"), "48");
+  EXPECT_EQ(std::stod(r.headers.at("x-hardline-traced-share")), 1.0);
+  EXPECT_GT(std::stod(r.headers.at("x-hardline-rays")), 0.0);
+  EXPECT_EQ(r.headers.at("x-hardline-mode"), "full");
+  const auto d = hc::http_request(s.url(), "POST", "/api/render",
+                                  R"({"scene":"builtin:default","width":64,"height":48,"format":"jpeg",)"
+                                  R"("deadline_ms":200,"camera":{"orbit":{"azimuth":90,"elevation":10,"distance":3}}})");
+  ASSERT_EQ(d.status, 200) << d.body;
+  EXPECT_EQ(d.headers.at("content-type"), "image/jpeg");
+  EXPECT_EQ(uint8_t(d.body[0]), 0xFF);
+  EXPECT_EQ(uint8_t(d.body[1]), 0xD8);
+  EXPECT_TRUE(d.headers.count("x-hardline-within-deadline"));
+  EXPECT_LE(std::stod(d.headers.at("x-hardline-traced-share")), 1.0);
+  // Bad requests get their code.
+  auto code_of = [&](const std::string& body) {
+    const auto e = hc::http_request(s.url(), "POST", "/api/render", body);
+    try {
+      return std::to_string(e.status) + " " + json::parse(e.body)["error"]["code"].get<std::string>();
+    } catch (...) {
+      return std::to_string(e.status) + " ?";
+    }
+  };
+  EXPECT_EQ(code_of("{nope"), "400 malformed_json");
+  EXPECT_EQ(code_of(R"({"scene":"nope"})"), "404 unknown_scene");
+  EXPECT_EQ(code_of(R"({"scene":"../../etc/passwd"})"), "400 invalid_scene_name");
+  EXPECT_EQ(code_of(R"({"scene":"builtin:default","width":5000,"height":10})"), "413 limit_exceeded");
+  EXPECT_EQ(code_of(R"({"scene":"builtin:default","camera":{"eye":[0,0,0],"target":[0,0,0]}})"), "400 invalid_camera");
+  EXPECT_EQ(code_of(std::string(70000, ' ')), "413 message_too_large");
+  EXPECT_TRUE(s.alive());
+}
+
+TEST(Server, StreamIsPacedAtTheSessionRateAndRefinesWhenTheCameraStops) {
+  Server s({"--no-feature-cache"});
+  wait_ready(s, "builtin:default");
+  hc::WsClient ws;
+  // A fixed budget of 5% on the pattern: the deadline frames are partial, so refinement shows.
+  open_session(ws, s, hello("builtin:default", 64, 48, 10,
+                            R"(,"settings":{"shading":"fast","mode":"pattern","ray_fraction":0.05})"));
+  auto w = next_text(ws);
+  ASSERT_TRUE(w && std::holds_alternative<hp::Welcome>(*w));
+  EXPECT_EQ(std::get<hp::Welcome>(*w).fps, 10.0);
+  EXPECT_NEAR(std::get<hp::Welcome>(*w).deadline_ms, 100.0, 1e-9);
+  // A moving camera for 2 s at 10 fps: frames arrive, never faster than the rate.
+  const auto t0 = Clock::now();
+  uint64_t frames = 0, last_id = 0, seq = 0, last_seq = 0;
+  std::optional<hp::FrameHeader> last_frame;
+  auto next_update = t0;
+  while (Clock::now() - t0 < 2s) {
+    if (Clock::now() >= next_update) {
+      ++seq;
+      ASSERT_TRUE(ws.send_text(camera(seq, 10.0 * double(seq))));
+      next_update += 100ms;
+    }
+    auto m = ws.read(20ms);
+    if (m.kind == Kind::Binary) {
+      const auto h = hp::decode_frame_header(reinterpret_cast<const uint8_t*>(m.data.data()), m.data.size());
+      EXPECT_GT(h.frame_id, last_id);
+      EXPECT_GE(h.camera_seq, last_seq);
+      EXPECT_EQ(h.width, 64u);
+      EXPECT_EQ(h.payload_size + hp::kFrameHeaderSize, m.data.size());
+      last_id = h.frame_id;
+      last_seq = h.camera_seq;
+      last_frame = h;
+      ++frames;
+    } else {
+      ASSERT_TRUE(m.kind == Kind::Timeout || m.kind == Kind::Text) << m.data;
+    }
+  }
+  const double elapsed = std::chrono::duration<double>(Clock::now() - t0).count();
+  EXPECT_GE(frames, 3u);
+  EXPECT_LE(double(frames), elapsed * 10.0 + 3.0);  // paced: at most one frame start per period
+  // The camera stops: refinement passes, more traced each time, until the full frame.
+  std::vector<hp::FrameHeader> passes;
+  if (last_frame && last_frame->camera_seq == seq) passes.push_back(*last_frame);
+  while (passes.empty() || !(passes.back().flags & hp::kFlagConverged)) {
+    auto h = next_frame(ws, 30s);
+    ASSERT_TRUE(h) << "no converged frame";
+    if (h->camera_seq == seq) passes.push_back(*h);
+    ASSERT_LT(passes.size(), 64u);
+  }
+  ASSERT_GE(passes.size(), 2u);
+  EXPECT_EQ(passes.back().traced_share, 1.0f);
+  for (size_t i = 1; i < passes.size(); ++i) {
+    EXPECT_TRUE(passes[i].flags & hp::kFlagRefine);
+    EXPECT_EQ(passes[i].pass, passes[i - 1].pass + 1);
+    EXPECT_GE(passes[i].traced_share, passes[i - 1].traced_share);
+  }
+  // Converged: nothing more until something changes.
+  auto quiet = ws.read(700ms);
+  EXPECT_TRUE(quiet.kind == Kind::Timeout || quiet.kind == Kind::Text) << int(quiet.kind);
+  ASSERT_TRUE(ws.send_text(R"({"type":"viewport","width":32,"height":16})"));
+  auto h = next_frame(ws);
+  ASSERT_TRUE(h);
+  EXPECT_EQ(h->width, 32u);
+  EXPECT_EQ(h->height, 16u);
+  EXPECT_EQ(h->pass, 0u);
+  ws.close();
+}
+
+TEST(Server, BadMessagesCloseOnlyTheirSessionWithTheirCode) {
+  Server s({"--no-feature-cache"});
+  wait_ready(s, "builtin:default");
+  hc::WsClient good;
+  open_session(good, s, hello("builtin:default", 32, 24, 20, R"(,"settings":{"shading":"primary","mode":"full"})"));
+  auto w = next_text(good);
+  ASSERT_TRUE(w && std::holds_alternative<hp::Welcome>(*w));
+  ASSERT_TRUE(next_frame(good));
+
+  struct Case {
+    const char* name;
+    bool hello_first;
+    std::string message;
+    hp::ErrorCode code;
+  };
+  const std::string ok_hello = hello("builtin:default", 32, 24, 20, R"(,"settings":{"shading":"primary"})");
+  std::string oversized = ok_hello;
+  oversized.insert(oversized.size() - 1, std::string(64 * 1024, ' '));
+  const std::vector<Case> cases{
+      {"malformed json", false, "{\"type\": \"hello\", oops", hp::ErrorCode::MalformedJson},
+      {"unknown type", false, R"({"type":"teleport"})", hp::ErrorCode::UnknownType},
+      {"oversized", false, oversized, hp::ErrorCode::MessageTooLarge},
+      {"nan camera (null)", true, R"({"type":"camera","seq":1,"camera":{"eye":[null,0,0],"target":[0,0,0]}})",
+       hp::ErrorCode::InvalidCamera},
+      {"nan camera (literal)", true, R"({"type":"camera","seq":1,"camera":{"eye":[NaN,0,0],"target":[0,0,0]}})",
+       hp::ErrorCode::MalformedJson},
+      {"degenerate camera", true, R"({"type":"camera","seq":1,"camera":{"eye":[1,1,1],"target":[1,1,1]}})",
+       hp::ErrorCode::InvalidCamera},
+      {"unknown scene", false, hello("nope"), hp::ErrorCode::UnknownScene},
+      {"path traversal", false, hello("../../etc/passwd"), hp::ErrorCode::InvalidSceneName},
+      {"camera before hello", false, camera(1, 0), hp::ErrorCode::UnexpectedMessage},
+      {"second hello", true, ok_hello, hp::ErrorCode::UnexpectedMessage},
+      {"too large a viewport", true, R"({"type":"viewport","width":4097,"height":4096})", hp::ErrorCode::LimitExceeded},
+      {"wrong version", false, R"({"type":"hello","protocol":9,"scene":"builtin:default"})",
+       hp::ErrorCode::UnsupportedVersion},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.name);
+    hc::WsClient bad;
+    if (c.hello_first) {
+      open_session(bad, s, ok_hello);
+      auto wb = next_text(bad);
+      ASSERT_TRUE(wb && std::holds_alternative<hp::Welcome>(*wb));
+      ASSERT_TRUE(bad.send_text(c.message));
+    } else {
+      open_session(bad, s, c.message);
+    }
+    expect_error_and_close(bad, c.code);
+  }
+  {
+    SCOPED_TRACE("binary message");
+    hc::WsClient bad;
+    int status;
+    std::string error;
+    ASSERT_TRUE(bad.connect(s.url(), "/api/stream", std::nullopt, &status, &error));
+    ASSERT_TRUE(bad.send_binary("\x01\x02\x03"));
+    expect_error_and_close(bad, hp::ErrorCode::UnexpectedMessage);
+  }
+  // The first session was never disturbed.
+  ASSERT_TRUE(good.send_text(camera(5, 45)));
+  bool seen = false;
+  for (int i = 0; i < 100 && !seen; ++i) {
+    auto h = next_frame(good);
+    ASSERT_TRUE(h);
+    seen = h->camera_seq == 5;
+  }
+  EXPECT_TRUE(seen);
+  const auto m = hc::http_request(s.url(), "GET", "/metrics");
+  EXPECT_NE(m.body.find("hardline_session_errors_total 13"), std::string::npos) << m.body;
+  EXPECT_TRUE(s.alive());
+}
+
+TEST(Server, AClientThatDisconnectsMidFrameCostsNothing) {
+  Server s({"--no-feature-cache"});
+  wait_ready(s, "builtin:default");
+  for (int i = 0; i < 3; ++i) {
+    hc::WsClient ws;
+    // A frame that takes a while (full SciVis), so the drop lands while it renders.
+    open_session(ws, s, hello("builtin:default", 320, 240, 30, R"(,"settings":{"mode":"full","shading":"scivis"})"));
+    auto w = next_text(ws);
+    ASSERT_TRUE(w && std::holds_alternative<hp::Welcome>(*w));
+    ws.abort();
+  }
+  // Every session is gone again and the server serves the next one.
+  const auto until = Clock::now() + 30s;
+  std::string body;
+  while (Clock::now() < until) {
+    body = hc::http_request(s.url(), "GET", "/metrics").body;
+    if (body.find("hardline_sessions 0\n") != std::string::npos) break;
+    std::this_thread::sleep_for(50ms);
+  }
+  EXPECT_NE(body.find("hardline_sessions 0\n"), std::string::npos) << body;
+  EXPECT_NE(body.find("hardline_sessions_total 3\n"), std::string::npos);
+  hc::WsClient ws;
+  open_session(ws, s, hello("builtin:default", 32, 24, 20, R"(,"settings":{"shading":"primary"})"));
+  auto w = next_text(ws);
+  ASSERT_TRUE(w && std::holds_alternative<hp::Welcome>(*w));
+  EXPECT_TRUE(next_frame(ws));
+}
+
+TEST(Server, TokenIsRequiredOnANonLoopbackBind) {
+  const fs::path dir = temp_dir("token");
+  std::ofstream(dir / "token") << "correct-horse-battery\n";
+  // Beyond loopback without a token: refused at start.
+  {
+    Server refused({}, "0.0.0.0:0");
+    EXPECT_EQ(refused.port(), 0);
+    EXPECT_EQ(refused.wait_exit(10s), 2);
+  }
+  Server s({"--token-file", (dir / "token").string(), "--no-feature-cache"}, "0.0.0.0:0");
+  ASSERT_GT(s.port(), 0);
+  const std::string good = "correct-horse-battery";
+  EXPECT_EQ(hc::http_request(s.url(), "GET", "/healthz").status, 200);
+  EXPECT_EQ(hc::http_request(s.url(), "GET", "/api/scenes").status, 401);
+  EXPECT_EQ(hc::http_request(s.url(), "GET", "/api/scenes", "", std::string("wrong-token-xyz")).status, 401);
+  EXPECT_EQ(hc::http_request(s.url(), "GET", "/metrics").status, 401);
+  EXPECT_EQ(hc::http_request(s.url(), "POST", "/api/render", R"({"scene":"builtin:default"})").status, 401);
+  EXPECT_EQ(hc::http_request(s.url(), "GET", "/api/scenes", "", good).status, 200);
+  wait_ready(s, "builtin:default", good);
+  {
+    hc::WsClient ws;  // a wrong header: the upgrade is refused
+    int status = 0;
+    std::string error;
+    EXPECT_FALSE(ws.connect(s.url(), "/api/stream", std::string("wrong-token-xyz"), &status, &error));
+    EXPECT_EQ(status, 401);
+  }
+  {
+    hc::WsClient ws;  // no header, no token in hello
+    open_session(ws, s, hello("builtin:default"));
+    expect_error_and_close(ws, hp::ErrorCode::Unauthorized);
+  }
+  {
+    hc::WsClient ws;  // a wrong token in hello
+    open_session(ws, s, hello("builtin:default", 32, 24, 10, R"(,"token":"wrong-token-xyz")"));
+    expect_error_and_close(ws, hp::ErrorCode::Unauthorized);
+  }
+  {
+    hc::WsClient ws;  // the token in hello (what a browser does)
+    open_session(ws, s, hello("builtin:default", 32, 24, 10, R"(,"token":"correct-horse-battery","settings":{"shading":"primary"})"));
+    auto w = next_text(ws);
+    ASSERT_TRUE(w && std::holds_alternative<hp::Welcome>(*w));
+    EXPECT_TRUE(next_frame(ws));
+  }
+  {
+    hc::WsClient ws;  // the token as a bearer header
+    open_session(ws, s, hello("builtin:default", 32, 24, 10, R"(,"settings":{"shading":"primary"})"), good);
+    auto w = next_text(ws);
+    ASSERT_TRUE(w && std::holds_alternative<hp::Welcome>(*w));
+  }
+  fs::remove_all(dir);
+}
+
+TEST(Server, UploadsLoadInTheBackgroundAndStayInsideTheScenesDir) {
+  const fs::path dir = temp_dir("upload");
+  Server s({"--scenes", dir.string(), "--max-upload-mb", "1", "--no-feature-cache"});
+  ASSERT_GT(s.port(), 0);
+  auto upload = [&](const std::string& query, const std::string& body) {
+    return hc::http_request(s.url(), "POST", "/api/scenes?" + query, body, std::nullopt, "application/octet-stream");
+  };
+  const auto ok = upload("name=tetra&format=obj", kTriangleObj);
+  ASSERT_EQ(ok.status, 202) << ok.body;
+  wait_ready(s, "tetra");
+  EXPECT_EQ(scene_entry(s, "tetra")["state"], "ready");
+  EXPECT_EQ(scene_entry(s, "tetra")["origin"], "upload");
+  EXPECT_TRUE(fs::exists(dir / "tetra.obj"));
+  EXPECT_EQ(upload("name=tetra&format=obj", kTriangleObj).status, 409);
+  ASSERT_EQ(upload("name=junk&format=ply", "ply\nthis is no ply\n").status, 202);
+  wait_ready(s, "junk");
+  EXPECT_EQ(scene_entry(s, "junk")["state"], "error");
+  for (const char* bad : {"name=..%2F..%2Fevil&format=obj", "name=../evil&format=obj", "name=a%2Fb&format=obj",
+                          "name=.hidden&format=obj", "name=builtin:x&format=obj", "format=obj"}) {
+    const auto r = upload(bad, kTriangleObj);
+    EXPECT_EQ(r.status, 400) << bad;
+    EXPECT_NE(r.body.find("invalid_scene_name"), std::string::npos) << bad;
+  }
+  EXPECT_EQ(upload("name=fine&format=exe", kTriangleObj).status, 400);
+  EXPECT_FALSE(fs::exists(dir.parent_path() / "evil.obj"));
+  const auto big = upload("name=big&format=obj", std::string((1 << 20) + 10, 'v'));
+  EXPECT_EQ(big.status, 413);
+  // A render of the uploaded scene works; the bad one is refused.
+  EXPECT_EQ(hc::http_request(s.url(), "POST", "/api/render", R"({"scene":"tetra","width":16,"height":16})").status, 200);
+  EXPECT_EQ(hc::http_request(s.url(), "POST", "/api/render", R"({"scene":"junk","width":16,"height":16})").status, 409);
+  EXPECT_TRUE(s.alive());
+  fs::remove_all(dir);
+}
+
+TEST(Server, TheSessionCapRefusesWithItsCode) {
+  Server s({"--max-sessions", "1", "--no-feature-cache"});
+  wait_ready(s, "builtin:default");
+  hc::WsClient first;
+  open_session(first, s, hello("builtin:default", 32, 24, 10, R"(,"settings":{"shading":"primary"})"));
+  auto w = next_text(first);
+  ASSERT_TRUE(w && std::holds_alternative<hp::Welcome>(*w));
+  hc::WsClient second;
+  open_session(second, s, hello("builtin:default"));
+  expect_error_and_close(second, hp::ErrorCode::TooManySessions);
+  EXPECT_TRUE(next_frame(first));
+}
+
+TEST(Server, SigtermFinishesFramesClosesSessionsWithGoingAwayAndExitsZero) {
+  Server s({"--no-feature-cache"});
+  wait_ready(s, "builtin:default");
+  hc::WsClient ws;
+  open_session(ws, s, hello("builtin:default", 64, 48, 30, R"(,"settings":{"shading":"fast"})"));
+  auto w = next_text(ws);
+  ASSERT_TRUE(w && std::holds_alternative<hp::Welcome>(*w));
+  ASSERT_TRUE(next_frame(ws));
+  ASSERT_TRUE(ws.send_text(camera(1, 50)));
+  kill(s.pid(), SIGTERM);
+  hc::WsClient::Message m;
+  for (int i = 0; i < 100; ++i) {
+    m = ws.read(20s);
+    if (m.kind != Kind::Binary && m.kind != Kind::Text) break;
+  }
+  ASSERT_EQ(m.kind, Kind::Closed) << m.data;
+  EXPECT_EQ(m.close_code, 1001);
+  EXPECT_EQ(s.wait_exit(20s), 0);
+}

@@ -1,0 +1,319 @@
+// Volumes (issue 8): analytic volumes made here (a ball, a slab, an empty box), the .vdb
+// loader on the shared CT scans, transfer functions, ray marching and the iso-surface
+// feature mesh.
+#include <cmath>
+#include <fstream>
+#include <memory>
+
+#include <glm/geometric.hpp>
+#include <gtest/gtest.h>
+
+#include "features/volume_isosurface.h"
+#include "scene/load_scene.h"
+#include "scene/scene.h"
+#include "scene/volume.h"
+#include "schedule/adaptive_frame.h"
+#include "test_support.h"
+#include "trace/render_full.h"
+#include "trace/transfer_function.h"
+#include "trace/volume_render.h"
+
+namespace hardline {
+namespace {
+
+// n^3 samples, index (0,0,0) at the first sample, unit voxels; f(i, j, k) in index units.
+template <class F>
+std::shared_ptr<VolumeData> make_volume(int n, F f, float voxel = 1.0f) {
+  auto v = std::make_shared<VolumeData>();
+  v->name = "analytic";
+  v->origin = glm::ivec3(0);
+  v->dims = glm::ivec3(n);
+  v->values.resize(size_t(n) * size_t(n) * size_t(n));
+  for (int k = 0; k < n; ++k)
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) v->values[v->index(i, j, k)] = f(float(i), float(j), float(k));
+  v->linear = glm::mat3(voxel);
+  finish_volume(*v);
+  // The analytic volumes are in [0, 1]; keep the transfer function's range at [0, 1] as the
+  // shared CT scans have it, whatever the extremes of the samples.
+  v->tf_lo = 0.0f;
+  v->tf_hi = 1.0f;
+  return v;
+}
+
+// A ball of density 1 with a one-voxel linear edge: the 0.5 level is exactly at radius r.
+std::shared_ptr<VolumeData> make_ball(int n, float r) {
+  const float c = 0.5f * float(n - 1);
+  return make_volume(n, [&](float x, float y, float z) {
+    const float d = glm::length(glm::vec3(x, y, z) - glm::vec3(c));
+    return std::clamp(r - d + 0.5f, 0.0f, 1.0f);
+  });
+}
+
+std::shared_ptr<const Scene> volume_scene(const EmbreeDevice& device, std::shared_ptr<const VolumeData> v) {
+  SceneData data;
+  data.source = "analytic volume";
+  data.volume = std::move(v);
+  validate_and_complete(data, LoadOptions{});
+  return Scene::build(device, std::move(data));
+}
+
+TransferFunction step_tf(float opacity) {
+  return TransferFunction({{0.0f, {1, 1, 1}, 0.0f}, {0.3f, {1, 1, 1}, 0.0f}, {0.4f, {1, 1, 1}, opacity},
+                           {1.0f, {1, 1, 1}, opacity}},
+                          "step");
+}
+
+TEST(VolumeIso, BallSurfaceLiesAtTheAnalyticRadius) {
+  const float r = 12.0f;
+  const auto ball = make_ball(40, r);
+  const IsoSurface s = extract_isosurface(*ball, 0.5f);
+  ASSERT_GT(s.triangles.size(), 500u);
+  const glm::vec3 c(0.5f * 39.0f);
+  double max_err = 0.0, sum = 0.0;
+  for (const glm::vec3& p : s.positions) {
+    const double e = std::abs(double(glm::length(p - c)) - double(r));
+    max_err = std::max(max_err, e);
+    sum += e;
+  }
+  EXPECT_LT(max_err, 0.15) << "trilinear level set of a radial ramp stays within a fraction of a voxel";
+  EXPECT_LT(sum / double(s.positions.size()), 0.05);
+  // Faces point out of the material.
+  size_t outward = 0;
+  for (const glm::uvec3& t : s.triangles) {
+    const glm::vec3 a = s.positions[t.x], b = s.positions[t.y], d = s.positions[t.z];
+    if (glm::dot(glm::cross(b - a, d - a), (a + b + d) / 3.0f - c) > 0.0f) ++outward;
+  }
+  EXPECT_EQ(outward, s.triangles.size());
+}
+
+TEST(VolumeIso, FeatureCacheFromTheHistogramPeak) {
+  const auto ball = make_ball(48, 14.0f);
+  const TransferFunction tf = step_tf(0.5f);
+  const auto iso = choose_isovalues(*ball, tf);
+  ASSERT_FALSE(iso.empty());
+  EXPECT_NEAR(iso[0].peak, 1.0f, 0.01f) << "the ball's interior is the highest peak with opacity";
+  EXPECT_GT(iso[0].isovalue, 0.3f);
+  VolumeFeatureTimings t;
+  const FeatureCache cache = build_volume_feature_cache(*ball, tf, {}, &t);
+  EXPECT_GT(cache.mesh.face_count(), 500u);
+  ASSERT_TRUE(cache.depth_scene);
+  EXPECT_EQ(cache.depth_scene->triangle_count(), cache.mesh.face_count());
+  // A transparent transfer function over the ball's values gives no surface.
+  const TransferFunction none({{0.0f, {1, 1, 1}, 0.0f}, {1.0f, {1, 1, 1}, 0.0f}}, "none");
+  EXPECT_TRUE(choose_isovalues(*ball, none).empty());
+  EXPECT_THROW(build_volume_feature_cache(*ball, none), FeatureError);
+}
+
+TEST(VolumeMarch, ConstantSlabFollowsBeerLambert) {
+  const auto slab = make_volume(48, [](float, float, float) { return 0.6f; });
+  for (float a : {0.02f, 0.1f}) {
+    for (float step : {1.0f, 0.5f, 0.25f}) {
+      VolumeStyleOptions o;
+      o.step = step;
+      o.termination = 1.0f;
+      const VolumeStyle style(step_tf(a), o);
+      const auto occ = style.occupancy(slab);
+      ShadingSettings sh;
+      // Along +z through the middle; the sample grid is anchored where the ray enters the box.
+      const glm::vec3 origin(20.3f, 21.7f, -5.0f), dir(0.0f, 0.0f, 1.0f);
+      const float t0 = 10.0f, length = 20.0f;
+      const glm::vec4 c = march_volume(*slab, style, occ, origin, dir, t0, t0 + length, glm::vec3(0, 1, 0), sh);
+      const double sigma = -std::log(1.0 - double(a));  // extinction per voxel
+      EXPECT_NEAR(c.a, 1.0 - std::exp(-sigma * double(length)), 1e-4) << "a " << a << " step " << step;
+    }
+  }
+}
+
+TEST(VolumeMarch, EmptyVolumeRendersBackgroundWithNoWork) {
+  const EmbreeDevice device;
+  const auto empty = make_volume(32, [](float, float, float) { return 0.0f; });
+  EXPECT_EQ(empty->active_voxels, 0u);
+  const auto scene = volume_scene(device, empty);
+  ShadingSettings sh = shading_preset(ShadingPreset::Fast);
+  const Camera cam = orbit_camera(scene->bounds(), Orbit{});
+  const TraceContext ctx(*scene, cam, sh, 64, 48);
+  ImageRGBf img;
+  render_full(ctx, img);
+  for (int y = 0; y < 48; ++y)
+    for (int x = 0; x < 64; ++x)
+      for (int ch = 0; ch < 3; ++ch) ASSERT_EQ(img.pixel(x, y)[ch], (&sh.background.x)[ch]);
+  // The adaptive path sees only background: no ray at all.
+  AdaptiveSettings as;
+  as.mode = SamplingMode::Pattern;
+  const AdaptiveFrame f = render_adaptive(ctx, cam, nullptr, as);
+  EXPECT_EQ(f.rays.primary, 0u);
+  uint64_t samples = 0;
+  const auto& style = volume_style_of(sh);
+  march_volume(*empty, style, style.occupancy(empty), cam.eye, cam.target - cam.eye, 0.0f, 1e30f,
+               glm::vec3(0, 1, 0), sh, &samples);
+  EXPECT_EQ(samples, 0u);
+}
+
+TEST(VolumeMarch, SkippingMatchesPlainMarching) {
+  const EmbreeDevice device;
+  // Two small balls far apart in a big box: most bricks are empty.
+  const auto v = make_volume(96, [](float x, float y, float z) {
+    const float d1 = glm::length(glm::vec3(x, y, z) - glm::vec3(25, 30, 40));
+    const float d2 = glm::length(glm::vec3(x, y, z) - glm::vec3(70, 60, 55));
+    return std::clamp(std::max(9.0f - d1, 13.0f - d2) * 0.3f, 0.0f, 1.0f);
+  });
+  const auto scene = volume_scene(device, v);
+  const TransferFunction tf({{0.0f, {0.2f, 0.4f, 0.9f}, 0.0f}, {0.2f, {0.2f, 0.4f, 0.9f}, 0.0f},
+                             {0.6f, {0.9f, 0.8f, 0.3f}, 0.3f}, {1.0f, {1, 1, 1}, 0.8f}},
+                            "test");
+  ShadingSettings sh = shading_preset(ShadingPreset::Fast);
+  const Camera cam = orbit_camera(scene->bounds(), Orbit{35.0f, 25.0f, 1.8f});
+  ImageRGBf img[2];
+  uint64_t samples[2] = {0, 0};
+  for (int s = 0; s < 2; ++s) {
+    VolumeStyleOptions o;
+    o.skip_empty = s == 0;
+    sh.volume = std::make_shared<const VolumeStyle>(tf, o);
+    const TraceContext ctx(*scene, cam, sh, 96, 72);
+    render_full(ctx, img[s]);
+    const auto& occ = sh.volume->occupancy(v);
+    for (int y = 0; y < 72; y += 3)
+      for (int x = 0; x < 96; x += 3)
+        march_volume(*v, *sh.volume, occ, ctx.rays.origin, ctx.rays.direction(x + 0.5f, y + 0.5f), 0.0f, 1e30f,
+                     ctx.light, sh, &samples[s]);
+  }
+  double max_diff = 0.0, covered = 0.0;
+  for (int y = 0; y < 72; ++y)
+    for (int x = 0; x < 96; ++x)
+      for (int ch = 0; ch < 3; ++ch) {
+        max_diff = std::max(max_diff, double(std::abs(img[0].pixel(x, y)[ch] - img[1].pixel(x, y)[ch])));
+        covered += std::abs(img[0].pixel(x, y)[ch] - (&sh.background.x)[ch]) > 1e-3f ? 1 : 0;
+      }
+  EXPECT_GT(covered, 100.0) << "the balls are in view";
+  EXPECT_LT(max_diff, 1e-5);
+  EXPECT_LT(double(samples[0]), 0.5 * double(samples[1])) << "skipping takes far fewer samples";
+}
+
+TEST(VolumeScene, MeshAndVolumeBoundsAndValidation) {
+  SceneData data;
+  data.source = "no triangles, no volume";
+  EXPECT_THROW(validate_and_complete(data, LoadOptions{}), SceneError);
+  data.volume = make_ball(16, 5.0f);
+  EXPECT_NO_THROW(validate_and_complete(data, LoadOptions{}));
+  const Bounds b = data.bounds();
+  EXPECT_FLOAT_EQ(b.lo.x, 0.0f);
+  EXPECT_FLOAT_EQ(b.hi.x, 15.0f);
+}
+
+TEST(TransferFunction, ParsesValidatesAndNamesPresets) {
+  const TransferFunction tf = parse_transfer_function(
+      R"({"name": "t", "points": [{"value": 0, "color": [0, 0, 0], "opacity": 0},
+                                  [0.5, 1, 0.5, 0, 0.4], {"value": 1, "color": [1, 1, 1], "opacity": 1}]})");
+  EXPECT_EQ(tf.name(), "t");
+  EXPECT_NEAR(tf.eval(0.25f).a, 0.2f, 1e-6f);
+  EXPECT_NEAR(tf.eval(0.75f).r, 1.0f, 1e-6f);
+  EXPECT_NEAR(tf.lookup(0.25f).a, 0.2f, 1e-3f);
+  EXPECT_EQ(tf.max_opacity(0.0f, 0.0f), 0.0f);
+  EXPECT_GT(tf.max_opacity(0.0f, 0.01f), 0.0f);
+  const TransferFunction again = parse_transfer_function(tf.to_json());
+  EXPECT_EQ(again.points().size(), 3u);
+  EXPECT_THROW(parse_transfer_function("{"), TransferFunctionError);
+  EXPECT_THROW(parse_transfer_function(R"({"points": []})"), TransferFunctionError);
+  EXPECT_THROW(parse_transfer_function(R"({"points": [[0.5,1,1,1,0.1],[0.4,1,1,1,0.1]]})"), TransferFunctionError);
+  EXPECT_THROW(parse_transfer_function(R"({"points": [[1.5,1,1,1,0.1]]})"), TransferFunctionError);
+  EXPECT_THROW(parse_transfer_function(R"({"points": [{"value": 0.5, "opacity": 2}]})"), TransferFunctionError);
+  EXPECT_THROW(parse_transfer_function(R"({"points": [{"value": 0.5, "opacty": 0.2}]})"), TransferFunctionError);
+  for (const std::string& name : transfer_function_preset_names()) {
+    EXPECT_EQ(load_transfer_function(name).name(), name);
+    EXPECT_EQ(parse_transfer_function("{\"preset\": \"" + name + "\"}").name(), name);
+  }
+  EXPECT_THROW(load_transfer_function("ct-nothing"), TransferFunctionError);
+}
+
+TEST(VolumeLoad, BadFilesGiveClearErrors) {
+  test::ScratchDir dir("volume_load");
+  EXPECT_THROW(load_scene(dir.file("missing.vdb")), SceneError);
+  test::write_text(dir.file("garbage.vdb"), "this is not an OpenVDB file at all");
+  try {
+    load_scene(dir.file("garbage.vdb"));
+    FAIL() << "garbage loaded";
+  } catch (const SceneError& e) {
+    EXPECT_NE(std::string(e.what()).find("garbage.vdb"), std::string::npos) << e.what();
+  }
+}
+
+TEST(VolumeLoad, SharedEngineScan) {
+  const std::string path = test::shared_data("volumes/ct_engine.vdb");
+  if (path.empty()) GTEST_SKIP() << "shared data not present";
+  const SceneData data = load_scene(path);
+  ASSERT_TRUE(data.volume);
+  const VolumeData& v = *data.volume;
+  EXPECT_EQ(v.name, "density");
+  EXPECT_EQ(v.active_voxels, 1'597'380u);  // data/README.md
+  uint64_t sum = 0;
+  for (uint64_t h : v.histogram) sum += h;
+  EXPECT_EQ(sum, v.active_voxels);
+  EXPECT_NEAR(v.value_max, 1.0f, 1e-6f);
+  EXPECT_NEAR(v.value_min, 1.0f / 255.0f, 1e-4f);
+  // Active bbox [51,31,0]-[195,233,108] plus one voxel of padding, unit spacing.
+  EXPECT_EQ(v.origin, glm::ivec3(50, 30, -1));
+  EXPECT_EQ(v.dims, glm::ivec3(147, 205, 111));
+  EXPECT_NEAR(data.bounds().hi.x, 196.0f, 1e-4f);
+}
+
+}  // namespace
+}  // namespace hardline
+
+namespace hardline {
+namespace {
+
+TEST(VolumeFeatures, TransferFunctionChangeRebuildsWithoutDroppingAFrame) {
+  const EmbreeDevice device;
+  // Two nested shells: a low-density ball with a dense core, so two transfer functions
+  // pick different iso-surfaces.
+  const auto v = make_volume(64, [](float x, float y, float z) {
+    const float d = glm::length(glm::vec3(x, y, z) - glm::vec3(31.5f));
+    return std::clamp(24.0f - d, 0.0f, 1.0f) * 0.3f + std::clamp(10.0f - d, 0.0f, 1.0f) * 0.7f;
+  });
+  const auto scene = volume_scene(device, v);
+  const TransferFunction outer({{0.0f, {1, 1, 1}, 0.0f}, {0.1f, {1, 1, 1}, 0.0f}, {0.2f, {1, 1, 1}, 0.5f},
+                                {1.0f, {1, 1, 1}, 0.5f}},
+                               "outer");
+  const TransferFunction inner({{0.0f, {1, 1, 1}, 0.0f}, {0.6f, {1, 1, 1}, 0.0f}, {0.7f, {1, 1, 1}, 0.8f},
+                                {1.0f, {1, 1, 1}, 0.8f}},
+                               "inner");
+  VolumeFeatureUpdater updater(v);
+  updater.set_transfer_function(outer);
+  ASSERT_TRUE(updater.wait_idle(60000));
+  ASSERT_EQ(updater.last_error(), "");
+  const auto first = updater.current();
+  ASSERT_TRUE(first);
+  const float r_first = glm::length(first->mesh.positions[0] - glm::vec3(31.5f));
+  EXPECT_NEAR(r_first, 23.5f, 1.5f);
+
+  ShadingSettings sh = shading_preset(ShadingPreset::Fast);
+  sh.volume = std::make_shared<const VolumeStyle>(inner);
+  const Camera cam = orbit_camera(scene->bounds(), Orbit{});
+  const TraceContext ctx(*scene, cam, sh, 64, 48);
+  AdaptiveSettings as;
+  as.mode = SamplingMode::Adaptive;
+  updater.set_transfer_function(inner);
+  // Frames keep coming while the rebuild runs, each with the features it finds.
+  int frames = 0, with_old = 0;
+  const uint64_t gen = updater.generation();
+  while (updater.generation() == gen && frames < 100000) {
+    const auto cache = updater.current();
+    ASSERT_TRUE(cache);
+    const AdaptiveFrame f = render_adaptive(ctx, cam, cache.get(), as);
+    EXPECT_GT(f.pixels_traced, 0u);
+    ++frames;
+    with_old += cache == first ? 1 : 0;
+  }
+  ASSERT_TRUE(updater.wait_idle(60000));
+  EXPECT_GE(frames, 1);
+  EXPECT_EQ(with_old, frames) << "until the rebuild completes, frames use the previous features";
+  const auto second = updater.current();
+  ASSERT_NE(second, first);
+  EXPECT_NEAR(glm::length(second->mesh.positions[0] - glm::vec3(31.5f)), 9.5f, 1.5f);
+  const AdaptiveFrame f = render_adaptive(ctx, cam, second.get(), as);
+  EXPECT_GT(f.visible_segments, 0u);
+}
+
+}  // namespace
+}  // namespace hardline
