@@ -1,147 +1,152 @@
-// DefaultFrameRenderer: render_adaptive with a ray fraction from a cost model, display
-// transform, encoding. Replaced by the deadline scheduler later (frame_source.h).
+// The service's frame renderer: protocol settings -> a FrameSession request, run through
+// the shared EDF scheduler, admitted by capacity (kernels/schedule).
 #include <algorithm>
-#include <chrono>
+#include <atomic>
 #include <cmath>
-#include <map>
 #include <mutex>
 
-#include "color/display_transform.h"
-#include "featurebuf/feature_buffer.h"
 #include "frame_source.h"
-#include "image/encode.h"
-#include "schedule/adaptive_frame.h"
+#include "schedule/frame_scheduler.h"
+#include "schedule/frame_session.h"
 #include "trace/shading.h"
-#include "trace/trace_context.h"
 
 namespace hardline {
 
 namespace {
 
-double ms_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
-
-// Frame time ~ pixels * (fixed + fraction * traced), per scene, shading and mode; learnt
-// from every frame (so it includes the contention of concurrent sessions).
-struct Cost {
-  double fixed_ns_per_px = -1.0;
-  double trace_ns_per_traced_px = -1.0;
+// Per viewer: its FrameSession (progressive state, reserve) and its admitted share.
+struct DeadlineSessionState final : SessionState {
+  std::unique_ptr<FrameSession> session;
+  std::shared_ptr<const ResidentScene> scene;  // what `session` was made for
+  bool features_ready = false;
+  ShadingSettings shading;
+  AdmissionControl* admission = nullptr;
+  uint64_t id = 0;
+  ~DeadlineSessionState() override {
+    if (admission) admission->release(id);
+  }
 };
 
-class DefaultFrameRenderer final : public FrameRenderer {
+bool same_shading(const ShadingSettings& a, const ShadingSettings& b) {
+  return a.preset == b.preset && a.ao_samples == b.ao_samples && a.bounces == b.bounces;
+}
+
+class DeadlineFrameRenderer final : public FrameRenderer {
  public:
-  RenderedFrame render(const FrameRequest& req, SessionState& state) override {
-    const auto t0 = std::chrono::steady_clock::now();
+  std::unique_ptr<SessionState> new_session_state() override {
+    auto s = std::make_unique<DeadlineSessionState>();
+    s->id = next_id_++;
+    return s;
+  }
+
+  std::optional<std::string> admit(SessionState& base, int width, int height, double fps,
+                                   double deadline_ms) override {
+    auto& state = static_cast<DeadlineSessionState&>(base);
+    SessionDemand d;
+    d.width = width;
+    d.height = height;
+    d.fps = fps;
+    d.deadline_ms = deadline_ms;
+    const AdmissionDecision decision = admission_.admit(state.id, d);
+    if (!decision.admitted) return decision.reason;
+    state.admission = &admission_;
+    return std::nullopt;
+  }
+
+  ServiceFrame render(const ServiceRequest& req, SessionState& base) override {
+    auto& state = static_cast<DeadlineSessionState&>(base);
     const protocol::RenderSettings& s = req.settings;
     ShadingSettings shading = shading_preset(parse_shading_preset(s.shading.value_or("fast")));
     if (s.ao_samples) shading.ao_samples = *s.ao_samples;
-
-    AdaptiveSettings a;
-    a.mode = parse_sampling_mode(s.mode.value_or("adaptive"));
-    if (a.mode == SamplingMode::Adaptive && !req.scene->features) a.mode = SamplingMode::Pattern;
-    if (s.alpha) {
-      const auto& v = *s.alpha;
-      a.alpha = PriorityMap{float(v[0]), float(v[1]), float(v[2]), float(v[3]), float(v[4]), float(v[5])};
+    const bool features = req.scene->features != nullptr;
+    // A new scene, new shading, or the lines arriving for the scene: a new session state.
+    if (!state.session || state.scene != req.scene || !same_shading(state.shading, shading) ||
+        state.features_ready != features) {
+      state.session = std::make_unique<FrameSession>(req.scene->scene, req.scene->features, shading);
+      state.session->calibrate(req.width, req.height, ImageFormat::Jpeg);
+      state.scene = req.scene;
+      state.shading = shading;
+      state.features_ready = features;
     }
-    if (s.features) {
-      static const char* names[] = {"contours", "silhouettes", "suggestive", "highlights", "ridges", "valleys"};
-      for (int i = 0; i < kFeatureTypeCount; ++i)
-        if (auto it = s.features->find(names[i]); it != s.features->end()) a.features.p[size_t(i)] = float(it->second);
-    }
-    const double pixels = double(req.width) * double(req.height);
-    const std::string key = req.scene->name + "|" + to_string(shading.preset) + "|" + to_string(a.mode);
 
-    double fraction = 1.0;
-    if (req.mode == FrameMode::Full) {
-      a.mode = SamplingMode::Full;
-    } else if (a.mode != SamplingMode::Full) {
-      if (req.mode == FrameMode::Refine) {
-        // Each pass of a still camera doubles the budget; the last one is the full frame.
-        fraction = std::min(1.0, 2.0 * std::max(state.refine_fraction, state.ray_fraction));
-        state.refine_fraction = fraction;
-      } else if (s.ray_fraction) {
-        fraction = *s.ray_fraction;
-      } else if (req.deadline_ms > 0.0) {
-        fraction = choose_fraction(key, pixels, req.deadline_ms);
-      } else {
-        fraction = 0.1;
-      }
-      if (req.mode != FrameMode::Refine) {
-        state.ray_fraction = fraction;
-        state.refine_fraction = 0.0;
-      }
-      // Near the whole frame, tracing every pixel in coherent packets is the cheaper way.
-      if (fraction >= 0.75) a.mode = SamplingMode::Full;
-    }
-    a.ray_fraction = float(std::clamp(fraction, 1e-4, 1.0));
-
-    const TraceContext ctx(*req.scene->scene, req.camera, shading, req.width, req.height);
-    AdaptiveFrame f = render_adaptive(ctx, req.camera, req.scene->features.get(), a);
-    const double render_ms = ms_since(t0);
-
-    const auto t_enc = std::chrono::steady_clock::now();
-    ImageRGB8 shown;
+    FrameRequest fr;
+    fr.camera = req.camera;
+    fr.width = req.width;
+    fr.height = req.height;
+    fr.settings = adaptive_settings(s);
+    fr.mode = parse_sampling_mode(s.mode.value_or("adaptive"));
+    if (fr.mode == SamplingMode::Adaptive && !features) fr.mode = SamplingMode::Pattern;  // lines still building
+    if (req.mode == FrameMode::Full) fr.mode = SamplingMode::Full;
+    // A still camera's refinement passes keep the session's deadline: each continues the queue.
+    fr.deadline_ms = req.deadline_ms > 0.0 ? req.deadline_ms : 1000.0;
+    fr.encoding = s.encoding.value_or(protocol::Encoding::Jpeg) == protocol::Encoding::Png ? ImageFormat::Png
+                                                                                          : ImageFormat::Jpeg;
+    fr.jpeg_quality = s.jpeg_quality.value_or(85);
     const std::string view = s.view.value_or("color");
-    if (view == "mask" && a.mode != SamplingMode::Full && a.mode != SamplingMode::Subsample)
-      shown = traced_mask_image(f.samples);
-    else if (view == "featurebuf" && f.featurebuf.width > 0)
-      shown = feature_buffer_image(f.featurebuf);
-    else
-      shown = display().to_display(f.image);
-    RenderedFrame out;
-    out.encoding = s.encoding.value_or(protocol::Encoding::Jpeg);
-    out.bytes = out.encoding == protocol::Encoding::Png ? encode_png(shown) : encode_jpeg(shown, s.jpeg_quality.value_or(85));
+    fr.view = view == "mask" ? FrameView::Mask : view == "featurebuf" ? FrameView::FeatureBuffer : FrameView::Color;
+    if (s.ray_fraction) fr.max_rays = size_t(std::ceil(*s.ray_fraction * double(req.width) * double(req.height)));
+    fr.arrival_ns = steady_now_ns();
+    const RenderedFrame f = scheduler_.submit_frame(*state.session, fr).get();
+    learn(f.stats, req.width, req.height);
+
+    ServiceFrame out;
+    out.bytes = f.bytes;
+    out.encoding = fr.encoding == ImageFormat::Png ? protocol::Encoding::Png : protocol::Encoding::Jpeg;
     out.width = req.width;
     out.height = req.height;
-    out.stats.encode_ms = ms_since(t_enc);
-    out.stats.trace_ms = f.trace_ms;
-    out.stats.frame_ms = ms_since(t0);
-    out.stats.traced_share = pixels > 0 ? double(f.pixels_traced) / pixels : 0.0;
-    out.stats.rays = f.rays.total();
-    out.stats.mode = to_string(a.mode);
-    out.stats.converged = a.mode == SamplingMode::Full;
-    if (a.mode != SamplingMode::Full) learn(key, pixels, double(f.pixels_traced), render_ms - f.trace_ms + out.stats.encode_ms, f.trace_ms);
+    out.stats.frame_ms = f.stats.frame_ms;
+    out.stats.trace_ms = f.stats.trace_ms;
+    out.stats.encode_ms = f.stats.display_ms + f.stats.encode_ms;
+    out.stats.traced_share = f.stats.traced_fraction;
+    out.stats.rays = f.stats.rays.total();
+    out.stats.mode = to_string(fr.mode);
+    out.stats.converged = f.stats.converged;
     return out;
   }
 
  private:
-  static const DisplayTransform& display() {
-    thread_local DisplayTransform transform;  // OCIO processors per thread: no sharing questions
-    return transform;
-  }
-
-  double choose_fraction(const std::string& key, double pixels, double deadline_ms) {
-    Cost c;
-    {
-      std::lock_guard lock(mutex_);
-      if (auto it = costs_.find(key); it != costs_.end()) c = it->second;
+  static AdaptiveSettings adaptive_settings(const protocol::RenderSettings& s) {
+    AdaptiveSettings a;
+    if (s.alpha) {
+      const auto& v = *s.alpha;
+      a.alpha = PriorityMap{float(v[0]), float(v[1]), float(v[2]), float(v[3]), float(v[4]), float(v[5])};
     }
-    if (c.fixed_ns_per_px < 0.0) return 0.05;  // nothing learnt yet: a cautious first frame
-    const double target_ms = 0.7 * deadline_ms;  // headroom for the socket and the noise
-    const double fixed_ms = c.fixed_ns_per_px * pixels * 1e-6;
-    const double per_fraction_ms = std::max(1e-9, c.trace_ns_per_traced_px * pixels * 1e-6);
-    return std::clamp((target_ms - fixed_ms) / per_fraction_ms, 0.005, 1.0);
+    if (s.features)
+      for (int i = 0; i < kFeatureTypeCount; ++i)
+        if (auto it = s.features->find(to_string(FeatureType(i))); it != s.features->end())
+          a.features.p[size_t(i)] = float(it->second);
+    return a;
   }
 
-  void learn(const std::string& key, double pixels, double traced, double fixed_ms, double trace_ms) {
-    if (pixels <= 0.0 || traced <= 0.0) return;
-    const double fixed = std::max(0.0, fixed_ms) * 1e6 / pixels;
-    const double trace = std::max(0.0, trace_ms) * 1e6 / traced;
-    std::lock_guard lock(mutex_);
-    Cost& c = costs_[key];
-    constexpr double k = 0.3;
-    c.fixed_ns_per_px = c.fixed_ns_per_px < 0.0 ? fixed : (1 - k) * c.fixed_ns_per_px + k * fixed;
-    c.trace_ns_per_traced_px = c.trace_ns_per_traced_px < 0.0 ? trace : (1 - k) * c.trace_ns_per_traced_px + k * trace;
+  // Keeps the admission cost model current: fixed per-pixel work and per-ray cost, from
+  // frames that planned a new view (refinement frames carry no planning cost).
+  void learn(const FrameStats& st, int width, int height) {
+    if (st.refined || st.rays_this_frame == 0) return;
+    const double pixels = double(width) * double(height);
+    CostModel m = admission_.model();
+    const double fixed = (st.plan_ms + st.reconstruct_ms + st.display_ms + st.encode_ms) * 1e6 / pixels;
+    const double per_ray = st.trace_ms * 1e6 / double(st.rays_this_frame);
+    std::lock_guard<std::mutex> lock(learn_mutex_);
+    if (frames_learnt_++ == 0) {
+      m.fixed_ns_per_pixel = fixed;
+      m.ns_per_ray = per_ray;
+    } else {
+      m.fixed_ns_per_pixel = 0.8 * m.fixed_ns_per_pixel + 0.2 * fixed;
+      m.ns_per_ray = 0.8 * m.ns_per_ray + 0.2 * per_ray;
+    }
+    admission_.set_model(m);
   }
 
-  std::mutex mutex_;
-  std::map<std::string, Cost> costs_;
+  AdmissionControl admission_;
+  FrameScheduler scheduler_;
+  std::atomic<uint64_t> next_id_{1};
+  std::mutex learn_mutex_;
+  size_t frames_learnt_ = 0;
 };
 
 }  // namespace
 
-std::unique_ptr<FrameRenderer> make_default_renderer() { return std::make_unique<DefaultFrameRenderer>(); }
+std::unique_ptr<FrameRenderer> make_default_renderer() { return std::make_unique<DeadlineFrameRenderer>(); }
 
 Camera to_engine_camera(const protocol::CameraSpec& spec, const Scene& scene) {
   Camera camera;

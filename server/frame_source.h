@@ -1,10 +1,11 @@
 #pragma once
 // The one seam between the service (HTTP, WebSocket sessions) and the engine: a frame is
-// asked for with a FrameRequest and comes back encoded, with its stats. The networking
+// asked for with a ServiceRequest and comes back encoded, with its stats. The networking
 // calls nothing else of the engine per frame, so the deadline scheduler (kernels/schedule)
 // replaces DefaultFrameRenderer without touching the sessions or the server.
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -29,7 +30,7 @@ enum class FrameMode {
   Full,      // every pixel, no deadline (stills without a deadline, the last refinement pass)
 };
 
-struct FrameRequest {
+struct ServiceRequest {
   std::shared_ptr<const ResidentScene> scene;
   Camera camera;
   int width = 0;
@@ -40,7 +41,7 @@ struct FrameRequest {
   protocol::RenderSettings settings;  // mode, alpha, features, view, shading, encoding, ...
 };
 
-struct FrameStats {
+struct ServiceFrameStats {
   double frame_ms = 0.0;    // render + display + encode
   double trace_ms = 0.0;
   double encode_ms = 0.0;   // display transform + encoding
@@ -50,12 +51,12 @@ struct FrameStats {
   bool converged = false;   // every pixel traced: nothing left to refine
 };
 
-struct RenderedFrame {
+struct ServiceFrame {
   std::vector<uint8_t> bytes;  // JPEG or PNG
   protocol::Encoding encoding = protocol::Encoding::Jpeg;
   int width = 0;
   int height = 0;
-  FrameStats stats;
+  ServiceFrameStats stats;
 };
 
 // What a renderer keeps per session between frames (the ray budget it has learnt, ...).
@@ -70,13 +71,21 @@ class FrameRenderer {
  public:
   virtual ~FrameRenderer() = default;
   virtual std::unique_ptr<SessionState> new_session_state() { return std::make_unique<SessionState>(); }
+  // Admission control at hello: a reason to refuse the session, or nothing to admit it.
+  // An admitted session's share is released when its state is destroyed.
+  virtual std::optional<std::string> admit(SessionState& state, int width, int height, double fps,
+                                           double deadline_ms) {
+    return std::nullopt;
+  }
   // Called from several session threads at once. Throws std::exception on engine failure
   // (the caller reports it and keeps running).
-  virtual RenderedFrame render(const FrameRequest& request, SessionState& state) = 0;
+  virtual ServiceFrame render(const ServiceRequest& request, SessionState& state) = 0;
 };
 
-// Full frames and render_adaptive with a ray fraction chosen from a cost model learnt
-// from recent frames, so a frame fits its deadline (until the deadline scheduler lands).
+// The deadline renderer (kernels/schedule): one FrameSession per viewer (hard per-frame
+// budget, progressive refinement of a still camera), all frames through one
+// earliest-due-first scheduler, sessions admitted against a cost model measured on this
+// machine at start-up and kept current from the frames rendered.
 std::unique_ptr<FrameRenderer> make_default_renderer();
 
 // The engine camera for a protocol camera (orbit around the scene's bounds). Throws

@@ -496,7 +496,7 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
   static Response render_still(ServiceContext& ctx, const std::string& body) {
     const hp::RenderRequest r = hp::parse_render_request(body, ctx.limits);
     auto scene = ctx.scenes.get(r.scene);
-    FrameRequest req;
+    ServiceRequest req;
     req.scene = scene;
     req.camera = to_engine_camera(r.camera.value_or(hp::OrbitCamera{}), *scene->scene);
     req.width = r.width;
@@ -508,7 +508,7 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
     if (!r.settings.shading && !r.deadline_ms) req.settings.shading = "scivis";  // a still: the full look
     auto state = ctx.renderer.new_session_state();
     const auto t0 = std::chrono::steady_clock::now();
-    RenderedFrame f = ctx.renderer.render(req, *state);
+    ServiceFrame f = ctx.renderer.render(req, *state);
     const double frame_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     const bool late = r.deadline_ms && frame_ms > *r.deadline_ms;
     ctx.metrics.frame(false, frame_ms, late, f.stats.rays, f.bytes.size());

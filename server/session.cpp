@@ -126,6 +126,10 @@ void Session::handle(const hp::ClientMessage& message) {
     to_engine_camera(camera, *scene->scene);  // throws CameraError
     fps_ = hello->fps.value_or(hello->deadline_ms ? std::clamp(1000.0 / *hello->deadline_ms, ctx_.limits.min_fps, ctx_.limits.max_fps) : 30.0);
     deadline_ms_ = hello->deadline_ms.value_or(1000.0 / fps_);
+    if (auto refused = ctx_.renderer.admit(*render_state_, hello->width, hello->height, fps_, deadline_ms_)) {
+      ctx_.metrics.session_refused();
+      throw hp::ProtocolError(ErrorCode::TooManySessions, "admission control refused this session: " + *refused);
+    }
     scene_ = scene;
     camera_ = camera;
     width_ = hello->width;
@@ -213,7 +217,7 @@ void Session::render_loop() {
     } catch (const std::exception&) {
       // keep the one we hold: resident scenes are never dropped under a session
     }
-    FrameRequest req;
+    ServiceRequest req;
     req.scene = scene_;
     req.width = width_;
     req.height = height_;
@@ -227,7 +231,7 @@ void Session::render_loop() {
     changed_ = false;
     lock.unlock();
 
-    RenderedFrame frame;
+    ServiceFrame frame;
     std::string failure;
     try {
       req.camera = to_engine_camera(spec, *req.scene->scene);

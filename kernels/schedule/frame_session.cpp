@@ -70,10 +70,10 @@ void FrameSession::calibrate(int width, int height, ImageFormat encoding) {
 }
 
 RenderedFrame FrameSession::finish(const FrameRequest& request, const ImageRGBf& image, FrameStats st,
-                                   int64_t due_ns, int64_t post_start_ns) {
+                                   int64_t due_ns, int64_t post_start_ns, const ImageRGB8* shown) {
   RenderedFrame out;
   int64_t t = clock_();
-  out.display = display_.to_display(image);
+  out.display = shown ? *shown : display_.to_display(image);
   st.display_ms = ns_to_ms(clock_() - t);
   t = clock_();
   out.encoding = request.encoding;
@@ -185,8 +185,9 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   st.budget_ms = std::max(0.0, ns_to_ms(stop - clock_()));
   const size_t before = s.cursor;
   const int64_t t_trace = clock_();
+  const size_t end = req.max_rays ? std::min(s.plan.order.size(), s.cursor + req.max_rays) : s.plan.order.size();
   const DeadlineTraceResult traced =
-      trace_until(ctx, s.plan.order.data(), s.cursor, s.plan.order.size(), s.samples, clock_, stop, options_.trace);
+      trace_until(ctx, s.plan.order.data(), s.cursor, end, s.samples, clock_, stop, options_.trace);
   s.cursor = traced.end;
   st.rays = traced.rays;
   st.trace_ms = ns_to_ms(traced.stopped_ns - t_trace);
@@ -204,7 +205,21 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   const int64_t post = clock_();
   reconstruct_fractal(s.samples, s.image);
   st.reconstruct_ms = ns_to_ms(clock_() - post);
-  RenderedFrame out = finish(req, s.image, st, due, post);
+  ImageRGB8 view;
+  if (req.view == FrameView::Mask) {
+    view = traced_mask_image(s.samples);
+  } else if (req.view == FrameView::FeatureBuffer) {  // nearest upscale to the frame size
+    const ImageRGB8 fb = feature_buffer_image(s.plan.featurebuf);
+    view = ImageRGB8(req.width, req.height);
+    for (int y = 0; y < req.height; ++y)
+      for (int x = 0; x < req.width; ++x) {
+        const uint8_t* src = fb.pixel(std::min(x / s.plan.featurebuf.scale, fb.width - 1),
+                                      std::min(y / s.plan.featurebuf.scale, fb.height - 1));
+        uint8_t* dst = view.pixel(x, y);
+        dst[0] = src[0]; dst[1] = src[1]; dst[2] = src[2];
+      }
+  }
+  RenderedFrame out = finish(req, s.image, st, due, post, req.view == FrameView::Color ? nullptr : &view);
 
   if (req.control == ControlMode::Reactive) {  // paper §5: fewer rays when late, more with headroom
     float lo, hi;

@@ -24,6 +24,9 @@ enum class ControlMode {
   Reactive,      // threshold mode, a00 nudged from the previous frame's time (coherent sequences)
 };
 
+// What the frame shows: the image, or what the method chose (paper Fig. 7 top row, §4.1).
+enum class FrameView { Color, Mask, FeatureBuffer };
+
 struct FrameRequest {
   Camera camera;
   int width = 1024, height = 768;
@@ -34,6 +37,8 @@ struct FrameRequest {
   AdaptiveSettings settings;  // priorities, features, seed (mode and ray_fraction unused)
   ImageFormat encoding = ImageFormat::Jpeg;
   int jpeg_quality = 85;
+  FrameView view = FrameView::Color;
+  size_t max_rays = 0;  // a cap on the rays one frame traces (0: the deadline alone decides)
 };
 
 struct FrameStats {
@@ -90,7 +95,7 @@ class FrameSession {
  private:
   struct Progressive;  // the queue, samples and cursor of the current still view
   RenderedFrame finish(const FrameRequest& request, const ImageRGBf& image, FrameStats stats, int64_t due_ns,
-                       int64_t post_start_ns);
+                       int64_t post_start_ns, const ImageRGB8* shown = nullptr);
 
   std::shared_ptr<const Scene> scene_;
   std::shared_ptr<const FeatureCache> cache_;
