@@ -133,7 +133,7 @@ nlohmann::json render_deadline_frame(const DeadlineRun& r) {
   j["buckets_done"] = st.buckets_done;
   j["pixels_traced"] = st.pixels_traced;
   j["traced_fraction"] = st.traced_fraction;
-  if (r.mode == SamplingMode::Subsample) j["subsample_factor"] = st.subsample_factor;
+  if (r.mode == SamplingMode::Subsample) j["subsample_scale"] = st.subsample_scale;
   j["rays"] = {{"primary", st.rays.primary}, {"shadow", st.rays.shadow}, {"ao", st.rays.ao},
                {"secondary", st.rays.secondary}, {"total", st.rays.total()}};
   j["time_ms"] = {{"budget", st.budget_ms},       {"plan", st.plan_ms},       {"trace", st.trace_ms},

@@ -28,9 +28,11 @@ ImageRGBf upscale_bilinear(const ImageRGBf& low, int width, int height) {
   return out;
 }
 
-int subsample_factor(float fraction) {
-  if (!(fraction > 0.0f) || fraction > 1.0f) throw std::invalid_argument("ray fraction must be in (0, 1]");
-  return std::max(1, int(std::lround(1.0 / std::sqrt(double(fraction)))));
+SubsampleSize subsample_size(int width, int height, double fraction) {
+  if (!(fraction > 0.0) || fraction > 1.0) throw std::invalid_argument("ray fraction must be in (0, 1]");
+  const double s = std::sqrt(fraction);
+  return {std::clamp(int(std::floor(double(width) * s + 0.5)), 1, width),
+          std::clamp(int(std::floor(double(height) * s)), 1, height)};
 }
 
 }  // namespace hardline

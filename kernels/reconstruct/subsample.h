@@ -8,7 +8,12 @@ namespace hardline {
 // Bilinear upscale of `low` to width x height, pixel centres aligned (edge pixels clamp).
 ImageRGBf upscale_bilinear(const ImageRGBf& low, int width, int height);
 
-// The subsampling factor k whose (w/k) x (h/k) rays are closest to `fraction` of w x h.
-int subsample_factor(float fraction);
+struct SubsampleSize {
+  int width, height;
+};
+// The low-resolution frame, same aspect, whose pixel count is `fraction` of width x height
+// (rounded, never above the budget by more than a row): the paper's 1/k with a real k, so
+// the baseline gets the same ray budget as the adaptive frame.
+SubsampleSize subsample_size(int width, int height, double fraction);
 
 }  // namespace hardline

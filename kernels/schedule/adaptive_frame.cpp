@@ -51,8 +51,8 @@ AdaptiveFrame render_adaptive(const TraceContext& ctx, const Camera& camera, con
     return frame;
   }
   if (settings.mode == SamplingMode::Subsample) {
-    const int k = subsample_factor(settings.ray_fraction);
-    const int lw = std::max(1, w / k), lh = std::max(1, h / k);
+    const SubsampleSize low_size = subsample_size(w, h, settings.ray_fraction);
+    const int lw = low_size.width, lh = low_size.height;
     const TraceContext low(ctx.scene, camera, ctx.shading, lw, lh);
     ImageRGBf small;
     auto t0 = std::chrono::steady_clock::now();

@@ -120,9 +120,10 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
       subsample_ns_per_pixel_ = double(clock_() - t0) / (double(pw) * double(ph));
     }
     const double budget_ns = double(due - clock_() - reserve_.reserve_ns());
-    int k = 1;
-    while (k < 64 && double(req.width / k) * double(req.height / k) * subsample_ns_per_pixel_ > budget_ns) ++k;
-    const int lw = std::max(1, req.width / k), lh = std::max(1, req.height / k);
+    // The largest frame of the same aspect whose trace fits the budget.
+    const double fraction = std::clamp(budget_ns / (subsample_ns_per_pixel_ * frame_pixels), 1e-4, 1.0);
+    const SubsampleSize low = subsample_size(req.width, req.height, fraction);
+    const int lw = low.width, lh = low.height;
     ImageRGBf small;
     const int64_t t0 = clock_();
     st.rays = render_full(TraceContext(*scene_, req.camera, shading_, lw, lh), small);
@@ -130,7 +131,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     subsample_ns_per_pixel_ = 0.5 * subsample_ns_per_pixel_ + 0.5 * double(traced) / (double(lw) * double(lh));
     st.trace_ms = ns_to_ms(traced);
     st.budget_ms = budget_ns / 1e6;
-    st.subsample_factor = k;
+    st.subsample_scale = double(lw) / double(req.width);
     st.pixels_traced = st.rays_this_frame = size_t(lw) * size_t(lh);
     st.traced_fraction = double(st.pixels_traced) / frame_pixels;
     st.plan_ms = ns_to_ms(t0 - t_start);

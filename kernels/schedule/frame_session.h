@@ -56,7 +56,7 @@ struct FrameStats {
   bool refined = false;                   // continued the previous frame's queue
   bool converged = false;                 // the queue is exhausted: the frame is the full render
   float reactive_a00 = 0;
-  int subsample_factor = 0;               // Subsample mode
+  double subsample_scale = 0;             // Subsample mode: low-resolution width / frame width
   RayCounters rays;
 };
 

@@ -82,8 +82,10 @@ TEST_F(AdaptiveFixture, FullModeIsTheFullRenderAndSubsampleUsesTheBudget) {
   s.mode = SamplingMode::Subsample;
   s.ray_fraction = 0.25f;
   const AdaptiveFrame sub = render_adaptive(ctx, camera, nullptr, s);
-  EXPECT_EQ(subsample_factor(0.25f), 2);
+  EXPECT_EQ(subsample_size(64, 48, 0.25).width, 32);
   EXPECT_EQ(sub.pixels_traced, size_t(32 * 24));
+  const SubsampleSize tenth = subsample_size(1024, 768, 0.1);  // a real k: the same budget
+  EXPECT_NEAR(double(tenth.width) * tenth.height / (1024.0 * 768.0), 0.1, 0.002);
   EXPECT_EQ(sub.image.width, 64);
 }
 
@@ -96,7 +98,7 @@ TEST(Subsample, BilinearUpscaleOfAConstantAndOfARamp) {
   EXPECT_NEAR(up.pixel(3, 3)[0], 1.25f, 1e-6f);
   EXPECT_NEAR(up.pixel(4, 5)[0], 1.75f, 1e-6f);
   EXPECT_FLOAT_EQ(up.pixel(0, 0)[0], 0.0f);  // edges clamp
-  EXPECT_THROW(subsample_factor(0.0f), std::invalid_argument);
+  EXPECT_THROW(subsample_size(8, 8, 0.0), std::invalid_argument);
 }
 
 }  // namespace
