@@ -10,10 +10,12 @@
 #include <tbb/info.h>
 
 #include "bench_common.h"
+#include "features/volume_isosurface.h"
 #include "image/encode.h"
 #include "scene/load_scene.h"
 #include "schedule/frame_scheduler.h"
 #include "trace/render_full.h"
+#include "trace/volume_render.h"
 
 namespace hardline::bench {
 
@@ -74,7 +76,7 @@ nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline
 int deadline_bench(int argc, char** argv) {
   const BenchArgs args(argc, argv, 2,
                        {"scene", "width", "height", "deadline-ms", "frames", "sessions", "mode", "save-frames",
-                        "threads", "fps", "ao-samples", "save-every"});
+                        "threads", "fps", "ao-samples", "save-every", "tf"});
   const std::string source = args.get("scene", "builtin:default");
   const int width = args.get_int("width", 1024), height = args.get_int("height", 768);
   const double deadline_ms = std::stod(args.get("deadline-ms", "33.3"));
@@ -91,8 +93,13 @@ int deadline_bench(int argc, char** argv) {
   EmbreeDevice device;
   std::shared_ptr<const Scene> scene = Scene::build(device, load_scene(source));
   std::shared_ptr<const FeatureCache> cache;
-  if (mode == SamplingMode::Adaptive) cache = std::make_shared<FeatureCache>(build_feature_cache(scene->data()));
   ShadingSettings shading = shading_preset(ShadingPreset::SciVis);
+  if (scene->data().volume)  // volume scenes: --tf PRESET|FILE.json, features from its iso-surfaces
+    shading.volume = std::make_shared<const VolumeStyle>(load_transfer_function(args.get("tf", "ct-bone")));
+  if (mode == SamplingMode::Adaptive)
+    cache = scene->data().volume
+                ? std::make_shared<FeatureCache>(build_volume_feature_cache(*scene->data().volume, shading.volume->tf()))
+                : std::make_shared<FeatureCache>(build_feature_cache(scene->data()));
   shading.ao_samples = args.get_int("ao-samples", shading.ao_samples);
 
   // Calibrate the cost model on this machine with one unhurried frame.
@@ -158,6 +165,12 @@ int deadline_bench(int argc, char** argv) {
                               f.stats.reconstruct_ms, f.stats.display_ms, f.stats.encode_ms, f.stats.depth_ms,
                               f.stats.lines_ms, f.stats.visibility_ms, f.stats.featurebuf_ms, f.stats.queue_ms,
                               f.stats.samples_ms});
+        if (f.stats.frame_ms > deadline_ms + 1.0)  // say why a frame was late, on stderr
+          std::fprintf(stderr,
+                       "late: session %zu frame %d: %.2f ms (plan %.2f, budget %.2f, trace %.2f, reconstruct %.2f, "
+                       "display %.2f, encode %.2f)\n",
+                       v, i, f.stats.frame_ms, f.stats.plan_ms, f.stats.budget_ms, f.stats.trace_ms,
+                       f.stats.reconstruct_ms, f.stats.display_ms, f.stats.encode_ms);
         if (!save_dir.empty() && i % save_every == 0) {
           char name[64];
           std::snprintf(name, sizeof name, "/s%zu_f%04d.jpg", v, i);

@@ -187,8 +187,18 @@ ImageRGB8 DisplayTransform::to_display(const ImageRGBf& linear) const {
     const float* src = linear.rgb.data() + y0 * row_floats;
     const size_t n = size_t(y1 - y0) * row_floats;
     if (impl_->baked) {
+      // Table pointers in locals: the uint8_t stores may alias anything, so members would be
+      // reloaded after every byte written.
+      const BakedChannel::Bin* const bins[3] = {impl_->channel[0].bins.data(), impl_->channel[1].bins.data(),
+                                                impl_->channel[2].bins.data()};
       for (size_t i = 0; i < n; i += 3)
-        for (int c = 0; c < 3; ++c) dst[i + size_t(c)] = impl_->channel[c].code(sanitize(src[i + size_t(c)]));
+        for (int c = 0; c < 3; ++c) {
+          const float v = sanitize(src[i + size_t(c)]);
+          const uint32_t b = float_bits(v);
+          const BakedChannel::Bin& bin = bins[c][(b >> 31) ? 0 : (b >> 16)];
+          // Negative values take bin 0's code (that of 0), never its threshold.
+          dst[i + size_t(c)] = uint8_t(bin.low + ((b >> 31) == 0 && v >= bin.threshold ? 1u : 0u));
+        }
       return;
     }
     std::vector<float> block(src, src + n);

@@ -16,6 +16,7 @@ struct FrameSession::Progressive {
   SampleSet samples;
   size_t cursor = 0;
   ImageRGBf image;
+  bool background_queued = false;
 };
 
 namespace {
@@ -62,11 +63,15 @@ const ImageRGBf* FrameSession::progressive_image() const { return state_ ? &stat
 void FrameSession::calibrate(int width, int height, ImageFormat encoding) {
   SampleSet empty(width, height);
   ImageRGBf image;
-  const int64_t t0 = clock_();
-  reconstruct_fractal(empty, image);
-  const ImageRGB8 shown = display_.to_display(image);
-  if (encoding == ImageFormat::Png) encode_png(shown); else encode_jpeg(shown, 85);
-  reserve_ = PostTraceReserve(clock_() - t0, options_.reserve_margin);
+  int64_t worst = 0;
+  for (int round = 0; round < 2; ++round) {  // the first round also pays for first touches
+    const int64_t t0 = clock_();
+    reconstruct_fractal(empty, image);
+    const ImageRGB8 shown = display_.to_display(image);
+    if (encoding == ImageFormat::Png) encode_png(shown); else encode_jpeg(shown, 85);
+    worst = std::max(worst, clock_() - t0);
+  }
+  reserve_ = PostTraceReserve(worst, options_.reserve_margin);
 }
 
 RenderedFrame FrameSession::finish(const FrameRequest& request, const ImageRGBf& image, FrameStats st,
@@ -156,7 +161,9 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     }
     if (pattern_.width != req.width || pattern_.height != req.height)
       pattern_ = make_fractal_pattern(req.width, req.height);
-    p->plan = plan_frame(ctx, req.camera, cache_.get(), settings, !reactive, &pattern_);
+    // Background pixels join the queue only once it is exhausted (a still camera
+    // converging): a moving camera never pays for ordering them.
+    p->plan = plan_frame(ctx, req.camera, cache_.get(), settings, false, &pattern_);
     if (refined) {  // reactive, still view: keep every sample, trace only what the new threshold adds
       p->samples = std::move(state_->samples);
       p->image = std::move(state_->image);
@@ -182,6 +189,13 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   st.refined = refined;
   st.plan_ms = ns_to_ms(clock_() - t_plan);
 
+  if (!reactive && s.cursor == s.plan.order.size() && !s.background_queued) {
+    // The object is fully traced: trace what the feature buffer called background, so the
+    // converged frame is the full render even where the buffer's coarser coverage was wrong.
+    for (uint32_t px = 0; px < uint32_t(s.samples.state.size()); ++px)
+      if (s.samples.state[px] == SampleState::Background) s.plan.order.push_back(px);
+    s.background_queued = true;
+  }
   const int64_t stop = due - reserve_.reserve_ns();
   st.budget_ms = std::max(0.0, ns_to_ms(stop - clock_()));
   const size_t before = s.cursor;
