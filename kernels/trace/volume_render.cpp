@@ -103,15 +103,17 @@ VolumeStyle::VolumeStyle(TransferFunction tf, const VolumeStyleOptions& options)
 }
 
 const VolumeOccupancy& VolumeStyle::occupancy(const std::shared_ptr<const VolumeData>& volume) const {
-  const VolumeData* v = volume.get();
-  if (cached_for_.load(std::memory_order_acquire) == v && !cached_volume_.expired()) return *cached_;
+  const CacheEntry* e = cached_.load(std::memory_order_acquire);
+  if (e && e->volume == volume) return e->occupancy;
   std::lock_guard<std::mutex> lock(mutex_);
-  if (cached_for_.load(std::memory_order_relaxed) == v && !cached_volume_.expired()) return *cached_;
-  if (cached_) retired_.push_back(cached_);
-  cached_ = std::make_shared<const VolumeOccupancy>(compute_occupancy(*v, tf_));
-  cached_volume_ = volume;
-  cached_for_.store(v, std::memory_order_release);
-  return *cached_;
+  for (const auto& entry : entries_)
+    if (entry->volume == volume) {
+      cached_.store(entry.get(), std::memory_order_release);
+      return entry->occupancy;
+    }
+  entries_.push_back(std::make_unique<const CacheEntry>(CacheEntry{volume, compute_occupancy(*volume, tf_)}));
+  cached_.store(entries_.back().get(), std::memory_order_release);
+  return entries_.back()->occupancy;
 }
 
 std::shared_ptr<const VolumeStyle> default_volume_style() {

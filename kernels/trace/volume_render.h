@@ -66,11 +66,16 @@ class VolumeStyle {
   TransferFunction tf_;
   VolumeStyleOptions options_;
   std::vector<glm::vec4> step_lut_;
+  // The occupancy for the volume last asked about; entries are never freed while the
+  // style lives (readers may hold any of them), and pin their volume so its address cannot
+  // be reused.
+  struct CacheEntry {
+    std::shared_ptr<const VolumeData> volume;
+    VolumeOccupancy occupancy;
+  };
   mutable std::mutex mutex_;
-  mutable std::atomic<const VolumeData*> cached_for_{nullptr};
-  mutable std::weak_ptr<const VolumeData> cached_volume_;
-  mutable std::shared_ptr<const VolumeOccupancy> cached_;
-  mutable std::vector<std::shared_ptr<const VolumeOccupancy>> retired_;  // readers may still hold these
+  mutable std::atomic<const CacheEntry*> cached_{nullptr};
+  mutable std::vector<std::unique_ptr<const CacheEntry>> entries_;
 };
 
 // The style a volume scene gets when the settings name none: ct-bone, step 1.
