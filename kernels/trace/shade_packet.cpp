@@ -32,14 +32,35 @@ inline glm::vec3 shade_opaque(const TraceContext& ctx, const SurfacePoint& sp, c
   return c;
 }
 
+// shade_opaque with full visibility and no specular, from the hit alone: what the fast
+// presets need per pixel (the same value as surface_at + shade_opaque, less work).
+inline glm::vec3 lambert(const TraceContext& ctx, const TriangleMesh& mesh, const Material& mat, unsigned prim,
+                         float u, float v, const glm::vec3& dir, const glm::vec3& ng) {
+  const glm::uvec3 t = mesh.triangles[prim];
+  const float w = 1.0f - u - v;
+  glm::vec3 n = mesh.normals[t.x] * w + mesh.normals[t.y] * u + mesh.normals[t.z] * v;
+  const float len = glm::length(n);
+  const glm::vec3 facing = glm::dot(ng, dir) < 0.0f ? ng : -ng;  // the side the ray sees
+  n = len > 0.0f ? n / len : glm::normalize(facing);
+  if (glm::dot(n, facing) < 0.0f) n = -n;
+  glm::vec3 base = mat.base_color;
+  if (mat.base_color_texture >= 0 && !mesh.uvs.empty()) {
+    const glm::vec2 uv = mesh.uvs[t.x] * w + mesh.uvs[t.y] * u + mesh.uvs[t.z] * v;
+    base *= sample_texture(ctx.scene.data().textures[size_t(mat.base_color_texture)], uv);
+  }
+  const ShadingSettings& s = ctx.shading;
+  return base * (s.ambient_intensity + s.light_intensity * std::max(0.0f, glm::dot(n, ctx.light)));
+}
+
 void init_ray(RTCRay& r, const glm::vec3& o, const glm::vec3& d, float tnear, float tfar, unsigned mask) {
   r.org_x = o.x; r.org_y = o.y; r.org_z = o.z; r.tnear = tnear;
   r.dir_x = d.x; r.dir_y = d.y; r.dir_z = d.z; r.time = 0.0f;
   r.tfar = tfar; r.mask = mask; r.id = 0; r.flags = 0;
 }
 
-glm::vec3 shade_glass(const TraceContext& ctx, const SurfacePoint& sp, const glm::vec3& dir_unit, int depth,
-                      float weight, RayCounters& counters) {
+// Out of line: rare, and inlined into the packet loop it would crowd the hot path's registers.
+[[gnu::noinline]] glm::vec3 shade_glass(const TraceContext& ctx, const SurfacePoint& sp, const glm::vec3& dir_unit,
+                                        int depth, float weight, RayCounters& counters) {
   if (depth >= ctx.shading.bounces) return ctx.shading.background;
   const float ior = sp.material->ior;
   const float eta = sp.front_face ? 1.0f / ior : ior;
@@ -158,6 +179,15 @@ inline void shade_lanes(const TraceContext& ctx, Lane&& lane, Emit&& emit, RayCo
       continue;
     }
     const glm::vec3 dir{rh.ray.dir_x[i], rh.ray.dir_y[i], rh.ray.dir_z[i]};
+    if (!occlusion && !ctx.shading.specular) {  // Lambert only: the normal and the base colour, nothing else
+      const TriangleMesh& mesh = data.meshes[rh.hit.geomID[i]];
+      const Material& mat = data.materials[size_t(mesh.material)];
+      if (mat.kind == MaterialKind::Opaque) {
+        emit_lane(i, lambert(ctx, mesh, mat, rh.hit.primID[i], rh.hit.u[i], rh.hit.v[i], dir,
+                             {rh.hit.Ng_x[i], rh.hit.Ng_y[i], rh.hit.Ng_z[i]}));
+        continue;
+      }
+    }
     sp[i] = surface_at(data, rh.hit.geomID[i], rh.hit.primID[i], rh.hit.u[i], rh.hit.v[i], o, dir, rh.ray.tfar[i],
                        {rh.hit.Ng_x[i], rh.hit.Ng_y[i], rh.hit.Ng_z[i]});
     if (sp[i].material->kind == MaterialKind::Glass) {
