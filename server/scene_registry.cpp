@@ -1,5 +1,8 @@
 #include "scene_registry.h"
 
+#include "features/volume_isosurface.h"
+#include "trace/transfer_function.h"
+
 #include <algorithm>
 #include <cctype>
 #include <chrono>
@@ -43,7 +46,7 @@ bool inside(const fs::path& dir, const fs::path& path) {
 
 bool SceneRegistry::supported_extension(const std::string& ext) {
   const std::string e = lower(ext);
-  return e == ".gltf" || e == ".glb" || e == ".ply" || e == ".obj" || e == ".off" || e == ".stl";
+  return e == ".gltf" || e == ".glb" || e == ".ply" || e == ".obj" || e == ".off" || e == ".stl" || e == ".vdb";
 }
 
 SceneRegistry::SceneRegistry(const EmbreeDevice& device, Options options)
@@ -292,7 +295,12 @@ void SceneRegistry::build_features(const std::string& name) {
   std::string state = "ready";
   std::shared_ptr<ResidentScene> next;
   try {
-    auto cache = std::make_shared<const FeatureCache>(build_feature_cache(resident->scene->data()));
+    // Volumes take their lines from iso-surfaces under the transfer function the service
+    // renders them with (the default preset until the protocol carries one).
+    const SceneData& data = resident->scene->data();
+    auto cache = std::make_shared<const FeatureCache>(
+        data.volume ? build_volume_feature_cache(*data.volume, transfer_function_preset("ct-bone") /* default_volume_style() */)
+                    : build_feature_cache(data));
     next = std::make_shared<ResidentScene>(*resident);
     next->features = cache;
   } catch (const std::exception& ex) {
