@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages hardline builds and tests with, only those missing.
 # Used by the README's commands, CI (.ci/run) and docker/. Needs root or sudo.
+# --test also installs what only the tests need (scripts/test.sh): Debian's chromium for the
+# browser viewer's end-to-end test, and node + npm where there is no node yet.
 set -euo pipefail
 
 PACKAGES=(
@@ -9,6 +11,12 @@ PACKAGES=(
   libopenimageio-dev libopencolorio-dev libtinygltf-dev libglm-dev libtbb-dev libboost-dev
   libturbojpeg0-dev nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev
 )
+
+if [ "${1:-}" = "--test" ]; then
+  PACKAGES+=(chromium)
+  command -v node >/dev/null 2>&1 || PACKAGES+=(nodejs)
+  command -v npm >/dev/null 2>&1 || PACKAGES+=(npm)
+fi
 
 missing=()
 for p in "${PACKAGES[@]}"; do

@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
-# The README's first command: install what is missing, build, and run hardline on the
-# embedded default scene. Extra arguments go to `hardline render`.
+# The README's first command: install what is missing, build, and start the render server
+# on the embedded default scene (builtin:default is always resident). Extra arguments go
+# to `hardline serve` (default: --listen 127.0.0.1:8080).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/install-deps.sh
 scripts/build.sh
-mkdir -p build/out
-exec build/bin/hardline render --scene builtin:default --width 1024 --height 768 \
-  --orbit 30,25,1.6 --out build/out/default.png --stats build/out/default.json "$@"
+args=("$@")
+if [ ${#args[@]} -eq 0 ]; then args=(--listen 127.0.0.1:8080); fi
+echo "start: hardline serve ${args[*]} (viewer at http://<listen address>/, Ctrl-C to stop)"
+exec build/bin/hardline serve "${args[@]}"

@@ -1,8 +1,32 @@
 # The `hardline` command: render / lines now, serve later (issue 6).
 find_package(Boost 1.74 CONFIG REQUIRED)
+
+# The browser viewer (client/web) is compiled in: each file becomes a byte array in a generated
+# source, so `hardline serve` needs no data directory at run time. Editing a file re-runs CMake.
+file(GLOB HARDLINE_WEB_FILES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/client/web/*)
+list(SORT HARDLINE_WEB_FILES)
+set(HARDLINE_WEB_ARRAYS "")
+set(HARDLINE_WEB_TABLE "")
+set(web_index 0)
+foreach(web_file IN LISTS HARDLINE_WEB_FILES)
+  if(IS_DIRECTORY ${web_file})
+    continue()
+  endif()
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${web_file})
+  get_filename_component(web_name ${web_file} NAME)
+  file(READ ${web_file} web_hex HEX)
+  string(LENGTH "${web_hex}" web_hex_len)
+  math(EXPR web_size "${web_hex_len} / 2")
+  string(REGEX REPLACE "([0-9a-f][0-9a-f])" "0x\\1," web_bytes "${web_hex}")
+  string(APPEND HARDLINE_WEB_ARRAYS "const unsigned char kWeb${web_index}[] = {${web_bytes}0x00};\n")
+  string(APPEND HARDLINE_WEB_TABLE "    {\"${web_name}\", kWeb${web_index}, ${web_size}},\n")
+  math(EXPR web_index "${web_index} + 1")
+endforeach()
+configure_file(static_files_data.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/static_files_data.cpp @ONLY)
+
 add_executable(hardline main.cpp render_command.cpp lines_command.cpp cli_args.cpp
   serve_command.cpp frame_renderer.cpp scene_registry.cpp metrics.cpp auth.cpp session.cpp
-  http_server.cpp)
+  http_server.cpp static_files.cpp ${CMAKE_CURRENT_BINARY_DIR}/static_files_data.cpp)
 target_link_libraries(hardline PRIVATE hardline_kernels hardline_protocol nlohmann_json::nlohmann_json
                                        Boost::headers Threads::Threads)
 

@@ -21,6 +21,7 @@
 #include <nlohmann/json.hpp>
 
 #include "auth.h"
+#include "static_files.h"
 #include "protocol/errors.h"
 #include "protocol/messages.h"
 
@@ -437,6 +438,27 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
       return send(json_response(ctx.stopping ? http::status::service_unavailable : http::status::ok,
                                 {{"status", ctx.stopping ? "stopping" : "ok"}}));
     }
+    // The browser viewer (client/web, compiled in): no token, so a browser can open it; the
+    // viewer sends the token itself (Authorization on fetch, hello.token on the WebSocket).
+    if (t.path == "/" || t.path.rfind("/web/", 0) == 0) {
+      if (method != http::verb::get && method != http::verb::head)
+        return send(error_response(ErrorCode::MethodNotAllowed, "GET " + t.path));
+      const auto file = find_static_file(t.path);
+      if (!file) return send(error_response(ErrorCode::NotFound, "no file " + t.path));
+      Response res{http::status::ok, 11};
+      res.set(http::field::content_type, beast::string_view(file->content_type.data(), file->content_type.size()));
+      res.set(http::field::cache_control, "no-cache");
+      res.set("X-Content-Type-Options", "nosniff");
+      res.set("Content-Security-Policy",
+              "default-src 'self'; img-src 'self' blob: data:; connect-src 'self' ws: wss:; frame-ancestors 'none'");
+      res.body().assign(file->body.data(), file->body.size());
+      if (method == http::verb::head) {
+        res.prepare_payload();
+        res.body().clear();
+        return send_head(std::move(res));
+      }
+      return send(std::move(res));
+    }
     const bool known = t.path == "/api/scenes" || t.path == "/api/render" || t.path == "/api/stream" || t.path == "/metrics";
     if (!known) return send(error_response(ErrorCode::NotFound, "no endpoint " + t.path));
     if (!authorized(req)) {
@@ -561,6 +583,22 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
     auto sp = std::make_shared<Response>(std::move(res));
     stream_.expires_after(std::chrono::seconds(60));
     http::async_write(stream_, *sp, [self = shared_from_this(), sp](beast::error_code ec, size_t) {
+      if (ec || !self->keep_alive_) return self->close();
+      self->do_read();
+    });
+  }
+
+  // A HEAD response: the headers of the GET (Content-Length included), no body.
+  void send_head(Response res) {
+    res.set(http::field::server, kServerName);
+    if (core_.ctx().stopping) keep_alive_ = false;
+    res.keep_alive(keep_alive_);
+    core_.ctx().metrics.http_request(res.result_int());
+    auto sp = std::make_shared<Response>(std::move(res));
+    auto sr = std::make_shared<http::response_serializer<http::string_body>>(*sp);
+    sr->split(true);
+    stream_.expires_after(std::chrono::seconds(60));
+    http::async_write_header(stream_, *sr, [self = shared_from_this(), sp, sr](beast::error_code ec, size_t) {
       if (ec || !self->keep_alive_) return self->close();
       self->do_read();
     });

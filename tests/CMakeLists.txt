@@ -11,3 +11,17 @@ target_compile_definitions(hardline-tests PRIVATE HARDLINE_SHARED_DATA="${HARDLI
 include(GoogleTest)
 gtest_discover_tests(hardline-tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 add_dependencies(hardline-tests hardline)
+
+# The browser viewer (client/web): its protocol module against the golden vectors (node's own
+# test runner), and end to end in Debian's chromium through playwright-core (tests/web; run
+# `npm ci --prefix tests/web` first, as scripts/test.sh does; skipped without it).
+find_program(HARDLINE_NODE node)
+if(HARDLINE_NODE)
+  add_test(NAME web.protocol COMMAND ${HARDLINE_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/web/protocol.test.mjs)
+  set_tests_properties(web.protocol PROPERTIES TIMEOUT 60)
+  add_test(NAME web.viewer_e2e COMMAND ${HARDLINE_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/web/viewer.e2e.mjs $<TARGET_FILE:hardline>)
+  # Alone, so the pacing it checks is not disturbed by other tests on the same cores.
+  set_tests_properties(web.viewer_e2e PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
+else()
+  message(STATUS "node not found: the web viewer tests are not registered")
+endif()

@@ -96,19 +96,27 @@ void splat_rows(FeatureBuffer& fb, const Splat& s, float radius, int ylo, int yh
   const float pa = s.pa, pb = s.pb;
   const glm::vec2 ab = b - a;
   const float len2 = glm::dot(ab, ab);
-  const float reach = radius + 1.0f;
-  for (int y = std::max(ylo, s.y0); y <= std::min(yhi, s.y1); ++y) {
+  // A pixel centre within `radius` of the segment lies within `radius` of it along x and
+  // along y; `reach` adds a margin far above the rounding of the distance computation.
+  const float reach = radius + 0.05f;
+  const int ylo2 = std::max({ylo, s.y0, int(std::floor(std::min(a.y, b.y) - reach - 0.5f))});
+  const int yhi2 = std::min({yhi, s.y1, int(std::ceil(std::max(a.y, b.y) + reach - 0.5f))});
+  const double r2 = double(radius) * double(radius);  // exact
+  for (int y = ylo2; y <= yhi2; ++y) {
     int x0 = s.x0, x1 = s.x1;
     const float py = float(y) + 0.5f;
-    if (ab.y != 0.0f) {  // the part of the segment within `reach` of this row, widened by `reach`
+    if (ab.y != 0.0f) {  // the part of the segment within `reach` of this row's centre line
       float t0 = (py - reach - a.y) / ab.y, t1 = (py + reach - a.y) / ab.y;
       if (t0 > t1) std::swap(t0, t1);
       t0 = std::max(t0, 0.0f);
       t1 = std::min(t1, 1.0f);
       if (!(t0 <= t1)) continue;
       const float xa = a.x + t0 * ab.x, xb = a.x + t1 * ab.x;
-      x0 = std::max(x0, int(std::floor(std::min(xa, xb) - reach)));
-      x1 = std::min(x1, int(std::ceil(std::max(xa, xb) + reach)));
+      x0 = std::max(x0, int(std::floor(std::min(xa, xb) - reach - 0.5f)));
+      x1 = std::min(x1, int(std::ceil(std::max(xa, xb) + reach - 0.5f)));
+    } else {
+      x0 = std::max(x0, int(std::floor(std::min(a.x, b.x) - reach - 0.5f)));
+      x1 = std::min(x1, int(std::ceil(std::max(a.x, b.x) + reach - 0.5f)));
     }
     float* pf = &fb.p_feat[size_t(y) * size_t(fb.width)];
     uint8_t* prim = &fb.primary[size_t(y) * size_t(fb.width)];
@@ -116,7 +124,10 @@ void splat_rows(FeatureBuffer& fb, const Splat& s, float radius, int ylo, int yh
       if (pf[x] < 0.0f) continue;  // background stays background
       const glm::vec2 p{float(x) + 0.5f, py};
       const float t = len2 > 0.0f ? std::clamp(glm::dot(p - a, ab) / len2, 0.0f, 1.0f) : 0.0f;
-      const float d = glm::length(p - (a + t * ab));
+      const glm::vec2 q = p - (a + t * ab);
+      const float d2 = glm::dot(q, q);
+      if (double(d2) > r2) continue;  // then sqrt(d2) >= radius too: skip the square root
+      const float d = std::sqrt(d2);  // glm::length
       if (d >= radius) continue;
       const float v = (pa + (pb - pa) * t) * (1.0f - d / radius);
       pf[x] = std::max(pf[x], v);
@@ -154,6 +165,33 @@ FeatureBuffer build_feature_buffer(const DepthBuffer& coverage, const Camera& ca
   const int r = options.coverage_dilation;
   if (r < 0) {
     std::fill(fb.p_feat.begin(), fb.p_feat.end(), -1.0f);
+  } else if (r <= 1) {  // the default: ORs of neighbours, branch-free
+    constexpr float kInf = std::numeric_limits<float>::infinity();
+    std::vector<uint8_t> obj(n), across(n);
+    tbb::parallel_for(tbb::blocked_range<int>(0, H, 16), [&](const tbb::blocked_range<int>& rows) {
+      for (int y = rows.begin(); y < rows.end(); ++y) {
+        const float* d = &coverage.depth[size_t(y) * size_t(W)];
+        uint8_t* o = &obj[size_t(y) * size_t(W)];
+        uint8_t* a = &across[size_t(y) * size_t(W)];
+        for (int x = 0; x < W; ++x) o[x] = d[x] != kInf;
+        if (r == 0) {
+          std::memcpy(a, o, size_t(W));
+        } else {
+          a[0] = uint8_t(o[0] | (W > 1 ? o[1] : 0));
+          for (int x = 1; x + 1 < W; ++x) a[x] = uint8_t(o[x - 1] | o[x] | o[x + 1]);
+          if (W > 1) a[W - 1] = uint8_t(o[W - 2] | o[W - 1]);
+        }
+      }
+    });
+    tbb::parallel_for(tbb::blocked_range<int>(0, H, 16), [&](const tbb::blocked_range<int>& rows) {
+      for (int y = rows.begin(); y < rows.end(); ++y) {
+        const uint8_t* c = &across[size_t(y) * size_t(W)];
+        const uint8_t* u = r == 1 && y > 0 ? c - W : c;
+        const uint8_t* v = r == 1 && y + 1 < H ? c + W : c;
+        float* dst = &fb.p_feat[size_t(y) * size_t(W)];
+        for (int x = 0; x < W; ++x) dst[x] = (u[x] | c[x] | v[x]) ? 0.0f : -1.0f;
+      }
+    });
   } else {
     constexpr float kInf = std::numeric_limits<float>::infinity();
     std::vector<uint8_t> across(n);  // object within r pixels along the row

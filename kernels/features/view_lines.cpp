@@ -15,9 +15,6 @@ namespace {
 constexpr size_t kVertexGrain = 4096;
 constexpr size_t kFaceChunk = 8192;
 
-inline bool mixed_sign(float a, float b, float c) {
-  return (a > 0.0f || b > 0.0f || c > 0.0f) && (a < 0.0f || b < 0.0f || c < 0.0f);
-}
 
 }  // namespace
 
@@ -52,6 +49,7 @@ void extract_view_lines(const FeatureMesh& mesh, const CurvatureField& curv, con
   const bool need_kr = want_sc || want_sh;
   const size_t nv = mesh.vertex_count(), nf = mesh.face_count();
   s.ndotv.resize(nv);
+  s.sign.resize(nv);
   if (need_kr) {
     s.kr.resize(nv);
     s.sc_num.resize(nv);
@@ -64,7 +62,9 @@ void extract_view_lines(const FeatureMesh& mesh, const CurvatureField& curv, con
     if (!need_kr) {
       for (size_t i = r.begin(); i < r.end(); ++i) {
         const glm::vec3 d = eye - mesh.positions[i];
-        s.ndotv[i] = glm::dot(d, mesh.normals[i]) / glm::length(d);
+        const float n = glm::dot(d, mesh.normals[i]) / glm::length(d);
+        s.ndotv[i] = n;
+        s.sign[i] = uint8_t((n > 0.0f) | ((n < 0.0f) << 1));
       }
       return;
     }
@@ -75,6 +75,7 @@ void extract_view_lines(const FeatureMesh& mesh, const CurvatureField& curv, con
       // num/den > 0 with den = n.v: rtsc's sctest_num - scthresh * sctest_den.
       s.sc_num[i] = rc.dwkr - sc_thresh * rc.ndotv;
       s.sh_num[i] = -rc.dwkr - sh_thresh * rc.ndotv;
+      s.sign[i] = uint8_t((rc.ndotv > 0.0f) | ((rc.ndotv < 0.0f) << 1) | ((rc.kr > 0.0f) << 2) | ((rc.kr < 0.0f) << 3));
     }
   });
 
@@ -89,11 +90,16 @@ void extract_view_lines(const FeatureMesh& mesh, const CurvatureField& curv, con
     std::vector<LineSegment>& seg = s.chunks[ci];
     seg.clear();
     const size_t f0 = ci * kFaceChunk, f1 = std::min(nf, f0 + kFaceChunk);
+    const uint8_t* sign = s.sign.data();
+    const uint8_t want = uint8_t((want_c ? 3 : 0) | (need_kr ? 12 : 0));
     for (size_t fi = f0; fi < f1; ++fi) {
       const glm::uvec3 f = mesh.faces[fi];
-      if (want_c && mixed_sign(s.ndotv[f.x], s.ndotv[f.y], s.ndotv[f.z]))
-        face_isoline(contour, f.x, f.y, f.z, FeatureType::Contour, seg);
-      if (need_kr && mixed_sign(s.kr[f.x], s.kr[f.y], s.kr[f.z])) {
+      // Mixed signs of n.v (bits 1, 2) or of kr (bits 4, 8) over the face's vertices; most
+      // faces have neither and cost three byte loads.
+      const uint8_t m = uint8_t(sign[f.x] | sign[f.y] | sign[f.z]) & want;
+      if ((m & 3) != 3 && (m & 12) != 12) continue;
+      if ((m & 3) == 3) face_isoline(contour, f.x, f.y, f.z, FeatureType::Contour, seg);
+      if ((m & 12) == 12) {
         if (want_sc) face_isoline(sugg, f.x, f.y, f.z, FeatureType::Suggestive, seg);
         if (want_sh) face_isoline(high, f.x, f.y, f.z, FeatureType::Highlight, seg);
       }

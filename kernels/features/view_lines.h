@@ -3,6 +3,7 @@
 // (n.v = 0), suggestive contours (kr = 0 where D_w kr > 0) and suggestive highlights
 // (kr = 0 where D_w kr < 0, DeCarlo & Rusinkiewicz 2007), with rtsc's per-view quantities
 // (rtsc.cc compute_perview) and its thresholds and fading.
+#include <cstdint>
 #include <vector>
 
 #include <glm/vec3.hpp>
@@ -18,6 +19,7 @@ struct ViewScratch {
   std::vector<float> kr;      // radial curvature times sin^2(theta) (rtsc's kr)
   std::vector<float> sc_num;  // suggestive-contour test numerator (den = ndotv)
   std::vector<float> sh_num;  // suggestive-highlight test numerator (den = ndotv)
+  std::vector<uint8_t> sign;  // per vertex: 1 ndotv > 0, 2 ndotv < 0, 4 kr > 0, 8 kr < 0 (early face rejection)
   std::vector<std::vector<LineSegment>> chunks;  // per face block, concatenated in order
 };
 

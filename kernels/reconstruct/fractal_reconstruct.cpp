@@ -54,6 +54,11 @@ constexpr int kMaxLag = 14;
 constexpr int kRingRows = 16;   // a power of two > kMaxLag + 1
 constexpr int kWarmRows = 16;   // a multiple of 8, >= kMaxLag
 constexpr int kMargin = kPatternBase;  // flag bytes beyond the padded grid: never set
+// Activation climbs at most 1+1+2+2+4 rows from a source's child and the needed closure
+// 1+2+2+4+4 more: every byte the marking of one source reads or writes lies within 24 rows.
+constexpr int kMarkReach = 24;
+constexpr int kMarkRows = 64;  // rows per marking strip: > 2 * kMarkReach
+static_assert(kMarkRows > 2 * kMarkReach);
 
 inline int spacing_shift(int level) { return 3 - (level + 1) / 2; }  // spacing is 8, 4, 4, 2, 2, 1, 1
 
@@ -110,6 +115,14 @@ inline void mean2(float* d, const float* a, const float* b) {
   store3(d, _mm_mul_ps(_mm_set1_ps(0.5f), _mm_add_ps(load4(a), load4(b))));
 }
 inline void copy3(float* d, const float* s) { std::memcpy(d, s, 3 * sizeof(float)); }
+inline uint64_t load8(const uint8_t* p) {
+  uint64_t v;
+  std::memcpy(&v, p, 8);
+  return v;
+}
+constexpr uint64_t rep8(uint8_t b) { return 0x0101010101010101ull * b; }
+constexpr uint64_t kEvenBytes = 0x00FF00FF00FF00FFull;  // bytes 0, 2, 4, 6 of a little-endian word
+constexpr uint64_t kOddBytes = 0xFF00FF00FF00FF00ull;
 
 // Per row phase (y & 7): 0x01 in the bytes of an 8-pixel word (x & 7 = byte) that are
 // points of levels 1..5, the levels whose traced points activate finer shapes.
@@ -132,7 +145,15 @@ enum : uint8_t {
 struct FractalReconstructor::Impl {
   int w = -1, h = -1, wp = 0, hp = 0, fs = 0;
   std::vector<uint8_t> cell;
-  std::array<std::vector<std::array<int, 2>>, kPatternLevels> needed;  // per level, in order of discovery
+  std::array<std::array<ptrdiff_t, 4>, kPatternLevels> anchor_offset{};  // per level, in cell bytes
+  // The marking's worklists, one set per row strip marked in parallel.
+  struct MarkStrip {
+    std::array<std::vector<std::array<int, 2>>, kPatternLevels> needed;  // per level, in order of discovery
+    size_t in_frame = 0;
+  };
+  std::vector<MarkStrip> mark_strips;
+  std::vector<uint8_t> dense;  // per spacing-4 lattice point: see mark()
+  int dense_w = 0;
   size_t needed_in_frame = 0;
   int nbx = 0, nby = 0;  // the level-0 lattice, values and known flags
   std::vector<float> base;
@@ -158,6 +179,11 @@ struct FractalReconstructor::Impl {
     hp = padded(h);
     fs = wp + 2 * kMargin;
     cell.assign(size_t(hp + 2 * kMargin) * size_t(fs), kOutsideBit);  // rows 0..hp-1 are rebuilt per frame
+    for (int level = 1; level < kPatternLevels; ++level) {
+      int ax[4], ay[4];
+      anchors_of(0, 0, level, ax, ay);
+      for (int j = 0; j < 4; ++j) anchor_offset[size_t(level)][size_t(j)] = ptrdiff_t(ay[j]) * fs + ax[j];
+    }
     nbx = (wp - 1) / kPatternBase + 1;
     nby = (hp - 1) / kPatternBase + 1;
     base.assign(size_t(nbx) * size_t(nby) * 3, 0.0f);
@@ -192,42 +218,82 @@ struct FractalReconstructor::Impl {
         std::plus<size_t>());
   }
 
-  void require(int x, int y) {
+  void require(MarkStrip& m, int x, int y) {
     uint8_t& c = cell[fi(x, y)];
     if (c & (kStateBits | kBaseBit | kOutsideBit | kNeededBit)) return;
     c |= kNeededBit;
-    needed[size_t(kLevelOf(x, y))].push_back({x, y});
-    needed_in_frame += x < w && y < h;
+    m.needed[size_t(kLevelOf(x, y))].push_back({x, y});
+    m.in_frame += x < w && y < h;
   }
 
   // Shapes centred at level-`level` points get their anchors; so do their two parents.
   // (An activated level-1 shape has only level-0 anchors: nothing to do.)
-  void activate(int x, int y, int level) {
+  // Every traced point of levels 2..5 ends up activated (as a parent of the finer shapes
+  // it activates), so mark_rows activates those directly; then a shape whose anchors are
+  // all samples (nothing to require) and whose centre pair is traced (activated anyway) or
+  // of level 1 has no effect, and is skipped. That makes densely traced levels cheap.
+  // True when activating the level-`level` point at cell index i would change nothing.
+  bool inactive(size_t i, int x, int y, int level) const {
+    const uint8_t c = cell[i];
+    if (c & (kOutsideBit | kActivatedBit)) return true;
+    constexpr uint8_t kInert = kStateBits | kBaseBit | kOutsideBit;  // require() does nothing
+    const ptrdiff_t* off = anchor_offset[size_t(level)].data();
+    const uint8_t b0 = cell[size_t(ptrdiff_t(i) + off[0])], b1 = cell[size_t(ptrdiff_t(i) + off[1])];
+    const uint8_t b2 = cell[size_t(ptrdiff_t(i) + off[2])], b3 = cell[size_t(ptrdiff_t(i) + off[3])];
+    if (!((b0 & kInert) && (b1 & kInert) && (b2 & kInert) && (b3 & kInert))) return false;
+    if (level == 2) return true;
+    constexpr uint8_t kTraced = uint8_t(SampleState::Traced);
+    const int p = centre_pair(x, y, level);
+    return ((p ? b1 : b0) & (kStateBits | kOutsideBit)) == kTraced &&
+           ((p ? b3 : b2) & (kStateBits | kOutsideBit)) == kTraced;
+  }
+
+  void activate(MarkStrip& m, int x, int y, int level) {
     if (level < 2) return;
-    uint8_t& c = cell[fi(x, y)];
-    if (c & (kOutsideBit | kActivatedBit)) return;
+    const size_t i = fi(x, y);
+    if (inactive(i, x, y, level)) return;
+    activate_at(m, i, x, y, level);
+  }
+
+  [[gnu::noinline]] void activate_at(MarkStrip& m, size_t i, int x, int y, int level) {
+    uint8_t& c = cell[i];
+    const int p = centre_pair(x, y, level);
     c |= kActivatedBit;
     int ax[4], ay[4];
     anchors_of(x, y, level, ax, ay);
-    for (int i = 0; i < 4; ++i) require(ax[i], ay[i]);
-    const int p = centre_pair(x, y, level);
-    activate(ax[p], ay[p], level - 1);
-    activate(ax[p + 2], ay[p + 2], level - 1);
+    for (int j = 0; j < 4; ++j) require(m, ax[j], ay[j]);
+    activate(m, ax[p], ay[p], level - 1);
+    activate(m, ax[p + 2], ay[p + 2], level - 1);
   }
 
-  // Steps 1 and 2: the needed bits of this frame.
-  void mark() {
-    for (auto& v : needed) v.clear();
-    needed_in_frame = 0;
+  // Steps 1 and 2 for the sources in rows [y0, y1): the needed bits they cause. Activation
+  // and the needed closure reach less than kMarkReach rows from a source, so strips two
+  // apart never touch the same bytes.
+  void mark_rows(MarkStrip& m, int y0, int y1) {
+    for (auto& v : m.needed) v.clear();
+    m.in_frame = 0;
     const uint8_t* st = reinterpret_cast<const uint8_t*>(state);
     static_assert(uint8_t(SampleState::Traced) == 1 && uint8_t(SampleState::Background) == 2);
+    // Every traced point of levels 2..5 ends up activated (as a parent of the finer shapes
+    // it activates), so it is activated directly; a finer shape whose anchors are all
+    // samples and whose centre pair is traced (or of level 1) then has nothing left to do:
+    // its anchors need nothing and its parents are activated anyway. Skipping those is
+    // what makes densely traced levels cheap.
     auto source = [&](int x, int y) {
       const int level = kLevelOf(x, y);
+      if (level <= 2 && dense[size_t(y / 4) * size_t(dense_w) + size_t(x / 4)]) return;
+      const size_t q = fi(x, y);
+      if (level >= 2 && !inactive(q, x, y, level)) activate_at(m, q, x, y, level);
+      const int cl = level + 1;
+      const ptrdiff_t* off = anchor_offset[size_t(cl)].data();  // the centres of the finer shapes, by symmetry
       int cx[4], cy[4];
-      anchors_of(x, y, level + 1, cx, cy);  // the centres of the finer shapes, by symmetry
-      for (int i = 0; i < 4; ++i) activate(cx[i], cy[i], level + 1);
+      anchors_of(x, y, cl, cx, cy);
+      for (int i = 0; i < 4; ++i) {
+        const size_t d = size_t(ptrdiff_t(q) + off[i]);
+        if (!inactive(d, cx[i], cy[i], cl)) activate_at(m, d, cx[i], cy[i], cl);
+      }
     };
-    for (int y = 0; y < h; ++y) {
+    for (int y = y0; y < y1; ++y) {
       const uint8_t* row = st + size_t(y) * size_t(w);
       const uint64_t pos = kSourceBytes[y & 7];
       int x0 = 0;
@@ -240,12 +306,46 @@ struct FractalReconstructor::Impl {
         if (((pos >> (8 * (x & 7))) & 1) && row[x] == uint8_t(SampleState::Traced)) source(x, y);
     }
     for (int level = kPatternLevels - 2; level >= 2; --level)
-      for (size_t i = 0; i < needed[size_t(level)].size(); ++i) {
-        const auto [x, y] = needed[size_t(level)][i];
+      for (size_t i = 0; i < m.needed[size_t(level)].size(); ++i) {
+        const auto [x, y] = m.needed[size_t(level)][i];
         int ax[4], ay[4];
         anchors_of(x, y, level, ax, ay);
-        for (int j = 0; j < 4; ++j) require(ax[j], ay[j]);
+        for (int j = 0; j < 4; ++j) require(m, ax[j], ay[j]);
       }
+  }
+
+  // Steps 1 and 2. Every needed point is processed once, by the strip that marked it; the
+  // closure is a fixpoint, so the order (and the strips) do not change the result.
+  void mark() {
+    // A traced point of level 1 or 2 whose 5x5 neighbourhood on the spacing-4 lattice
+    // (levels 0..2) is all traced, in the frame, does nothing: every shape it could
+    // activate has traced anchors and a traced centre pair. Found per lattice point once.
+    dense_w = (w - 1) / 4 + 1;
+    const int dh = (h - 1) / 4 + 1;
+    dense.assign(size_t(dense_w) * size_t(dh), 0);
+    std::vector<uint8_t> across(dense.size());
+    for (int j = 0; j < dh; ++j) {
+      const SampleState* row = state + size_t(j) * 4 * size_t(w);
+      int run = 0;  // traced lattice points ending at i
+      std::vector<int> runs(static_cast<size_t>(dense_w));
+      for (int i = 0; i < dense_w; ++i) runs[size_t(i)] = run = row[size_t(i) * 4] == SampleState::Traced ? run + 1 : 0;
+      for (int i = 0; i + 2 < dense_w; ++i) across[size_t(j) * size_t(dense_w) + size_t(i)] = i >= 2 && runs[size_t(i + 2)] >= 5;
+    }
+    for (int j = 2; j + 2 < dh; ++j)
+      for (int i = 0; i < dense_w; ++i) {
+        uint8_t all = 1;
+        for (int dj = -2; dj <= 2; ++dj) all &= across[size_t(j + dj) * size_t(dense_w) + size_t(i)];
+        dense[size_t(j) * size_t(dense_w) + size_t(i)] = all;
+      }
+    const int strips = (h + kMarkRows - 1) / kMarkRows;
+    if (int(mark_strips.size()) < strips) mark_strips.resize(size_t(strips));
+    for (int parity = 0; parity < 2; ++parity)
+      tbb::parallel_for(0, (strips - parity + 1) / 2, [&](int i) {
+        const int k = 2 * i + parity;
+        mark_rows(mark_strips[size_t(k)], k * kMarkRows, std::min(h, (k + 1) * kMarkRows));
+      });
+    needed_in_frame = 0;
+    for (int k = 0; k < strips; ++k) needed_in_frame += mark_strips[size_t(k)].in_frame;
   }
 
   // Level 0 on its own lattice: copy; a missing in-frame anchor (an invalid set) takes its
@@ -314,9 +414,11 @@ struct FractalReconstructor::Impl {
     return {missing, samples};
   }
 
-  // The points of level `level` in row r of the ring.
-  void level_row(int level, int r, float* ring) const {
-    const int k = spacing_shift(level), s = 1 << k, step = 2 * s;
+  // The points of level L in row r of the ring.
+  template <int L>
+  void level_row(int r, float* ring) const {
+    constexpr int k = 3 - (L + 1) / 2, s = 1 << k, step = 2 * s;
+    constexpr ptrdiff_t S3 = 3 * s, STEP3 = 3 * step;
     const size_t rs = ring_stride;
     float* const mid = ring + size_t(r & (kRingRows - 1)) * rs;
     const bool has_up = r - s >= 0, has_dn = r + s < hp;
@@ -326,64 +428,173 @@ struct FractalReconstructor::Impl {
     const uint8_t* const cu = &cell[fi(0, r - s)];  // margin rows when outside
     const uint8_t* const cd = &cell[fi(0, r + s)];
     const float* const vmid = svals + (r < h ? size_t(r) * size_t(w) * 3 : 0);  // read only for samples
-    if (level & 1) {
+    if constexpr (L & 1) {
+      // Square centres x = s, 3s, ...; the centre pair alternates along the row: pair 0
+      // (anchors 0 and 2) where (x - s) / 2s + (r - s) / 2s is odd.
       const int J = (r - s) >> (k + 1);
-      for (int x = s, i = 0; x < wp; x += step, ++i) {
+      auto point = [&](int x, bool pair0) {
         float* d = mid + size_t(x) * 3;
         const uint8_t c = cm[x];
         if (c & kStateBits) {
           copy3(d, vmid + size_t(x) * 3);
-          continue;
+          return;
         }
         const float* a0 = up + size_t(x - s) * 3;
-        const float* a1 = up + size_t(x + s) * 3;
-        const float* a2 = dn + size_t(x + s) * 3;
         const float* a3 = dn + size_t(x - s) * 3;
-        if (level == 1 || (c & kNeededBit)) {
+        const float* a1 = a0 + 2 * S3;
+        const float* a2 = a3 + 2 * S3;
+        bool all = L == 1 || (c & kNeededBit);
+        if (!all)
+          all = pair0 ? (cu[x - s] & kKnownBits) && (cd[x + s] & kKnownBits)
+                      : (cu[x + s] & kKnownBits) && (cd[x - s] & kKnownBits);
+        if (all)
           mean4(d, a0, a1, a2, a3);
-        } else if ((i + J) & 1) {  // centre pair 0: anchors 0 and 2
-          if ((cu[x - s] & kKnownBits) && (cd[x + s] & kKnownBits))
-            mean4(d, a0, a1, a2, a3);
-          else
-            mean2(d, a1, a3);
-        } else {  // centre pair 1: anchors 1 and 3
-          if ((cu[x + s] & kKnownBits) && (cd[x - s] & kKnownBits))
-            mean4(d, a0, a1, a2, a3);
-          else
-            mean2(d, a0, a2);
+        else if (pair0)
+          mean2(d, a1, a3);
+        else
+          mean2(d, a0, a2);
+      };
+      int x = s;
+      const bool pair0 = J & 1;  // at i = 0, and at every x = s + 8m
+      if constexpr (L == 5) {
+        // Eight pixels at a time: four points with no sample or needed bit, and no known
+        // anchor in the row above (or below), all take their edge pair.
+        for (int x0 = 0; x0 + 8 < wp; x0 += 8, x = x0 + 1) {
+          const uint64_t a = load8(cm + x0), u = load8(cu + x0), v = load8(cd + x0);
+          if ((a & kOddBytes & rep8(kStateBits | kNeededBit)) == 0 &&
+              (((u & kEvenBytes & rep8(kKnownBits)) == 0 && !(cu[x0 + 8] & kKnownBits)) ||
+               ((v & kEvenBytes & rep8(kKnownBits)) == 0 && !(cd[x0 + 8] & kKnownBits)))) {
+            float* d = mid + size_t(x0 + 1) * 3;
+            const float* uu = up + size_t(x0) * 3;
+            const float* dd = dn + size_t(x0) * 3;
+            for (int j = 0; j < 4; ++j, d += 6, uu += 6, dd += 6) {
+              if (pair0 == !(j & 1))
+                mean2(d, uu + 6, dd);  // anchors 1 and 3
+              else
+                mean2(d, uu, dd + 6);  // anchors 0 and 2
+            }
+            continue;
+          }
+          for (int j = 0; j < 4; ++j) point(x0 + 1 + 2 * j, pair0 == !(j & 1));
         }
       }
+      for (int i = (x - s) / step; x < wp; x += step, ++i) point(x, pair0 == !(i & 1));
     } else if (((r >> k) & 1) == 0) {
-      // On a row of the coarser lattice: the centre pair is vertical, the edge pair horizontal.
-      const bool inner = has_up && has_dn;
-      for (int x = s; x < wp; x += step) {
-        float* d = mid + size_t(x) * 3;
-        const uint8_t c = cm[x];
-        if (c & kStateBits) {
-          copy3(d, vmid + size_t(x) * 3);
-          continue;
+      // On a row of the coarser lattice, x = s, 3s, ...: the centre pair is vertical, the
+      // edge pair horizontal.
+      float* d = mid + S3;
+      const float* u = up + S3;
+      const float* v = dn + S3;
+      const float* src = vmid + S3;
+      if (has_up && has_dn) {
+        int x = s;
+        if constexpr (L == 6) {
+          // Eight pixels at a time: four points with no sample or needed bit and no known
+          // anchor above (or below) take their edge pair.
+          for (int x0 = 0; x0 + 8 < wp; x0 += 8) {
+            const uint64_t a = load8(cm + x0), ku = load8(cu + x0), kd = load8(cd + x0);
+            if ((a & kOddBytes & rep8(kStateBits | kNeededBit)) == 0 &&
+                ((ku & kOddBytes & rep8(kKnownBits)) == 0 || (kd & kOddBytes & rep8(kKnownBits)) == 0)) {
+              mean2(d, d - 3, d + 3);
+              mean2(d + 6, d + 3, d + 9);
+              mean2(d + 12, d + 9, d + 15);
+              mean2(d + 18, d + 15, d + 21);
+            } else {
+              for (int j = 0; j < 4; ++j) {
+                float* e = d + 6 * j;
+                const int xx = x0 + 1 + 2 * j;
+                const uint8_t c = cm[xx];
+                if (c & kStateBits)
+                  copy3(e, src + 6 * j);
+                else if ((c & kNeededBit) || ((cu[xx] & kKnownBits) && (cd[xx] & kKnownBits)))
+                  mean4(e, e - 3, u + 6 * j, e + 3, v + 6 * j);
+                else
+                  mean2(e, e - 3, e + 3);
+              }
+            }
+            d += 24, u += 24, v += 24, src += 24, x = x0 + 9;
+          }
         }
-        if (inner && ((c & kNeededBit) || ((cu[x] & kKnownBits) && (cd[x] & kKnownBits))))
-          mean4(d, d - 3 * s, up + size_t(x) * 3, d + 3 * s, dn + size_t(x) * 3);
-        else  // inside a coarser edge, or on the grid's top or bottom border
-          mean2(d, d - 3 * s, d + 3 * s);
+        for (; x < wp; x += step, d += STEP3, u += STEP3, v += STEP3, src += STEP3) {
+          const uint8_t c = cm[x];
+          if (c & kStateBits)
+            copy3(d, src);
+          else if ((c & kNeededBit) || ((cu[x] & kKnownBits) && (cd[x] & kKnownBits)))
+            mean4(d, d - S3, u, d + S3, v);
+          else
+            mean2(d, d - S3, d + S3);
+        }
+      } else {  // the grid's top or bottom border: along it
+        for (int x = s; x < wp; x += step, d += STEP3, src += STEP3) {
+          if (cm[x] & kStateBits)
+            copy3(d, src);
+          else
+            mean2(d, d - S3, d + S3);
+        }
       }
     } else {
-      // Between rows of the coarser lattice: the centre pair is horizontal.
-      for (int x = 0; x < wp; x += step) {
+      // Between rows of the coarser lattice, x = 0, 2s, ..., wp - 1: the centre pair is
+      // horizontal; on the grid's left and right borders, the vertical pair alone.
+      auto border = [&](int x) {
         float* d = mid + size_t(x) * 3;
-        const uint8_t c = cm[x];
-        if (c & kStateBits) {
+        if (cm[x] & kStateBits)
           copy3(d, vmid + size_t(x) * 3);
-          continue;
+        else
+          mean2(d, up + size_t(x) * 3, dn + size_t(x) * 3);
+      };
+      border(0);
+      float* d = mid + STEP3;
+      const float* u = up + STEP3;
+      const float* v = dn + STEP3;
+      const float* src = vmid + STEP3;
+      auto inner = [&](int x, float* d, const float* u, const float* v, const float* src) {
+        const uint8_t c = cm[x];
+        if (c & kStateBits)
+          copy3(d, src);
+        else if ((c & kNeededBit) || ((cm[x - s] & kKnownBits) && (cm[x + s] & kKnownBits)))
+          mean4(d, d - S3, u, d + S3, v);
+        else
+          mean2(d, u, v);
+      };
+      int x = step;
+      if constexpr (L == 6) {
+        for (; x < 8 && x < wp - 1; x += step, d += STEP3, u += STEP3, v += STEP3, src += STEP3) inner(x, d, u, v, src);
+        // Eight pixels at a time: four points with no sample or needed bit and no known
+        // neighbour on the row take their vertical pair.
+        for (; x + 8 < wp; x += 8, d += 24, u += 24, v += 24, src += 24) {
+          const uint64_t a = load8(cm + x);
+          if ((a & kEvenBytes & rep8(kStateBits | kNeededBit)) == 0 && (a & kOddBytes & rep8(kKnownBits)) == 0 &&
+              !(cm[x - 1] & kKnownBits)) {
+            mean2(d, u, v);
+            mean2(d + 6, u + 6, v + 6);
+            mean2(d + 12, u + 12, v + 12);
+            mean2(d + 18, u + 18, v + 18);
+          } else {
+            for (int j = 0; j < 4; ++j) inner(x + 2 * j, d + 6 * j, u + 6 * j, v + 6 * j, src + 6 * j);
+          }
         }
-        const float* a1 = up + size_t(x) * 3;
-        const float* a3 = dn + size_t(x) * 3;
-        if (x > 0 && x < wp - 1 && ((c & kNeededBit) || ((cm[x - s] & kKnownBits) && (cm[x + s] & kKnownBits))))
-          mean4(d, d - 3 * s, a1, d + 3 * s, a3);
-        else  // inside a coarser edge, or on the grid's left or right border
-          mean2(d, a1, a3);
       }
+      for (; x < wp - 1; x += step, d += STEP3, u += STEP3, v += STEP3, src += STEP3) {
+        const uint8_t c = cm[x];
+        if (c & kStateBits)
+          copy3(d, src);
+        else if ((c & kNeededBit) || ((cm[x - s] & kKnownBits) && (cm[x + s] & kKnownBits)))
+          mean4(d, d - S3, u, d + S3, v);
+        else
+          mean2(d, u, v);
+      }
+      border(wp - 1);
+    }
+  }
+
+  void level_row(int level, int r, float* ring) const {
+    switch (level) {
+      case 1: level_row<1>(r, ring); break;
+      case 2: level_row<2>(r, ring); break;
+      case 3: level_row<3>(r, ring); break;
+      case 4: level_row<4>(r, ring); break;
+      case 5: level_row<5>(r, ring); break;
+      default: level_row<6>(r, ring); break;
     }
   }
 

@@ -235,5 +235,29 @@ TEST(FeatureBuffer, FramePFeatIsTheNearestBufferPixel) {
   }
 }
 
+
+TEST(FeatureBuffer, CoverageDilationIsABoxOfRadiusR) {
+  const Camera cam = front_camera();
+  std::mt19937 rng(11);
+  DepthBuffer cov;
+  cov.width = W;
+  cov.height = H;
+  cov.depth.assign(size_t(W) * H, kInf);
+  for (float& d : cov.depth)
+    if (rng() % 17 == 0) d = 1.0f;
+  for (int r : {0, 1, 2, 3}) {
+    FeatureBufferOptions opt = unscaled(4.0f);
+    opt.coverage_dilation = r;
+    const FeatureBuffer fb = build_feature_buffer(cov, cam, FeatureLines{}, FeaturePriorities{}, W, H, opt);
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x) {
+        bool object = false;
+        for (int dy = -r; dy <= r; ++dy)
+          for (int dx = -r; dx <= r; ++dx) object = object || !cov.background(x + dx, y + dy);
+        ASSERT_EQ(at(fb, x, y), object ? 0.0f : -1.0f) << "r " << r << " at " << x << "," << y;
+      }
+  }
+}
+
 }  // namespace
 }  // namespace hardline

@@ -682,6 +682,19 @@ TEST(SceneErrors, GltfAccessorPastItsBuffer) {
   EXPECT_THAT(msg, HasSubstr("POSITION (accessor 0): 1000 elements from byte 0 lie past the end of bufferView 0"));
 }
 
+TEST(SceneErrors, GltfNodeCycle) {
+  ScratchDir dir("err");
+  const std::string path = dir.file("cycle.gltf");
+  std::string bin;
+  nlohmann::json j = tetra_gltf({}, bin);
+  j["buffers"][0]["uri"] = "data:application/octet-stream;base64," + base64(bin);
+  j["nodes"][1]["children"] = {0};  // the leaf lists the root as its child
+  write_text(path, j.dump());
+  const std::string msg = load_error(path);
+  EXPECT_THAT(msg, HasSubstr(path));
+  EXPECT_THAT(msg, HasSubstr("the node hierarchy is not a tree"));
+}
+
 TEST(SceneErrors, GarbageGlb) {
   ScratchDir dir("err");
   const std::string path = dir.file("noise.glb");
