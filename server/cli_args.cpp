@@ -2,6 +2,7 @@
 
 #include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <sstream>
 
@@ -90,6 +91,24 @@ std::vector<double> parse_numbers(const std::string& text, size_t count, const s
     throw UsageError(what + ": expected " + std::to_string(count) + " comma-separated numbers, got " +
                      std::to_string(out.size()));
   return out;
+}
+
+int run_subcommand(const char* name, int argc, char** argv, const char* usage, const std::set<std::string>& options,
+                   const std::set<std::string>& flags, int (*body)(const CliArgs&)) {
+  try {
+    for (int i = 1; i < argc; ++i)
+      if (std::string(argv[i]) == "--help" || std::string(argv[i]) == "-h") {
+        std::fputs(usage, stdout);
+        return 0;
+      }
+    return body(CliArgs(argc, argv, 1, options, flags));
+  } catch (const UsageError& e) {
+    std::fprintf(stderr, "hardline %s: %s\n(see hardline %s --help)\n", name, e.what(), name);
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "hardline %s: error: %s\n", name, e.what());
+    return 1;
+  }
 }
 
 Orbit parse_orbit(const std::string& text) {

@@ -33,6 +33,11 @@ class CliArgs {
   std::set<std::string> flags_;
 };
 
+// Runs the subcommand `name` (render, lines, serve): --help/-h prints `usage`; a UsageError
+// exits 2 and any other error exits 1, each with a message naming the command.
+int run_subcommand(const char* name, int argc, char** argv, const char* usage, const std::set<std::string>& options,
+                   const std::set<std::string>& flags, int (*body)(const CliArgs&));
+
 // "AZ,EL,DIST" in degrees, degrees, multiples of the bounding radius.
 Orbit parse_orbit(const std::string& text);
 // "EX,EY,EZ,TX,TY,TZ,UX,UY,UZ,FOV".

@@ -188,24 +188,10 @@ int run(const CliArgs& args) {
 }  // namespace
 
 int lines_command(int argc, char** argv) {
-  try {
-    for (int i = 1; i < argc; ++i)
-      if (std::string(argv[i]) == "--help" || std::string(argv[i]) == "-h") {
-        std::fputs(kLinesUsage, stdout);
-        return 0;
-      }
-    const CliArgs args(argc, argv, 1,
+  return run_subcommand("lines", argc, argv, kLinesUsage,
                        {"scene", "width", "height", "orbit", "camera", "fov", "out", "types", "feature-faces",
                         "line-width", "visibility", "threads", "stats", "tf"},
-                       {"quiet"});
-    return run(args);
-  } catch (const UsageError& e) {
-    std::fprintf(stderr, "hardline lines: %s\n(see hardline lines --help)\n", e.what());
-    return 2;
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "hardline lines: error: %s\n", e.what());
-    return 1;
-  }
+                       {"quiet"}, run);
 }
 
 }  // namespace hardline

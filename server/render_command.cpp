@@ -318,26 +318,12 @@ int run(const CliArgs& args) {
 }  // namespace
 
 int render_command(int argc, char** argv) {
-  try {
-    for (int i = 1; i < argc; ++i)
-      if (std::string(argv[i]) == "--help" || std::string(argv[i]) == "-h") {
-        std::fputs(kRenderUsage, stdout);
-        return 0;
-      }
-    const CliArgs args(argc, argv, 1,
+  return run_subcommand("render", argc, argv, kRenderUsage,
                        {"scene", "width", "height", "orbit", "camera", "fov", "out", "threads", "shading",
                         "ao-samples", "bounces", "jpeg-quality", "max-triangles", "stats", "mode", "rays",
                         "threshold", "alpha", "features", "feature-faces", "featurebuf-scale", "seed",
                         "dump-featurebuf", "dump-mask", "deadline-ms", "tf", "volume-step"},
-                       {"quiet"});
-    return run(args);
-  } catch (const UsageError& e) {
-    std::fprintf(stderr, "hardline render: %s\n(see hardline render --help)\n", e.what());
-    return 2;
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "hardline render: error: %s\n", e.what());
-    return 1;
-  }
+                       {"quiet"}, run);
 }
 
 }  // namespace hardline

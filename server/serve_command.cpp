@@ -102,24 +102,10 @@ int run(const CliArgs& args) {
 }  // namespace
 
 int serve_command(int argc, char** argv) {
-  try {
-    for (int i = 1; i < argc; ++i)
-      if (std::string(argv[i]) == "--help" || std::string(argv[i]) == "-h") {
-        std::fputs(kServeUsage, stdout);
-        return 0;
-      }
-    const CliArgs args(argc, argv, 1,
+  return run_subcommand("serve", argc, argv, kServeUsage,
                        {"listen", "scenes", "token-file", "threads", "max-sessions", "max-upload-mb", "max-scenes",
                         "max-triangles", "io-threads"},
-                       {"quiet", "no-feature-cache"});
-    return run(args);
-  } catch (const UsageError& e) {
-    std::fprintf(stderr, "hardline serve: %s\n(see hardline serve --help)\n", e.what());
-    return 2;
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "hardline serve: error: %s\n", e.what());
-    return 1;
-  }
+                       {"quiet", "no-feature-cache"}, run);
 }
 
 }  // namespace hardline
