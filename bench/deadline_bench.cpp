@@ -76,7 +76,7 @@ nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline
 int deadline_bench(int argc, char** argv) {
   const BenchArgs args(argc, argv, 2,
                        {"scene", "width", "height", "deadline-ms", "frames", "sessions", "mode", "save-frames",
-                        "threads", "fps", "ao-samples", "save-every", "tf"});
+                        "threads", "fps", "ao-samples", "save-every", "tf", "admission"});
   const std::string source = args.get("scene", "builtin:default");
   const int width = args.get_int("width", 1024), height = args.get_int("height", 768);
   const double deadline_ms = std::stod(args.get("deadline-ms", "33.3"));
@@ -132,7 +132,15 @@ int deadline_bench(int argc, char** argv) {
   demand.deadline_ms = deadline_ms;
   std::vector<uint64_t> admitted;
   nlohmann::json refusals = nlohmann::json::array();
+  // --admission off measures the deadline mechanism alone, sessions the machine cannot serve
+  // at the minimum quality included.
+  const std::string admission_mode = args.get("admission", "on");
+  if (admission_mode != "on" && admission_mode != "off") throw std::invalid_argument("--admission must be on or off");
   for (int s = 0; s < sessions; ++s) {
+    if (admission_mode == "off") {
+      admitted.push_back(uint64_t(s));
+      continue;
+    }
     const AdmissionDecision d = admission.admit(uint64_t(s), demand);
     if (d.admitted) admitted.push_back(uint64_t(s));
     else refusals.push_back({{"session", s}, {"reason", d.reason}});
@@ -212,6 +220,7 @@ int deadline_bench(int argc, char** argv) {
   out["sessions_requested"] = sessions;
   out["sessions_admitted"] = admitted.size();
   out["refused"] = refusals;
+  out["admission"] = admission_mode;
   out["cost_model"] = {{"fixed_ns_per_pixel", model.fixed_ns_per_pixel}, {"ns_per_ray", model.ns_per_ray}};
   out["per_session"] = per_session;
   std::printf("%s\n", out.dump(2).c_str());
