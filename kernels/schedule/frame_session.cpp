@@ -7,6 +7,7 @@
 
 #include "reconstruct/subsample.h"
 #include "trace/render_full.h"
+#include "trace/trace_pixels.h"
 
 namespace hardline {
 
@@ -200,12 +201,26 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   st.budget_ms = std::max(0.0, ns_to_ms(stop - clock_()));
   const size_t before = s.cursor;
   const int64_t t_trace = clock_();
+  // Too little time for the base lattice at full quality: trace it with the cheapest look
+  // first (primary + Lambert), so the frame is coarse rather than empty. The cursor does not
+  // move for these, so later frames of the view trace them again at full quality.
+  const size_t base = s.plan.bucket_begin.size() > 1 ? s.plan.bucket_begin[1] : 0;
+  if (!reactive && s.cursor == 0 && base > 0 &&
+      double(stop - t_trace) < double(base) * std::max(ns_per_pixel_, 1.0)) {
+    const TraceContext cheap(*scene_, req.camera, shading_preset(ShadingPreset::Primary), req.width, req.height);
+    st.rays += trace_pixels(cheap, s.plan.order.data(), base, s.samples);
+    st.coarse_base = true;
+  }
   const size_t end = req.max_rays ? std::min(s.plan.order.size(), s.cursor + req.max_rays) : s.plan.order.size();
   const DeadlineTraceResult traced =
       trace_until(ctx, s.plan.order.data(), s.cursor, end, s.samples, clock_, stop, options_.trace);
   s.cursor = traced.end;
-  st.rays = traced.rays;
+  st.rays += traced.rays;
   st.trace_ms = ns_to_ms(traced.stopped_ns - t_trace);
+  if (traced.end > before) {  // the cost of a full-quality pixel, for the test above
+    const double ns = double(traced.stopped_ns - t_trace) / double(traced.end - before);
+    ns_per_pixel_ = ns_per_pixel_ > 0.0 ? 0.8 * ns_per_pixel_ + 0.2 * ns : ns;
+  }
   st.rays_this_frame = s.cursor - before;
   st.pixels_traced = size_t(std::count(s.samples.state.begin(), s.samples.state.end(), SampleState::Traced));
   st.traced_fraction = double(st.pixels_traced) / frame_pixels;

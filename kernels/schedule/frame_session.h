@@ -55,6 +55,7 @@ struct FrameStats {
   int buckets_done = 0;
   bool refined = false;                   // continued the previous frame's queue
   bool converged = false;                 // the queue is exhausted: the frame is the full render
+  bool coarse_base = false;               // the base lattice went out primary + Lambert first (no time)
   float reactive_a00 = 0;
   double subsample_scale = 0;             // Subsample mode: low-resolution width / frame width
   RayCounters rays;
@@ -107,7 +108,8 @@ class FrameSession {
   std::shared_ptr<Progressive> state_;
   FractalPattern pattern_;  // of the last frame size
   std::optional<float> reactive_a00_;
-  double subsample_ns_per_pixel_ = 0;  // measured cost of a full-quality pixel
+  double subsample_ns_per_pixel_ = 0;  // measured cost of a full-quality pixel (subsample mode)
+  double ns_per_pixel_ = 0;            // the same for adaptive frames, traced by priority
 };
 
 }  // namespace hardline

@@ -122,6 +122,27 @@ TEST(FrameSession, StillCameraConvergesToTheFullRenderBitForBit) {
   EXPECT_FALSE(session.render(req).stats.refined);
 }
 
+TEST(FrameSession, NoTimeLeftStillSendsTheBaseLatticeCoarselyNotAnEmptyFrame) {
+  EmbreeDevice device;
+  auto scene = Scene::build(device, test::single_sphere_scene(1.0f, 32));
+  SteppingClock clock(1'000'000);  // every reading costs 1 ms: the 1 ms deadline is gone at once
+  FrameSession session(scene, nullptr, shading_preset(ShadingPreset::SciVis), clock.source());
+  FrameRequest req;
+  req.width = 64;
+  req.height = 64;
+  req.mode = SamplingMode::Pattern;
+  req.deadline_ms = 1.0;
+  req.encoding = ImageFormat::Png;
+  req.camera = orbit_camera(scene->bounds(), Orbit{0.0f, 0.0f, 2.0f});
+  req.arrival_ns = clock.t.load();
+  const RenderedFrame f = session.render(req);
+  EXPECT_TRUE(f.stats.coarse_base);
+  EXPECT_TRUE(f.stats.missed);
+  EXPECT_GE(f.stats.pixels_traced, 16u) << "the base lattice of the sphere";
+  EXPECT_EQ(f.stats.rays_this_frame, 0u) << "nothing at full quality: the queue has not moved";
+  EXPECT_EQ(f.stats.rays.ao, 0u);
+}
+
 TEST(FrameSession, ReactiveModeLowersA00WhenLateAndRaisesItWithHeadroom) {
   EmbreeDevice device;
   auto scene = Scene::build(device, test::single_sphere_scene(1.0f, 32));
