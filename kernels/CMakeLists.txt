@@ -29,7 +29,7 @@ target_link_libraries(hardline_kernels
   PRIVATE OpenMeshCore OpenMeshTools TinyGLTF::TinyGLTF OpenImageIO::OpenImageIO
           PkgConfig::OCIO libjpeg-turbo::turbojpeg nlohmann_json::nlohmann_json Threads::Threads)
 add_subdirectory(features)
-# Volumes (issue 8): OpenVDB only in scene/volume.cpp.
+# Volumes: OpenVDB only in scene/volume.cpp.
 target_sources(hardline_kernels PRIVATE
   trace/transfer_function.cpp
   trace/volume_render.cpp

@@ -1,4 +1,4 @@
-# The `hardline` command: render / lines now, serve later (issue 6).
+# The `hardline` command (render, lines, serve) and the server integration tests.
 find_package(Boost 1.74 CONFIG REQUIRED)
 
 # The browser viewer (client/web) is compiled in: each file becomes a byte array in a generated

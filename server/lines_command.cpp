@@ -95,7 +95,7 @@ int run(const CliArgs& args) {
   SceneData data = load_scene(source);
   const double load_ms = ms_since(t_load);
   auto scene = Scene::build(device, data);
-  // Volume scenes (issue 8): iso-surfaces at the histogram peaks the transfer function shows.
+  // Volume scenes: iso-surfaces at the histogram peaks the transfer function shows.
   ShadingSettings shading = shading_preset(ShadingPreset::Fast);
   if (scene->data().volume)
     shading.volume = std::make_shared<const VolumeStyle>(load_transfer_function(args.get_or("tf", "ct-bone")));

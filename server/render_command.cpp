@@ -179,7 +179,7 @@ int run(const CliArgs& args) {
   auto scene = Scene::build(device, std::move(data));
   if (!quiet)
     std::fprintf(stderr, "bvh: %zu triangles in %.1f ms\n", scene->triangle_count(), scene->bvh_build_ms());
-  if (args.has("tf") || args.has("volume-step") || scene->data().volume) {  // volumes (issue 8)
+  if (args.has("tf") || args.has("volume-step") || scene->data().volume) {  // volumes
     VolumeStyleOptions vo;
     vo.step = float(args.get_double("volume-step", 1.0, 1e-3, 64.0));
     shading.volume = std::make_shared<const VolumeStyle>(load_transfer_function(args.get_or("tf", "ct-bone")), vo);

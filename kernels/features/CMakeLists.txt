@@ -1,4 +1,4 @@
-# Feature lines (issue 3): sources added to the engine library.
+# Feature lines: sources added to the engine library.
 target_sources(hardline_kernels PRIVATE
   feature_lines.cpp
   feature_mesh.cpp

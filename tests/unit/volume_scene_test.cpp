@@ -1,4 +1,4 @@
-// Volumes (issue 8): analytic volumes made here (a ball, a slab, an empty box), the .vdb
+// Volumes: analytic volumes made here (a ball, a slab, an empty box), the .vdb
 // loader on the shared CT scans, transfer functions, ray marching and the iso-surface
 // feature mesh.
 #include <cmath>
