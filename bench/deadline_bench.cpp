@@ -10,6 +10,7 @@
 #include <tbb/info.h>
 
 #include "bench_common.h"
+#include "common/threads.h"
 #include "features/volume_isosurface.h"
 #include "image/encode.h"
 #include "scene/load_scene.h"
@@ -86,9 +87,7 @@ int deadline_bench(int argc, char** argv) {
   if (mode != SamplingMode::Adaptive && mode != SamplingMode::Subsample && mode != SamplingMode::Pattern)
     throw std::invalid_argument("--mode must be adaptive, pattern or subsample");
   const int threads = args.get_int("threads", 0);
-  std::unique_ptr<tbb::global_control> limit;
-  if (threads > 0)
-    limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, size_t(threads));
+  const auto limit = limit_threads(threads);
 
   EmbreeDevice device;
   std::shared_ptr<const Scene> scene = Scene::build(device, load_scene(source));

@@ -16,6 +16,7 @@
 #include <tbb/info.h>
 
 #include "bench_common.h"
+#include "common/threads.h"
 #include "featurebuf/feature_buffer.h"
 #include "features/view_independent.h"
 #include "features/visibility.h"
@@ -46,9 +47,7 @@ int featurebuf_bench(int argc, char** argv) {
   const int width = args.get_int("width", 1024), height = args.get_int("height", 768);
   const int threads = args.get_int("threads", 0);
   const int views = std::max(30, args.get_int("views", 60));
-  std::unique_ptr<tbb::global_control> limit;
-  if (threads > 0)
-    limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, size_t(threads));
+  const auto limit = limit_threads(threads);
 
   EmbreeDevice device;
   auto scene = Scene::build(device, load_scene(source));

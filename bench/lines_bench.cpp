@@ -19,6 +19,7 @@
 #include <tbb/info.h>
 
 #include "bench_common.h"
+#include "common/threads.h"
 #include "features/feature_lines.h"
 #include "features/view_independent.h"
 #include "features/visibility.h"
@@ -41,9 +42,7 @@ int lines_bench(int argc, char** argv) {
   const std::string types_name = args.get("types", "view");
   if (types_name != "view" && types_name != "all") throw std::invalid_argument("--types must be view or all");
   if (vis_mode != "rays" && vis_mode != "depth") throw std::invalid_argument("--visibility must be rays or depth");
-  std::unique_ptr<tbb::global_control> limit;
-  if (threads > 0)
-    limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, size_t(threads));
+  const auto limit = limit_threads(threads);
 
   EmbreeDevice device;
   auto scene = Scene::build(device, load_scene(source));

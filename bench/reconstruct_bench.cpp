@@ -8,6 +8,7 @@
 #include <tbb/info.h>
 
 #include "bench_common.h"
+#include "common/threads.h"
 #include "reconstruct/fractal_reconstruct.h"
 #include "sampling/fractal_pattern.h"
 
@@ -17,9 +18,7 @@ int reconstruct_bench(int argc, char** argv) {
   const BenchArgs args(argc, argv, 2, {"width", "height", "threads", "frames", "seed"});
   const int width = args.get_int("width", 1024), height = args.get_int("height", 768);
   const int threads = args.get_int("threads", 0), frames = std::max(20, args.get_int("frames", 50));
-  std::unique_ptr<tbb::global_control> limit;
-  if (threads > 0)
-    limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, size_t(threads));
+  const auto limit = limit_threads(threads);
   std::mt19937 rng(uint32_t(args.get_int("seed", 1)));
   SampleSet samples(width, height);
   size_t traced = 0;

@@ -15,6 +15,7 @@
 #include <tbb/parallel_for.h>
 
 #include "bench_common.h"
+#include "common/threads.h"
 #include "scene/load_scene.h"
 #include "scene/scene.h"
 #include "trace/render_full.h"
@@ -131,9 +132,7 @@ int trace_bench(int argc, char** argv) {
   const std::string source = args.get("scene", "builtin:default");
   const int width = args.get_int("width", 1024), height = args.get_int("height", 768);
   const int threads = args.get_int("threads", 0), frames = std::max(20, args.get_int("frames", 20));
-  std::unique_ptr<tbb::global_control> limit;
-  if (threads > 0)
-    limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, size_t(threads));
+  const auto limit = limit_threads(threads);
 
   EmbreeDevice device;
   auto scene = Scene::build(device, load_scene(source));

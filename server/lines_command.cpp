@@ -11,6 +11,7 @@
 #include <tbb/info.h>
 
 #include "cli_args.h"
+#include "common/threads.h"
 #include "color/display_transform.h"
 #include "commands.h"
 #include "features/line_drawing.h"
@@ -84,9 +85,7 @@ int run(const CliArgs& args) {
   const std::string vis_mode = args.get_or("visibility", "rays");
   if (vis_mode != "rays" && vis_mode != "depth") throw UsageError("--visibility must be 'rays' or 'depth'");
 
-  std::unique_ptr<tbb::global_control> limit;
-  if (threads > 0)
-    limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, size_t(threads));
+  const auto limit = limit_threads(threads);
   const int used_threads = threads > 0 ? threads : tbb::info::default_concurrency();
 
   const std::string source = args.get_or("scene", "builtin:default");

@@ -11,6 +11,7 @@
 #include <tbb/info.h>
 
 #include "cli_args.h"
+#include "common/threads.h"
 #include "color/display_transform.h"
 #include "commands.h"
 #include "image/encode.h"
@@ -162,9 +163,7 @@ int run(const CliArgs& args) {
   load_options.max_triangles = size_t(args.get_double("max-triangles", 50e6, 1, 4e9));
 
   // The thread limit applies to everything below: BVH build, tracing, display transform.
-  std::unique_ptr<tbb::global_control> limit;
-  if (threads > 0)
-    limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, size_t(threads));
+  const auto limit = limit_threads(threads);
   const int used_threads = threads > 0 ? threads : tbb::info::default_concurrency();
 
   const std::string source = args.get_or("scene", "builtin:default");

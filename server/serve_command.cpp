@@ -8,6 +8,7 @@
 
 #include "auth.h"
 #include "cli_args.h"
+#include "common/threads.h"
 #include "commands.h"
 #include "frame_source.h"
 #include "http_server.h"
@@ -64,9 +65,7 @@ int run(const CliArgs& args) {
     throw UsageError("listening on " + options.host + " (not loopback) needs --token-file");
 
   const int threads = args.get_int("threads", 0, 0, 1024);
-  std::unique_ptr<tbb::global_control> limit;
-  if (threads > 0)
-    limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, size_t(threads));
+  const auto limit = limit_threads(threads);
 
   EmbreeDevice device;
   SceneRegistry::Options so;
