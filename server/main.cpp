@@ -17,7 +17,7 @@ const char* kUsage =
     "  lines    draw a scene's visible feature lines to SVG or PNG (see hardline lines --help)\n"
     "  serve    run the render service: HTTP + WebSocket (see hardline serve --help)\n"
     "\n"
-    "Scenes are files (.gltf .glb .ply .obj .off .stl) or builtin:default.\n";
+    "Scenes are files (.gltf .glb .ply .obj .off .stl .vdb) or builtin:default.\n";
 }
 
 int main(int argc, char** argv) {
