@@ -4,6 +4,9 @@
 #include <stdexcept>
 #include <string>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include "sampling/fractal_pattern.h"
 
 namespace hardline {
@@ -50,25 +53,25 @@ RayQueue build_ray_queue(const RayQueueInput& in) {
   std::vector<uint16_t> bucket(n);
   float p_patt[kPatternLevels];
   for (int l = 0; l < kPatternLevels; ++l) p_patt[l] = pattern_priority(l);
-  std::vector<uint32_t> count(size_t(total_buckets) + 1, 0);
-  for (size_t i = 0; i < n; ++i) {
-    int b;
-    if (in.p_feat[i] < 0.0f) {
-      if (!in.background_last) {
-        bucket[i] = uint16_t(0xffff);
-        continue;
+  // Each pixel's bucket, rows in parallel (independent); then one counting pass.
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 16384), [&](const tbb::blocked_range<size_t>& r) {
+    for (size_t i = r.begin(); i != r.end(); ++i) {
+      int b;
+      if (in.p_feat[i] < 0.0f) {
+        b = in.background_last ? total_buckets - 1 : 0xffff;
+      } else if (in.level[i] == 0) {
+        b = 0;
+      } else {
+        const float p = in.map(in.p_feat[i], p_patt[in.level[i]]);
+        // Highest priority first: bucket 1 holds the top of the range.
+        b = 1 + std::clamp(int((hi - p) * scale), 0, in.buckets - 1);
       }
-      b = total_buckets - 1;
-    } else if (in.level[i] == 0) {
-      b = 0;
-    } else {
-      const float p = in.map(in.p_feat[i], p_patt[in.level[i]]);
-      // Highest priority first: bucket 1 holds the top of the range.
-      b = 1 + std::clamp(int((hi - p) * scale), 0, in.buckets - 1);
+      bucket[i] = uint16_t(b);
     }
-    bucket[i] = uint16_t(b);
-    ++count[size_t(b) + 1];
-  }
+  });
+  std::vector<uint32_t> count(size_t(total_buckets) + 1, 0);
+  for (size_t i = 0; i < n; ++i)
+    if (bucket[i] != 0xffff) ++count[size_t(bucket[i]) + 1];
   RayQueue q;
   q.width = in.width;
   q.bucket_begin.assign(size_t(total_buckets) + 1, 0);

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <stdexcept>
 
+#include <tbb/parallel_for.h>
+
 #include "features/volume_isosurface.h"
 #include "reconstruct/subsample.h"
 #include "sampling/ray_queue.h"
@@ -159,11 +161,11 @@ void reset_samples(SampleSet& samples, const FramePlan& plan, const TraceContext
     std::fill(samples.state.begin(), samples.state.end(), SampleState::Missing);
   }
   const float* bg = &ctx.shading.background.x;
-  for (int y = 0; y < ctx.height; ++y) {
+  tbb::parallel_for(0, ctx.height, [&](int y) {  // rows are independent
     const float* p = &plan.p_feat[size_t(y) * size_t(ctx.width)];
     for (int x = 0; x < ctx.width; ++x)
       if (p[x] < 0.0f) samples.set(x, y, bg, SampleState::Background);
-  }
+  });
 }
 
 ImageRGB8 traced_mask_image(const SampleSet& samples) {
