@@ -2,11 +2,15 @@
 // Small helpers shared by the benchmark programs: options, timing, medians.
 #include <algorithm>
 #include <chrono>
+#include <cstdint>
+#include <cstdio>
 #include <map>
 #include <memory>
 #include <stdexcept>
 #include <string>
 #include <vector>
+
+#include "common/stopwatch.h"
 
 namespace hardline::bench {
 
@@ -22,16 +26,19 @@ class BenchArgs {
   std::map<std::string, std::string> values_;
 };
 
-inline double ms_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
-
 inline double percentile(std::vector<double> v, double q) {
   if (v.empty()) return 0.0;
   std::sort(v.begin(), v.end());
   const double pos = q * double(v.size() - 1);
   const size_t lo = size_t(pos), hi = std::min(lo + 1, v.size() - 1);
   return v[lo] + (v[hi] - v[lo]) * (pos - double(lo));
+}
+
+// A checksum as 16 hex digits, so two runs' outputs can be compared by eye.
+inline std::string hex64(uint64_t v) {
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(v));
+  return hex;
 }
 
 int trace_bench(int argc, char** argv);

@@ -117,9 +117,7 @@ int featurebuf_bench(int argc, char** argv) {
   out["frame_p_feat_ms"] = stat(t_pfeat);
   out["total_ms"] = stat(t_total);
   out["visible_segments_median"] = percentile(n_visible, 0.5);
-  char hex[17];
-  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(checksum));
-  out["checksum"] = hex;
+  out["checksum"] = hex64(checksum);
   std::printf("%s\n", out.dump(2).c_str());
   return 0;
 }

@@ -127,9 +127,7 @@ int lines_bench(int argc, char** argv) {
                                    {"visibility_median", percentile(t_vis, 0.5)}};
   out["segments_median"] = percentile(n_segments, 0.5);
   out["visible_pieces_median"] = percentile(n_visible, 0.5);
-  char hex[17];
-  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(checksum));
-  out["checksum"] = hex;
+  out["checksum"] = hex64(checksum);
   std::printf("%s\n", out.dump(2).c_str());
   return 0;
 }

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <fstream>
 #include <sstream>
 
 namespace hardline {
@@ -109,6 +110,18 @@ int run_subcommand(const char* name, int argc, char** argv, const char* usage, c
     std::fprintf(stderr, "hardline %s: error: %s\n", name, e.what());
     return 1;
   }
+}
+
+void write_stats(const CliArgs& args, const nlohmann::json& stats) {
+  auto path = args.get("stats");
+  if (!path) return;
+  if (*path == "-") {
+    std::printf("%s\n", stats.dump(2).c_str());
+    return;
+  }
+  std::ofstream f(*path);
+  if (!f) throw std::runtime_error("cannot write stats to " + *path);
+  f << stats.dump(2) << "\n";
 }
 
 Orbit parse_orbit(const std::string& text) {

@@ -8,6 +8,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "trace/camera.h"
 
 namespace hardline {
@@ -37,6 +39,10 @@ class CliArgs {
 // exits 2 and any other error exits 1, each with a message naming the command.
 int run_subcommand(const char* name, int argc, char** argv, const char* usage, const std::set<std::string>& options,
                    const std::set<std::string>& flags, int (*body)(const CliArgs&));
+
+// Writes `stats` to the file given by --stats ('-' for stdout), if any; throws on an
+// unwritable path.
+void write_stats(const CliArgs& args, const nlohmann::json& stats);
 
 // "AZ,EL,DIST" in degrees, degrees, multiples of the bounding radius.
 Orbit parse_orbit(const std::string& text);

@@ -10,6 +10,7 @@
 #include <tbb/global_control.h>
 #include <tbb/info.h>
 
+#include "common/stopwatch.h"
 #include "cli_args.h"
 #include "common/threads.h"
 #include "color/display_transform.h"
@@ -48,10 +49,6 @@ const char* kLinesUsage =
     "  --threads N                 worker threads (default: all cores)\n"
     "  --stats FILE.json           write counts and timings as JSON ('-' for stdout)\n"
     "  --quiet                     no progress on stderr\n";
-
-double ms_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
 
 bool ends_with_ci(const std::string& s, const std::string& suffix) {
   if (s.size() < suffix.size()) return false;
@@ -169,15 +166,7 @@ int run(const CliArgs& args) {
                       {"view_lines", lines_ms},    {"visibility", vis_ms},         {"draw", draw_ms}};
   stats["visibility"] = vis_mode;
   stats["out"] = *out_path;
-  if (auto stats_path = args.get("stats")) {
-    if (*stats_path == "-") {
-      std::printf("%s\n", stats.dump(2).c_str());
-    } else {
-      std::ofstream f(*stats_path);
-      if (!f) throw std::runtime_error("cannot write stats to " + *stats_path);
-      f << stats.dump(2) << "\n";
-    }
-  }
+  write_stats(args, stats);
   if (!quiet)
     std::fprintf(stderr, "lines: %zu segments, %zu visible pieces; view %.2f ms, visibility %.2f ms; wrote %s\n",
                  all.segments.size(), visible.segments.size(), lines_ms, vis_ms, out_path->c_str());

@@ -10,6 +10,7 @@
 #include <tbb/global_control.h>
 #include <tbb/info.h>
 
+#include "common/stopwatch.h"
 #include "cli_args.h"
 #include "common/threads.h"
 #include "color/display_transform.h"
@@ -75,22 +76,6 @@ const char* kRenderUsage =
     "  --max-triangles N           refuse scenes with more triangles (default 50000000)\n"
     "  --stats FILE.json           write frame statistics as JSON ('-' for stdout)\n"
     "  --quiet                     no progress on stderr\n";
-
-double ms_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
-
-void write_stats(const CliArgs& args, const nlohmann::json& stats) {
-  auto stats_path = args.get("stats");
-  if (!stats_path) return;
-  if (*stats_path == "-") {
-    std::printf("%s\n", stats.dump(2).c_str());
-    return;
-  }
-  std::ofstream f(*stats_path);
-  if (!f) throw std::runtime_error("cannot write stats to " + *stats_path);
-  f << stats.dump(2) << "\n";
-}
 
 struct DeadlineRun {
   const CliArgs& args;

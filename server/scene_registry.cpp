@@ -1,5 +1,6 @@
 #include "scene_registry.h"
 
+#include "common/stopwatch.h"
 #include "features/volume_isosurface.h"
 #include "trace/transfer_function.h"
 
@@ -23,9 +24,6 @@ using protocol::ErrorCode;
 using protocol::ProtocolError;
 
 namespace {
-double ms_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
 std::string lower(std::string s) {
   for (char& c : s) c = char(std::tolower(static_cast<unsigned char>(c)));
   return s;

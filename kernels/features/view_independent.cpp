@@ -2,15 +2,12 @@
 
 #include <chrono>
 
+#include "common/stopwatch.h"
 #include "features/ridges_valleys.h"
 
 namespace hardline {
 
 namespace {
-double ms_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
-
 FeatureCache finish(FeatureCache cache, const FeatureCacheOptions& options) {
   cache.thresholds = options.thresholds;
   auto t0 = std::chrono::steady_clock::now();

@@ -7,6 +7,7 @@
 
 #include <tbb/parallel_for.h>
 
+#include "common/stopwatch.h"
 #include "trace/volume_render.h"
 
 namespace hardline {
@@ -14,10 +15,6 @@ namespace hardline {
 namespace {
 
 constexpr float kInf = std::numeric_limits<float>::infinity();
-
-double ms_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
 
 float bin_centre(int b) { return (float(b) + 0.5f) / float(kVolumeHistogramBins); }
 

@@ -21,6 +21,7 @@
 #include <glm/mat3x3.hpp>
 #include <glm/mat4x4.hpp>
 
+#include "common/stopwatch.h"
 #include "scene/load_scene.h"
 
 namespace hardline {
@@ -28,10 +29,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 constexpr int kMaxDepth = 1000;  // real assets nest a few dozen levels; this bounds the recursion
-
-double ms_since(Clock::time_point start) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
-}
 
 // tinygltf's messages, on one line and short enough for a log or an HTTP error body.
 std::string one_line(std::string s) {

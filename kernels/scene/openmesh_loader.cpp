@@ -20,6 +20,7 @@
 #include <string_view>
 #include <vector>
 
+#include "common/stopwatch.h"
 #include "scene/load_scene.h"
 
 namespace hardline {
@@ -27,10 +28,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 using OmMesh = OpenMesh::TriMesh_ArrayKernelT<>;
-
-double ms_since(Clock::time_point start) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
-}
 
 std::string read_file(const std::string& path) {
   std::ifstream in(path, std::ios::binary | std::ios::ate);

@@ -6,6 +6,7 @@
 
 #include <tbb/parallel_for.h>
 
+#include "common/stopwatch.h"
 #include "features/volume_isosurface.h"
 #include "reconstruct/subsample.h"
 #include "sampling/ray_queue.h"
@@ -15,9 +16,6 @@
 namespace hardline {
 
 namespace {
-double ms_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
 }  // namespace
 
 SamplingMode parse_sampling_mode(const std::string& name) {
