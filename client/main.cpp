@@ -240,13 +240,17 @@ int load(const Args& args) {
   int refused = 0, admitted = 0;
   uint64_t errors = 0;
   double fps_sum = 0.0, active_sum = 0.0;
-  std::map<std::string, int> error_kinds;
+  std::map<std::string, int> error_kinds, refusal_reasons;
   for (const auto& r : records) {
     std::vector<const hc::FrameRecord*> frames;
     for (const auto& f : r.frames) frames.push_back(&f);
     json s = figures(frames, r.active_s, r.deadline_ms);
     s["session"] = r.index;
     s["refused"] = r.refused;
+    if (r.refused) {
+      s["refusal"] = r.refusal;
+      ++refusal_reasons[r.refusal];
+    }
     s["errors"] = r.errors;
     s["camera_updates"] = r.camera_updates;
     per.push_back(s);
@@ -275,6 +279,7 @@ int load(const Args& args) {
            {"width", o.width},
            {"height", o.height},
            {"deadline_ms", o.deadline_ms ? *o.deadline_ms : 1000.0 / o.fps},
+           {"refusals", refusal_reasons},
            {"errors", errors},
            {"error_kinds", error_kinds}};
   for (auto it = report.begin(); it != report.end(); ++it) out[it.key()] = it.value();

@@ -122,6 +122,8 @@ bool WsClient::connect(const Url& url, const std::string& target, const std::opt
     if (error) *error = ec.message();
     return false;
   }
+  beast::error_code ignored;  // camera updates are small: send them at once (no Nagle delay)
+  beast::get_lowest_layer(m.ws).socket().set_option(tcp::no_delay(true), ignored);
   m.ws.set_option(websocket::stream_base::decorator([bearer](websocket::request_type& req) {
     req.set(http::field::user_agent, "hardline-client");
     if (bearer) req.set(http::field::authorization, "Bearer " + *bearer);
@@ -261,6 +263,8 @@ class LoadSession : public std::enable_shared_from_this<LoadSession> {
                                                                                        const tcp::endpoint&) {
       if (ec) return self->error("connect: " + ec.message());
       beast::get_lowest_layer(self->ws_).expires_never();
+      beast::error_code ignored;  // small camera updates go out at once (no Nagle delay)
+      beast::get_lowest_layer(self->ws_).socket().set_option(tcp::no_delay(true), ignored);
       self->ws_.set_option(websocket::stream_base::timeout::suggested(beast::role_type::client));
       const auto token = self->options_.token;
       self->ws_.set_option(websocket::stream_base::decorator([token](websocket::request_type& req) {
@@ -394,7 +398,10 @@ class LoadSession : public std::enable_shared_from_this<LoadSession> {
         next_tick_ = now;
         tick();
       } else if (const auto* e = std::get_if<hp::ErrorMessage>(&m)) {
-        if (e->code == hp::ErrorCode::TooManySessions) record_.refused = true;
+        if (e->code == hp::ErrorCode::TooManySessions) {
+          record_.refused = true;
+          record_.refusal = e->message;
+        }
         error_once(std::string(hp::error_name(e->code)));
         reported_ = true;
       }

@@ -95,6 +95,7 @@ struct SessionRecord {
   int index = 0;
   bool welcomed = false;
   bool refused = false;          // too_many_sessions
+  std::string refusal;           // the server's reason, when refused
   std::vector<std::string> errors;  // error codes or network failures
   double active_s = 0.0;         // welcome to end
   double deadline_ms = 0.0;      // as the server announced it

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdio>
 #include <mutex>
 
 #include "frame_source.h"
@@ -53,22 +54,28 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     return std::nullopt;
   }
 
-  ServiceFrame render(const ServiceRequest& req, SessionState& base) override {
+  void prepare(const ServiceRequest& req, SessionState& base) override {
     auto& state = static_cast<DeadlineSessionState&>(base);
-    const protocol::RenderSettings& s = req.settings;
-    ShadingSettings shading = shading_preset(parse_shading_preset(s.shading.value_or("fast")));
-    if (s.ao_samples) shading.ao_samples = *s.ao_samples;
-    const bool features = req.scene->features != nullptr;
-    // A new scene, new shading, or the lines arriving for the scene: a new session state.
-    if (!state.session || state.scene != req.scene || !same_shading(state.shading, shading) ||
-        state.features_ready != features) {
-      state.session = std::make_unique<FrameSession>(req.scene->scene, req.scene->features, shading);
-      state.session->calibrate(req.width, req.height, ImageFormat::Jpeg);
-      state.scene = req.scene;
-      state.shading = shading;
-      state.features_ready = features;
-    }
+    ensure_session(req, state);
+    // One light frame off the clock: page faults, allocations and cold caches of the
+    // planning stages land here instead of in the viewer's first deadline.
+    ServiceRequest warm = req;
+    warm.deadline_ms = 1000.0;
+    warm.arrival_ns = 0;
+    warm.settings.ray_fraction = 0.01;
+    render_frame(warm, state, false);
+  }
 
+  ServiceFrame render(const ServiceRequest& req, SessionState& base) override {
+    return render_frame(req, static_cast<DeadlineSessionState&>(base), true);
+  }
+
+ private:
+  // `learn`: feed the admission cost model (not from the warm-up frame, which is cold).
+  ServiceFrame render_frame(const ServiceRequest& req, DeadlineSessionState& state, bool learn_costs) {
+    const protocol::RenderSettings& s = req.settings;
+    ensure_session(req, state);
+    const bool features = req.scene->features != nullptr;
     FrameRequest fr;
     fr.camera = req.camera;
     fr.width = req.width;
@@ -85,9 +92,17 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     const std::string view = s.view.value_or("color");
     fr.view = view == "mask" ? FrameView::Mask : view == "featurebuf" ? FrameView::FeatureBuffer : FrameView::Color;
     if (s.ray_fraction) fr.max_rays = size_t(std::ceil(*s.ray_fraction * double(req.width) * double(req.height)));
-    fr.arrival_ns = steady_now_ns();
+    fr.arrival_ns = req.arrival_ns > 0 ? req.arrival_ns : steady_now_ns();
     const RenderedFrame f = scheduler_.submit_frame(*state.session, fr).get();
-    learn(f.stats, req.width, req.height);
+    if (learn_costs) learn(f.stats, req.width, req.height);
+    if (f.stats.missed) {  // an operator's first question about a late frame: which stage took the time
+      const FrameStats& st = f.stats;
+      std::fprintf(stderr,
+                   "late frame: session %llu, %.2f ms for a %.2f ms deadline (plan %.2f, trace budget %.2f, "
+                   "trace %.2f, reconstruct %.2f, display %.2f, encode %.2f)\n",
+                   (unsigned long long)state.id, st.frame_ms, st.deadline_ms, st.plan_ms, st.budget_ms,
+                   st.trace_ms, st.reconstruct_ms, st.display_ms, st.encode_ms);
+    }
 
     ServiceFrame out;
     out.bytes = f.bytes;
@@ -104,7 +119,28 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     return out;
   }
 
- private:
+  // A new scene, new shading, or the lines arriving for the scene: a new session state.
+  static void ensure_session(const ServiceRequest& req, DeadlineSessionState& state) {
+    const protocol::RenderSettings& s = req.settings;
+    ShadingSettings shading = shading_preset(parse_shading_preset(s.shading.value_or("fast")));
+    if (s.ao_samples) shading.ao_samples = *s.ao_samples;
+    const bool features = req.scene->features != nullptr;
+    if (!state.session || state.scene != req.scene || !same_shading(state.shading, shading) ||
+        state.features_ready != features) {
+      // Calibrate once per viewer; a replacement session (the lines arrived, new shading)
+      // starts from what the last one learnt, so the switch costs no frame its deadline.
+      SessionOptions options;
+      if (state.session) options.initial_reserve_ns = int64_t(double(state.session->reserve_ns()) / options.reserve_margin);
+      const bool calibrate = !state.session;
+      state.session = std::make_unique<FrameSession>(req.scene->scene, req.scene->features, shading,
+                                                     steady_clock_source(), options);
+      if (calibrate) state.session->calibrate(req.width, req.height, ImageFormat::Jpeg);
+      state.scene = req.scene;
+      state.shading = shading;
+      state.features_ready = features;
+    }
+  }
+
   static AdaptiveSettings adaptive_settings(const protocol::RenderSettings& s) {
     AdaptiveSettings a;
     if (s.alpha) {

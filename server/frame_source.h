@@ -36,6 +36,7 @@ struct ServiceRequest {
   int width = 0;
   int height = 0;
   double deadline_ms = 0.0;  // 0: none
+  int64_t arrival_ns = 0;    // when the frame was asked for (steady clock); the deadline counts from it. 0: now
   FrameMode mode = FrameMode::Deadline;
   uint32_t pass = 0;         // refinement pass since the camera last changed
   protocol::RenderSettings settings;  // mode, alpha, features, view, shading, encoding, ...
@@ -77,6 +78,8 @@ class FrameRenderer {
                                            double deadline_ms) {
     return std::nullopt;
   }
+  // Once per session before its first frame, off the frame clock: calibration and warm-up.
+  virtual void prepare(const ServiceRequest& request, SessionState& state) {}
   // Called from several session threads at once. Throws std::exception on engine failure
   // (the caller reports it and keeps running).
   virtual ServiceFrame render(const ServiceRequest& request, SessionState& state) = 0;

@@ -676,6 +676,10 @@ void ServerCore::do_accept() {
       socket.close(ignored);
     } else {
       ++connections_;
+      // Camera updates are a few hundred bytes: without this, Nagle holds each one back until
+      // the last frame's ACK, which Linux delays up to 40 ms.
+      beast::error_code ignored;
+      socket.set_option(tcp::no_delay(true), ignored);
       std::make_shared<HttpConnection>(std::move(socket), *this)->run();
     }
     do_accept();

@@ -137,6 +137,7 @@ void Session::handle(const hp::ClientMessage& message) {
     settings_ = hello->settings;
     state_ = State::Running;
     changed_ = true;
+    last_change_ = Clock::now();
     hp::Welcome w;
     w.session = id_;
     w.scene = scene->name;
@@ -158,6 +159,12 @@ void Session::handle(const hp::ClientMessage& message) {
     to_engine_camera(c->camera, *scene_->scene);  // throws CameraError
     camera_ = c->camera;
     camera_seq_ = c->seq;
+    const auto now = Clock::now();
+    if (last_camera_at_ != Clock::time_point{}) {
+      const double gap = ms_between(last_camera_at_, now);
+      camera_interval_ms_ = camera_interval_ms_ > 0.0 ? 0.8 * camera_interval_ms_ + 0.2 * gap : gap;
+    }
+    last_camera_at_ = now;
   } else if (const auto* v = std::get_if<hp::ViewportUpdate>(&message)) {
     width_ = v->width;
     height_ = v->height;
@@ -168,6 +175,7 @@ void Session::handle(const hp::ClientMessage& message) {
     merge(settings_, s->settings);
   }
   changed_ = true;
+  last_change_ = Clock::now();
   cv_.notify_all();
 }
 
@@ -188,6 +196,16 @@ void Session::send_stats(Clock::time_point now) {
   interval_start_ = now;
 }
 
+ServiceRequest Session::current_request() const {
+  ServiceRequest req;
+  req.scene = scene_;
+  req.width = width_;
+  req.height = height_;
+  req.deadline_ms = deadline_ms_;
+  req.settings = settings_;
+  return req;
+}
+
 void Session::render_loop() {
   Clock::time_point next_due = Clock::now();
   interval_start_ = next_due;
@@ -197,13 +215,57 @@ void Session::render_loop() {
       return stop_ || shutdown_ || (state_ == State::Running && !in_flight_ && (changed_ || !converged_));
     });
     if (stop_ || shutdown_) break;
+    // A moving camera sends an update every period: refining the old view just before the next
+    // update arrives would hold that update back a whole frame. Refine only once the camera has
+    // been still for one and a half periods.
+    if (!changed_) {
+      const auto settled = last_change_ + std::chrono::microseconds(int64_t(1.5e6 / fps_));
+      if (Clock::now() < settled) {
+        cv_.wait_until(lock, settled, [&] { return stop_ || shutdown_ || changed_; });
+        continue;
+      }
+    }
+    if (!prepared_) {  // calibration and warm-up before the first frame, off its clock
+      ServiceRequest req = current_request();
+      const hp::CameraSpec spec = camera_;
+      lock.unlock();
+      std::string failure;
+      try {
+        req.camera = to_engine_camera(spec, *req.scene->scene);
+        ctx_.renderer.prepare(req, *render_state_);
+      } catch (const std::exception& e) {
+        failure = e.what();
+      }
+      lock.lock();
+      if (!failure.empty()) {
+        fail(ErrorCode::Internal, "preparing the session failed: " + failure);
+        break;
+      }
+      prepared_ = true;
+      continue;
+    }
     // Pace: at most one frame start per period.
     if (Clock::now() < next_due) {
       cv_.wait_until(lock, next_due, [&] { return stop_ || shutdown_; });
       if (stop_ || shutdown_) break;
     }
-    const Clock::time_point t0 = Clock::now();
     const double period_ms = 1000.0 / fps_;
+    // Phase-lock to a client that moves its camera at a steady cadence: a frame started just
+    // before the next update arrives would make that update wait a whole frame, every frame.
+    // Waiting briefly for it instead skips one stale view once and then starts each frame as
+    // its update arrives, so latency stays one deadline.
+    if (changed_ && camera_interval_ms_ > 0.5 * period_ms && camera_interval_ms_ < 1.5 * period_ms) {
+      const auto now = Clock::now();
+      const auto expected = last_camera_at_ + std::chrono::microseconds(int64_t(camera_interval_ms_ * 1000.0));
+      if (ms_between(last_camera_at_, now) > 0.5 * period_ms && expected > now &&
+          ms_between(now, expected) < 0.35 * period_ms) {
+        const uint64_t seq = camera_seq_;
+        cv_.wait_until(lock, expected + std::chrono::milliseconds(2),
+                       [&] { return stop_ || shutdown_ || camera_seq_ != seq; });
+        if (stop_ || shutdown_) break;
+      }
+    }
+    const Clock::time_point t0 = Clock::now();
     if (frame_id_ > 0 && ms_between(next_due, t0) > period_ms) {
       const auto lost = uint64_t(ms_between(next_due, t0) / period_ms);
       skipped_ += lost;
@@ -211,18 +273,22 @@ void Session::render_loop() {
     }
     next_due = (ms_between(next_due, t0) < period_ms ? next_due : t0) +
                std::chrono::microseconds(int64_t(period_ms * 1000.0));
+    // The same phase-lock from the other side: this frame's camera has waited `stale` ms, so
+    // the next start may come that much sooner (at most half a period), and within a few
+    // frames each one starts as its update arrives. Only for a client whose cadence is the
+    // session's rate, so a faster client cannot raise the frame rate.
+    if (changed_ && camera_interval_ms_ > 0.9 * period_ms && camera_interval_ms_ < 1.5 * period_ms) {
+      const double stale = std::min(ms_between(last_camera_at_, t0), 0.5 * period_ms);
+      if (stale > 0.0) next_due -= std::chrono::microseconds(int64_t(stale * 1000.0));
+    }
     // The latest scene (its lines may have been built since), camera and settings.
     try {
       scene_ = ctx_.scenes.get(scene_->name);
     } catch (const std::exception&) {
       // keep the one we hold: resident scenes are never dropped under a session
     }
-    ServiceRequest req;
-    req.scene = scene_;
-    req.width = width_;
-    req.height = height_;
-    req.deadline_ms = deadline_ms_;
-    req.settings = settings_;
+    ServiceRequest req = current_request();
+    req.arrival_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(t0.time_since_epoch()).count();
     req.mode = changed_ ? FrameMode::Deadline : FrameMode::Refine;
     pass_ = changed_ ? 0 : pass_ + 1;
     req.pass = pass_;

@@ -70,6 +70,7 @@ class Session : public std::enable_shared_from_this<Session> {
   void fail(protocol::ErrorCode code, const std::string& message);  // error + close, with mutex_ held
   void handle(const protocol::ClientMessage& message);               // with mutex_ held
   void render_loop();
+  ServiceRequest current_request() const;  // scene, size, deadline, settings; with mutex_ held
   void send_stats(Clock::time_point now);
 
   ServiceContext& ctx_;
@@ -86,6 +87,9 @@ class Session : public std::enable_shared_from_this<Session> {
   bool in_flight_ = false;  // a frame handed to the transport, not yet written
   bool changed_ = true;     // camera, viewport or settings changed since the last frame
   bool converged_ = false;  // the last frame traced every pixel
+  Clock::time_point last_change_{};  // when the camera, viewport or settings last changed
+  Clock::time_point last_camera_at_{};  // when the latest camera update arrived
+  double camera_interval_ms_ = 0.0;    // the client's camera cadence (smoothed); 0: unknown
   std::shared_ptr<const ResidentScene> scene_;
   protocol::CameraSpec camera_ = protocol::OrbitCamera{};
   uint64_t camera_seq_ = 0;
@@ -96,6 +100,7 @@ class Session : public std::enable_shared_from_this<Session> {
   std::thread thread_;
 
   // Render-thread only.
+  bool prepared_ = false;
   uint64_t frame_id_ = 0;
   uint32_t pass_ = 0;
   uint64_t frames_ = 0, late_ = 0, skipped_ = 0, bytes_ = 0;

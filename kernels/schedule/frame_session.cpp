@@ -76,7 +76,8 @@ void FrameSession::calibrate(int width, int height, ImageFormat encoding) {
 }
 
 RenderedFrame FrameSession::finish(const FrameRequest& request, const ImageRGBf& image, FrameStats st,
-                                   int64_t due_ns, int64_t post_start_ns, const ImageRGB8* shown) {
+                                   int64_t due_ns, int64_t post_start_ns, int64_t planned_stop_ns,
+                                   const ImageRGB8* shown) {
   RenderedFrame out;
   int64_t t = clock_();
   out.display = shown ? *shown : display_.to_display(image);
@@ -87,7 +88,7 @@ RenderedFrame FrameSession::finish(const FrameRequest& request, const ImageRGBf&
                                                    : encode_jpeg(out.display, request.jpeg_quality);
   st.encode_ms = ns_to_ms(clock_() - t);
   const int64_t done = clock_();
-  reserve_.record(done - post_start_ns);
+  reserve_.record(done - std::min(post_start_ns, planned_stop_ns));
   st.frame_ms = ns_to_ms(done - request.arrival_ns);
   st.missed = done > due_ns;
   st.overshoot_ms = std::max(0.0, ns_to_ms(done - due_ns));
@@ -112,7 +113,8 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     st.pixels_traced = st.rays_this_frame = size_t(frame_pixels);
     st.traced_fraction = 1.0;
     st.converged = true;
-    return finish(req, image, st, due, clock_());
+    const int64_t post = clock_();
+    return finish(req, image, st, due, post, post);
   }
 
   if (req.mode == SamplingMode::Subsample) {  // the paper's baseline: the largest k that fits
@@ -144,7 +146,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     const int64_t post = clock_();
     const ImageRGBf image = upscale_bilinear(small, req.width, req.height);
     st.reconstruct_ms = ns_to_ms(clock_() - post);
-    return finish(req, image, st, due, post);
+    return finish(req, image, st, due, post, post);
   }
 
   // Adaptive / Pattern: plan once per view, then trace until the budget, frame after frame.
@@ -249,7 +251,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
         dst[0] = src[0]; dst[1] = src[1]; dst[2] = src[2];
       }
   }
-  RenderedFrame out = finish(req, s.image, st, due, post, req.view == FrameView::Color ? nullptr : &view);
+  RenderedFrame out = finish(req, s.image, st, due, post, stop, req.view == FrameView::Color ? nullptr : &view);
 
   if (req.control == ControlMode::Reactive) {  // paper §5: fewer rays when late, more with headroom
     float lo, hi;

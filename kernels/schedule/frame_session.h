@@ -95,8 +95,11 @@ class FrameSession {
 
  private:
   struct Progressive;  // the queue, samples and cursor of the current still view
+  // `post_start_ns`: when tracing stopped; `planned_stop_ns`: when it was told to stop. The
+  // reserve learns from the earlier of the two, so a trace that overran (a worker preempted
+  // inside its chunk) makes the next frames leave room for that as well.
   RenderedFrame finish(const FrameRequest& request, const ImageRGBf& image, FrameStats stats, int64_t due_ns,
-                       int64_t post_start_ns, const ImageRGB8* shown = nullptr);
+                       int64_t post_start_ns, int64_t planned_stop_ns, const ImageRGB8* shown = nullptr);
 
   std::shared_ptr<const Scene> scene_;
   std::shared_ptr<const FeatureCache> cache_;

@@ -18,7 +18,9 @@ class PostTraceReserve {
   void record(int64_t measured_ns);
   size_t samples() const { return count_; }
 
-  static constexpr size_t kWindow = 32;
+  // Four seconds at 30 fps: one descheduled frame in a few hundred must stay in view long
+  // enough that the next one is covered too.
+  static constexpr size_t kWindow = 128;
 
  private:
   std::array<int64_t, kWindow> recent_{};
