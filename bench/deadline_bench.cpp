@@ -102,25 +102,7 @@ int deadline_bench(int argc, char** argv) {
   shading.ao_samples = args.get_int("ao-samples", shading.ao_samples);
 
   // Calibrate the cost model on this machine with one unhurried frame.
-  CostModel model;
-  {
-    FrameSession probe(scene, cache, shading);
-    probe.calibrate(width, height, ImageFormat::Jpeg);
-    FrameRequest req;
-    req.width = width;
-    req.height = height;
-    req.mode = mode == SamplingMode::Subsample ? SamplingMode::Pattern : mode;
-    req.camera = orbit_camera(scene->bounds(), Orbit{0.0f, 20.0f, 2.5f});
-    req.deadline_ms = 1000.0;
-    req.arrival_ns = steady_now_ns();
-    probe.render(req);  // cold: first-touch allocations, caches
-    req.camera = orbit_camera(scene->bounds(), Orbit{5.0f, 20.0f, 2.5f});  // a new view, planned again
-    req.arrival_ns = steady_now_ns();
-    const FrameStats st = probe.render(req).stats;
-    const double pixels = double(width) * double(height);
-    model.fixed_ns_per_pixel = (st.plan_ms + st.reconstruct_ms + st.display_ms + st.encode_ms) * 1e6 / pixels;
-    model.ns_per_ray = st.rays_this_frame ? st.trace_ms * 1e6 / double(st.rays_this_frame) : model.ns_per_ray;
-  }
+  const CostModel model = measure_cost_model(scene, cache, shading, width, height, mode);
   AdmissionControl admission(model);
   FrameScheduler scheduler;
 

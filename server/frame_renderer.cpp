@@ -54,6 +54,19 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     return std::nullopt;
   }
 
+  void calibrate(const ResidentScene& scene, int width, int height) override {
+    const CostModel measured =
+        measure_cost_model(scene.scene, scene.features, shading_preset(ShadingPreset::Fast), width, height,
+                           scene.features ? SamplingMode::Adaptive : SamplingMode::Pattern);
+    std::lock_guard<std::mutex> lock(learn_mutex_);
+    if (frames_learnt_ > 0) return;  // real frames already taught the model
+    CostModel m = admission_.model();
+    m.fixed_ns_per_pixel = measured.fixed_ns_per_pixel;
+    m.ns_per_ray = measured.ns_per_ray;
+    admission_.set_model(m);
+    frames_learnt_ = 1;  // later frames blend into this
+  }
+
   void prepare(const ServiceRequest& req, SessionState& base) override {
     auto& state = static_cast<DeadlineSessionState&>(base);
     ensure_session(req, state);

@@ -78,6 +78,9 @@ class FrameRenderer {
                                            double deadline_ms) {
     return std::nullopt;
   }
+  // Measures this machine's costs on a resident scene (a frame size viewers typically ask
+  // for), so admission control starts from numbers rather than defaults.
+  virtual void calibrate(const ResidentScene& scene, int width, int height) {}
   // Once per session before its first frame, off the frame clock: calibration and warm-up.
   virtual void prepare(const ServiceRequest& request, SessionState& state) {}
   // Called from several session threads at once. Throws std::exception on engine failure

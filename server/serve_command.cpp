@@ -1,8 +1,10 @@
 // `hardline serve`: the render service (PROTOCOL.md). Scenes stay resident; HTTP stills,
 // WebSocket streaming sessions, metrics, health, on one port.
+#include <chrono>
 #include <cstdio>
 #include <memory>
 #include <string>
+#include <thread>
 
 #include <tbb/global_control.h>
 
@@ -84,7 +86,26 @@ int run(const CliArgs& args) {
   ctx.token = token;
   ctx.max_sessions = size_t(args.get_int("max-sessions", 16, 1, 4096));
 
+  // Admission control's cost model, measured on builtin:default once its lines are built;
+  // in the background, so the server listens at once (on the default model until then).
+  std::thread calibration([&] {
+    for (int i = 0; i < 600 && !ctx.stopping; ++i) {
+      try {
+        const auto scene = scenes.get("builtin:default");
+        if (scene->features) {
+          renderer->calibrate(*scene, 640, 480);
+          if (!quiet) std::fprintf(stderr, "serve: admission cost model measured on builtin:default\n");
+          return;
+        }
+      } catch (const std::exception&) {
+        // not loaded yet
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+  });
   const int rc = run_http_server(options, ctx);
+  ctx.stopping = true;
+  calibration.join();
   {
     // Frames in flight finish before the engine goes away.
     std::unique_lock lock(ctx.threads_mutex);

@@ -23,7 +23,9 @@ DeadlineTraceResult trace_until(const TraceContext& ctx, const uint32_t* pixels,
   tbb::parallel_for(0, workers, [&](int) {
     RayCounters local;
     for (;;) {
-      if (clock() >= stop_ns) break;  // the only exit before the queue ends: never late to get better
+      const int64_t now = clock();
+      if (now >= stop_ns) break;  // the only exit before the queue ends: never late to get better
+      if (options.yield_ns && now >= options.yield_ns->load(std::memory_order_relaxed)) break;
       const size_t start = cursor.fetch_add(chunk, std::memory_order_relaxed);
       if (start >= count) break;
       const size_t n = std::min(chunk, count - start);

@@ -4,6 +4,7 @@
 // bounded by one chunk per worker. The claim is one atomic add on a shared cursor, not work
 // stealing: it keeps the strict priority order the queue encodes, which stealing (each
 // worker popping its own range from the back) would break.
+#include <atomic>
 #include <cstddef>
 #include <cstdint>
 
@@ -16,6 +17,9 @@ namespace hardline {
 struct DeadlineTraceOptions {
   size_t chunk = 256;  // rays per claim; 256 rays of the SciVis look are ~0.1-0.3 ms on a core
   int workers = 0;     // 0: one per TBB thread of the current arena
+  // Another frame's latest start (FrameScheduler): stop claiming then too, so the frame
+  // waiting behind this one keeps the time its own deadline needs. Null: no one waits.
+  const std::atomic<int64_t>* yield_ns = nullptr;
 };
 
 struct DeadlineTraceResult {

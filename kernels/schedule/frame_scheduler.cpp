@@ -11,6 +11,28 @@ double CostModel::frame_ns(const SessionDemand& d) const {
   return pixels * fixed_ns_per_pixel + pixels * d.min_ray_fraction * ns_per_ray;
 }
 
+CostModel measure_cost_model(std::shared_ptr<const Scene> scene, std::shared_ptr<const FeatureCache> cache,
+                             const ShadingSettings& shading, int width, int height, SamplingMode mode) {
+  FrameSession probe(scene, cache, shading);
+  probe.calibrate(width, height, ImageFormat::Jpeg);
+  FrameRequest req;
+  req.width = width;
+  req.height = height;
+  req.mode = mode == SamplingMode::Subsample ? SamplingMode::Pattern : mode;
+  req.camera = orbit_camera(scene->bounds(), Orbit{0.0f, 20.0f, 2.5f});
+  req.deadline_ms = 1000.0;
+  req.arrival_ns = steady_now_ns();
+  probe.render(req);  // cold
+  req.camera = orbit_camera(scene->bounds(), Orbit{5.0f, 20.0f, 2.5f});  // a new view, planned again
+  req.arrival_ns = steady_now_ns();
+  const FrameStats st = probe.render(req).stats;
+  CostModel model;
+  const double pixels = double(width) * double(height);
+  model.fixed_ns_per_pixel = (st.plan_ms + st.reconstruct_ms + st.display_ms + st.encode_ms) * 1e6 / pixels;
+  if (st.rays_this_frame) model.ns_per_ray = st.trace_ms * 1e6 / double(st.rays_this_frame);
+  return model;
+}
+
 double AdmissionControl::load_locked() const {
   double load = 0.0;
   for (const auto& [id, d] : admitted_) load += d.fps * model_.frame_ns(d) / 1e9;
@@ -71,13 +93,16 @@ FrameScheduler::FrameScheduler(Clock clock) : clock_(std::move(clock)), worker_(
 
 FrameScheduler::~FrameScheduler() { stop(); }
 
-std::future<void> FrameScheduler::submit(int64_t due_ns, std::function<void()> job) {
+std::future<void> FrameScheduler::submit(int64_t due_ns, std::function<void()> job, int64_t need_ns,
+                                         int64_t post_ns) {
   auto done = std::make_shared<std::promise<void>>();
   std::future<void> f = done->get_future();
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (stopping_) throw std::runtime_error("frame scheduler is stopping: no new frames");
-    jobs_.push(Job{due_ns, seq_++, std::move(job), done});
+    jobs_.push(Job{due_ns, seq_++, std::move(job), done, due_ns - need_ns, post_ns});
+    start_by_.insert(due_ns - need_ns);
+    update_yield_locked();
   }
   wake_.notify_one();
   return f;
@@ -87,13 +112,17 @@ std::future<RenderedFrame> FrameScheduler::submit_frame(FrameSession& session, c
   auto result = std::make_shared<std::promise<RenderedFrame>>();
   std::future<RenderedFrame> f = result->get_future();
   const int64_t due = request.arrival_ns + ms_to_ns(request.deadline_ms);
-  std::future<void> ran = submit(due, [&session, request, result] {
+  const int64_t post = session.reserve_ns();
+  const int64_t need = session.plan_estimate_ns() + post + int64_t(kWaitingTraceShare * double(ms_to_ns(request.deadline_ms)));
+  FrameRequest r = request;
+  r.yield_ns = &yield_ns_;
+  std::future<void> ran = submit(due, [&session, r, result] {
     try {
-      result->set_value(session.render(request));
+      result->set_value(session.render(r));
     } catch (...) {
       result->set_exception(std::current_exception());
     }
-  });
+  }, need, post);
   (void)ran;
   return f;
 }
@@ -129,6 +158,10 @@ void FrameScheduler::loop() {
       }
       job = jobs_.top();
       jobs_.pop();
+      start_by_.erase(start_by_.find(job.start_by_ns));
+      running_ = true;
+      running_post_ns_ = job.post_ns;
+      update_yield_locked();
     }
     try {
       job.run();
@@ -136,7 +169,14 @@ void FrameScheduler::loop() {
     } catch (...) {
       job.done->set_exception(std::current_exception());
     }
+    std::lock_guard<std::mutex> lock(mutex_);
+    running_ = false;
   }
+}
+
+void FrameScheduler::update_yield_locked() {
+  yield_ns_.store(start_by_.empty() || !running_ ? INT64_MAX : *start_by_.begin() - running_post_ns_,
+                  std::memory_order_relaxed);
 }
 
 }  // namespace hardline

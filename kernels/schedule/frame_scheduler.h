@@ -7,7 +7,9 @@
 #include <cstdint>
 #include <functional>
 #include <future>
+#include <atomic>
 #include <map>
+#include <set>
 #include <mutex>
 #include <queue>
 #include <string>
@@ -32,10 +34,18 @@ struct SessionDemand {
 struct CostModel {
   double fixed_ns_per_pixel = 20.0;
   double ns_per_ray = 150.0;       // a SciVis pixel (primary + shadow + AO) on all cores
-  double utilization = 0.85;       // share of the machine admission may hand out
+  // Share of the machine admission may hand out: the rest absorbs network threads, the OS,
+  // and frames of sessions whose phases collide (at 0.85, four 320x240 viewers on 2 cores
+  // missed 1.3% of their deadlines).
+  double utilization = 0.75;
 
   double frame_ns(const SessionDemand& d) const;
 };
+
+// The cost model measured on this machine: a new view of `scene` planned and rendered
+// twice at width x height (the first pays for cold caches and allocations), in `mode`.
+CostModel measure_cost_model(std::shared_ptr<const Scene> scene, std::shared_ptr<const FeatureCache> cache,
+                             const ShadingSettings& shading, int width, int height, SamplingMode mode);
 
 struct AdmissionDecision {
   bool admitted = false;
@@ -59,7 +69,9 @@ class AdmissionControl {
   double load_locked() const;
 };
 
-// Runs jobs one at a time on a worker thread, earliest due first.
+// Runs jobs one at a time on a worker thread, earliest due first. The running frame's trace
+// yields (stops claiming rays) when the most urgent waiting frame must start to keep its own
+// deadline, so frames of several sessions share the cores instead of the first taking all.
 class FrameScheduler {
  public:
   explicit FrameScheduler(Clock clock = steady_clock_source());
@@ -68,10 +80,17 @@ class FrameScheduler {
   FrameScheduler& operator=(const FrameScheduler&) = delete;
 
   // Queues `job` to run when it is the earliest due; the future carries its exception.
-  std::future<void> submit(int64_t due_ns, std::function<void()> job);
+  // `need_ns`: how long before `due_ns` it must start; `post_ns`: how long it runs after a
+  // yield (the running job's share of a waiting one's start time).
+  std::future<void> submit(int64_t due_ns, std::function<void()> job, int64_t need_ns = 0, int64_t post_ns = 0);
   // A frame of `session` (which the caller keeps alive until the future is ready).
   std::future<RenderedFrame> submit_frame(FrameSession& session, const FrameRequest& request);
   size_t pending() const;
+  // When the running frame's trace must stop for the most urgent waiting one (INT64_MAX: none).
+  int64_t yield_ns() const { return yield_ns_.load(std::memory_order_relaxed); }
+  // The share of a waiting frame's deadline kept for its own tracing when it makes the
+  // running frame yield.
+  static constexpr double kWaitingTraceShare = 0.2;
   void stop();  // finishes the running job, fails the queued ones
 
  private:
@@ -80,15 +99,22 @@ class FrameScheduler {
     uint64_t seq;  // FIFO among equal due times
     std::function<void()> run;
     std::shared_ptr<std::promise<void>> done;
+    int64_t start_by_ns = 0;  // due - need
+    int64_t post_ns = 0;
     bool operator>(const Job& o) const { return due_ns != o.due_ns ? due_ns > o.due_ns : seq > o.seq; }
   };
   void loop();
+  void update_yield_locked();
 
   Clock clock_;
   mutable std::mutex mutex_;
   std::condition_variable wake_;
   std::priority_queue<Job, std::vector<Job>, std::greater<Job>> jobs_;
   uint64_t seq_ = 0;
+  std::multiset<int64_t> start_by_;     // of the queued jobs
+  int64_t running_post_ns_ = 0;         // of the job running, if any
+  bool running_ = false;
+  std::atomic<int64_t> yield_ns_{INT64_MAX};
   bool stopping_ = false;
   std::thread worker_;
 };

@@ -191,6 +191,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   Progressive& s = *state_;
   st.refined = refined;
   st.plan_ms = ns_to_ms(clock_() - t_plan);
+  if (!refined) plan_estimate_ns_ = clock_() - t_plan;
 
   if (!reactive && s.cursor == s.plan.order.size() && !s.background_queued) {
     // The object is fully traced: trace what the feature buffer called background, so the
@@ -214,8 +215,10 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     st.coarse_base = true;
   }
   const size_t end = req.max_rays ? std::min(s.plan.order.size(), s.cursor + req.max_rays) : s.plan.order.size();
+  DeadlineTraceOptions trace_options = options_.trace;
+  trace_options.yield_ns = req.yield_ns;
   const DeadlineTraceResult traced =
-      trace_until(ctx, s.plan.order.data(), s.cursor, end, s.samples, clock_, stop, options_.trace);
+      trace_until(ctx, s.plan.order.data(), s.cursor, end, s.samples, clock_, stop, trace_options);
   s.cursor = traced.end;
   st.rays += traced.rays;
   st.trace_ms = ns_to_ms(traced.stopped_ns - t_trace);

@@ -39,6 +39,7 @@ struct FrameRequest {
   int jpeg_quality = 85;
   FrameView view = FrameView::Color;
   size_t max_rays = 0;  // a cap on the rays one frame traces (0: the deadline alone decides)
+  const std::atomic<int64_t>* yield_ns = nullptr;  // see DeadlineTraceOptions::yield_ns
 };
 
 struct FrameStats {
@@ -86,6 +87,9 @@ class FrameSession {
   // first deadline frame already has a realistic reserve.
   void calibrate(int width, int height, ImageFormat encoding);
   int64_t reserve_ns() const { return reserve_.reserve_ns(); }
+  // What a new view costs besides tracing (the last planning time, or a guess before the
+  // first), for the scheduler's reckoning of when a waiting frame must start.
+  int64_t plan_estimate_ns() const { return plan_estimate_ns_; }
   // Forget the progressive state (scene or settings changed outside the request).
   void reset() { state_.reset(); }
   // The scene-linear image of the last adaptive frame (null before one, or after Full and
@@ -113,6 +117,7 @@ class FrameSession {
   std::optional<float> reactive_a00_;
   double subsample_ns_per_pixel_ = 0;  // measured cost of a full-quality pixel (subsample mode)
   double ns_per_pixel_ = 0;            // the same for adaptive frames, traced by priority
+  int64_t plan_estimate_ns_ = 10'000'000;
 };
 
 }  // namespace hardline

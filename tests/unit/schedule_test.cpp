@@ -242,6 +242,39 @@ TEST(FrameScheduler, RunsQueuedFramesEarliestDueFirst) {
   EXPECT_EQ(order, (std::vector<int>{1, 4, 2, 3}));  // by due time, FIFO among equals
 }
 
+TEST(FrameScheduler, TheRunningFrameYieldsWhenAWaitingOneMustStart) {
+  FrameScheduler s;
+  std::promise<void> gate;
+  std::shared_future<void> open = gate.get_future().share();
+  EXPECT_EQ(s.yield_ns(), INT64_MAX);
+  auto running = s.submit(500, [open] { open.wait(); }, 100, 50);  // 50 ns of work after a yield
+  while (s.pending() != 0) std::this_thread::yield();
+  EXPECT_EQ(s.yield_ns(), INT64_MAX);  // nobody waits
+  auto later = s.submit(2000, [] {}, 300);
+  EXPECT_EQ(s.yield_ns(), 2000 - 300 - 50);
+  auto sooner = s.submit(1000, [] {}, 300);
+  EXPECT_EQ(s.yield_ns(), 1000 - 300 - 50);  // the most urgent waiting frame decides
+  gate.set_value();
+  running.get();
+  sooner.get();
+  later.get();
+  while (s.yield_ns() != INT64_MAX) std::this_thread::yield();  // the queue drained
+}
+
+TEST_F(SphereFixture, TracingStopsClaimingAtTheYieldTimeAsAtTheBudget) {
+  const TraceContext ctx(*scene, camera, shading_preset(ShadingPreset::Primary), 32, 32);
+  std::vector<uint32_t> order(32 * 32);
+  for (uint32_t i = 0; i < order.size(); ++i) order[i] = i;
+  SampleSet a(32, 32), b(32, 32);
+  const Clock clock = [] { return int64_t(100); };
+  std::atomic<int64_t> yield{50};
+  DeadlineTraceOptions o;
+  o.yield_ns = &yield;
+  EXPECT_EQ(trace_until(ctx, order.data(), 0, order.size(), a, clock, 1000, o).end, 0u);
+  yield = 1000;
+  EXPECT_EQ(trace_until(ctx, order.data(), 0, order.size(), b, clock, 1000, o).end, order.size());
+}
+
 TEST(FrameScheduler, AJobThatThrowsFailsOnlyItsOwnFuture) {
   FrameScheduler s;
   auto bad = s.submit(1, [] { throw std::runtime_error("boom"); });
