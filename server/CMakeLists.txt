@@ -35,7 +35,9 @@ target_link_libraries(hardline PRIVATE hardline_kernels hardline_protocol nlohma
 add_executable(hardline-server-tests ${CMAKE_SOURCE_DIR}/tests/server/server_test.cpp)
 target_link_libraries(hardline-server-tests PRIVATE hardline_client_net hardline_protocol GTest::gtest_main
                                                     nlohmann_json::nlohmann_json)
-target_compile_definitions(hardline-server-tests PRIVATE HARDLINE_CLI="$<TARGET_FILE:hardline>")
+get_filename_component(HARDLINE_SHARED_DATA ${CMAKE_SOURCE_DIR}/../shared/data ABSOLUTE)
+target_compile_definitions(hardline-server-tests PRIVATE HARDLINE_CLI="$<TARGET_FILE:hardline>"
+                                                         HARDLINE_SHARED_DATA="${HARDLINE_SHARED_DATA}")
 add_dependencies(hardline-server-tests hardline)
 include(GoogleTest)
 gtest_discover_tests(hardline-server-tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)

@@ -6,10 +6,13 @@
 #include <cstdio>
 #include <mutex>
 
+#include "features/volume_isosurface.h"
 #include "frame_source.h"
 #include "schedule/frame_scheduler.h"
 #include "schedule/frame_session.h"
 #include "trace/shading.h"
+#include "trace/transfer_function.h"
+#include "trace/volume_render.h"
 
 namespace hardline {
 
@@ -19,8 +22,14 @@ namespace {
 struct DeadlineSessionState final : SessionState {
   std::unique_ptr<FrameSession> session;
   std::shared_ptr<const ResidentScene> scene;  // what `session` was made for
-  bool features_ready = false;
+  std::shared_ptr<const FeatureCache> features;  // what `session` was made with
   ShadingSettings shading;
+  // Volume scenes: the session's transfer function, and its feature lines when they differ
+  // from the scene's default (ct-bone) ones, rebuilt in the background on every change.
+  std::optional<protocol::TransferFunctionSpec> tf_spec;
+  double volume_step = 1.0;
+  std::shared_ptr<const VolumeStyle> volume_style;
+  std::unique_ptr<VolumeFeatureUpdater> volume_features;
   AdmissionControl* admission = nullptr;
   uint64_t id = 0;
   ~DeadlineSessionState() override {
@@ -29,7 +38,19 @@ struct DeadlineSessionState final : SessionState {
 };
 
 bool same_shading(const ShadingSettings& a, const ShadingSettings& b) {
-  return a.preset == b.preset && a.ao_samples == b.ao_samples && a.bounces == b.bounces;
+  return a.preset == b.preset && a.ao_samples == b.ao_samples && a.bounces == b.bounces && a.volume == b.volume;
+}
+
+TransferFunction to_transfer_function(const protocol::TransferFunctionSpec& spec) {
+  if (spec.preset) return transfer_function_preset(*spec.preset);
+  std::vector<TfPoint> points;
+  for (const auto& p : spec.points)
+    points.push_back(TfPoint{float(p[0]), glm::vec3(float(p[1]), float(p[2]), float(p[3])), float(p[4])});
+  return TransferFunction(std::move(points), spec.name);
+}
+
+bool is_default_tf(const std::optional<protocol::TransferFunctionSpec>& spec) {
+  return !spec || (spec->preset && *spec->preset == "ct-bone");
 }
 
 class DeadlineFrameRenderer final : public FrameRenderer {
@@ -88,7 +109,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
   ServiceFrame render_frame(const ServiceRequest& req, DeadlineSessionState& state, bool learn_costs) {
     const protocol::RenderSettings& s = req.settings;
     ensure_session(req, state);
-    const bool features = req.scene->features != nullptr;
+    const bool features = state.features != nullptr;
     FrameRequest fr;
     fr.camera = req.camera;
     fr.width = req.width;
@@ -132,25 +153,60 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     return out;
   }
 
-  // A new scene, new shading, or the lines arriving for the scene: a new session state.
+  // A volume scene's style and lines for the session's transfer function: the style is made
+  // again only when the function or step changes (it caches the volume's occupancy), and
+  // non-default lines come from a background rebuild, the previous lines serving meanwhile.
+  static void update_volume(const ServiceRequest& req, DeadlineSessionState& state) {
+    const protocol::RenderSettings& s = req.settings;
+    const auto& volume = req.scene->scene->data().volume;
+    const double step = s.volume_step.value_or(1.0);
+    const bool new_scene = state.scene != req.scene;
+    if (!state.volume_style || new_scene || state.tf_spec != s.transfer_function || state.volume_step != step) {
+      const TransferFunction tf = s.transfer_function ? to_transfer_function(*s.transfer_function)
+                                                      : transfer_function_preset("ct-bone");
+      VolumeStyleOptions vo;
+      vo.step = float(step);
+      const bool tf_changed = !state.volume_style || new_scene || state.tf_spec != s.transfer_function;
+      state.volume_style = std::make_shared<const VolumeStyle>(tf, vo);
+      if (tf_changed) {
+        if (new_scene) state.volume_features.reset();
+        if (!is_default_tf(s.transfer_function)) {
+          if (!state.volume_features) state.volume_features = std::make_unique<VolumeFeatureUpdater>(volume);
+          state.volume_features->set_transfer_function(tf);
+        }
+      }
+      state.tf_spec = s.transfer_function;
+      state.volume_step = step;
+    }
+  }
+
+  // A new scene, new shading, or new lines for the scene: a new session state.
   static void ensure_session(const ServiceRequest& req, DeadlineSessionState& state) {
     const protocol::RenderSettings& s = req.settings;
     ShadingSettings shading = shading_preset(parse_shading_preset(s.shading.value_or("fast")));
     if (s.ao_samples) shading.ao_samples = *s.ao_samples;
-    const bool features = req.scene->features != nullptr;
+    std::shared_ptr<const FeatureCache> features = req.scene->features;
+    if (req.scene->scene->data().volume) {
+      update_volume(req, state);
+      shading.volume = state.volume_style;
+      if (!is_default_tf(s.transfer_function) && state.volume_features) {
+        auto built = state.volume_features->current();
+        // Until the first rebuild for this function is done, the lines the session had.
+        features = built ? built : (state.features ? state.features : features);
+      }
+    }
     if (!state.session || state.scene != req.scene || !same_shading(state.shading, shading) ||
-        state.features_ready != features) {
-      // Calibrate once per viewer; a replacement session (the lines arrived, new shading)
-      // starts from what the last one learnt, so the switch costs no frame its deadline.
+        state.features != features) {
+      // Calibrate once per viewer; a replacement session (new lines, new shading) starts
+      // from what the last one learnt, so the switch costs no frame its deadline.
       SessionOptions options;
       if (state.session) options.initial_reserve_ns = int64_t(double(state.session->reserve_ns()) / options.reserve_margin);
       const bool calibrate = !state.session;
-      state.session = std::make_unique<FrameSession>(req.scene->scene, req.scene->features, shading,
-                                                     steady_clock_source(), options);
+      state.session = std::make_unique<FrameSession>(req.scene->scene, features, shading, steady_clock_source(), options);
       if (calibrate) state.session->calibrate(req.width, req.height, ImageFormat::Jpeg);
       state.scene = req.scene;
       state.shading = shading;
-      state.features_ready = features;
+      state.features = features;
     }
   }
 

@@ -33,6 +33,8 @@ void merge(hp::RenderSettings& into, const hp::RenderSettings& s) {
   if (s.ao_samples) into.ao_samples = s.ao_samples;
   if (s.jpeg_quality) into.jpeg_quality = s.jpeg_quality;
   if (s.encoding) into.encoding = s.encoding;
+  if (s.transfer_function) into.transfer_function = s.transfer_function;
+  if (s.volume_step) into.volume_step = s.volume_step;
 }
 }  // namespace
 
@@ -149,6 +151,7 @@ void Session::handle(const hp::ClientMessage& message) {
     w.height = height_;
     w.fps = fps_;
     w.deadline_ms = deadline_ms_;
+    w.volume = scene->scene->data().volume != nullptr;
     w.limits = ctx_.limits;
     transport_->send_text(hp::to_json(hp::ServerMessage{w}));
     cv_.notify_all();

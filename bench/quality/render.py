@@ -76,6 +76,9 @@ class RenderSettings:
     shading: tuple[str, ...] = ("--shading", "scivis", "--ao-samples", "16")
     threads: int = 0  # 0: hardline's default (all cores)
     extra: tuple[str, ...] = ()
+    # Volume transfer function (hardline --tf PRESET|FILE.json). Empty: no --tf on the command line,
+    # so mesh runs keep their command lines (and their saved renders) and volumes get ct-bone.
+    tf: str = ""
 
 
 def snapshot_binary(hardline: str, out_dir: str) -> tuple[str, str]:
@@ -113,6 +116,8 @@ def render(settings: RenderSettings, scene: str, view: View, variant: Variant, f
     image, stats_path, argv_path = base + ".png", base + ".stats.json", base + ".argv.json"
     argv = [settings.hardline, "render", "--scene", scene, "--width", str(settings.width), "--height",
             str(settings.height), "--orbit", view.orbit, *settings.shading, "--mode", variant.mode, *variant.args]
+    if settings.tf:
+        argv += ["--tf", settings.tf]
     if fraction is not None:
         argv += ["--rays", f"{fraction:g}"]
     if settings.threads > 0:

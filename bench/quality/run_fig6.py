@@ -22,10 +22,45 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
 import metrics  # noqa: E402
-from render import REFERENCE, RenderSettings, Variant, orbit_views, render, snapshot_binary  # noqa: E402
+from render import (REFERENCE, RenderResult, RenderSettings, Variant, View, orbit_views, render,  # noqa: E402
+                    snapshot_binary)
 from run_quality import DEFAULT_MESHES, REPO, resolve_scenes, slug_of  # noqa: E402
 
 MODES = ("adaptive", "subsample")
+CELL_KEYS = (*metrics.METRICS, "traced_fraction", "missed")
+
+
+def deadline_variant(mode: str, fps: float) -> Variant:
+    """One frame in `mode` due 1000/fps ms after its request (hardline --deadline-ms)."""
+    return Variant(f"{mode}_{fps:g}fps", mode, ("--deadline-ms", f"{1000.0 / fps:.3f}"))
+
+
+def new_table(rates: list[float]) -> dict:
+    """mode -> str(fps) -> CELL_KEYS -> one value per view, filled by render_view."""
+    return {m: {str(f): {k: [] for k in CELL_KEYS} for f in rates} for m in MODES}
+
+
+def render_view(settings: RenderSettings, scene: str, view: View, rates: list[float], out_dir: str,
+                table: dict) -> RenderResult:
+    """Renders the full frame of one view and, for each rate and mode, the deadline frame; appends
+    each deadline frame's scores against the full frame to table; returns the full render."""
+    full = render(settings, scene, view, REFERENCE, None, out_dir)
+    ref = metrics.load_rgb8(full.image)
+    for fps in rates:
+        for mode in MODES:
+            r = render(settings, scene, view, deadline_variant(mode, fps), None, out_dir)
+            cell = table[mode][str(fps)]
+            for k, val in metrics.compare(ref, metrics.load_rgb8(r.image)).items():
+                cell[k].append(val)
+            cell["traced_fraction"].append(r.stats["traced_fraction"])
+            cell["missed"].append(bool(r.stats["missed"]))
+    return full
+
+
+def mean_table(table: dict) -> dict:
+    """new_table's lists averaged over the views (missed: the share of frames that missed)."""
+    return {m: {f: {k: (sum(map(float, v)) / len(v) if v else 0.0) for k, v in cells.items()}
+                for f, cells in per.items()} for m, per in table.items()}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -53,26 +88,14 @@ def main(argv: list[str] | None = None) -> int:
     binary, sha = snapshot_binary(args.hardline, args.out)
     settings = RenderSettings(hardline=binary, hardline_sha256=sha, width=args.width, height=args.height,
                               shading=("--shading", args.shading, "--ao-samples", str(args.ao_samples)))
-    table: dict = {m: {str(f): {k: [] for k in (*metrics.METRICS, "traced_fraction", "missed")} for f in rates}
-                   for m in MODES}
+    table = new_table(rates)
     for scene in scenes:
         for vi, view in enumerate(orbit_views(args.views)):
             out_dir = os.path.join(args.out, "renders", slug_of(scene), f"view{vi}")
-            ref = metrics.load_rgb8(render(settings, scene, view, REFERENCE, None, out_dir).image)
-            for fps in rates:
-                for mode in MODES:
-                    v = Variant(f"{mode}_{fps:g}fps", mode, ("--deadline-ms", f"{1000.0 / fps:.3f}"))
-                    r = render(settings, scene, view, v, None, out_dir)
-                    scores = metrics.compare(ref, metrics.load_rgb8(r.image))
-                    cell = table[mode][str(fps)]
-                    for k, val in scores.items():
-                        cell[k].append(val)
-                    cell["traced_fraction"].append(r.stats["traced_fraction"])
-                    cell["missed"].append(bool(r.stats["missed"]))
+            render_view(settings, scene, view, rates, out_dir, table)
             print(f"{slug_of(scene)} view {vi} done", file=sys.stderr)
 
-    mean = {m: {f: {k: (sum(map(float, v)) / len(v) if v else 0.0) for k, v in cells.items()}
-                for f, cells in per.items()} for m, per in table.items()}
+    mean = mean_table(table)
     with open(os.path.join(args.out, "fig6.json"), "w") as f:
         json.dump({"scenes": [slug_of(s) for s in scenes], "views": args.views, "fps": rates,
                    "width": args.width, "height": args.height, "mean": mean, "per_view": table}, f, indent=1)

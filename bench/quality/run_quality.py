@@ -48,17 +48,20 @@ def slug_of(scene: str) -> str:
     return os.path.splitext(os.path.basename(scene))[0]
 
 
-def resolve_scenes(spec: str | None, meshes_dir: str) -> tuple[list[str], list[str]]:
-    """Scene paths to run and messages about those skipped."""
-    have = sorted(f for f in os.listdir(meshes_dir) if f.lower().endswith(MESH_EXTS)) \
+def resolve_scenes(spec: str | None, meshes_dir: str, defaults: tuple[str, ...] = DEFAULT_SCENES,
+                   exts: tuple[str, ...] = MESH_EXTS) -> tuple[list[str], list[str]]:
+    """Scene paths to run and messages about those skipped. defaults and exts default to the
+    meshes; run_fig8.py passes the volumes folder with its .vdb defaults."""
+    have = sorted(f for f in os.listdir(meshes_dir) if f.lower().endswith(exts)) \
         if os.path.isdir(meshes_dir) else []
     notes = []
     if not have and (spec is None or spec == "all"):
-        notes.append(f"skipped the shared meshes: {meshes_dir} is absent or empty (use --scenes builtin:default)")
+        hint = " (use --scenes builtin:default)" if exts == MESH_EXTS else ""
+        notes.append(f"skipped the shared scenes: {meshes_dir} is absent or has no {'/'.join(exts)} files{hint}")
         return [], notes
     if spec is None:
-        names = [n for n in DEFAULT_SCENES if n in have]
-        for n in DEFAULT_SCENES:
+        names = [n for n in defaults if n in have]
+        for n in defaults:
             if n not in have:
                 notes.append(f"skipped {n}: not in {meshes_dir}")
         return [os.path.join(meshes_dir, n) for n in names], notes
@@ -75,7 +78,7 @@ def resolve_scenes(spec: str | None, meshes_dir: str) -> tuple[list[str], list[s
         if match:
             out.append(os.path.join(meshes_dir, match[0]))
         else:
-            notes.append(f"skipped {item}: neither a file nor a mesh in {meshes_dir}")
+            notes.append(f"skipped {item}: neither a file nor a scene in {meshes_dir}")
     return out, notes
 
 

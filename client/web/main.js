@@ -4,7 +4,7 @@
 //
 // URL options (all optional): ?scene=NAME&fps=30&deadline_ms=D&width=W&height=H (a fixed
 // render size instead of the canvas size) &scale=0.5&view=color|mask|featurebuf
-// &mode=adaptive&shading=fast&spin=DEG_PER_S; the token goes in the fragment: #token=T.
+// &mode=adaptive&shading=fast&tf=ct-bone|ct-skin|ct-soft-tissue (volume scenes)&spin=DEG_PER_S; the token goes in the fragment: #token=T.
 
 import * as P from './protocol.js';
 import { OrbitCamera, attachControls } from './input.js';
@@ -28,6 +28,7 @@ const state = {
   view: params.get('view') || 'color',
   mode: params.get('mode') || 'adaptive',
   shading: params.get('shading') || 'fast',
+  tf: P.TF_PRESETS.includes(params.get('tf')) ? params.get('tf') : 'ct-bone', // volume scenes
   features: { ...P.DEFAULT_FEATURES },
   alpha: [...P.DEFAULT_ALPHA],
   spin: numParam('spin', 0), // degrees per second of automatic orbit (a turntable)
@@ -83,6 +84,7 @@ function currentSettings() {
     mode: state.mode,
     view: state.view,
     shading: state.shading,
+    transfer_function: state.tf, // ignored by mesh scenes
     features: { ...state.features },
     alpha: [...state.alpha],
     // The mask and the feature buffer are shown exactly (PNG); the final image as JPEG.
@@ -230,6 +232,7 @@ function onText(text) {
       camera.setBounds(m.bounds);
       boundsScene = m.scene;
     }
+    $('tf-picker').hidden = !m.volume; // the preset picker only where it does something
     setStatus(null);
     resizeCanvas();
   } else if (m.type === 'stats') {
@@ -457,6 +460,9 @@ modeSelect.value = state.mode;
 shadingSelect.value = state.shading;
 modeSelect.addEventListener('change', () => { state.mode = modeSelect.value; changeSettings({ mode: state.mode }); });
 shadingSelect.addEventListener('change', () => { state.shading = shadingSelect.value; changeSettings({ shading: state.shading }); });
+const tfSelect = $('tf');
+tfSelect.value = state.tf;
+tfSelect.addEventListener('change', () => { state.tf = tfSelect.value; changeSettings({ transfer_function: state.tf }); });
 
 function slider(parent, label, min, max, step, get, set) {
   const row = document.createElement('label');

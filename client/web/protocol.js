@@ -13,6 +13,8 @@ export const FLAG_LATE = 4;
 export const MODES = ['full', 'adaptive', 'pattern', 'subsample'];
 export const VIEWS = ['color', 'mask', 'featurebuf'];
 export const SHADINGS = ['scivis', 'fast', 'primary'];
+export const TF_PRESETS = ['ct-bone', 'ct-skin', 'ct-soft-tissue'];
+export const MAX_TF_POINTS = 64;
 export const FEATURE_NAMES = ['contours', 'silhouettes', 'suggestive', 'highlights', 'ridges', 'valleys'];
 // The engine's defaults (kernels/featurebuf FeaturePriorities, kernels/sampling PriorityMap).
 export const DEFAULT_FEATURES = { contours: 1, silhouettes: 1, suggestive: 0.5, highlights: 0.5, ridges: 0.6, valleys: 0.5 };
@@ -245,7 +247,27 @@ export function parseSettings(obj) {
     else if (e === 'png') s.encoding = 'png';
     else invalid(`encoding '${e}' is not jpeg or png`);
   }
+  if (has(obj, 'transfer_function')) s.transfer_function = parseTransferFunction(obj.transfer_function);
+  if (has(obj, 'volume_step')) s.volume_step = number(obj.volume_step, 'volume_step', 0.25, 8);
   return s;
+}
+
+// A preset name, or {name?, points: [[value, r, g, b, opacity], ...]} (values increasing).
+function parseTransferFunction(v) {
+  if (typeof v === 'string') return choice(v, 'transfer_function', TF_PRESETS);
+  if (!isObject(v)) invalid("'transfer_function' must be a preset name or {\"points\": [...]}");
+  const tf = { name: has(v, 'name') ? string(v.name, 'transfer_function.name', 64) : 'custom', points: [] };
+  if (!Array.isArray(v.points) || v.points.length < 1 || v.points.length > MAX_TF_POINTS)
+    invalid(`'transfer_function.points' must be an array of 1 to ${MAX_TF_POINTS} points [value, r, g, b, opacity]`);
+  v.points.forEach((p, i) => {
+    const where = `transfer_function.points[${i}]`;
+    if (!Array.isArray(p) || p.length !== 5) invalid(`'${where}' must be [value, r, g, b, opacity]`);
+    const a = p.map((x, k) => number(x, `${where}[${k}]`, 0, 1));
+    if (tf.points.length && !(a[0] > tf.points[tf.points.length - 1][0]))
+      invalid(`'${where}': values must be strictly increasing`);
+    tf.points.push(a);
+  });
+  return tf;
 }
 
 function parseObject(text, maxBytes) {

@@ -160,6 +160,36 @@ json camera_json(const CameraSpec& spec) {
   return {{"eye", l.eye}, {"target", l.target}, {"up", l.up}, {"fov", l.fov}};
 }
 
+TransferFunctionSpec parse_transfer_function_spec(const json& v) {
+  TransferFunctionSpec tf;
+  if (v.is_string()) {
+    tf.preset = get_choice(v, "transfer_function", kTransferFunctionPresets);
+    return tf;
+  }
+  if (!v.is_object()) invalid("'transfer_function' must be a preset name or {\"points\": [[value, r, g, b, opacity], ...]}");
+  if (const json* n = field(v, "name")) tf.name = get_string(*n, "transfer_function.name", 64);
+  const json* pts = field(v, "points");
+  if (!pts || !pts->is_array() || pts->empty() || pts->size() > kMaxTransferFunctionPoints)
+    invalid("'transfer_function.points' must be an array of 1 to " + std::to_string(kMaxTransferFunctionPoints) +
+            " points [value, r, g, b, opacity]");
+  for (size_t i = 0; i < pts->size(); ++i) {
+    const json& p = (*pts)[i];
+    const std::string where = "transfer_function.points[" + std::to_string(i) + "]";
+    if (!p.is_array() || p.size() != 5) invalid("'" + where + "' must be [value, r, g, b, opacity]");
+    std::array<double, 5> a{};
+    for (size_t k = 0; k < 5; ++k) a[k] = get_number(p[k], where + "[" + std::to_string(k) + "]", 0.0, 1.0);
+    if (!tf.points.empty() && !(a[0] > tf.points.back()[0]))
+      invalid("'" + where + "': values must be strictly increasing");
+    tf.points.push_back(a);
+  }
+  return tf;
+}
+
+json transfer_function_json(const TransferFunctionSpec& tf) {
+  if (tf.preset) return *tf.preset;
+  return {{"name", tf.name}, {"points", tf.points}};
+}
+
 RenderSettings parse_settings(const json& obj) {
   RenderSettings s;
   if (const json* v = field(obj, "mode")) s.mode = get_choice(*v, "mode", kModes);
@@ -190,6 +220,8 @@ RenderSettings parse_settings(const json& obj) {
   s.ao_samples = opt_int(obj, "ao_samples", 0, 256);
   s.jpeg_quality = opt_int(obj, "jpeg_quality", 1, 100);
   if (const json* v = field(obj, "encoding")) s.encoding = parse_encoding(get_string(*v, "encoding", 16));
+  if (const json* v = field(obj, "transfer_function")) s.transfer_function = parse_transfer_function_spec(*v);
+  if (const json* v = field(obj, "volume_step")) s.volume_step = get_number(*v, "volume_step", 0.25, 8.0);
   return s;
 }
 
@@ -203,6 +235,8 @@ void settings_json(const RenderSettings& s, json& j) {
   if (s.ao_samples) j["ao_samples"] = *s.ao_samples;
   if (s.jpeg_quality) j["jpeg_quality"] = *s.jpeg_quality;
   if (s.encoding) j["encoding"] = to_string(*s.encoding);
+  if (s.transfer_function) j["transfer_function"] = transfer_function_json(*s.transfer_function);
+  if (s.volume_step) j["volume_step"] = *s.volume_step;
 }
 
 std::string required_type(const json& j) {
@@ -374,6 +408,7 @@ std::string to_json(const ServerMessage& message) {
     j["height"] = w->height;
     j["fps"] = w->fps;
     j["deadline_ms"] = w->deadline_ms;
+    if (w->volume) j["volume"] = true;
     j["limits"] = limits_json(w->limits);
   } else if (const auto* s = std::get_if<Stats>(&message)) {
     j["frames"] = s->frames;
@@ -408,6 +443,7 @@ ServerMessage parse_server_message(std::string_view text) {
       w.height = j.at("height").get<int>();
       w.fps = j.at("fps").get<double>();
       w.deadline_ms = j.at("deadline_ms").get<double>();
+      if (const json* v = field(j, "volume")) w.volume = v->get<bool>();
       const json& l = j.at("limits");
       w.limits.max_width = l.at("max_width").get<int>();
       w.limits.max_height = l.at("max_height").get<int>();

@@ -91,6 +91,12 @@ client = [
      {'type': 'viewport', 'width': 4096, 'height': 4096}),
     ('settings', {'type': 'settings', 'fps': 24, 'mode': 'full', 'view': 'color', 'ray_fraction': 0.5},
      {'type': 'settings', 'fps': 24, 'mode': 'full', 'view': 'color', 'ray_fraction': 0.5}),
+    ('settings_tf_preset', {'type': 'settings', 'transfer_function': 'ct-skin', 'volume_step': 2},
+     {'type': 'settings', 'transfer_function': 'ct-skin', 'volume_step': 2}),
+    ('settings_tf_points', {'type': 'settings', 'transfer_function': {
+        'points': [[0, 0, 0, 0, 0], [0.4, 1, 0.5, 0.25, 0], [1, 1, 1, 1, 0.75]]}},
+     {'type': 'settings', 'transfer_function': {
+         'name': 'custom', 'points': [[0, 0, 0, 0, 0], [0.4, 1, 0.5, 0.25, 0], [1, 1, 1, 1, 0.75]]}}),
 ]
 client_errors = [
     ('not_json', '{"type": "hello", scene: bunny}', 'malformed_json'),
@@ -128,6 +134,16 @@ client_errors = [
     ('viewport_missing_height', '{"type":"viewport","width":100}', 'invalid_field'),
     ('settings_bad_fraction', '{"type":"settings","ray_fraction":0}', 'invalid_field'),
     ('settings_bad_encoding', '{"type":"settings","encoding":"gif"}', 'invalid_field'),
+    ('settings_tf_unknown_preset', '{"type":"settings","transfer_function":"ct-lungs"}', 'invalid_field'),
+    ('settings_tf_not_increasing',
+     '{"type":"settings","transfer_function":{"points":[[0.5,1,1,1,1],[0.5,0,0,0,0]]}}', 'invalid_field'),
+    ('settings_tf_short_point', '{"type":"settings","transfer_function":{"points":[[0.5,1,1,1]]}}', 'invalid_field'),
+    ('settings_tf_opacity_over_1', '{"type":"settings","transfer_function":{"points":[[0.5,1,1,1,2]]}}',
+     'invalid_field'),
+    ('settings_tf_no_points', '{"type":"settings","transfer_function":{"points":[]}}', 'invalid_field'),
+    ('settings_tf_too_many_points', '{"type":"settings","transfer_function":{"points":['
+     + ','.join('[%g,1,1,1,1]' % (i / 100) for i in range(65)) + ']}}', 'invalid_field'),
+    ('settings_volume_step_zero', '{"type":"settings","volume_step":0}', 'invalid_field'),
 ]
 
 server = [
@@ -136,6 +152,11 @@ server = [
                  'fps': 30, 'deadline_ms': 33.25,
                  'limits': {'max_width': 4096, 'max_height': 4096, 'max_message_bytes': 65536, 'min_fps': 1,
                             'max_fps': 240, 'min_deadline_ms': 1, 'max_deadline_ms': 60000}}),
+    ('welcome_volume', {'type': 'welcome', 'protocol': 1, 'session': 4, 'scene': 'ct_head', 'triangles': 0,
+                        'bounds': {'lo': [0, 0, 0], 'hi': [1, 1, 0.5]}, 'width': 1024, 'height': 768,
+                        'fps': 20, 'deadline_ms': 50, 'volume': True,
+                        'limits': {'max_width': 4096, 'max_height': 4096, 'max_message_bytes': 65536, 'min_fps': 1,
+                                   'max_fps': 240, 'min_deadline_ms': 1, 'max_deadline_ms': 60000}}),
     ('stats', {'type': 'stats', 'frames': 300, 'late': 2, 'skipped': 5, 'fps': 29.5,
                'frame_ms': {'p50': 20.5, 'p99': 31.0, 'max': 34.5}, 'traced_share': 0.25, 'bytes': 1234567}),
     ('error', {'type': 'error', 'code': 'unknown_scene', 'close_code': 4040, 'message': "no scene 'x'",

@@ -357,6 +357,54 @@ TEST(Server, StreamIsPacedAtTheSessionRateAndRefinesWhenTheCameraStops) {
   ws.close();
 }
 
+TEST(Server, AVolumeSceneTakesTransferFunctionsWithoutDroppingFrames) {
+  const fs::path vdb = fs::path(HARDLINE_SHARED_DATA) / "volumes" / "ct_head_pitch.vdb";
+  if (!fs::exists(vdb)) GTEST_SKIP() << "shared data absent: " << vdb;
+  const fs::path dir = temp_dir("volume");
+  fs::copy_file(vdb, dir / "ct_head.vdb");
+  Server s({"--scenes", dir.string(), "--no-feature-cache"});
+  wait_ready(s, "ct_head");
+  hc::WsClient ws;
+  open_session(ws, s, hello("ct_head", 64, 48, 10, R"(,"settings":{"transfer_function":"ct-bone"})"));
+  auto w = next_text(ws);
+  ASSERT_TRUE(w && std::holds_alternative<hp::Welcome>(*w));
+  EXPECT_TRUE(std::get<hp::Welcome>(*w).volume);
+  // A moving camera; half-way the transfer function becomes a custom one, whose lines are
+  // built in the background: frames keep coming at the rate meanwhile.
+  const auto t0 = Clock::now();
+  uint64_t seq = 0, before = 0, after = 0;
+  bool changed = false;
+  auto next_update = t0;
+  while (Clock::now() - t0 < 3s) {
+    if (!changed && Clock::now() - t0 >= 1s) {
+      ASSERT_TRUE(ws.send_text(
+          R"({"type":"settings","volume_step":2,"transfer_function":{"name":"dense","points":[[0,0,0,0,0],[0.3,1,0.8,0.6,0.5],[1,1,1,1,1]]}})"));
+      changed = true;
+    }
+    if (Clock::now() >= next_update) {
+      ASSERT_TRUE(ws.send_text(camera(++seq, 10.0 * double(seq))));
+      next_update += 100ms;
+    }
+    auto m = ws.read(20ms);
+    if (m.kind == Kind::Binary) {
+      (changed ? after : before) += 1;
+    } else {
+      ASSERT_TRUE(m.kind == Kind::Timeout || m.kind == Kind::Text) << m.data;
+      if (m.kind == Kind::Text) {
+        const auto msg = hp::parse_server_message(m.data);
+        ASSERT_FALSE(std::holds_alternative<hp::ErrorMessage>(msg)) << m.data;
+      }
+    }
+  }
+  EXPECT_GE(before, 3u);
+  EXPECT_GE(after, 8u) << "frames stopped while the new lines were built";
+  // A transfer function the protocol refuses closes only this session, with its code.
+  ASSERT_TRUE(ws.send_text(R"({"type":"settings","transfer_function":"ct-lungs"})"));
+  expect_error_and_close(ws, hp::ErrorCode::InvalidField);
+  EXPECT_TRUE(s.alive());
+  fs::remove_all(dir);
+}
+
 TEST(Server, BadMessagesCloseOnlyTheirSessionWithTheirCode) {
   Server s({"--no-feature-cache"});
   wait_ready(s, "builtin:default");

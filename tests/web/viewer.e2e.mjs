@@ -101,6 +101,7 @@ try {
   log('frames arrive');
   const options = await page.$$eval('#scene option', (os) => os.map((o) => o.value));
   assert.ok(options.includes('builtin:default'), `the scene picker lists builtin:default: ${options}`);
+  assert.ok(await page.$eval('#tf-picker', (e) => e.hidden), 'no transfer-function picker for a mesh scene');
   await page.evaluate(() => window.hardline.reset());
   await page.waitForTimeout(3000);
   const paced = await page.evaluate(() => window.hardline.summary());

@@ -46,10 +46,21 @@ struct LookAtCamera {
 };
 using CameraSpec = std::variant<OrbitCamera, LookAtCamera>;
 
+// A volume's 1D transfer function: a preset, or piecewise-linear points over the volume's
+// normalised value range, each [value, r, g, b, opacity], values strictly increasing.
+struct TransferFunctionSpec {
+  std::optional<std::string> preset;             // one of kTransferFunctionPresets, or:
+  std::string name = "custom";
+  std::vector<std::array<double, 5>> points;
+  bool operator==(const TransferFunctionSpec&) const = default;
+};
+
 // Knobs a session (or a still) may set; absent fields keep their value.
 inline constexpr std::array<const char*, 4> kModes{{"full", "adaptive", "pattern", "subsample"}};
 inline constexpr std::array<const char*, 3> kViews{{"color", "mask", "featurebuf"}};
 inline constexpr std::array<const char*, 3> kShadings{{"scivis", "fast", "primary"}};
+inline constexpr std::array<const char*, 3> kTransferFunctionPresets{{"ct-bone", "ct-skin", "ct-soft-tissue"}};
+inline constexpr size_t kMaxTransferFunctionPoints = 64;
 inline constexpr std::array<const char*, 6> kFeatureNames{
     {"contours", "silhouettes", "suggestive", "highlights", "ridges", "valleys"}};
 
@@ -63,6 +74,8 @@ struct RenderSettings {
   std::optional<int> ao_samples;               // 0..256
   std::optional<int> jpeg_quality;             // 1..100
   std::optional<Encoding> encoding;            // "jpeg" | "png"
+  std::optional<TransferFunctionSpec> transfer_function;  // volume scenes
+  std::optional<double> volume_step;           // volume sample spacing in voxels, [0.25, 8]
   bool operator==(const RenderSettings&) const = default;
 };
 
@@ -109,6 +122,7 @@ struct Welcome {
   int height = 0;
   double fps = 0;
   double deadline_ms = 0;
+  bool volume = false;  // a volume scene: transfer_function and volume_step apply
   Limits limits;
   bool operator==(const Welcome&) const = default;
 };
