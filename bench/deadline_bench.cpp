@@ -1,6 +1,7 @@
 // hardline-bench deadline: an orbit camera path rendered as streaming frames under a hard
 // deadline, by one or several sessions sharing the machine through the EDF scheduler after
 // admission control. Every frame is timed from its request to its encoded bytes.
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <thread>
@@ -77,7 +78,7 @@ nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline
 int deadline_bench(int argc, char** argv) {
   const BenchArgs args(argc, argv, 2,
                        {"scene", "width", "height", "deadline-ms", "frames", "sessions", "mode", "save-frames",
-                        "threads", "fps", "ao-samples", "save-every", "tf", "admission"});
+                        "threads", "fps", "ao-samples", "save-every", "tf", "admission", "reduced-bucket"});
   const std::string source = args.get("scene", "builtin:default");
   const int width = args.get_int("width", 1024), height = args.get_int("height", 768);
   const double deadline_ms = std::stod(args.get("deadline-ms", "33.3"));
@@ -127,6 +128,8 @@ int deadline_bench(int argc, char** argv) {
     else refusals.push_back({{"session", s}, {"reason", d.reason}});
   }
 
+  // The per-ray quality knob: buckets from this one on trace at reduced quality (0: off).
+  const int reduced_bucket = args.get_int("reduced-bucket", FrameRequest{}.reduced_quality_bucket);
   const std::string save_dir = args.get("save-frames", "");
   const int save_every = std::max(1, args.get_int("save-every", 10));
   if (!save_dir.empty()) std::filesystem::create_directories(save_dir);
@@ -146,6 +149,7 @@ int deadline_bench(int argc, char** argv) {
         req.height = height;
         req.mode = mode;
         req.deadline_ms = deadline_ms;
+        req.reduced_quality_bucket = reduced_bucket;
         req.camera = orbit_camera(scene->bounds(), Orbit{float(v) * 90.0f + 360.0f * float(i) / float(frames), 20.0f, 2.5f});
         req.arrival_ns = steady_now_ns();
         const RenderedFrame f = scheduler.submit_frame(session, req).get();
@@ -162,21 +166,25 @@ int deadline_bench(int argc, char** argv) {
                        f.stats.reconstruct_ms, f.stats.display_ms, f.stats.encode_ms);
         if (!save_dir.empty() && i % save_every == 0) {
           char name[64];
-          std::snprintf(name, sizeof name, "/s%zu_f%04d.jpg", v, i);
-          write_file(save_dir + name, f.bytes);
+          // The displayed image before the stream's JPEG: quality is the renderer's, not the codec's.
+          std::snprintf(name, sizeof name, "/s%zu_f%04d.png", v, i);
+          write_file(save_dir + name, encode_png(f.display));
         }
       }
     });
   for (auto& t : viewers) t.join();
 
   // References for bench/quality, rendered after the timed run so they disturb nothing.
+  std::vector<double> full_ms;  // the full-quality frame time, for comparison (paper Fig. 8)
   if (!save_dir.empty()) {
     DisplayTransform display;
     for (size_t v = 0; v < admitted.size(); ++v)
       for (int i = 0; i < frames; i += save_every) {
         const Camera cam = orbit_camera(scene->bounds(), Orbit{float(v) * 90.0f + 360.0f * float(i) / float(frames), 20.0f, 2.5f});
         ImageRGBf full;
+        const int64_t t0 = steady_now_ns();
         render_full(TraceContext(*scene, cam, shading, width, height), full);
+        full_ms.push_back(ns_to_ms(steady_now_ns() - t0));
         char name[64];
         std::snprintf(name, sizeof name, "/s%zu_f%04d_full.png", v, i);
         write_image(save_dir + name, display.to_display(full));
@@ -197,12 +205,17 @@ int deadline_bench(int argc, char** argv) {
   out["height"] = height;
   out["deadline_ms"] = deadline_ms;
   out["fps"] = fps;
+  out["reduced_bucket"] = reduced_bucket;
   out["threads"] = threads > 0 ? threads : tbb::info::default_concurrency();
   out["sessions_requested"] = sessions;
   out["sessions_admitted"] = admitted.size();
   out["refused"] = refusals;
   out["admission"] = admission_mode;
   out["cost_model"] = {{"fixed_ns_per_pixel", model.fixed_ns_per_pixel}, {"ns_per_ray", model.ns_per_ray}};
+  if (!full_ms.empty()) {
+    std::sort(full_ms.begin(), full_ms.end());
+    out["full_frame_ms"] = {{"p50", full_ms[full_ms.size() / 2]}, {"max", full_ms.back()}};
+  }
   out["per_session"] = per_session;
   std::printf("%s\n", out.dump(2).c_str());
   return 0;

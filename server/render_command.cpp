@@ -68,7 +68,10 @@ const char* kRenderUsage =
     "  --dump-mask FILE.png        the traced pixels (white), background (red)\n"
     "  --deadline-ms D             render as a streaming frame due D ms after the request:\n"
     "                              adaptive/pattern trace by priority until the budget runs\n"
-    "                              out; subsample picks the largest resolution that fits\n"
+    "                              out; subsample picks the largest resolution that fits.\n"
+    "                              The clock counts the encoding a stream sends (JPEG); a\n"
+    "                              .png --out gets the same displayed image, losslessly\n"
+    "                              (encoded after the frame is done)\n"
     "  --tf PRESET|FILE.json       volume transfer function: ct-bone (default), ct-skin,\n"
     "                              ct-soft-tissue, or a JSON file (README: volumes)\n"
     "  --volume-step S             volume sample spacing in voxels (default 1)\n"
@@ -100,13 +103,15 @@ nlohmann::json render_deadline_frame(const DeadlineRun& r) {
   req.deadline_ms = r.args.get_double("deadline-ms", 33.3, 0.1, 600000.0);
   req.mode = r.mode;
   req.settings = r.adaptive;
-  req.encoding = r.format;
+  // Timed as a stream frame (JPEG) whatever the file: a PNG's encoding (50 ms at 1024x768)
+  // is no part of what a viewer waits for, and would eat the whole budget.
+  req.encoding = ImageFormat::Jpeg;
   req.jpeg_quality = r.jpeg_quality;
   FrameSession session(r.scene, r.cache, r.shading);
-  session.calibrate(r.width, r.height, r.format);
+  session.calibrate(r.width, r.height, req.encoding);
   req.arrival_ns = steady_now_ns();
   const RenderedFrame f = session.render(req);
-  write_file(*r.args.get("out"), f.bytes);
+  write_file(*r.args.get("out"), r.format == ImageFormat::Png ? encode_png(f.display) : f.bytes);
   const FrameStats& st = f.stats;
   nlohmann::json j;
   j["width"] = r.width;

@@ -29,7 +29,8 @@ DeadlineTraceResult trace_until(const TraceContext& ctx, const uint32_t* pixels,
       const size_t start = cursor.fetch_add(chunk, std::memory_order_relaxed);
       if (start >= count) break;
       const size_t n = std::min(chunk, count - start);
-      trace_chunk(ctx, pixels + start, n, samples, local);
+      const bool reduced = options.reduced && start >= options.reduced_from;
+      trace_chunk(reduced ? *options.reduced : ctx, pixels + start, n, samples, local);
       chunks.fetch_add(1, std::memory_order_relaxed);
     }
     std::lock_guard<std::mutex> lock(merge);

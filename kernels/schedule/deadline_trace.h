@@ -7,6 +7,7 @@
 #include <atomic>
 #include <cstddef>
 #include <cstdint>
+#include <cstddef>
 
 #include "reconstruct/sample_set.h"
 #include "schedule/frame_clock.h"
@@ -20,6 +21,10 @@ struct DeadlineTraceOptions {
   // Another frame's latest start (FrameScheduler): stop claiming then too, so the frame
   // waiting behind this one keeps the time its own deadline needs. Null: no one waits.
   const std::atomic<int64_t>* yield_ns = nullptr;
+  // Per-ray quality lowered by priority (paper §3): chunks that start at queue position
+  // `reduced_from` or later trace with `reduced` (a coarser volume step, fewer AO samples).
+  const TraceContext* reduced = nullptr;
+  size_t reduced_from = SIZE_MAX;
 };
 
 struct DeadlineTraceResult {

@@ -8,6 +8,7 @@
 #include "reconstruct/subsample.h"
 #include "trace/render_full.h"
 #include "trace/trace_pixels.h"
+#include "trace/volume_render.h"
 
 namespace hardline {
 
@@ -18,6 +19,9 @@ struct FrameSession::Progressive {
   size_t cursor = 0;
   ImageRGBf image;
   bool background_queued = false;
+  // Queue ranges traced at reduced quality: traced again at full quality once the queue
+  // is exhausted, so a still view still converges to the full render.
+  std::vector<std::pair<size_t, size_t>> reduced;
 };
 
 namespace {
@@ -57,6 +61,19 @@ FrameSession::FrameSession(std::shared_ptr<const Scene> scene, std::shared_ptr<c
     : scene_(std::move(scene)), cache_(std::move(cache)), shading_(shading), clock_(std::move(clock)),
       options_(options), reserve_(options.initial_reserve_ns, options.reserve_margin) {
   if (!scene_) throw std::invalid_argument("frame session: no scene");
+  reduced_shading_ = shading_;
+  if (shading_.ao_samples > 1) {
+    reduced_shading_.ao_samples = shading_.ao_samples / 2;
+    has_reduced_ = true;
+  }
+  if (const auto& volume = scene_->data().volume) {
+    const VolumeStyle& base = shading_.volume ? *shading_.volume : *default_volume_style();
+    VolumeStyleOptions o = base.options();
+    o.step *= 2.0f;
+    reduced_shading_.volume = std::make_shared<const VolumeStyle>(base.tf(), o);
+    reduced_shading_.volume->occupancy(volume);  // now, not in the first frame's trace
+    has_reduced_ = true;
+  }
 }
 
 const ImageRGBf* FrameSession::progressive_image() const { return state_ ? &state_->image : nullptr; }
@@ -200,6 +217,13 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
       if (s.samples.state[px] == SampleState::Background) s.plan.order.push_back(px);
     s.background_queued = true;
   }
+  if (!reactive && s.cursor == s.plan.order.size() && !s.reduced.empty()) {
+    // Every pixel has a sample: those traced at reduced quality go again, at full quality.
+    std::vector<uint32_t> again;
+    for (const auto& [a, b] : s.reduced) again.insert(again.end(), s.plan.order.begin() + a, s.plan.order.begin() + b);
+    s.plan.order.insert(s.plan.order.end(), again.begin(), again.end());
+    s.reduced.clear();
+  }
   const int64_t stop = due - reserve_.reserve_ns();
   st.budget_ms = std::max(0.0, ns_to_ms(stop - clock_()));
   const size_t before = s.cursor;
@@ -217,9 +241,26 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   const size_t end = req.max_rays ? std::min(s.plan.order.size(), s.cursor + req.max_rays) : s.plan.order.size();
   DeadlineTraceOptions trace_options = options_.trace;
   trace_options.yield_ns = req.yield_ns;
+  // The quality knob: only while a view is new (a still view's passes are all full quality),
+  // from a chunk boundary so that exactly [reduced_from, end) is known to be reduced.
+  const size_t reduced_bucket = size_t(std::max(0, req.reduced_quality_bucket));
+  std::optional<TraceContext> reduced_ctx;
+  size_t reduced_from = SIZE_MAX;
+  if (has_reduced_ && !refined && !reactive && reduced_bucket > 0 && reduced_bucket < s.plan.bucket_begin.size()) {
+    reduced_ctx.emplace(*scene_, req.camera, reduced_shading_, req.width, req.height);
+    const size_t chunk = std::max<size_t>(1, trace_options.chunk);
+    const size_t from = std::max<size_t>(s.plan.bucket_begin[reduced_bucket], s.cursor);
+    reduced_from = s.cursor + (from - s.cursor + chunk - 1) / chunk * chunk;
+    trace_options.reduced = &*reduced_ctx;
+    trace_options.reduced_from = reduced_from;
+  }
   const DeadlineTraceResult traced =
       trace_until(ctx, s.plan.order.data(), s.cursor, end, s.samples, clock_, stop, trace_options);
   s.cursor = traced.end;
+  if (traced.end > reduced_from) {
+    s.reduced.emplace_back(reduced_from, traced.end);
+    st.reduced_rays = traced.end - reduced_from;
+  }
   st.rays += traced.rays;
   st.trace_ms = ns_to_ms(traced.stopped_ns - t_trace);
   if (traced.end > before) {  // the cost of a full-quality pixel, for the test above
@@ -230,7 +271,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   st.pixels_traced = size_t(std::count(s.samples.state.begin(), s.samples.state.end(), SampleState::Traced));
   st.traced_fraction = double(st.pixels_traced) / frame_pixels;
   const bool queue_done = s.cursor == s.plan.order.size();
-  st.converged = st.pixels_traced == size_t(frame_pixels);
+  st.converged = st.pixels_traced == size_t(frame_pixels) && s.reduced.empty() && queue_done;
   if (!s.plan.bucket_begin.empty()) {
     int b = 0;
     while (b + 1 < int(s.plan.bucket_begin.size()) && s.plan.bucket_begin[size_t(b) + 1] <= s.cursor) ++b;

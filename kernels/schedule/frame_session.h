@@ -40,6 +40,10 @@ struct FrameRequest {
   FrameView view = FrameView::Color;
   size_t max_rays = 0;  // a cap on the rays one frame traces (0: the deadline alone decides)
   const std::atomic<int64_t>* yield_ns = nullptr;  // see DeadlineTraceOptions::yield_ns
+  // Paper §3's per-ray quality knob: in a new view's frames, buckets from this one on
+  // (of 64, by falling priority) trace at reduced quality (volume step x2, AO samples / 2);
+  // a still view re-traces them at full quality before it converges. 0: always full.
+  int reduced_quality_bucket = 24;
 };
 
 struct FrameStats {
@@ -52,6 +56,7 @@ struct FrameStats {
   double depth_ms = 0, lines_ms = 0, visibility_ms = 0, featurebuf_ms = 0, queue_ms = 0, samples_ms = 0;
   size_t pixels_traced = 0;               // in total so far (progressive frames accumulate)
   size_t rays_this_frame = 0;             // primary rays traced by this frame
+  size_t reduced_rays = 0;                // of which at reduced quality
   double traced_fraction = 0;             // pixels_traced / frame pixels
   int buckets_done = 0;
   bool refined = false;                   // continued the previous frame's queue
@@ -108,6 +113,8 @@ class FrameSession {
   std::shared_ptr<const Scene> scene_;
   std::shared_ptr<const FeatureCache> cache_;
   ShadingSettings shading_;
+  ShadingSettings reduced_shading_;  // the per-ray quality knob's lower setting
+  bool has_reduced_ = false;         // the lower setting differs (a volume, or AO samples)
   Clock clock_;
   SessionOptions options_;
   PostTraceReserve reserve_;
