@@ -77,41 +77,27 @@ RayQueue build_ray_queue(const RayQueueInput& in) {
   q.bucket_begin.assign(size_t(total_buckets) + 1, 0);
   for (int b = 0; b < total_buckets; ++b) q.bucket_begin[size_t(b) + 1] = q.bucket_begin[size_t(b)] + count[size_t(b) + 1];
   q.pixels.resize(q.bucket_begin.back());
-  // Fill in block-major order, so each bucket holds its pixels grouped by block, and note
-  // where each bucket's run of one block starts.
+  // Fill block by block, the blocks in one seeded random order: each bucket then holds its
+  // pixels grouped by 4x4 block (coherent packets), its blocks in random order (a cut-off
+  // bucket leaves no hole), since a uniform permutation restricted to any subset of blocks
+  // is a uniform permutation of that subset. One shuffle of the blocks replaces one per bucket.
+  const int blocks_x = (in.width + kQueueBlock - 1) / kQueueBlock;
+  const int blocks_y = (in.height + kQueueBlock - 1) / kQueueBlock;
+  std::vector<uint32_t> block_order(size_t(blocks_x) * size_t(blocks_y));
+  for (uint32_t k = 0; k < block_order.size(); ++k) block_order[k] = k;
+  Pcg32 rng(uint64_t(in.seed) * 1000003ull + 7ull);
+  for (uint32_t k = uint32_t(block_order.size()); k > 1; --k) std::swap(block_order[k - 1], block_order[rng.below(k)]);
   std::vector<uint32_t> fill(q.bucket_begin.begin(), q.bucket_begin.end() - 1);
-  std::vector<std::vector<uint32_t>> runs{size_t(total_buckets)};
-  std::vector<uint32_t> last_block(size_t(total_buckets), ~0u);
-  uint32_t block = 0;
-  for (int by = 0; by < in.height; by += kQueueBlock)
-    for (int bx = 0; bx < in.width; bx += kQueueBlock, ++block)
-      for (int y = by; y < std::min(by + kQueueBlock, in.height); ++y) {
-        const size_t row = size_t(y) * size_t(in.width);
-        for (int x = bx; x < std::min(bx + kQueueBlock, in.width); ++x) {
-          const uint16_t b = bucket[row + size_t(x)];
-          if (b == 0xffff) continue;
-          if (last_block[b] != block) {
-            last_block[b] = block;
-            runs[b].push_back(fill[b]);
-          }
-          q.pixels[fill[b]++] = uint32_t(row + size_t(x));
-        }
+  for (const uint32_t block : block_order) {
+    const int bx = int(block % uint32_t(blocks_x)) * kQueueBlock, by = int(block / uint32_t(blocks_x)) * kQueueBlock;
+    const int x1 = std::min(bx + kQueueBlock, in.width), y1 = std::min(by + kQueueBlock, in.height);
+    for (int y = by; y < y1; ++y) {
+      const size_t row = size_t(y) * size_t(in.width);
+      for (int x = bx; x < x1; ++x) {
+        const uint16_t b = bucket[row + size_t(x)];
+        if (b != 0xffff) q.pixels[fill[b]++] = uint32_t(row + size_t(x));
       }
-  // Fisher-Yates over each bucket's block runs, one stream per bucket.
-  std::vector<uint32_t> shuffled;
-  for (int b = 0; b < total_buckets; ++b) {
-    std::vector<uint32_t>& run_start = runs[size_t(b)];
-    const uint32_t begin = q.bucket_begin[size_t(b)], end = q.bucket_begin[size_t(b) + 1];
-    const size_t n_runs = run_start.size();
-    run_start.push_back(end);
-    std::vector<uint32_t> order(n_runs);
-    for (uint32_t r = 0; r < n_runs; ++r) order[r] = r;
-    Pcg32 rng(uint64_t(in.seed) * 1000003ull + uint64_t(b));
-    for (uint32_t i = uint32_t(n_runs); i > 1; --i) std::swap(order[i - 1], order[rng.below(i)]);
-    shuffled.clear();
-    for (uint32_t r : order)
-      shuffled.insert(shuffled.end(), q.pixels.begin() + run_start[r], q.pixels.begin() + run_start[r + 1]);
-    std::copy(shuffled.begin(), shuffled.end(), q.pixels.begin() + begin);
+    }
   }
   return q;
 }

@@ -210,20 +210,26 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   st.plan_ms = ns_to_ms(clock_() - t_plan);
   if (!refined) plan_estimate_ns_ = clock_() - t_plan;
 
-  if (!reactive && s.cursor == s.plan.order.size() && !s.background_queued) {
-    // The object is fully traced: trace what the feature buffer called background, so the
-    // converged frame is the full render even where the buffer's coarser coverage was wrong.
-    for (uint32_t px = 0; px < uint32_t(s.samples.state.size()); ++px)
-      if (s.samples.state[px] == SampleState::Background) s.plan.order.push_back(px);
-    s.background_queued = true;
-  }
-  if (!reactive && s.cursor == s.plan.order.size() && !s.reduced.empty()) {
-    // Every pixel has a sample: those traced at reduced quality go again, at full quality.
+  // Once the queue is exhausted: first what the feature buffer called background (so the
+  // converged frame is the full render even where the buffer's coarser coverage was wrong),
+  // then the pixels traced at reduced quality, again at full quality. True: something queued.
+  auto queue_the_rest = [&] {
+    if (reactive || s.cursor != s.plan.order.size()) return false;
+    if (!s.background_queued) {
+      s.background_queued = true;
+      const size_t n = s.plan.order.size();
+      for (uint32_t px = 0; px < uint32_t(s.samples.state.size()); ++px)
+        if (s.samples.state[px] == SampleState::Background) s.plan.order.push_back(px);
+      if (s.plan.order.size() > n) return true;
+    }
+    if (s.reduced.empty()) return false;
     std::vector<uint32_t> again;
     for (const auto& [a, b] : s.reduced) again.insert(again.end(), s.plan.order.begin() + a, s.plan.order.begin() + b);
     s.plan.order.insert(s.plan.order.end(), again.begin(), again.end());
     s.reduced.clear();
-  }
+    return true;
+  };
+  queue_the_rest();
   const int64_t stop = due - reserve_.reserve_ns();
   st.budget_ms = std::max(0.0, ns_to_ms(stop - clock_()));
   const size_t before = s.cursor;
@@ -238,7 +244,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     st.rays += trace_pixels(cheap, s.plan.order.data(), base, s.samples);
     st.coarse_base = true;
   }
-  const size_t end = req.max_rays ? std::min(s.plan.order.size(), s.cursor + req.max_rays) : s.plan.order.size();
+  const size_t cap = req.max_rays ? before + req.max_rays : SIZE_MAX;
   DeadlineTraceOptions trace_options = options_.trace;
   trace_options.yield_ns = req.yield_ns;
   // The quality knob: only while a view is new (a still view's passes are all full quality),
@@ -254,17 +260,26 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     trace_options.reduced = &*reduced_ctx;
     trace_options.reduced_from = reduced_from;
   }
-  const DeadlineTraceResult traced =
-      trace_until(ctx, s.plan.order.data(), s.cursor, end, s.samples, clock_, stop, trace_options);
-  s.cursor = traced.end;
-  if (traced.end > reduced_from) {
-    s.reduced.emplace_back(reduced_from, traced.end);
-    st.reduced_rays = traced.end - reduced_from;
+  // Trace until the budget; a queue exhausted with time to spare goes on with the rest
+  // (background, then reduced pixels at full quality) in the same frame.
+  int64_t stopped = t_trace;
+  for (;;) {
+    const size_t end = std::min(s.plan.order.size(), cap);
+    const DeadlineTraceResult traced =
+        trace_until(ctx, s.plan.order.data(), s.cursor, end, s.samples, clock_, stop, trace_options);
+    if (trace_options.reduced && traced.end > reduced_from) {
+      s.reduced.emplace_back(reduced_from, traced.end);
+      st.reduced_rays += traced.end - reduced_from;
+    }
+    s.cursor = traced.end;
+    st.rays += traced.rays;
+    stopped = traced.stopped_ns;
+    trace_options.reduced = nullptr;  // what follows is full quality
+    if (s.cursor >= cap || clock_() >= stop || !queue_the_rest()) break;
   }
-  st.rays += traced.rays;
-  st.trace_ms = ns_to_ms(traced.stopped_ns - t_trace);
-  if (traced.end > before) {  // the cost of a full-quality pixel, for the test above
-    const double ns = double(traced.stopped_ns - t_trace) / double(traced.end - before);
+  st.trace_ms = ns_to_ms(stopped - t_trace);
+  if (s.cursor > before) {  // the cost of a full-quality pixel, for the test above
+    const double ns = double(stopped - t_trace) / double(s.cursor - before);
     ns_per_pixel_ = ns_per_pixel_ > 0.0 ? 0.8 * ns_per_pixel_ + 0.2 * ns : ns;
   }
   st.rays_this_frame = s.cursor - before;

@@ -127,32 +127,47 @@ TEST(FrameSession, LowPriorityRaysTraceAtReducedQualityAndAreRedoneBeforeConverg
   auto scene = Scene::build(device, load_scene("builtin:default"));
   ShadingSettings shading = shading_preset(ShadingPreset::SciVis);
   shading.ao_samples = 4;
-  ManualClock clock;  // time stands still: every frame traces its whole queue
-  FrameSession session(scene, nullptr, shading, clock.source());
   FrameRequest req;
   req.width = 48;
   req.height = 40;
   req.mode = SamplingMode::Pattern;
   req.camera = orbit_camera(scene->bounds(), Orbit{30.0f, 25.0f, 1.6f});
-  req.deadline_ms = 1000.0;
   req.encoding = ImageFormat::Png;
   req.reduced_quality_bucket = 1;  // everything after the base lattice at reduced quality
-  RenderedFrame first = session.render(req);
-  EXPECT_GT(first.stats.reduced_rays, 0u);
-  EXPECT_LT(first.stats.reduced_rays, first.stats.rays_this_frame) << "the base lattice stays at full quality";
-  EXPECT_FALSE(first.stats.converged) << "reduced samples are not the full render yet";
-  // Fewer AO rays per pixel than a full-quality frame of the same pixels would cast.
-  EXPECT_LT(first.stats.rays.ao, uint64_t(first.stats.rays_this_frame) * 4u);
-  RenderedFrame f = first;
+  ImageRGBf full;
+  render_full(TraceContext(*scene, req.camera, shading, req.width, req.height), full);
+
+  // Time to spare: the frame redoes its reduced pixels at full quality and is the full render.
+  {
+    ManualClock clock;  // time stands still
+    FrameSession session(scene, nullptr, shading, clock.source());
+    req.deadline_ms = 1000.0;
+    const RenderedFrame f = session.render(req);
+    EXPECT_GT(f.stats.reduced_rays, 0u);
+    EXPECT_TRUE(f.stats.converged);
+    EXPECT_TRUE(session.progressive_image()->rgb == full.rgb);
+  }
+  // A budget that runs out: the first frame keeps reduced samples, the still view's passes
+  // trace at full quality and redo them before converging.
+  SteppingClock clock(200'000);
+  SessionOptions opt;
+  opt.initial_reserve_ns = 1'000'000;
+  opt.trace.chunk = 64;
+  FrameSession session(scene, nullptr, shading, clock.source(), opt);
+  req.deadline_ms = 4.0;
+  req.arrival_ns = clock.t.load();
+  RenderedFrame f = session.render(req);
+  EXPECT_GT(f.stats.reduced_rays, 0u);
+  EXPECT_LT(f.stats.reduced_rays, f.stats.rays_this_frame) << "the base lattice stays at full quality";
+  EXPECT_FALSE(f.stats.converged);
   int frames = 1;
-  while (!f.stats.converged && frames < 50) {
+  while (!f.stats.converged && frames < 500) {
+    req.arrival_ns = clock.t.load();
     f = session.render(req);
     EXPECT_EQ(f.stats.reduced_rays, 0u) << "a still view's passes trace at full quality";
     ++frames;
   }
   ASSERT_TRUE(f.stats.converged);
-  ImageRGBf full;
-  render_full(TraceContext(*scene, req.camera, shading, req.width, req.height), full);
   EXPECT_TRUE(session.progressive_image()->rgb == full.rgb);
 }
 
