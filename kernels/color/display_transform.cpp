@@ -73,6 +73,23 @@ struct BakedChannel {
     const Bin& bin = bins[b >> 16];
     return uint8_t(bin.low + (v >= bin.threshold ? 1u : 0u));
   }
+
+  // The same table in 4 bytes a bin, for the frame loop: low code << 24 | the threshold's
+  // low 16 bits (its top 16 are the bin's), 0x10000 when none. Half the cache footprint of
+  // `bins`, and the compare is an integer one.
+  std::vector<uint32_t> packed;
+  void pack() {
+    packed.resize(bins.size());
+    for (size_t i = 0; i < bins.size(); ++i) {
+      const uint32_t thr = std::isinf(bins[i].threshold) ? 0x10000u : (float_bits(bins[i].threshold) & 0xFFFFu);
+      packed[i] = (bins[i].low << 24) | thr;
+    }
+  }
+  // `b`: the bits of a sanitised value (see to_display).
+  static uint8_t packed_code(const uint32_t* table, uint32_t b) {
+    const uint32_t e = table[b >> 16];
+    return uint8_t((e >> 24) + ((b & 0xFFFFu) >= (e & 0x1FFFFu) ? 1u : 0u));
+  }
 };
 
 OCIO::ConstConfigRcPtr load_builtin(const std::string& text) {
@@ -91,6 +108,7 @@ struct DisplayTransform::Impl {
   OCIO::ConstCPUProcessorRcPtr cpu;
   bool baked = false;
   BakedChannel channel[3];
+  const uint32_t* table[3] = {nullptr, nullptr, nullptr};  // packed, shared when channels agree
 
   uint8_t exact_code(float v, int c) const {
     float rgb[3] = {v, v, v};
@@ -135,6 +153,12 @@ struct DisplayTransform::Impl {
       const float v = bits_float(i * 0x9E3779B1u % 0x7F800000u);
       for (int c = 0; c < 3; ++c)
         if (channel[c].code(v) != exact_code(v, c)) return;
+    }
+    for (int c = 0; c < 3; ++c) {
+      channel[c].pack();
+      table[c] = channel[c].packed.data();
+      for (int d = 0; d < c; ++d)  // an sRGB-like view has one curve: one table in cache, not three
+        if (channel[d].packed == channel[c].packed) table[c] = table[d];
     }
     baked = true;
   }
@@ -189,15 +213,14 @@ ImageRGB8 DisplayTransform::to_display(const ImageRGBf& linear) const {
     if (impl_->baked) {
       // Table pointers in locals: the uint8_t stores may alias anything, so members would be
       // reloaded after every byte written.
-      const BakedChannel::Bin* const bins[3] = {impl_->channel[0].bins.data(), impl_->channel[1].bins.data(),
-                                                impl_->channel[2].bins.data()};
+      const uint32_t* const table[3] = {impl_->table[0], impl_->table[1], impl_->table[2]};
       for (size_t i = 0; i < n; i += 3)
         for (int c = 0; c < 3; ++c) {
-          const float v = sanitize(src[i + size_t(c)]);
-          const uint32_t b = float_bits(v);
-          const BakedChannel::Bin& bin = bins[c][(b >> 31) ? 0 : (b >> 16)];
-          // Negative values take bin 0's code (that of 0), never its threshold.
-          dst[i + size_t(c)] = uint8_t(bin.low + ((b >> 31) == 0 && v >= bin.threshold ? 1u : 0u));
+          // sanitize() on the bits: +inf is FLT_MAX; NaN and every negative (and -0) is 0,
+          // whose code was checked to be theirs when the table was built.
+          uint32_t b = float_bits(src[i + size_t(c)]);
+          if (b >= 0x7F800000u) b = b == 0x7F800000u ? 0x7F7FFFFFu : 0u;
+          dst[i + size_t(c)] = BakedChannel::packed_code(table[c], b);
         }
       return;
     }

@@ -10,9 +10,20 @@ PostTraceReserve::PostTraceReserve(int64_t initial_ns, double margin) : initial_
 }
 
 int64_t PostTraceReserve::reserve_ns() const {
-  int64_t worst = count_ == 0 ? initial_ns_ : 0;
-  for (size_t i = 0; i < std::min(count_, kWindow); ++i) worst = std::max(worst, recent_[i]);
-  return int64_t(double(worst) * margin_);
+  const size_t n = std::min(count_, kWindow);
+  if (n == 0) return int64_t(double(initial_ns_) * margin_);
+  // The second worst: one cold or descheduled frame alone does not shrink the budget of the
+  // next hundred; two within the window do.
+  int64_t first = 0, second = 0;
+  for (size_t i = 0; i < n; ++i) {
+    if (recent_[i] > first) {
+      second = first;
+      first = recent_[i];
+    } else if (recent_[i] > second) {
+      second = recent_[i];
+    }
+  }
+  return int64_t(double(n >= 2 ? second : first) * margin_);
 }
 
 void PostTraceReserve::record(int64_t measured_ns) {

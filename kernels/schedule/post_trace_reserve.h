@@ -10,8 +10,9 @@ namespace hardline {
 
 class PostTraceReserve {
  public:
-  // `initial_ns`: the start-up calibration. The reserve is the largest of the last
-  // kWindow measurements (or the calibration until there are any), times `margin`.
+  // `initial_ns`: the start-up calibration. The reserve is the second largest of the last
+  // kWindow measurements (the largest while there is one; the calibration until there is
+  // any), times `margin`.
   explicit PostTraceReserve(int64_t initial_ns = 5'000'000, double margin = 1.25);
 
   int64_t reserve_ns() const;

@@ -1,5 +1,8 @@
 // The baked per-channel display table must give exactly the codes of the OCIO path.
+#include <cfloat>
 #include <cmath>
+#include <iterator>
+#include <limits>
 #include <cstring>
 #include <random>
 
@@ -14,7 +17,7 @@ uint8_t exact(const DisplayTransform& d, float v, int c) {
   float rgb[3] = {v, v, v};
   d.apply(rgb);
   const float x = std::isnan(rgb[c]) ? 0.0f : std::clamp(rgb[c], 0.0f, 1.0f);
-  return uint8_t(int(x * 255.0f + 0.5f));
+  return uint8_t(int(x * 255.0f + 0.5f));  // NaN (and -NaN) display as 0, as to_display sanitises them
 }
 
 TEST(DisplayBaked, BuiltinConfigIsBakedAndExactEverywhere) {
@@ -33,8 +36,12 @@ TEST(DisplayBaked, BuiltinConfigIsBakedAndExactEverywhere) {
       std::memcpy(&img.rgb[i], &bits, 4);
     }
   }
-  img.rgb[0] = -0.5f;
-  img.rgb[1] = 1e30f;
+  // The special values the frame loop sanitises on the float bits.
+  const float special[] = {-0.5f, 1e30f, std::numeric_limits<float>::quiet_NaN(), -std::numeric_limits<float>::quiet_NaN(),
+                           std::numeric_limits<float>::infinity(), -std::numeric_limits<float>::infinity(), -0.0f, 0.0f,
+                           FLT_MAX, -FLT_MAX, std::numeric_limits<float>::denorm_min(), 1.0f, 1.0000001f};
+  for (size_t k = 0; k < std::size(special); ++k)
+    for (size_t c = 0; c < 3; ++c) img.rgb[k * 3 + c] = special[k];
   const ImageRGB8 out = d.to_display(img);
   for (size_t i = 0; i < img.rgb.size(); ++i)
     ASSERT_EQ(out.rgb[i], exact(d, img.rgb[i], int(i % 3))) << "value " << img.rgb[i];

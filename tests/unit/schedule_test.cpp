@@ -60,12 +60,16 @@ TEST_F(SphereFixture, NoBudgetTracesNothingAndAWholeBudgetTracesAll) {
   EXPECT_EQ(trace_until(ctx, order.data(), 0, order.size(), b, late, 1000).end, order.size());
 }
 
-TEST(PostTraceReserve, StartsAtTheCalibrationThenFollowsTheWorstRecentFrame) {
+TEST(PostTraceReserve, StartsAtTheCalibrationThenFollowsTheSecondWorstRecentFrame) {
   PostTraceReserve r(10'000'000, 1.5);
   EXPECT_EQ(r.reserve_ns(), 15'000'000);
-  r.record(2'000'000);
   r.record(4'000'000);
+  EXPECT_EQ(r.reserve_ns(), 6'000'000);  // one measurement: that one
+  r.record(2'000'000);
+  r.record(40'000'000);                  // one outlier alone is ignored
   EXPECT_EQ(r.reserve_ns(), 6'000'000);
+  r.record(30'000'000);                  // a second one is not
+  EXPECT_EQ(r.reserve_ns(), 45'000'000);
   for (size_t i = 0; i < PostTraceReserve::kWindow; ++i) r.record(1'000'000);
   EXPECT_EQ(r.reserve_ns(), 1'500'000);  // old outliers age out of the window
 }
