@@ -78,7 +78,8 @@ nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline
 int deadline_bench(int argc, char** argv) {
   const BenchArgs args(argc, argv, 2,
                        {"scene", "width", "height", "deadline-ms", "frames", "sessions", "mode", "save-frames",
-                        "threads", "fps", "ao-samples", "save-every", "tf", "admission", "reduced-bucket"});
+                        "threads", "fps", "ao-samples", "save-every", "tf", "admission", "reduced-bucket",
+                        "featurebuf-scale"});
   const std::string source = args.get("scene", "builtin:default");
   const int width = args.get_int("width", 1024), height = args.get_int("height", 768);
   const double deadline_ms = std::stod(args.get("deadline-ms", "33.3"));
@@ -130,6 +131,7 @@ int deadline_bench(int argc, char** argv) {
 
   // The per-ray quality knob: buckets from this one on trace at reduced quality (0: off).
   const int reduced_bucket = args.get_int("reduced-bucket", FrameRequest{}.reduced_quality_bucket);
+  const int featurebuf_scale = args.get_int("featurebuf-scale", FeatureBufferOptions{}.scale);
   const std::string save_dir = args.get("save-frames", "");
   const int save_every = std::max(1, args.get_int("save-every", 10));
   if (!save_dir.empty()) std::filesystem::create_directories(save_dir);
@@ -150,6 +152,7 @@ int deadline_bench(int argc, char** argv) {
         req.mode = mode;
         req.deadline_ms = deadline_ms;
         req.reduced_quality_bucket = reduced_bucket;
+        req.settings.featurebuf.scale = featurebuf_scale;
         req.camera = orbit_camera(scene->bounds(), Orbit{float(v) * 90.0f + 360.0f * float(i) / float(frames), 20.0f, 2.5f});
         req.arrival_ns = steady_now_ns();
         const RenderedFrame f = scheduler.submit_frame(session, req).get();
@@ -206,6 +209,7 @@ int deadline_bench(int argc, char** argv) {
   out["deadline_ms"] = deadline_ms;
   out["fps"] = fps;
   out["reduced_bucket"] = reduced_bucket;
+  out["featurebuf_scale"] = featurebuf_scale;
   out["threads"] = threads > 0 ? threads : tbb::info::default_concurrency();
   out["sessions_requested"] = sessions;
   out["sessions_admitted"] = admitted.size();

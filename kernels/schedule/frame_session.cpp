@@ -62,6 +62,7 @@ FrameSession::FrameSession(std::shared_ptr<const Scene> scene, std::shared_ptr<c
       options_(options), reserve_(options.initial_reserve_ns, options.reserve_margin) {
   if (!scene_) throw std::invalid_argument("frame session: no scene");
   reduced_shading_ = shading_;
+  coarse_shading_ = shading_preset(ShadingPreset::Primary);
   if (shading_.ao_samples > 1) {
     reduced_shading_.ao_samples = shading_.ao_samples / 2;
     has_reduced_ = true;
@@ -73,6 +74,10 @@ FrameSession::FrameSession(std::shared_ptr<const Scene> scene, std::shared_ptr<c
     reduced_shading_.volume = std::make_shared<const VolumeStyle>(base.tf(), o);
     reduced_shading_.volume->occupancy(volume);  // now, not in the first frame's trace
     has_reduced_ = true;
+    // Marching is a volume's whole cost: "primary rays" alone would be no cheaper.
+    o.step = base.options().step * 4.0f;
+    coarse_shading_.volume = std::make_shared<const VolumeStyle>(base.tf(), o);
+    coarse_shading_.volume->occupancy(volume);
   }
 }
 
@@ -240,7 +245,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   const size_t base = s.plan.bucket_begin.size() > 1 ? s.plan.bucket_begin[1] : 0;
   if (!reactive && s.cursor == 0 && base > 0 &&
       double(stop - t_trace) < double(base) * std::max(ns_per_pixel_, 1.0)) {
-    const TraceContext cheap(*scene_, req.camera, shading_preset(ShadingPreset::Primary), req.width, req.height);
+    const TraceContext cheap(*scene_, req.camera, coarse_shading_, req.width, req.height);
     st.rays += trace_pixels(cheap, s.plan.order.data(), base, s.samples);
     st.coarse_base = true;
   }

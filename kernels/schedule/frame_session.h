@@ -42,8 +42,10 @@ struct FrameRequest {
   const std::atomic<int64_t>* yield_ns = nullptr;  // see DeadlineTraceOptions::yield_ns
   // Paper §3's per-ray quality knob: in a new view's frames, buckets from this one on
   // (of 64, by falling priority) trace at reduced quality (volume step x2, AO samples / 2);
-  // a still view re-traces them at full quality before it converges. 0: always full.
-  int reduced_quality_bucket = 24;
+  // a still view re-traces them at full quality before it converges. 0: always full, the
+  // default: on the CT volumes the doubled step shows slicing bands that cost more SSIM
+  // than the extra rays win (bench/quality/run_fig8.py).
+  int reduced_quality_bucket = 0;
 };
 
 struct FrameStats {
@@ -115,6 +117,8 @@ class FrameSession {
   ShadingSettings shading_;
   ShadingSettings reduced_shading_;  // the per-ray quality knob's lower setting
   bool has_reduced_ = false;         // the lower setting differs (a volume, or AO samples)
+  ShadingSettings coarse_shading_;   // the base lattice when there is no time: primary +
+                                     // Lambert, and a volume at a quarter of its samples
   Clock clock_;
   SessionOptions options_;
   PostTraceReserve reserve_;
