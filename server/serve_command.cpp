@@ -1,5 +1,7 @@
 // `hardline serve`: the render service (PROTOCOL.md). Scenes stay resident; HTTP stills,
 // WebSocket streaming sessions, metrics, health, on one port.
+#include <malloc.h>
+
 #include <chrono>
 #include <cstdio>
 #include <memory>
@@ -67,6 +69,10 @@ int run(const CliArgs& args) {
   if (!token && !is_loopback_host(options.host))
     throw UsageError("listening on " + options.host + " (not loopback) needs --token-file");
 
+  // Frame-sized buffers come and go every frame: keep them in the heap instead of fresh
+  // mmap'd pages, whose faults and unmaps (TLB shootdowns) stall a frame by milliseconds.
+  mallopt(M_MMAP_THRESHOLD, 256 << 20);
+  mallopt(M_TRIM_THRESHOLD, 512 << 20);
   const int threads = args.get_int("threads", 0, 0, 1024);
   const auto limit = limit_threads(threads);
 
@@ -86,13 +92,14 @@ int run(const CliArgs& args) {
   ctx.token = token;
   ctx.max_sessions = size_t(args.get_int("max-sessions", 16, 1, 4096));
 
-  // Admission control's cost model, measured on builtin:default once its lines are built;
-  // in the background, so the server listens at once (on the default model until then).
+  // Admission control's cost model, measured on builtin:default once its lines are built
+  // and the start-up loads are done (or a minute has passed); in the background, so the
+  // server listens at once (on the default model and its first frames until then).
   std::thread calibration([&] {
     for (int i = 0; i < 600 && !ctx.stopping; ++i) {
       try {
         const auto scene = scenes.get("builtin:default");
-        if (scene->features) {
+        if (scene->features && (scenes.idle() || i >= 599)) {
           renderer->calibrate(*scene, 640, 480);
           if (!quiet) std::fprintf(stderr, "serve: admission cost model measured on builtin:default\n");
           return;

@@ -1,6 +1,7 @@
 #include "schedule/frame_scheduler.h"
 
 #include <cmath>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -13,6 +14,8 @@ double CostModel::frame_ns(const SessionDemand& d) const {
 
 CostModel measure_cost_model(std::shared_ptr<const Scene> scene, std::shared_ptr<const FeatureCache> cache,
                              const ShadingSettings& shading, int width, int height, SamplingMode mode) {
+  // The least of three new views: a busy moment (a scene loading beside it) must not make
+  // the machine look slower than it is for good.
   FrameSession probe(scene, cache, shading);
   probe.calibrate(width, height, ImageFormat::Jpeg);
   FrameRequest req;
@@ -23,13 +26,19 @@ CostModel measure_cost_model(std::shared_ptr<const Scene> scene, std::shared_ptr
   req.deadline_ms = 1000.0;
   req.arrival_ns = steady_now_ns();
   probe.render(req);  // cold
-  req.camera = orbit_camera(scene->bounds(), Orbit{5.0f, 20.0f, 2.5f});  // a new view, planned again
-  req.arrival_ns = steady_now_ns();
-  const FrameStats st = probe.render(req).stats;
   CostModel model;
   const double pixels = double(width) * double(height);
-  model.fixed_ns_per_pixel = (st.plan_ms + st.reconstruct_ms + st.display_ms + st.encode_ms) * 1e6 / pixels;
-  if (st.rays_this_frame) model.ns_per_ray = st.trace_ms * 1e6 / double(st.rays_this_frame);
+  model.fixed_ns_per_pixel = std::numeric_limits<double>::infinity();
+  for (int i = 1; i <= 3; ++i) {
+    req.camera = orbit_camera(scene->bounds(), Orbit{5.0f * float(i), 20.0f, 2.5f});  // a new view, planned again
+    req.arrival_ns = steady_now_ns();
+    const FrameStats st = probe.render(req).stats;
+    const double fixed = (st.plan_ms + st.reconstruct_ms + st.display_ms + st.encode_ms) * 1e6 / pixels;
+    if (fixed < model.fixed_ns_per_pixel) {
+      model.fixed_ns_per_pixel = fixed;
+      if (st.rays_this_frame) model.ns_per_ray = st.trace_ms * 1e6 / double(st.rays_this_frame);
+    }
+  }
   return model;
 }
 
@@ -71,7 +80,9 @@ AdmissionDecision AdmissionControl::admit(uint64_t session, const SessionDemand&
     why << "a " << d.width << "x" << d.height << " frame needs at least " << need_ms << " ms here, over the "
         << d.deadline_ms << " ms deadline; ask for a smaller frame or a longer deadline";
     out.reason = why.str();
-  } else if (before + share > model_.utilization) {
+  } else if (!admitted_.empty() && before + share > model_.utilization) {
+    // The utilization cap keeps headroom between sessions; a lone session that fits its
+    // deadline (checked above) has the machine to itself.
     why << "the machine is at capacity: admitted sessions use " << 100.0 * before << "% of it and this one needs "
         << 100.0 * share << "% (limit " << 100.0 * model_.utilization
         << "%); ask for a lower frame rate or size, or retry when a session ends";

@@ -275,6 +275,23 @@ TEST(AdmissionControl, RefusesASessionBeyondCapacityAndAdmitsItWhenCapacityFrees
   EXPECT_FALSE(ac.admit(5, bad).admitted);
 }
 
+TEST(AdmissionControl, ALoneSessionMayUseTheWholeMachineButNotShareIt) {
+  CostModel model;
+  model.fixed_ns_per_pixel = 30.0;  // 640x480: 9.2 ms + rays a frame, ~85% of the machine at 90 fps
+  model.ns_per_ray = 100.0;
+  model.utilization = 0.75;
+  AdmissionControl ac(model);
+  SessionDemand d;
+  d.width = 640;
+  d.height = 480;
+  d.fps = 90.0;
+  d.deadline_ms = 1000.0 / 90.0;
+  EXPECT_TRUE(ac.admit(1, d).admitted) << "over the sharing cap, but alone and within its deadline";
+  EXPECT_FALSE(ac.admit(2, d).admitted);
+  ac.release(1);
+  EXPECT_TRUE(ac.admit(2, d).admitted);
+}
+
 TEST(FrameScheduler, RunsQueuedFramesEarliestDueFirst) {
   FrameScheduler s;
   std::promise<void> gate;
