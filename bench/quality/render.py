@@ -2,9 +2,9 @@
 
 A variant is a named set of render options (`Variant`); `VARIANTS` holds those of paper
 Fig. 5: the full reference, regular subsampling, the fractal pattern alone, the adaptive
-method with all feature types, and the adaptive method with one type alone. Other
-experiments (quality against a guaranteed frame rate, paper Fig. 6) can add variants
-(e.g. a deadline option) without touching the rest.
+method with all feature types, and the adaptive method with one type alone. Quality
+against a guaranteed frame rate (paper Figs. 6 and 8) is measured on warm hardline-bench
+streams instead (streams.py), which take only snapshot_binary from here.
 
 Every render writes NAME.png and NAME.stats.json (hardline's --stats); NAME.argv.json
 records the command line, so a later run with the same options reuses the render.
@@ -76,18 +76,16 @@ class RenderSettings:
     shading: tuple[str, ...] = ("--shading", "scivis", "--ao-samples", "16")
     threads: int = 0  # 0: hardline's default (all cores)
     extra: tuple[str, ...] = ()
-    # Volume transfer function (hardline --tf PRESET|FILE.json). Empty: no --tf on the command line,
-    # so mesh runs keep their command lines (and their saved renders) and volumes get ct-bone.
-    tf: str = ""
 
 
-def snapshot_binary(hardline: str, out_dir: str) -> tuple[str, str]:
-    """Copies the hardline binary into out_dir/bin, so that a rebuild during a long run
-    changes neither the binary under way nor the results; returns (path, sha256)."""
+def snapshot_binary(hardline: str, out_dir: str, name: str = "hardline") -> tuple[str, str]:
+    """Copies the hardline binary (or another, e.g. hardline-bench, saved as out_dir/bin/name)
+    into out_dir/bin, so that a rebuild during a long run changes neither the binary under way
+    nor the results; returns (path, sha256)."""
     with open(hardline, "rb") as f:
         sha = hashlib.sha256(f.read()).hexdigest()
     os.makedirs(os.path.join(out_dir, "bin"), exist_ok=True)
-    dst = os.path.join(out_dir, "bin", "hardline")
+    dst = os.path.join(out_dir, "bin", name)
     tmp = dst + ".tmp"
     shutil.copy2(hardline, tmp)
     os.replace(tmp, dst)
@@ -116,8 +114,6 @@ def render(settings: RenderSettings, scene: str, view: View, variant: Variant, f
     image, stats_path, argv_path = base + ".png", base + ".stats.json", base + ".argv.json"
     argv = [settings.hardline, "render", "--scene", scene, "--width", str(settings.width), "--height",
             str(settings.height), "--orbit", view.orbit, *settings.shading, "--mode", variant.mode, *variant.args]
-    if settings.tf:
-        argv += ["--tf", settings.tf]
     if fraction is not None:
         argv += ["--rays", f"{fraction:g}"]
     if settings.threads > 0:
