@@ -11,6 +11,7 @@
 #include <tbb/info.h>
 
 #include "bench_common.h"
+#include "common/frame_memory.h"
 #include "common/threads.h"
 #include "features/volume_isosurface.h"
 #include "image/encode.h"
@@ -88,6 +89,7 @@ int deadline_bench(int argc, char** argv) {
   const SamplingMode mode = parse_sampling_mode(args.get("mode", "adaptive"));
   if (mode != SamplingMode::Adaptive && mode != SamplingMode::Subsample && mode != SamplingMode::Pattern)
     throw std::invalid_argument("--mode must be adaptive, pattern or subsample");
+  keep_frame_buffers_in_heap();  // as the server does
   const int threads = args.get_int("threads", 0);
   const auto limit = limit_threads(threads);
 
@@ -137,11 +139,27 @@ int deadline_bench(int argc, char** argv) {
   if (!save_dir.empty()) std::filesystem::create_directories(save_dir);
   std::vector<std::vector<FrameRecord>> records(admitted.size());
   std::vector<std::thread> viewers;
+  // Every viewer's session calibrated and warmed up before the clock starts, as the server
+  // does at a session's start: cold caches and first page touches are not the stream's.
+  std::vector<std::unique_ptr<FrameSession>> sessions_of;
+  for (size_t v = 0; v < admitted.size(); ++v) {
+    sessions_of.push_back(std::make_unique<FrameSession>(scene, cache, shading));
+    FrameSession& s = *sessions_of.back();
+    s.calibrate(width, height, ImageFormat::Jpeg);
+    FrameRequest warm;
+    warm.width = width;
+    warm.height = height;
+    warm.mode = mode;
+    warm.deadline_ms = 1000.0;
+    warm.max_rays = size_t(width) * size_t(height) / 100;
+    warm.camera = orbit_camera(scene->bounds(), Orbit{float(v) * 90.0f - 30.0f, 20.0f, 2.5f});
+    warm.arrival_ns = steady_now_ns();
+    s.render(warm);
+  }
   const int64_t start = steady_now_ns() + 20 * kNsPerMs;
   for (size_t v = 0; v < admitted.size(); ++v)
     viewers.emplace_back([&, v] {
-      FrameSession session(scene, cache, shading);
-      session.calibrate(width, height, ImageFormat::Jpeg);
+      FrameSession& session = *sessions_of[v];
       const int64_t period = int64_t(1e9 / fps);
       for (int i = 0; i < frames; ++i) {
         const int64_t at = start + int64_t(i) * period + int64_t(v) * period / int64_t(admitted.size());

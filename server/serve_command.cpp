@@ -1,7 +1,5 @@
 // `hardline serve`: the render service (PROTOCOL.md). Scenes stay resident; HTTP stills,
 // WebSocket streaming sessions, metrics, health, on one port.
-#include <malloc.h>
-
 #include <chrono>
 #include <cstdio>
 #include <memory>
@@ -12,6 +10,7 @@
 
 #include "auth.h"
 #include "cli_args.h"
+#include "common/frame_memory.h"
 #include "common/threads.h"
 #include "commands.h"
 #include "frame_source.h"
@@ -69,10 +68,7 @@ int run(const CliArgs& args) {
   if (!token && !is_loopback_host(options.host))
     throw UsageError("listening on " + options.host + " (not loopback) needs --token-file");
 
-  // Frame-sized buffers come and go every frame: keep them in the heap instead of fresh
-  // mmap'd pages, whose faults and unmaps (TLB shootdowns) stall a frame by milliseconds.
-  mallopt(M_MMAP_THRESHOLD, 256 << 20);
-  mallopt(M_TRIM_THRESHOLD, 512 << 20);
+  keep_frame_buffers_in_heap();
   const int threads = args.get_int("threads", 0, 0, 1024);
   const auto limit = limit_threads(threads);
 
