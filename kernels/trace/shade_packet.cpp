@@ -127,8 +127,13 @@ namespace {
 
 // The packet core, shared by pixel lists and 4x4 blocks: `lane(i, x, y)` says whether lane
 // i is on and which pixel it traces, `emit(i, colour)` takes each on lane's result.
+// `coherent`: the lanes are neighbouring pixels, so primary and shadow rays are traversed
+// as one packet; scattered lanes (a sparse adaptive bucket) let Embree trace them apart,
+// since a packet's traversal visits the union of its rays' paths.
 template <class Lane, class Emit>
-inline void shade_lanes(const TraceContext& ctx, Lane&& lane, Emit&& emit, RayCounters& counters) {
+inline void shade_lanes(const TraceContext& ctx, Lane&& lane, Emit&& emit, RayCounters& counters, bool coherent) {
+  const RTCIntersectContextFlags ray_flags =
+      coherent ? RTC_INTERSECT_CONTEXT_FLAG_COHERENT : RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
   const RTCScene rtc = ctx.scene.rtc();
   const SceneData& data = ctx.scene.data();
   alignas(64) int valid[16];
@@ -154,7 +159,7 @@ inline void shade_lanes(const TraceContext& ctx, Lane&& lane, Emit&& emit, RayCo
   if (count == 0) return;
   RTCIntersectContext ic;
   rtcInitIntersectContext(&ic);
-  ic.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  ic.flags = ray_flags;
   rtcIntersect16(valid, rtc, &ic, &rh);
   counters.primary += uint64_t(count);
   // Volume scenes (trace/volume_render.h): the volume in front of each hit (or to the box
@@ -215,7 +220,7 @@ inline void shade_lanes(const TraceContext& ctx, Lane&& lane, Emit&& emit, RayCo
   if (ctx.shading.shadows) {
     for (int i = 0; i < 16; ++i)
       if (opaque[i]) set_ray(i, ctx.light, kInf);
-    oc.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;  // parallel rays from nearby points
+    oc.flags = ray_flags;  // parallel rays, from nearby points when the pixels are
     rtcOccluded16(opaque, rtc, &oc, &sr);
     counters.shadow += uint64_t(opaque_count);
     for (int i = 0; i < 16; ++i)
@@ -247,6 +252,13 @@ inline void shade_lanes(const TraceContext& ctx, Lane&& lane, Emit&& emit, RayCo
 
 void shade_packet(const TraceContext& ctx, const PixelCoord* pixels, int count, glm::vec3* out,
                   RayCounters& counters) {
+  // Coherent when the pixels fit an 8x8 window (a 4x4 block and its neighbours).
+  int x0 = 65535, y0 = 65535, x1 = 0, y1 = 0;
+  for (int i = 0; i < count; ++i) {
+    x0 = std::min(x0, int(pixels[i].x)); x1 = std::max(x1, int(pixels[i].x));
+    y0 = std::min(y0, int(pixels[i].y)); y1 = std::max(y1, int(pixels[i].y));
+  }
+  const bool coherent = x1 - x0 < 8 && y1 - y0 < 8;
   shade_lanes(
       ctx,
       [&](int i, int& x, int& y) {
@@ -255,7 +267,7 @@ void shade_packet(const TraceContext& ctx, const PixelCoord* pixels, int count, 
         y = pixels[i].y;
         return true;
       },
-      [&](int i, const glm::vec3& c) { out[i] = c; }, counters);
+      [&](int i, const glm::vec3& c) { out[i] = c; }, counters, coherent);
 }
 
 void shade_block(const TraceContext& ctx, int x0, int y0, ImageRGBf& image, RayCounters& counters) {
@@ -271,7 +283,7 @@ void shade_block(const TraceContext& ctx, int x0, int y0, ImageRGBf& image, RayC
         float* p = image.pixel(x0 + (i & 3), y0 + (i >> 2));
         p[0] = c.x; p[1] = c.y; p[2] = c.z;
       },
-      counters);
+      counters, true);
 }
 
 }  // namespace hardline
