@@ -184,6 +184,21 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
       if (!reactive_a00_) reactive_a00_ = req.settings.alpha.a00;
       settings.threshold = -*reactive_a00_;
     }
+    if (options_.plan_scale_follows_deadline) {
+      // The plan's resolution follows the deadline: from the last plan's time (each halving
+      // of the feature buffer's resolution roughly halves it), the finest scale, from the
+      // request's down to 1/8, whose plan stays under 35 % of this deadline.
+      const int requested = settings.featurebuf.scale;
+      int scale = std::max(plan_scale_, requested);
+      if (last_plan_ns_ > 0) {
+        const double deadline_ns = double(ms_to_ns(req.deadline_ms));
+        double estimate = double(last_plan_ns_) * double(last_plan_scale_) / double(scale);
+        while (estimate > 0.35 * deadline_ns && scale < 8) { scale *= 2; estimate /= 2.0; }
+        while (scale > requested && estimate * 2.0 < 0.12 * deadline_ns) { scale /= 2; estimate *= 2.0; }
+      }
+      plan_scale_ = scale;
+      settings.featurebuf.scale = scale;
+    }
     if (pattern_.width != req.width || pattern_.height != req.height)
       pattern_ = make_fractal_pattern(req.width, req.height);
     // Background pixels join the queue only once it is exhausted (a still camera
@@ -212,8 +227,12 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   }
   Progressive& s = *state_;
   st.refined = refined;
+  st.featurebuf_scale = s.plan.featurebuf.scale;
   st.plan_ms = ns_to_ms(clock_() - t_plan);
-  if (!refined) plan_estimate_ns_ = clock_() - t_plan;
+  if (!refined) {
+    plan_estimate_ns_ = last_plan_ns_ = std::max<int64_t>(1, clock_() - t_plan);
+    last_plan_scale_ = state_->plan.featurebuf.scale;
+  }
 
   // Once the queue is exhausted: first what the feature buffer called background (so the
   // converged frame is the full render even where the buffer's coarser coverage was wrong),

@@ -66,6 +66,7 @@ struct FrameStats {
   bool coarse_base = false;               // the base lattice went out primary + Lambert first (no time)
   float reactive_a00 = 0;
   double subsample_scale = 0;             // Subsample mode: low-resolution width / frame width
+  int featurebuf_scale = 0;               // the feature buffer's scale this view was planned at
   RayCounters rays;
 };
 
@@ -81,6 +82,8 @@ struct SessionOptions {
   int64_t initial_reserve_ns = 8'000'000;  // until frames measure it
   double reserve_margin = 1.25;
   float reactive_step = 0.05f;
+  // Plan at a coarser feature buffer when planning eats the deadline (see plan_scale()).
+  bool plan_scale_follows_deadline = true;
 };
 
 class FrameSession {
@@ -97,6 +100,9 @@ class FrameSession {
   // What a new view costs besides tracing (the last planning time, or a guess before the
   // first), for the scheduler's reckoning of when a waiting frame must start.
   int64_t plan_estimate_ns() const { return plan_estimate_ns_; }
+  // The feature-buffer scale the last new view planned at: the request's, or coarser (to
+  // 1/8) where the last plan's time says planning would take over 35 % of the deadline.
+  int plan_scale() const { return plan_scale_; }
   // Forget the progressive state (scene or settings changed outside the request).
   void reset() { state_.reset(); }
   // The scene-linear image of the last adaptive frame (null before one, or after Full and
@@ -129,6 +135,9 @@ class FrameSession {
   double subsample_ns_per_pixel_ = 0;  // measured cost of a full-quality pixel (subsample mode)
   double ns_per_pixel_ = 0;            // the same for adaptive frames, traced by priority
   int64_t plan_estimate_ns_ = 10'000'000;
+  int plan_scale_ = 0;         // 0: the request's until a plan is measured
+  int64_t last_plan_ns_ = 0;   // the last new view's planning time (0: none yet) ...
+  int last_plan_scale_ = 2;    // ... at this feature-buffer scale
 };
 
 }  // namespace hardline

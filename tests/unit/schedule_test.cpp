@@ -175,6 +175,41 @@ TEST(FrameSession, LowPriorityRaysTraceAtReducedQualityAndAreRedoneBeforeConverg
   EXPECT_TRUE(session.progressive_image()->rgb == full.rgb);
 }
 
+TEST(FrameSession, APlanThatEatsTheDeadlinePlansTheNextViewsCoarser) {
+  EmbreeDevice device;
+  auto scene = Scene::build(device, load_scene("builtin:default"));
+  FrameRequest req;
+  req.width = 64;
+  req.height = 48;
+  req.mode = SamplingMode::Pattern;
+  req.encoding = ImageFormat::Png;
+  req.deadline_ms = 20.0;
+  // Every clock reading costs 10 ms, so a plan (bracketed by a few readings) takes well over
+  // 35 % of a 20 ms deadline at any scale: the first view plans at the requested scale, the
+  // next ones as coarse as allowed.
+  SteppingClock slow(10'000'000);
+  FrameSession session(scene, nullptr, shading_preset(ShadingPreset::Primary), slow.source());
+  std::vector<int> scales;
+  for (int i = 0; i < 4; ++i) {
+    req.camera = orbit_camera(scene->bounds(), Orbit{30.0f + 5.0f * float(i), 25.0f, 1.6f});  // a new view each time
+    req.arrival_ns = slow.t.load();
+    scales.push_back(session.render(req).stats.featurebuf_scale);
+  }
+  EXPECT_EQ(scales, (std::vector<int>{2, 8, 8, 8}));
+  // A quick plan keeps the requested scale.
+  ManualClock still;
+  FrameSession quick(scene, nullptr, shading_preset(ShadingPreset::Primary), still.source());
+  for (int i = 0; i < 3; ++i) {
+    req.camera = orbit_camera(scene->bounds(), Orbit{30.0f + 5.0f * float(i), 25.0f, 1.6f});
+    EXPECT_EQ(quick.render(req).stats.featurebuf_scale, 2);
+  }
+  // Back to the requested scale once the deadline leaves room: 10 ms readings against 10 s.
+  req.deadline_ms = 10'000.0;
+  req.camera = orbit_camera(scene->bounds(), Orbit{80.0f, 25.0f, 1.6f});
+  req.arrival_ns = slow.t.load();
+  EXPECT_EQ(session.render(req).stats.featurebuf_scale, 2);
+}
+
 TEST(FrameSession, NoTimeLeftStillSendsTheBaseLatticeCoarselyNotAnEmptyFrame) {
   EmbreeDevice device;
   auto scene = Scene::build(device, test::single_sphere_scene(1.0f, 32));
