@@ -4,7 +4,8 @@
 //
 // URL options (all optional): ?scene=NAME&fps=30&deadline_ms=D&width=W&height=H (a fixed
 // render size instead of the canvas size) &scale=0.5&view=color|mask|featurebuf
-// &mode=adaptive&shading=fast&tf=ct-bone|ct-skin|ct-soft-tissue (volume scenes)&spin=DEG_PER_S; the token goes in the fragment: #token=T.
+// &mode=adaptive&shading=fast&tf=ct-bone|ct-skin|ct-soft-tissue (volume scenes)&spin=DEG_PER_S
+// &ray_fraction=F (each frame traces at most F of its pixels; the deadline still applies); the token goes in the fragment: #token=T.
 
 import * as P from './protocol.js';
 import { OrbitCamera, attachControls } from './input.js';
@@ -32,6 +33,7 @@ const state = {
   features: { ...P.DEFAULT_FEATURES },
   alpha: [...P.DEFAULT_ALPHA],
   spin: numParam('spin', 0), // degrees per second of automatic orbit (a turntable)
+  ray_fraction: numParam('ray_fraction', undefined), // a cap on each frame's rays, as a share of its pixels
 };
 if (state.token) sessionStorage.setItem('hardline-token', state.token);
 
@@ -85,6 +87,7 @@ function currentSettings() {
     view: state.view,
     shading: state.shading,
     transfer_function: state.tf, // ignored by mesh scenes
+    ...(state.ray_fraction > 0 && state.ray_fraction <= 1 ? { ray_fraction: state.ray_fraction } : {}),
     features: { ...state.features },
     alpha: [...state.alpha],
     // The mask and the feature buffer are shown exactly (PNG); the final image as JPEG.

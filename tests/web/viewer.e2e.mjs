@@ -95,7 +95,9 @@ try {
 
   // 1. Frames arrive, at the requested rate: a turning camera (spin) makes every frame new.
   const fps = 10;
-  await page.goto(`${base}/?scene=builtin:default&width=320&height=240&fps=${fps}&spin=40`);
+  // At most 10 % of the pixels per frame: this small frame would otherwise be traced whole
+  // within its deadline, and the mask below would show nothing but traced pixels.
+  await page.goto(`${base}/?scene=builtin:default&width=320&height=240&fps=${fps}&spin=40&ray_fraction=0.1`);
   await waitFor(page, () => window.hardline && window.hardline.connection === 'open' && window.hardlineStats.framesDisplayed >= 3,
     null, 'the first frames');
   log('frames arrive');
