@@ -98,11 +98,9 @@ int deadline_bench(int argc, char** argv) {
   std::shared_ptr<const FeatureCache> cache;
   ShadingSettings shading = shading_preset(ShadingPreset::SciVis);
   if (scene->data().volume)  // volume scenes: --tf PRESET|FILE.json, features from its iso-surfaces
-    shading.volume = std::make_shared<const VolumeStyle>(load_transfer_function(args.get("tf", "ct-bone")));
+    shading.volume = std::make_shared<const VolumeStyle>(load_transfer_function(args.get("tf", kDefaultTransferFunction)));
   if (mode == SamplingMode::Adaptive)
-    cache = scene->data().volume
-                ? std::make_shared<FeatureCache>(build_volume_feature_cache(*scene->data().volume, shading.volume->tf()))
-                : std::make_shared<FeatureCache>(build_feature_cache(scene->data()));
+    cache = std::make_shared<FeatureCache>(build_scene_feature_cache(scene->data(), volume_style_of(shading).tf()));
   shading.ao_samples = args.get_int("ao-samples", shading.ao_samples);
 
   // Calibrate the cost model on this machine with one unhurried frame.

@@ -139,4 +139,10 @@ Camera parse_camera(const std::string& text) {
   return c;
 }
 
+Camera camera_from_args(const CliArgs& args, const Bounds& bounds) {
+  if (auto c = args.get("camera")) return parse_camera(*c);
+  const float fov = float(args.get_double("fov", 40.0, 1.0, 179.0));
+  return orbit_camera(bounds, parse_orbit(args.get_or("orbit", "30,20,2.5")), fov);
+}
+
 }  // namespace hardline

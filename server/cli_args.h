@@ -48,6 +48,8 @@ void write_stats(const CliArgs& args, const nlohmann::json& stats);
 Orbit parse_orbit(const std::string& text);
 // "EX,EY,EZ,TX,TY,TZ,UX,UY,UZ,FOV".
 Camera parse_camera(const std::string& text);
+// --camera if given, else --orbit (default 30,20,2.5) around `bounds` with --fov (default 40).
+Camera camera_from_args(const CliArgs& args, const Bounds& bounds);
 // Comma-separated finite numbers; throws UsageError naming `what` if count differs.
 std::vector<double> parse_numbers(const std::string& text, size_t count, const std::string& what);
 

@@ -50,7 +50,7 @@ TransferFunction to_transfer_function(const protocol::TransferFunctionSpec& spec
 }
 
 bool is_default_tf(const std::optional<protocol::TransferFunctionSpec>& spec) {
-  return !spec || (spec->preset && *spec->preset == "ct-bone");
+  return !spec || (spec->preset && *spec->preset == kDefaultTransferFunction);
 }
 
 class DeadlineFrameRenderer final : public FrameRenderer {
@@ -161,23 +161,22 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     const auto& volume = req.scene->scene->data().volume;
     const double step = s.volume_step.value_or(1.0);
     const bool new_scene = state.scene != req.scene;
-    if (!state.volume_style || new_scene || state.tf_spec != s.transfer_function || state.volume_step != step) {
-      const TransferFunction tf = s.transfer_function ? to_transfer_function(*s.transfer_function)
-                                                      : transfer_function_preset("ct-bone");
-      VolumeStyleOptions vo;
-      vo.step = float(step);
-      const bool tf_changed = !state.volume_style || new_scene || state.tf_spec != s.transfer_function;
-      state.volume_style = std::make_shared<const VolumeStyle>(tf, vo);
-      if (tf_changed) {
-        if (new_scene) state.volume_features.reset();
-        if (!is_default_tf(s.transfer_function)) {
-          if (!state.volume_features) state.volume_features = std::make_unique<VolumeFeatureUpdater>(volume);
-          state.volume_features->set_transfer_function(tf);
-        }
+    const bool tf_changed = !state.volume_style || new_scene || state.tf_spec != s.transfer_function;
+    if (!tf_changed && state.volume_step == step) return;
+    const TransferFunction tf =
+        s.transfer_function ? to_transfer_function(*s.transfer_function) : default_volume_style()->tf();
+    VolumeStyleOptions vo;
+    vo.step = float(step);
+    state.volume_style = std::make_shared<const VolumeStyle>(tf, vo);
+    if (tf_changed) {
+      if (new_scene) state.volume_features.reset();
+      if (!is_default_tf(s.transfer_function)) {
+        if (!state.volume_features) state.volume_features = std::make_unique<VolumeFeatureUpdater>(volume);
+        state.volume_features->set_transfer_function(tf);
       }
-      state.tf_spec = s.transfer_function;
-      state.volume_step = step;
     }
+    state.tf_spec = s.transfer_function;
+    state.volume_step = step;
   }
 
   // A new scene, new shading, or new lines for the scene: a new session state.

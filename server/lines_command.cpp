@@ -94,12 +94,9 @@ int run(const CliArgs& args) {
   // Volume scenes: iso-surfaces at the histogram peaks the transfer function shows.
   ShadingSettings shading = shading_preset(ShadingPreset::Fast);
   if (scene->data().volume)
-    shading.volume = std::make_shared<const VolumeStyle>(load_transfer_function(args.get_or("tf", "ct-bone")));
-  VolumeFeatureOptions volume_options;
-  volume_options.cache = cache_options;
-  const FeatureCache cache = scene->data().volume
-                                 ? build_volume_feature_cache(*scene->data().volume, shading.volume->tf(), volume_options)
-                                 : build_feature_cache(scene->data(), cache_options);
+    shading.volume =
+        std::make_shared<const VolumeStyle>(load_transfer_function(args.get_or("tf", kDefaultTransferFunction)));
+  const FeatureCache cache = build_scene_feature_cache(scene->data(), volume_style_of(shading).tf(), cache_options);
   const Scene& hiding = cache.depth_scene ? *cache.depth_scene : *scene;  // what hides lines
   if (!quiet)
     std::fprintf(stderr,
@@ -107,13 +104,7 @@ int run(const CliArgs& args) {
                  "ms\n",
                  cache.source_faces, cache.mesh.face_count(), cache.prep_ms, cache.curvature_ms, cache.ridges_ms);
 
-  Camera camera;
-  if (auto c = args.get("camera")) {
-    camera = parse_camera(*c);
-  } else {
-    const float fov = float(args.get_double("fov", 40.0, 1.0, 179.0));
-    camera = orbit_camera(scene->bounds(), parse_orbit(args.get_or("orbit", "30,20,2.5")), fov);
-  }
+  const Camera camera = camera_from_args(args, scene->bounds());
 
   auto t_frame = std::chrono::steady_clock::now();
   ViewScratch scratch;

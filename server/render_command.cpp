@@ -171,16 +171,10 @@ int run(const CliArgs& args) {
   if (args.has("tf") || args.has("volume-step") || scene->data().volume) {  // volumes
     VolumeStyleOptions vo;
     vo.step = float(args.get_double("volume-step", 1.0, 1e-3, 64.0));
-    shading.volume = std::make_shared<const VolumeStyle>(load_transfer_function(args.get_or("tf", "ct-bone")), vo);
+    shading.volume = std::make_shared<const VolumeStyle>(load_transfer_function(args.get_or("tf", kDefaultTransferFunction)), vo);
   }
 
-  Camera camera;
-  if (auto c = args.get("camera")) {
-    camera = parse_camera(*c);
-  } else {
-    const float fov = float(args.get_double("fov", 40.0, 1.0, 179.0));
-    camera = orbit_camera(scene->bounds(), parse_orbit(args.get_or("orbit", "30,20,2.5")), fov);
-  }
+  const Camera camera = camera_from_args(args, scene->bounds());
 
   const SamplingMode mode = parse_sampling_mode(args.get_or("mode", "full"));
   AdaptiveSettings adaptive;
@@ -202,13 +196,9 @@ int run(const CliArgs& args) {
     const auto t_cache = std::chrono::steady_clock::now();
     FeatureCacheOptions cache_options;
     cache_options.prep.target_faces = size_t(args.get_int("feature-faces", int(kDefaultFeatureFaces), 0, 100'000'000));
-    if (const auto& volume = scene->data().volume) {  // volumes: iso-surfaces at the histogram peaks
-      VolumeFeatureOptions volume_options;
-      volume_options.cache = cache_options;
-      cache = std::make_shared<FeatureCache>(build_volume_feature_cache(*volume, shading.volume->tf(), volume_options));
-    } else {
-      cache = std::make_shared<FeatureCache>(build_feature_cache(scene->data(), cache_options));
-    }
+    // Volumes: iso-surfaces at the histogram peaks the transfer function shows.
+    cache = std::make_shared<FeatureCache>(
+        build_scene_feature_cache(scene->data(), volume_style_of(shading).tf(), cache_options));
     feature_cache_ms = ms_since(t_cache);
     if (!quiet)
       std::fprintf(stderr, "features: %zu -> %zu faces, curvature and ridges in %.1f ms\n", cache->source_faces,

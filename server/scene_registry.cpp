@@ -2,7 +2,7 @@
 
 #include "common/stopwatch.h"
 #include "features/volume_isosurface.h"
-#include "trace/transfer_function.h"
+#include "trace/volume_render.h"
 
 #include <algorithm>
 #include <cctype>
@@ -293,12 +293,10 @@ void SceneRegistry::build_features(const std::string& name) {
   std::string state = "ready";
   std::shared_ptr<ResidentScene> next;
   try {
-    // Volumes take their lines from iso-surfaces under the transfer function the service
-    // renders them with (the default preset until the protocol carries one).
+    // Volumes: the lines of the default transfer function; a session that sets another one
+    // builds its own (server/frame_renderer.cpp).
     const SceneData& data = resident->scene->data();
-    auto cache = std::make_shared<const FeatureCache>(
-        data.volume ? build_volume_feature_cache(*data.volume, transfer_function_preset("ct-bone") /* default_volume_style() */)
-                    : build_feature_cache(data));
+    auto cache = std::make_shared<const FeatureCache>(build_scene_feature_cache(data, default_volume_style()->tf()));
     next = std::make_shared<ResidentScene>(*resident);
     next->features = cache;
   } catch (const std::exception& ex) {

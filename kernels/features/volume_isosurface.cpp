@@ -79,6 +79,14 @@ std::vector<IsoValueChoice> choose_isovalues(const VolumeData& v, const Transfer
   return out;
 }
 
+FeatureCache build_scene_feature_cache(const SceneData& scene, const TransferFunction& tf,
+                                       const FeatureCacheOptions& options) {
+  if (!scene.volume) return build_feature_cache(scene, options);
+  VolumeFeatureOptions volume_options;
+  volume_options.cache = options;
+  return build_volume_feature_cache(*scene.volume, tf, volume_options);
+}
+
 FeatureCache build_volume_feature_cache(const VolumeData& v, const TransferFunction& tf,
                                         const VolumeFeatureOptions& options, VolumeFeatureTimings* timings) {
   VolumeFeatureTimings t;

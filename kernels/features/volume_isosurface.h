@@ -55,6 +55,11 @@ FeatureCache build_volume_feature_cache(const VolumeData& volume, const Transfer
                                         const VolumeFeatureOptions& options = {},
                                         VolumeFeatureTimings* timings = nullptr);
 
+// A scene's view-independent lines: from its meshes, or for a volume scene from the
+// iso-surfaces `tf` shows (ignored for meshes). What every caller (CLI, bench, server) builds.
+FeatureCache build_scene_feature_cache(const SceneData& scene, const TransferFunction& tf,
+                                       const FeatureCacheOptions& options = {});
+
 // The depth/coverage buffer of a volume scene for the feature buffer: a pixel is object
 // where its ray meets the occupied part of the volume box (or any surface); its depth is
 // that of the cache's iso-surfaces (or the scene's meshes) where they are hit, else the

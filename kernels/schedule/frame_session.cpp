@@ -230,7 +230,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   st.featurebuf_scale = s.plan.featurebuf.scale;
   st.plan_ms = ns_to_ms(clock_() - t_plan);
   if (!refined) {
-    plan_estimate_ns_ = last_plan_ns_ = std::max<int64_t>(1, clock_() - t_plan);
+    last_plan_ns_ = std::max<int64_t>(1, clock_() - t_plan);
     last_plan_scale_ = state_->plan.featurebuf.scale;
   }
 

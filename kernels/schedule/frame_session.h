@@ -99,7 +99,7 @@ class FrameSession {
   int64_t reserve_ns() const { return reserve_.reserve_ns(); }
   // What a new view costs besides tracing (the last planning time, or a guess before the
   // first), for the scheduler's reckoning of when a waiting frame must start.
-  int64_t plan_estimate_ns() const { return plan_estimate_ns_; }
+  int64_t plan_estimate_ns() const { return last_plan_ns_ > 0 ? last_plan_ns_ : 10'000'000; }
   // The feature-buffer scale the last new view planned at: the request's, or coarser (to
   // 1/8) where the last plan's time says planning would take over 35 % of the deadline.
   int plan_scale() const { return plan_scale_; }
@@ -134,7 +134,6 @@ class FrameSession {
   std::optional<float> reactive_a00_;
   double subsample_ns_per_pixel_ = 0;  // measured cost of a full-quality pixel (subsample mode)
   double ns_per_pixel_ = 0;            // the same for adaptive frames, traced by priority
-  int64_t plan_estimate_ns_ = 10'000'000;
   int plan_scale_ = 0;         // 0: the request's until a plan is measured
   int64_t last_plan_ns_ = 0;   // the last new view's planning time (0: none yet) ...
   int last_plan_scale_ = 2;    // ... at this feature-buffer scale

@@ -66,6 +66,8 @@ class TransferFunction {
 // {"name": "...", "points": [{"value": v, "color": [r, g, b], "opacity": a}, ...]}; each
 // point may also be the array [v, r, g, b, a]. {"preset": "ct-bone"} names a preset.
 TransferFunction parse_transfer_function(const std::string& json_text);
+// What a volume gets when nothing names a transfer function.
+inline constexpr const char* kDefaultTransferFunction = "ct-bone";
 // "ct-bone", "ct-skin", "ct-soft-tissue".
 TransferFunction transfer_function_preset(const std::string& name);
 std::vector<std::string> transfer_function_preset_names();

@@ -118,7 +118,7 @@ const VolumeOccupancy& VolumeStyle::occupancy(const std::shared_ptr<const Volume
 
 std::shared_ptr<const VolumeStyle> default_volume_style() {
   static const std::shared_ptr<const VolumeStyle> style =
-      std::make_shared<const VolumeStyle>(transfer_function_preset("ct-bone"));
+      std::make_shared<const VolumeStyle>(transfer_function_preset(kDefaultTransferFunction));
   return style;
 }
 
