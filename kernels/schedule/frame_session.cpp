@@ -61,24 +61,29 @@ FrameSession::FrameSession(std::shared_ptr<const Scene> scene, std::shared_ptr<c
     : scene_(std::move(scene)), cache_(std::move(cache)), shading_(shading), clock_(std::move(clock)),
       options_(options), reserve_(options.initial_reserve_ns, options.reserve_margin) {
   if (!scene_) throw std::invalid_argument("frame session: no scene");
-  reduced_shading_ = shading_;
   coarse_shading_ = shading_preset(ShadingPreset::Primary);
-  if (shading_.ao_samples > 1) {
-    reduced_shading_.ao_samples = shading_.ao_samples / 2;
-    has_reduced_ = true;
+  has_reduced_ = shading_.ao_samples > 1 || scene_->data().volume;
+  // Marching is a volume's whole cost: "primary rays" alone would be no cheaper.
+  if (scene_->data().volume) coarse_shading_.volume = coarser_volume(4.0f);
+}
+
+std::shared_ptr<const VolumeStyle> FrameSession::coarser_volume(float step_factor) const {
+  const VolumeStyle& base = volume_style_of(shading_);
+  VolumeStyleOptions o = base.options();
+  o.step *= step_factor;
+  auto style = std::make_shared<const VolumeStyle>(base.tf(), o);
+  style->occupancy(scene_->data().volume);  // now, not inside a frame's trace
+  return style;
+}
+
+const ShadingSettings& FrameSession::reduced_shading() {
+  if (!reduced_shading_) {  // made on first use: the knob is off by default
+    ShadingSettings s = shading_;
+    if (shading_.ao_samples > 1) s.ao_samples = shading_.ao_samples / 2;
+    if (scene_->data().volume) s.volume = coarser_volume(2.0f);
+    reduced_shading_ = s;
   }
-  if (const auto& volume = scene_->data().volume) {
-    const VolumeStyle& base = shading_.volume ? *shading_.volume : *default_volume_style();
-    VolumeStyleOptions o = base.options();
-    o.step *= 2.0f;
-    reduced_shading_.volume = std::make_shared<const VolumeStyle>(base.tf(), o);
-    reduced_shading_.volume->occupancy(volume);  // now, not in the first frame's trace
-    has_reduced_ = true;
-    // Marching is a volume's whole cost: "primary rays" alone would be no cheaper.
-    o.step = base.options().step * 4.0f;
-    coarse_shading_.volume = std::make_shared<const VolumeStyle>(base.tf(), o);
-    coarse_shading_.volume->occupancy(volume);
-  }
+  return *reduced_shading_;
 }
 
 const ImageRGBf* FrameSession::progressive_image() const { return state_ ? &state_->image : nullptr; }
@@ -277,7 +282,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   std::optional<TraceContext> reduced_ctx;
   size_t reduced_from = SIZE_MAX;
   if (has_reduced_ && !refined && !reactive && reduced_bucket > 0 && reduced_bucket < s.plan.bucket_begin.size()) {
-    reduced_ctx.emplace(*scene_, req.camera, reduced_shading_, req.width, req.height);
+    reduced_ctx.emplace(*scene_, req.camera, reduced_shading(), req.width, req.height);
     const size_t chunk = std::max<size_t>(1, trace_options.chunk);
     const size_t from = std::max<size_t>(s.plan.bucket_begin[reduced_bucket], s.cursor);
     reduced_from = s.cursor + (from - s.cursor + chunk - 1) / chunk * chunk;

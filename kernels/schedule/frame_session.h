@@ -115,13 +115,15 @@ class FrameSession {
   // `post_start_ns`: when tracing stopped; `planned_stop_ns`: when it was told to stop. The
   // reserve learns from the earlier of the two, so a trace that overran (a worker preempted
   // inside its chunk) makes the next frames leave room for that as well.
+  std::shared_ptr<const VolumeStyle> coarser_volume(float step_factor) const;  // the session's, step x factor
+  const ShadingSettings& reduced_shading();
   RenderedFrame finish(const FrameRequest& request, const ImageRGBf& image, FrameStats stats, int64_t due_ns,
                        int64_t post_start_ns, int64_t planned_stop_ns, const ImageRGB8* shown = nullptr);
 
   std::shared_ptr<const Scene> scene_;
   std::shared_ptr<const FeatureCache> cache_;
   ShadingSettings shading_;
-  ShadingSettings reduced_shading_;  // the per-ray quality knob's lower setting
+  std::optional<ShadingSettings> reduced_shading_;  // the per-ray quality knob's lower setting
   bool has_reduced_ = false;         // the lower setting differs (a volume, or AO samples)
   ShadingSettings coarse_shading_;   // the base lattice when there is no time: primary +
                                      // Lambert, and a volume at a quarter of its samples
