@@ -10,6 +10,9 @@ PACKAGES=(
   libembree-dev libopenvdb-dev libnanovdb-dev libboost-iostreams-dev libopenmesh-dev
   libopenimageio-dev libopencolorio-dev libtinygltf-dev libglm-dev libtbb-dev libboost-dev
   libturbojpeg0-dev nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev
+  # OpenImageIO's CMake targets name /usr/bin/iconvert & co., which only this package has:
+  # without it find_package(OpenImageIO) fails on a fresh machine.
+  openimageio-tools
 )
 
 if [ "${1:-}" = "--test" ]; then
