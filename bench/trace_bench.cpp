@@ -18,6 +18,7 @@
 #include "common/threads.h"
 #include "scene/load_scene.h"
 #include "scene/scene.h"
+#include "trace/ray_packet.h"
 #include "trace/render_full.h"
 
 namespace hardline::bench {
@@ -92,6 +93,10 @@ void bare_embree16(const TraceContext& ctx, const BareShader& shade, ImageRGBf& 
         for (int i = 0; i < 16; ++i) {
           const int x = bx + (i & 3), y = by + (i >> 2);
           valid[i] = (x < x1 && y < y1) ? -1 : 0;
+          if (!valid[i]) {
+            disable_lane(rh, i);
+            continue;
+          }
           const glm::vec3 d = ctx.rays.direction(x + 0.5f, y + 0.5f);
           rh.ray.org_x[i] = ctx.rays.origin.x; rh.ray.org_y[i] = ctx.rays.origin.y; rh.ray.org_z[i] = ctx.rays.origin.z;
           rh.ray.dir_x[i] = d.x; rh.ray.dir_y[i] = d.y; rh.ray.dir_z[i] = d.z;

@@ -7,6 +7,8 @@
 #include <glm/geometric.hpp>
 #include <tbb/parallel_for.h>
 
+#include "trace/ray_packet.h"
+
 namespace hardline {
 
 namespace {
@@ -60,8 +62,8 @@ struct RayDepth {
         const int count = int(std::min<size_t>(16, end - base));
         for (int i = 0; i < 16; ++i) {
           valid[i] = i < count ? -1 : 0;
-          const glm::vec2 p = i < count ? queries[base + i].px : glm::vec2(0.0f);
-          init_ray16(rh, i, rays.origin, rays.direction(p.x, p.y));
+          if (i < count) init_ray16(rh, i, rays.origin, rays.direction(queries[base + i].px.x, queries[base + i].px.y));
+          else disable_lane(rh, i);
         }
         rtcIntersect16(valid, scene.rtc(), &ic, &rh);
         for (int i = 0; i < count; ++i)
@@ -374,7 +376,8 @@ DepthBuffer cast_depth_buffer(const Scene& scene, const Camera& camera, int widt
         for (int i = 0; i < 16; ++i) {
           const int x = bx + (i & 3), y = by + (i >> 2);
           valid[i] = x < x1 && y < y1 ? -1 : 0;
-          init_ray16(rh, i, rays.origin, rays.direction(float(x) + 0.5f, float(y) + 0.5f));
+          if (valid[i]) init_ray16(rh, i, rays.origin, rays.direction(float(x) + 0.5f, float(y) + 0.5f));
+          else disable_lane(rh, i);
         }
         rtcIntersect16(valid, scene.rtc(), &ic, &rh);
         for (int i = 0; i < 16; ++i) {

@@ -5,6 +5,7 @@
 #include <glm/geometric.hpp>
 
 #include "trace/optics.h"
+#include "trace/ray_packet.h"
 #include "trace/sample_hash.h"
 #include "trace/surface.h"
 #include "trace/trace_context.h"
@@ -149,6 +150,10 @@ inline void shade_lanes(const TraceContext& ctx, Lane&& lane, Emit&& emit, RayCo
     count += on ? 1 : 0;
     px[i] = uint16_t(x);
     py[i] = uint16_t(y);
+    if (!on) {
+      disable_lane(rh, i);
+      continue;
+    }
     const glm::vec3 d = corner + right * (float(x) + 0.5f) + down * (float(y) + 0.5f);
     rh.ray.org_x[i] = o.x; rh.ray.org_y[i] = o.y; rh.ray.org_z[i] = o.z;
     rh.ray.dir_x[i] = d.x; rh.ray.dir_y[i] = d.y; rh.ray.dir_z[i] = d.z;
@@ -217,6 +222,8 @@ inline void shade_lanes(const TraceContext& ctx, Lane&& lane, Emit&& emit, RayCo
     sr.dir_x[i] = d.x; sr.dir_y[i] = d.y; sr.dir_z[i] = d.z; sr.time[i] = 0.0f;
     sr.tfar[i] = tfar; sr.mask[i] = kMaskOpaque; sr.id[i] = unsigned(i); sr.flags[i] = 0;
   };
+  for (int i = 0; i < 16; ++i)
+    if (!opaque[i]) disable_lane(sr, i);
   if (ctx.shading.shadows) {
     for (int i = 0; i < 16; ++i)
       if (opaque[i]) set_ray(i, ctx.light, kInf);

@@ -1,4 +1,5 @@
 #include <cmath>
+#include <cstring>
 
 #include <glm/geometric.hpp>
 #include <glm/trigonometric.hpp>
@@ -7,6 +8,7 @@
 
 #include "scene/load_scene.h"
 #include "scene/scene.h"
+#include "trace/ray_packet.h"
 #include "trace/render_full.h"
 #include "trace_scenes.h"
 
@@ -141,6 +143,46 @@ TEST(RenderFull, RejectsBadSettings) {
   Camera nan_camera;
   nan_camera.eye.x = NAN;
   EXPECT_THROW(TraceContext(*scene, nan_camera, ShadingSettings{}, 8, 8), CameraError);
+}
+
+// Off lanes of a 16-wide packet hold whatever was there before (NaN here); disable_lane makes
+// them inert on every ISA, including AVX2, where Embree ignores the valid mask.
+TEST(RayPacket, DisabledLanesAreNeitherTracedNorChecked) {
+  EmbreeDevice device;
+  auto scene = Scene::build(device, test::single_sphere_scene(1.0f, 64));
+  alignas(64) RTCRayHit16 rh;
+  std::memset(&rh, 0xff, sizeof(rh));  // all NaN
+  alignas(64) int valid[16];
+  for (int i = 0; i < 16; ++i) {
+    valid[i] = i < 3 ? -1 : 0;
+    if (i >= 3) {
+      disable_lane(rh, i);
+      continue;
+    }
+    rh.ray.org_x[i] = 0.1f * float(i); rh.ray.org_y[i] = 0.0f; rh.ray.org_z[i] = 4.0f;
+    rh.ray.dir_x[i] = 0.0f; rh.ray.dir_y[i] = 0.0f; rh.ray.dir_z[i] = -1.0f;
+    rh.ray.tnear[i] = 0.0f; rh.ray.tfar[i] = 100.0f; rh.ray.time[i] = 0.0f; rh.ray.mask[i] = ~0u;
+    rh.ray.id[i] = unsigned(i); rh.ray.flags[i] = 0;
+    rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID; rh.hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;
+  }
+  RTCIntersectContext ic;
+  rtcInitIntersectContext(&ic);
+  rtcIntersect16(valid, scene->rtc(), &ic, &rh);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NE(rh.hit.geomID[i], RTC_INVALID_GEOMETRY_ID) << "lane " << i;
+    EXPECT_NEAR(rh.ray.tfar[i], 3.0f, 0.05f) << "lane " << i;  // the unit sphere's near side
+  }
+  for (int i = 3; i < 16; ++i) EXPECT_EQ(rh.hit.geomID[i], RTC_INVALID_GEOMETRY_ID) << "lane " << i;
+  // The same for occlusion rays, whose results are tfar = -inf where blocked.
+  alignas(64) RTCRay16 sr;
+  std::memset(&sr, 0xff, sizeof(sr));
+  for (int i = 0; i < 16; ++i) {
+    disable_lane(sr, i);
+    if (i < 3) { sr.org_z[i] = 4.0f; sr.dir_z[i] = -1.0f; sr.tnear[i] = 0.0f; sr.tfar[i] = 100.0f; sr.mask[i] = ~0u; }
+  }
+  rtcOccluded16(valid, scene->rtc(), &ic, &sr);
+  for (int i = 0; i < 3; ++i) EXPECT_LT(sr.tfar[i], 0.0f) << "lane " << i;
+  for (int i = 3; i < 16; ++i) EXPECT_EQ(sr.tfar[i], 0.0f) << "lane " << i;
 }
 
 }  // namespace
