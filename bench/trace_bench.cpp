@@ -1,6 +1,9 @@
 // hardline-bench trace: hardline's tracer (primary + Lambert preset) against two bare
 // Embree loops written here with the same camera and shading: rtcIntersect1 per pixel,
-// and coherent rtcIntersect16 over 4x4 blocks. Frames alternate; medians are reported.
+// coherent rtcIntersect16 over 4x4 blocks, and coherent rtcIntersect8 over 4x2 blocks (the
+// native width on AVX2, where Embree emulates 16-wide packets). Frames alternate; medians
+// are reported, and the ratio is against the fastest bare loop.
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstdio>
@@ -120,6 +123,41 @@ void bare_embree16(const TraceContext& ctx, const BareShader& shade, ImageRGBf& 
   });
 }
 
+void bare_embree8(const TraceContext& ctx, const BareShader& shade, ImageRGBf& img) {
+  for_each_tile(ctx.width, ctx.height, [&](int x0, int y0, int x1, int y1) {
+    RTCIntersectContext ic;
+    rtcInitIntersectContext(&ic);
+    ic.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+    alignas(32) RTCRayHit8 rh;
+    alignas(32) int valid[8];
+    for (int by = y0; by < y1; by += 2)
+      for (int bx = x0; bx < x1; bx += 4) {
+        for (int i = 0; i < 8; ++i) {
+          const int x = bx + (i & 3), y = by + (i >> 2);
+          valid[i] = (x < x1 && y < y1) ? -1 : 0;
+          const glm::vec3 d = ctx.rays.direction(x + 0.5f, y + 0.5f);
+          rh.ray.org_x[i] = ctx.rays.origin.x; rh.ray.org_y[i] = ctx.rays.origin.y; rh.ray.org_z[i] = ctx.rays.origin.z;
+          rh.ray.dir_x[i] = d.x; rh.ray.dir_y[i] = d.y; rh.ray.dir_z[i] = d.z;
+          rh.ray.tnear[i] = 0.0f; rh.ray.tfar[i] = valid[i] ? kInf : -1.0f; rh.ray.time[i] = 0.0f; rh.ray.mask[i] = ~0u;
+          rh.ray.id[i] = unsigned(i); rh.ray.flags[i] = 0;
+          rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID; rh.hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;
+        }
+        rtcIntersect8(valid, ctx.scene.rtc(), &ic, &rh);
+        for (int i = 0; i < 8; ++i) {
+          if (!valid[i]) continue;
+          const int x = bx + (i & 3), y = by + (i >> 2);
+          const glm::vec3 d{rh.ray.dir_x[i], rh.ray.dir_y[i], rh.ray.dir_z[i]};
+          const glm::vec3 c = rh.hit.geomID[i] == RTC_INVALID_GEOMETRY_ID
+                                  ? ctx.shading.background
+                                  : shade(d, rh.hit.geomID[i], rh.hit.primID[i], rh.hit.u[i], rh.hit.v[i],
+                                          {rh.hit.Ng_x[i], rh.hit.Ng_y[i], rh.hit.Ng_z[i]});
+          float* p = img.pixel(x, y);
+          p[0] = c.x; p[1] = c.y; p[2] = c.z;
+        }
+      }
+  });
+}
+
 double hit_fraction(const ImageRGBf& img, const glm::vec3& bg) {
   size_t hits = 0;
   for (size_t i = 0; i < img.rgb.size(); i += 3)
@@ -152,10 +190,11 @@ int trace_bench(int argc, char** argv) {
   const TraceContext ctx(*scene, camera, shading_preset(ShadingPreset::Primary), width, height);
 
   const BareShader shade{scene->data(), ctx.shading, ctx.light, normals == "smooth"};
-  std::vector<double> t_hl, t_e1, t_e16;
+  std::vector<double> t_hl, t_e1, t_e16, t_e8;
   ImageRGBf img(width, height), hl_img;
   render_full(ctx, hl_img);  // warm caches and the TBB pool before timing
   bare_embree16(ctx, shade, img);
+  bare_embree8(ctx, shade, img);
   bare_embree1(ctx, shade, img);
   for (int f = 0; f < frames; ++f) {
     auto t0 = std::chrono::steady_clock::now();
@@ -167,10 +206,13 @@ int trace_bench(int argc, char** argv) {
     t0 = std::chrono::steady_clock::now();
     bare_embree16(ctx, shade, img);
     t_e16.push_back(ms_since(t0));
+    t0 = std::chrono::steady_clock::now();
+    bare_embree8(ctx, shade, img);
+    t_e8.push_back(ms_since(t0));
   }
   const double rays = double(width) * double(height);
   auto mrays = [&](const std::vector<double>& t) { return rays / (percentile(t, 0.5) * 1e3); };
-  const double hl = mrays(t_hl), e1 = mrays(t_e1), e16 = mrays(t_e16);
+  const double hl = mrays(t_hl), e1 = mrays(t_e1), e16 = mrays(t_e16), e8 = mrays(t_e8);
   nlohmann::json out;
   out["benchmark"] = "trace";
   out["scene"] = source;
@@ -182,11 +224,13 @@ int trace_bench(int argc, char** argv) {
   out["bare_loop_normals"] = normals;
   out["hit_fraction"] = hit_fraction(hl_img, ctx.shading.background);
   out["frame_ms"] = {{"hardline", percentile(t_hl, 0.5)}, {"embree1", percentile(t_e1, 0.5)},
-                     {"embree16", percentile(t_e16, 0.5)}};
+                     {"embree16", percentile(t_e16, 0.5)}, {"embree8", percentile(t_e8, 0.5)}};
   out["hardline_mrays_per_s"] = hl;
   out["embree1_mrays_per_s"] = e1;
   out["embree16_mrays_per_s"] = e16;
-  out["ratio"] = hl / std::max(e1, e16);
+  out["embree8_mrays_per_s"] = e8;
+  out["native_ray16"] = scene->native_ray16();
+  out["ratio"] = hl / std::max({e1, e16, e8});
   std::printf("%s\n", out.dump(2).c_str());
   return 0;
 }

@@ -16,6 +16,7 @@ add_library(hardline_kernels STATIC
   trace/camera.cpp
   trace/shading.cpp
   trace/surface.cpp
+  trace/ray_packet.cpp
   trace/shade_packet.cpp
   trace/render_full.cpp
   trace/trace_pixels.cpp

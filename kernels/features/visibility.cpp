@@ -42,7 +42,7 @@ struct RayQuery {
   uint32_t slot;  // index into the depth results (sample * 3 + side)
 };
 
-// Depth from rays cast through the query positions, 16 at a time (rtcIntersect16; the
+// Depth from rays cast through the query positions, 16 at a time (intersect16; the
 // direction's component along the view axis is 1, so the hit distance is the depth).
 // Queries arrive sorted by screen tile: neighbouring rays share BVH nodes and cache lines.
 struct RayDepth {
@@ -65,7 +65,7 @@ struct RayDepth {
           if (i < count) init_ray16(rh, i, rays.origin, rays.direction(queries[base + i].px.x, queries[base + i].px.y));
           else disable_lane(rh, i);
         }
-        rtcIntersect16(valid, scene.rtc(), &ic, &rh);
+        intersect16(scene, valid, &ic, rh);
         for (int i = 0; i < count; ++i)
           depth[queries[base + i].slot] = rh.hit.geomID[i] != RTC_INVALID_GEOMETRY_ID ? rh.ray.tfar[i] : kInf;
       }
@@ -379,7 +379,7 @@ DepthBuffer cast_depth_buffer(const Scene& scene, const Camera& camera, int widt
           if (valid[i]) init_ray16(rh, i, rays.origin, rays.direction(float(x) + 0.5f, float(y) + 0.5f));
           else disable_lane(rh, i);
         }
-        rtcIntersect16(valid, scene.rtc(), &ic, &rh);
+        intersect16(scene, valid, &ic, rh);
         for (int i = 0; i < 16; ++i) {
           if (!valid[i] || rh.hit.geomID[i] == RTC_INVALID_GEOMETRY_ID) continue;
           const int x = bx + (i & 3), y = by + (i >> 2);

@@ -36,7 +36,7 @@ struct DepthBuffer {
   bool background(int x, int y) const;  // outside the frame counts as background
 };
 
-// Casts the depth buffer with rtcIntersect16 over 4x4 blocks, 16x16 tiles in parallel.
+// Casts the depth buffer with 16-wide packets (trace/ray_packet.h) over 4x4 blocks, 16x16 tiles in parallel.
 DepthBuffer cast_depth_buffer(const Scene& scene, const Camera& camera, int width, int height);
 
 struct VisibilityOptions {

@@ -37,6 +37,7 @@ std::shared_ptr<const Scene> Scene::build(const EmbreeDevice& device, SceneData 
   std::shared_ptr<Scene> scene(new Scene());
   RTCDevice dev = device.get();
   scene->scene_ = rtcNewScene(dev);
+  scene->native_ray16_ = rtcGetDeviceProperty(dev, RTC_DEVICE_PROPERTY_NATIVE_RAY16_SUPPORTED) != 0;
   if (!scene->scene_) throw std::runtime_error(embree_error(dev, data.source + ": cannot create an Embree scene"));
   rtcSetSceneBuildQuality(scene->scene_, to_rtc(options.quality));
   rtcSetSceneFlags(scene->scene_, RTC_SCENE_FLAG_NONE);

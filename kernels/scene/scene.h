@@ -49,6 +49,9 @@ class Scene {
   const Bounds& bounds() const { return bounds_; }
   size_t triangle_count() const { return triangles_; }
   double bvh_build_ms() const { return bvh_ms_; }
+  // Whether Embree traces 16-wide packets natively on this CPU (AVX-512) rather than
+  // emulating them (trace/ray_packet.h splits them into two 8-wide packets then).
+  bool native_ray16() const { return native_ray16_; }
 
  private:
   Scene() = default;
@@ -56,6 +59,7 @@ class Scene {
   Bounds bounds_;
   size_t triangles_ = 0;
   double bvh_ms_ = 0.0;
+  bool native_ray16_ = false;
   RTCScene scene_ = nullptr;
 };
 

@@ -1,10 +1,14 @@
 #pragma once
-// Inactive lanes of a 16-wide Embree packet. Embree traces 16-wide packets natively only on
-// AVX-512; elsewhere (AVX2) rtcIntersect16 and rtcOccluded16 go through its ray-stream
-// path, which ignores the valid mask and skips a lane only when tnear > tfar. A lane that is
-// off in `valid` must therefore also be inert, or its stale contents are traced (wasted
-// work) or trip Embree's ray checks.
+// 16-wide Embree packets on every ISA.
+// Embree traces 16-wide packets natively only on AVX-512. Elsewhere (AVX2) rtcIntersect16
+// and rtcOccluded16 go through its ray-stream path, which gathers the lanes, ignores the
+// valid mask and skips a lane only when tnear > tfar; on a 2-core AVX2 EPYC that ran at a
+// third of the speed of two native 8-wide packets. So: lanes off in `valid` are also made
+// inert (disable_lane), and intersect16/occluded16 split a packet into two 8-wide halves
+// where the CPU has no 16-wide kernels.
 #include <embree3/rtcore.h>
+
+#include "scene/scene.h"
 
 namespace hardline {
 
@@ -20,5 +24,9 @@ inline void disable_lane(RTCRayHit16& rh, int i) {
   rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
   rh.hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;
 }
+
+// rtcIntersect16 / rtcOccluded16 with the same contract (64-byte aligned valid and packet).
+void intersect16(const Scene& scene, const int* valid, RTCIntersectContext* context, RTCRayHit16& rh);
+void occluded16(const Scene& scene, const int* valid, RTCIntersectContext* context, RTCRay16& ray);
 
 }  // namespace hardline

@@ -135,7 +135,6 @@ template <class Lane, class Emit>
 inline void shade_lanes(const TraceContext& ctx, Lane&& lane, Emit&& emit, RayCounters& counters, bool coherent) {
   const RTCIntersectContextFlags ray_flags =
       coherent ? RTC_INTERSECT_CONTEXT_FLAG_COHERENT : RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
-  const RTCScene rtc = ctx.scene.rtc();
   const SceneData& data = ctx.scene.data();
   alignas(64) int valid[16];
   alignas(64) RTCRayHit16 rh;
@@ -165,7 +164,7 @@ inline void shade_lanes(const TraceContext& ctx, Lane&& lane, Emit&& emit, RayCo
   RTCIntersectContext ic;
   rtcInitIntersectContext(&ic);
   ic.flags = ray_flags;
-  rtcIntersect16(valid, rtc, &ic, &rh);
+  intersect16(ctx.scene, valid, &ic, rh);
   counters.primary += uint64_t(count);
   // Volume scenes (trace/volume_render.h): the volume in front of each hit (or to the box
   // exit on a miss), composited over whatever the lane emits.
@@ -228,7 +227,7 @@ inline void shade_lanes(const TraceContext& ctx, Lane&& lane, Emit&& emit, RayCo
     for (int i = 0; i < 16; ++i)
       if (opaque[i]) set_ray(i, ctx.light, kInf);
     oc.flags = ray_flags;  // parallel rays, from nearby points when the pixels are
-    rtcOccluded16(opaque, rtc, &oc, &sr);
+    occluded16(ctx.scene, opaque, &oc, sr);
     counters.shadow += uint64_t(opaque_count);
     for (int i = 0; i < 16; ++i)
       if (opaque[i]) shadow_vis[i] = sr.tfar[i] < 0.0f ? 0.0f : 1.0f;
@@ -242,7 +241,7 @@ inline void shade_lanes(const TraceContext& ctx, Lane&& lane, Emit&& emit, RayCo
         if (opaque[i])
           set_ray(i, cosine_hemisphere(sp[i].normal, sample_seed(px[i], py[i], uint32_t(s), kPurposeAO)),
                   ctx.ao_distance);
-      rtcOccluded16(opaque, rtc, &oc, &sr);
+      occluded16(ctx.scene, opaque, &oc, sr);
       for (int i = 0; i < 16; ++i)
         if (opaque[i] && sr.tfar[i] >= 0.0f) ++unoccluded[i];
     }

@@ -146,7 +146,8 @@ TEST(RenderFull, RejectsBadSettings) {
 }
 
 // Off lanes of a 16-wide packet hold whatever was there before (NaN here); disable_lane makes
-// them inert on every ISA, including AVX2, where Embree ignores the valid mask.
+// them inert on every ISA, including AVX2, where Embree ignores the valid mask, and
+// intersect16/occluded16 (two 8-wide halves there) answer only the lanes that are on.
 TEST(RayPacket, DisabledLanesAreNeitherTracedNorChecked) {
   EmbreeDevice device;
   auto scene = Scene::build(device, test::single_sphere_scene(1.0f, 64));
@@ -154,12 +155,13 @@ TEST(RayPacket, DisabledLanesAreNeitherTracedNorChecked) {
   std::memset(&rh, 0xff, sizeof(rh));  // all NaN
   alignas(64) int valid[16];
   for (int i = 0; i < 16; ++i) {
-    valid[i] = i < 3 ? -1 : 0;
-    if (i >= 3) {
+    const bool on = i < 3 || i == 9;
+    valid[i] = on ? -1 : 0;
+    if (!on) {
       disable_lane(rh, i);
       continue;
     }
-    rh.ray.org_x[i] = 0.1f * float(i); rh.ray.org_y[i] = 0.0f; rh.ray.org_z[i] = 4.0f;
+    rh.ray.org_x[i] = 0.05f * float(i); rh.ray.org_y[i] = 0.0f; rh.ray.org_z[i] = 4.0f;
     rh.ray.dir_x[i] = 0.0f; rh.ray.dir_y[i] = 0.0f; rh.ray.dir_z[i] = -1.0f;
     rh.ray.tnear[i] = 0.0f; rh.ray.tfar[i] = 100.0f; rh.ray.time[i] = 0.0f; rh.ray.mask[i] = ~0u;
     rh.ray.id[i] = unsigned(i); rh.ray.flags[i] = 0;
@@ -167,22 +169,28 @@ TEST(RayPacket, DisabledLanesAreNeitherTracedNorChecked) {
   }
   RTCIntersectContext ic;
   rtcInitIntersectContext(&ic);
-  rtcIntersect16(valid, scene->rtc(), &ic, &rh);
-  for (int i = 0; i < 3; ++i) {
+  intersect16(*scene, valid, &ic, rh);
+  for (int i = 0; i < 16; ++i) {
+    if (!valid[i]) {
+      EXPECT_EQ(rh.hit.geomID[i], RTC_INVALID_GEOMETRY_ID) << "lane " << i;
+      continue;
+    }
     EXPECT_NE(rh.hit.geomID[i], RTC_INVALID_GEOMETRY_ID) << "lane " << i;
-    EXPECT_NEAR(rh.ray.tfar[i], 3.0f, 0.05f) << "lane " << i;  // the unit sphere's near side
+    const float x = 0.05f * float(i);  // the unit sphere's near side (tessellated: within 1 %)
+    EXPECT_NEAR(rh.ray.tfar[i], 4.0f - std::sqrt(1.0f - x * x), 0.03f) << "lane " << i;
   }
-  for (int i = 3; i < 16; ++i) EXPECT_EQ(rh.hit.geomID[i], RTC_INVALID_GEOMETRY_ID) << "lane " << i;
   // The same for occlusion rays, whose results are tfar = -inf where blocked.
   alignas(64) RTCRay16 sr;
   std::memset(&sr, 0xff, sizeof(sr));
   for (int i = 0; i < 16; ++i) {
     disable_lane(sr, i);
-    if (i < 3) { sr.org_z[i] = 4.0f; sr.dir_z[i] = -1.0f; sr.tnear[i] = 0.0f; sr.tfar[i] = 100.0f; sr.mask[i] = ~0u; }
+    if (valid[i]) { sr.org_z[i] = 4.0f; sr.dir_z[i] = -1.0f; sr.tnear[i] = 0.0f; sr.tfar[i] = 100.0f; sr.mask[i] = ~0u; }
   }
-  rtcOccluded16(valid, scene->rtc(), &ic, &sr);
-  for (int i = 0; i < 3; ++i) EXPECT_LT(sr.tfar[i], 0.0f) << "lane " << i;
-  for (int i = 3; i < 16; ++i) EXPECT_EQ(sr.tfar[i], 0.0f) << "lane " << i;
+  occluded16(*scene, valid, &ic, sr);
+  for (int i = 0; i < 16; ++i) {
+    if (valid[i]) EXPECT_LT(sr.tfar[i], 0.0f) << "lane " << i;
+    else EXPECT_EQ(sr.tfar[i], 0.0f) << "lane " << i;
+  }
 }
 
 }  // namespace
