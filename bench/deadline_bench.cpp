@@ -150,7 +150,8 @@ int deadline_bench(int argc, char** argv) {
     warm.mode = mode;
     warm.deadline_ms = 1000.0;
     warm.max_rays = size_t(width) * size_t(height) / 100;
-    warm.camera = orbit_camera(scene->bounds(), Orbit{float(v) * 90.0f - 30.0f, 20.0f, 2.5f});
+    // The first frame's camera, as the server warms a session with its first request's.
+    warm.camera = orbit_camera(scene->bounds(), Orbit{float(v) * 90.0f, 20.0f, 2.5f});
     warm.arrival_ns = steady_now_ns();
     s.render(warm);
   }

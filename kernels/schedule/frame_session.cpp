@@ -5,6 +5,8 @@
 #include <stdexcept>
 #include <string>
 
+#include <tbb/task_arena.h>
+
 #include "reconstruct/subsample.h"
 #include "trace/render_full.h"
 #include "trace/trace_pixels.h"
@@ -115,7 +117,15 @@ RenderedFrame FrameSession::finish(const FrameRequest& request, const ImageRGBf&
                                                    : encode_jpeg(out.display, request.jpeg_quality);
   st.encode_ms = ns_to_ms(clock_() - t);
   const int64_t done = clock_();
-  reserve_.record(done - std::min(post_start_ns, planned_stop_ns));
+  // What the reserve must cover: from the planned stop to done. A frame whose trace ended
+  // before its stop (queue done, ray cap, warm-up) had no chunk in flight then, which a
+  // stopped frame has: one chunk on one worker is added for it.
+  int64_t after_stop = done - planned_stop_ns;
+  if (post_start_ns < planned_stop_ns) {
+    const int workers = options_.trace.workers > 0 ? options_.trace.workers : tbb::this_task_arena::max_concurrency();
+    after_stop = done - post_start_ns + int64_t(ns_per_pixel_ * double(options_.trace.chunk) * double(workers));
+  }
+  reserve_.record(after_stop);
   st.frame_ms = ns_to_ms(done - request.arrival_ns);
   st.missed = done > due_ns;
   st.overshoot_ms = std::max(0.0, ns_to_ms(done - due_ns));
@@ -339,7 +349,9 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
         dst[0] = src[0]; dst[1] = src[1]; dst[2] = src[2];
       }
   }
-  RenderedFrame out = finish(req, s.image, st, due, post, stop, req.view == FrameView::Color ? nullptr : &view);
+  // A stop already past when tracing began (the plan ran over) counts from then: the plan's
+  // overrun is not post-trace work, and counting it would feed back into an ever larger reserve.
+  RenderedFrame out = finish(req, s.image, st, due, post, std::max(stop, t_trace), req.view == FrameView::Color ? nullptr : &view);
 
   if (req.control == ControlMode::Reactive) {  // paper §5: fewer rays when late, more with headroom
     float lo, hi;

@@ -11,7 +11,8 @@ PostTraceReserve::PostTraceReserve(int64_t initial_ns, double margin) : initial_
 
 int64_t PostTraceReserve::reserve_ns() const {
   const size_t n = std::min(count_, kWindow);
-  if (n == 0) return int64_t(double(initial_ns_) * margin_);
+  const double margin = count_ < kSettled ? std::max(margin_, kStartMargin) : margin_;
+  if (n == 0) return int64_t(double(initial_ns_) * margin);
   // The second worst: one cold or descheduled frame alone does not shrink the budget of the
   // next hundred; two within the window do.
   int64_t first = 0, second = 0;
@@ -23,7 +24,7 @@ int64_t PostTraceReserve::reserve_ns() const {
       second = recent_[i];
     }
   }
-  return int64_t(double(n >= 2 ? second : first) * margin_);
+  return int64_t(double(n >= 2 ? second : first) * margin);
 }
 
 void PostTraceReserve::record(int64_t measured_ns) {

@@ -12,16 +12,21 @@ class PostTraceReserve {
  public:
   // `initial_ns`: the start-up calibration. The reserve is the second largest of the last
   // kWindow measurements (the largest while there is one; the calibration until there is
-  // any), times `margin`.
+  // any), times `margin` (at least kStartMargin for the first kSettled frames).
   explicit PostTraceReserve(int64_t initial_ns = 5'000'000, double margin = 1.25);
 
   int64_t reserve_ns() const;
   void record(int64_t measured_ns);
   size_t samples() const { return count_; }
 
-  // Four seconds at 30 fps: one descheduled frame in a few hundred must stay in view long
-  // enough that the next one is covered too.
-  static constexpr size_t kWindow = 128;
+  // The second worst of 1024 is the 99.9th percentile, the share of frames that must be on
+  // time; 34 s at 30 fps. (128 frames, the 99.2nd, left 2-3 late frames per 1000 on a 2-core
+  // VM, from 3 ms hiccups in reconstruction or display.)
+  static constexpr size_t kWindow = 1024;
+  // Until this many frames are in, the bound is an estimate from a handful and the first
+  // frames after a warm-up run colder: the margin is at least kStartMargin.
+  static constexpr size_t kSettled = 32;
+  static constexpr double kStartMargin = 1.5;
 
  private:
   std::array<int64_t, kWindow> recent_{};

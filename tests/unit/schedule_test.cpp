@@ -74,6 +74,15 @@ TEST(PostTraceReserve, StartsAtTheCalibrationThenFollowsTheSecondWorstRecentFram
   EXPECT_EQ(r.reserve_ns(), 1'500'000);  // old outliers age out of the window
 }
 
+TEST(PostTraceReserve, TheFirstFramesGetAWiderMargin) {
+  PostTraceReserve r(4'000'000, 1.25);
+  EXPECT_EQ(r.reserve_ns(), 6'000'000);  // the calibration, x1.5 while nothing is measured
+  for (size_t i = 1; i < PostTraceReserve::kSettled; ++i) r.record(2'000'000);
+  EXPECT_EQ(r.reserve_ns(), 3'000'000);
+  r.record(2'000'000);
+  EXPECT_EQ(r.reserve_ns(), 2'500'000);  // settled: the session's own margin
+}
+
 // A session clock that moves by `step` every time anything reads it.
 struct SteppingClock {
   std::atomic<int64_t> t{0};
