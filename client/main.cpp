@@ -211,7 +211,9 @@ json figures(const std::vector<const hc::FrameRecord*>& frames, double active_s,
   }
   return {{"frames", frames.size()},
           {"achieved_fps", active_s > 0 ? round3(double(frames.size()) / active_s) : 0.0},
-          {"within_deadline_1ms", deadline_frames ? round3(double(within) / double(deadline_frames)) : 0.0},
+          // Unrounded, with the count beside it: 898 of 899 is not 0.999.
+          {"within_deadline_1ms", deadline_frames ? double(within) / double(deadline_frames) : 0.0},
+          {"late_frames", deadline_frames - within},
           {"server_frame_ms",
            {{"p50", round3(percentile(ft, 0.5))},
             {"p99", round3(percentile(ft, 0.99))},
