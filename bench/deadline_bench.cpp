@@ -152,8 +152,10 @@ int deadline_bench(int argc, char** argv) {
     warm.max_rays = size_t(width) * size_t(height) / 100;
     // The first frame's camera, as the server warms a session with its first request's.
     warm.camera = orbit_camera(scene->bounds(), Orbit{float(v) * 90.0f, 20.0f, 2.5f});
-    warm.arrival_ns = steady_now_ns();
-    s.render(warm);
+    for (int k = 0; k < 2; ++k) {  // two, as the server does (FrameRenderer::prepare)
+      warm.arrival_ns = steady_now_ns();
+      s.render(warm);
+    }
   }
   const int64_t start = steady_now_ns() + 20 * kNsPerMs;
   for (size_t v = 0; v < admitted.size(); ++v)

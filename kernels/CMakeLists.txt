@@ -55,6 +55,7 @@ target_sources(hardline_kernels PRIVATE
   schedule/post_trace_reserve.cpp
   schedule/deadline_trace.cpp
   schedule/frame_session.cpp
+  schedule/trace_crew.cpp
 )
 target_sources(hardline_kernels PRIVATE
   schedule/frame_scheduler.cpp

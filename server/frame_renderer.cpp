@@ -91,13 +91,14 @@ class DeadlineFrameRenderer final : public FrameRenderer {
   void prepare(const ServiceRequest& req, SessionState& base) override {
     auto& state = static_cast<DeadlineSessionState&>(base);
     ensure_session(req, state);
-    // One light frame off the clock: page faults, allocations and cold caches of the
-    // planning stages land here instead of in the viewer's first deadline.
+    // Two light frames off the clock: page faults, allocations and cold caches of the
+    // planning stages land here instead of in the viewer's first deadline, and the second
+    // (a refinement of the first) gives the reserve a warm measurement of the later stages.
     ServiceRequest warm = req;
     warm.deadline_ms = 1000.0;
     warm.arrival_ns = 0;
     warm.settings.ray_fraction = 0.01;
-    render_frame(warm, state, false);
+    for (int i = 0; i < 2; ++i) render_frame(warm, state, false);
   }
 
   ServiceFrame render(const ServiceRequest& req, SessionState& base) override {

@@ -2,7 +2,10 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <mutex>
+#include <optional>
+#include <thread>
 
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
@@ -11,10 +14,134 @@
 
 namespace hardline {
 
+namespace {
+
+// A crew helper's progress through its current chunk. The frame's thread and the helper
+// hand the chunk over with compare-and-swap, so exactly one of "commit" and "drop" happens.
+enum SlotState : int { kIdle, kClaiming, kTracing, kCommitting, kDropped };
+
+struct Slot {
+  std::atomic<int> state{kIdle};
+  size_t start = 0, n = 0;  // the chunk, valid while kTracing
+};
+
+// Everything a helper touches. It is shared with the helpers, so a helper that wakes up
+// after its chunk was dropped still finds its contexts and the scene (keep_alive) alive.
+// The queue and the samples belong to the frame: a helper reads `pixels` only while
+// kClaiming and writes `samples` only while kCommitting, states the frame waits out.
+struct CrewTrace {
+  TraceContext ctx;
+  std::optional<TraceContext> reduced;
+  size_t reduced_from;
+  std::shared_ptr<const void> keep_alive;
+  Clock clock;
+  int64_t stop_ns;
+  const std::atomic<int64_t>* yield_ns;
+  std::function<void(int, size_t)> on_claim;
+  const uint32_t* pixels;
+  size_t count, chunk;
+  SampleSet* samples;
+  std::atomic<size_t> cursor;
+  std::atomic<bool> closed{false};
+  std::vector<Slot> slots;
+  std::mutex merge;
+  RayCounters rays;
+  size_t chunks = 0;
+
+  CrewTrace(const TraceContext& c, const DeadlineTraceOptions& o, const Clock& clk, int64_t stop,
+            const uint32_t* px, size_t begin, size_t n, size_t ch, SampleSet& s, int helpers)
+      : ctx(c), reduced_from(o.reduced_from), keep_alive(o.keep_alive), clock(clk), stop_ns(stop),
+        yield_ns(o.yield_ns), on_claim(o.on_claim), pixels(px), count(n), chunk(ch), samples(&s), cursor(begin),
+        slots(size_t(helpers) + 1) {
+    if (o.reduced) reduced.emplace(*o.reduced);
+  }
+  bool time_up() const {
+    const int64_t now = clock();
+    return now >= stop_ns || (yield_ns && now >= yield_ns->load(std::memory_order_relaxed));
+  }
+  const TraceContext& context_for(size_t start) const {
+    return reduced && start >= reduced_from ? *reduced : ctx;
+  }
+
+  void help(int slot_index) {  // on a crew thread
+    Slot& slot = slots[size_t(slot_index)];
+    TracedChunk local;
+    for (;;) {
+      // Announce the claim before looking at `closed`: the frame sets `closed` before it
+      // looks at the slots, so one of the two sees the other (both sequentially consistent).
+      slot.state.store(kClaiming);
+      if (closed.load() || time_up()) break;
+      const size_t start = cursor.fetch_add(chunk);
+      if (start >= count) break;
+      const size_t n = std::min(chunk, count - start);
+      gather_chunk(pixels + start, n, ctx.width, local);
+      slot.start = start;
+      slot.n = n;
+      slot.state.store(kTracing);
+      if (on_claim) on_claim(slot_index, start);
+      RayCounters rays_here;
+      shade_chunk(context_for(start), local, rays_here);
+      int expected = kTracing;
+      if (!slot.state.compare_exchange_strong(expected, kCommitting)) return;  // dropped: touch nothing more
+      commit_chunk(local, *samples);
+      std::lock_guard<std::mutex> lock(merge);
+      rays += rays_here;
+      ++chunks;
+    }
+    slot.state.store(kIdle);
+  }
+};
+
+DeadlineTraceResult trace_with_crew(const TraceContext& ctx, const uint32_t* pixels, size_t begin, size_t count,
+                                    SampleSet& samples, const Clock& clock, int64_t stop_ns,
+                                    const DeadlineTraceOptions& options, size_t chunk) {
+  TraceCrew& crew = *options.crew;
+  auto job = std::make_shared<CrewTrace>(ctx, options, clock, stop_ns, pixels, begin, count, chunk, samples,
+                                         crew.helpers());
+  crew.start(std::make_shared<const TraceCrew::Work>([job](int slot) { job->help(slot); }));
+  // The frame's thread only keeps time: were it to trace, its own descheduled chunk would
+  // hold the frame as surely as a helper's. It looks every 100 us whether the budget is spent
+  // or the queue is claimed to the end.
+  while (!job->time_up() && job->cursor.load() < count) std::this_thread::sleep_for(std::chrono::microseconds(100));
+  job->closed.store(true);
+  crew.finish();
+  // Wait for the helpers' chunks in flight, up to abandon_after_ns past the stop.
+  DeadlineTraceResult result;
+  const int64_t let_go = stop_ns + std::max<int64_t>(0, options.abandon_after_ns);
+  for (size_t i = 1; i < job->slots.size(); ++i) {
+    Slot& slot = job->slots[i];
+    for (;;) {
+      int state = slot.state.load();
+      if (state == kIdle || state == kDropped) break;
+      if (state == kTracing && clock() >= let_go) {
+        if (slot.state.compare_exchange_strong(state, kDropped)) {
+          result.abandoned.emplace_back(slot.start, slot.start + slot.n);
+          break;
+        }
+        continue;  // it just finished: it is committing
+      }
+      std::this_thread::yield();
+    }
+  }
+  std::sort(result.abandoned.begin(), result.abandoned.end());
+  {
+    std::lock_guard<std::mutex> lock(job->merge);
+    result.rays = job->rays;
+    result.chunks = job->chunks;
+  }
+  result.end = std::min(job->cursor.load(), count);
+  result.stopped_ns = clock();
+  return result;
+}
+
+}  // namespace
+
 DeadlineTraceResult trace_until(const TraceContext& ctx, const uint32_t* pixels, size_t begin, size_t count,
                                 SampleSet& samples, const Clock& clock, int64_t stop_ns,
                                 const DeadlineTraceOptions& options) {
   const size_t chunk = std::max<size_t>(1, options.chunk);
+  if (options.crew && options.crew->helpers() > 0)
+    return trace_with_crew(ctx, pixels, begin, count, samples, clock, stop_ns, options, chunk);
   const int workers = options.workers > 0 ? options.workers : tbb::this_task_arena::max_concurrency();
   std::atomic<size_t> cursor{begin};
   std::atomic<size_t> chunks{0};

@@ -7,16 +7,20 @@
 #include <atomic>
 #include <cstddef>
 #include <cstdint>
-#include <cstddef>
+#include <functional>
+#include <memory>
+#include <utility>
+#include <vector>
 
 #include "reconstruct/sample_set.h"
 #include "schedule/frame_clock.h"
+#include "schedule/trace_crew.h"
 #include "trace/trace_context.h"
 
 namespace hardline {
 
 struct DeadlineTraceOptions {
-  size_t chunk = 256;  // rays per claim; 256 rays of the SciVis look are ~0.1-0.3 ms on a core
+  size_t chunk = 128;  // rays per claim; 128 rays of the SciVis look are ~0.3-0.6 ms on a core here
   int workers = 0;     // 0: one per TBB thread of the current arena
   // Another frame's latest start (FrameScheduler): stop claiming then too, so the frame
   // waiting behind this one keeps the time its own deadline needs. Null: no one waits.
@@ -25,13 +29,24 @@ struct DeadlineTraceOptions {
   // `reduced_from` or later trace with `reduced` (a coarser volume step, fewer AO samples).
   const TraceContext* reduced = nullptr;
   size_t reduced_from = SIZE_MAX;
+  // Stall tolerance: with a crew, the crew's threads trace and the calling thread only keeps
+  // time; it does not join them. A chunk still in flight `abandon_after_ns` after the stop
+  // (the OS descheduled its helper) is dropped and reported in `abandoned`, to queue again.
+  // `keep_alive` owns what `ctx` refers to (the scene), for a helper that wakes up later.
+  TraceCrew* crew = nullptr;
+  std::shared_ptr<const void> keep_alive;
+  int64_t abandon_after_ns = 1'000'000;
+  // Tests: called on a crew helper after it claims [start, start + n), before tracing it.
+  std::function<void(int slot, size_t start)> on_claim;
 };
 
 struct DeadlineTraceResult {
   size_t end = 0;          // queue position reached: [begin, end) is traced
   size_t chunks = 0;
   RayCounters rays;
-  int64_t stopped_ns = 0;  // clock when the last worker finished
+  int64_t stopped_ns = 0;  // clock when the last worker finished (or was let go)
+  // Queue ranges [first, second) inside [begin, end) that were claimed but dropped: not traced.
+  std::vector<std::pair<size_t, size_t>> abandoned;
 };
 
 // Traces pixels[begin, count) in order until the clock passes `stop_ns` or the queue ends.

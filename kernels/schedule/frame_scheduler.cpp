@@ -5,6 +5,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include <tbb/global_control.h>
+
 namespace hardline {
 
 double CostModel::frame_ns(const SessionDemand& d) const {
@@ -100,7 +102,11 @@ void AdmissionControl::release(uint64_t session) {
   admitted_.erase(session);
 }
 
-FrameScheduler::FrameScheduler(Clock clock) : clock_(std::move(clock)), worker_([this] { loop(); }) {}
+// One trace helper per core (the frame's thread only keeps time while they trace).
+FrameScheduler::FrameScheduler(Clock clock)
+    : clock_(std::move(clock)),
+      crew_(std::max(1, int(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism)))),
+      worker_([this] { loop(); }) {}
 
 FrameScheduler::~FrameScheduler() { stop(); }
 
@@ -127,6 +133,7 @@ std::future<RenderedFrame> FrameScheduler::submit_frame(FrameSession& session, c
   const int64_t need = session.plan_estimate_ns() + post + int64_t(kWaitingTraceShare * double(ms_to_ns(request.deadline_ms)));
   FrameRequest r = request;
   r.yield_ns = &yield_ns_;
+  r.crew = &crew_;
   std::future<void> ran = submit(due, [&session, r, result] {
     try {
       result->set_value(session.render(r));

@@ -18,6 +18,7 @@
 
 #include "schedule/frame_clock.h"
 #include "schedule/frame_session.h"
+#include "schedule/trace_crew.h"
 
 namespace hardline {
 
@@ -116,6 +117,7 @@ class FrameScheduler {
   bool running_ = false;
   std::atomic<int64_t> yield_ns_{INT64_MAX};
   bool stopping_ = false;
+  TraceCrew crew_;  // the frames' trace helpers (stall-tolerant tracing); before worker_
   std::thread worker_;
 };
 

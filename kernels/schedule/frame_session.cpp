@@ -286,6 +286,8 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   const size_t cap = req.max_rays ? before + req.max_rays : SIZE_MAX;
   DeadlineTraceOptions trace_options = options_.trace;
   trace_options.yield_ns = req.yield_ns;
+  trace_options.crew = req.crew;
+  trace_options.keep_alive = scene_;
   // The quality knob: only while a view is new (a still view's passes are all full quality),
   // from a chunk boundary so that exactly [reduced_from, end) is known to be reduced.
   const size_t reduced_bucket = size_t(std::max(0, req.reduced_quality_bucket));
@@ -311,6 +313,12 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
       st.reduced_rays += traced.end - reduced_from;
     }
     s.cursor = traced.end;
+    // Dropped chunks go to the end of the queue: the view is not done until they are traced.
+    for (const auto& [a, b] : traced.abandoned) {
+      const std::vector<uint32_t> again(s.plan.order.begin() + std::ptrdiff_t(a), s.plan.order.begin() + std::ptrdiff_t(b));
+      s.plan.order.insert(s.plan.order.end(), again.begin(), again.end());
+      st.abandoned_rays += b - a;
+    }
     st.rays += traced.rays;
     stopped = traced.stopped_ns;
     trace_options.reduced = nullptr;  // what follows is full quality
@@ -321,7 +329,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     const double ns = double(stopped - t_trace) / double(s.cursor - before);
     ns_per_pixel_ = ns_per_pixel_ > 0.0 ? 0.8 * ns_per_pixel_ + 0.2 * ns : ns;
   }
-  st.rays_this_frame = s.cursor - before;
+  st.rays_this_frame = s.cursor - before - st.abandoned_rays;
   st.pixels_traced = size_t(std::count(s.samples.state.begin(), s.samples.state.end(), SampleState::Traced));
   st.traced_fraction = double(st.pixels_traced) / frame_pixels;
   const bool queue_done = s.cursor == s.plan.order.size();

@@ -40,6 +40,7 @@ struct FrameRequest {
   FrameView view = FrameView::Color;
   size_t max_rays = 0;  // a cap on the rays one frame traces (0: the deadline alone decides)
   const std::atomic<int64_t>* yield_ns = nullptr;  // see DeadlineTraceOptions::yield_ns
+  TraceCrew* crew = nullptr;                        // see DeadlineTraceOptions::crew (FrameScheduler's)
   // Paper §3's per-ray quality knob: in a new view's frames, buckets from this one on
   // (of 64, by falling priority) trace at reduced quality (volume step x2, AO samples / 2);
   // a still view re-traces them at full quality before it converges. 0: always full, the
@@ -59,6 +60,7 @@ struct FrameStats {
   size_t pixels_traced = 0;               // in total so far (progressive frames accumulate)
   size_t rays_this_frame = 0;             // primary rays traced by this frame
   size_t reduced_rays = 0;                // of which at reduced quality
+  size_t abandoned_rays = 0;              // claimed by a descheduled helper, dropped, queued again
   double traced_fraction = 0;             // pixels_traced / frame pixels
   int buckets_done = 0;
   bool refined = false;                   // continued the previous frame's queue

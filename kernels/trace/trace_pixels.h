@@ -4,6 +4,9 @@
 // set allows.
 #include <cstddef>
 #include <cstdint>
+#include <vector>
+
+#include <glm/vec3.hpp>
 
 #include "reconstruct/sample_set.h"
 #include "trace/trace_context.h"
@@ -18,5 +21,16 @@ RayCounters trace_pixels(const TraceContext& ctx, const uint32_t* pixels, size_t
 // One chunk, on the calling thread (the building block of the deadline scheduler).
 void trace_chunk(const TraceContext& ctx, const uint32_t* pixels, size_t count, SampleSet& samples,
                  RayCounters& counters);
+
+// The same in three steps that share nothing while tracing, for a worker whose chunk may be
+// dropped (schedule/deadline_trace.h): gather copies the pixels (in packet order), shade
+// traces them into the chunk's own colours, commit writes them to the samples.
+struct TracedChunk {
+  std::vector<PixelCoord> pixels;
+  std::vector<glm::vec3> rgb;
+};
+void gather_chunk(const uint32_t* pixels, size_t count, int width, TracedChunk& chunk);
+void shade_chunk(const TraceContext& ctx, TracedChunk& chunk, RayCounters& counters);
+void commit_chunk(const TracedChunk& chunk, SampleSet& samples);
 
 }  // namespace hardline

@@ -3,6 +3,9 @@
 #include <atomic>
 #include <cmath>
 
+#include <future>
+#include <mutex>
+#include <thread>
 #include <gtest/gtest.h>
 
 #include "reconstruct/sample_set.h"
@@ -50,6 +53,58 @@ TEST_F(SphereFixture, TracingStopsClaimingOnceTheBudgetIsSpent) {
   }
 }
 
+// Stall tolerance: a crew helper held inside its chunk (as if the OS had descheduled it)
+// does not hold the frame: the other helper traces the rest, and the held chunk is dropped
+// once abandon_after_ns has passed since the stop, reported for requeueing, and never
+// written, even after its helper wakes up.
+TEST_F(SphereFixture, ACrewHelperDescheduledMidChunkIsDroppedNotWaitedFor) {
+  const TraceContext ctx(*scene, camera, shading_preset(ShadingPreset::Primary), 32, 32);
+  std::vector<uint32_t> order(32 * 32);
+  for (uint32_t i = 0; i < order.size(); ++i) order[i] = i;
+  SampleSet samples(32, 32);
+  std::atomic<int64_t> t{0};
+  std::atomic<bool> claimed{false};
+  std::promise<void> wake;
+  std::shared_future<void> woken = wake.get_future().share();
+  const std::thread::id frame_thread = std::this_thread::get_id();
+  // Each reading moves time by 1 us; the frame's first reading waits for the helper's claim,
+  // so the helper surely holds a chunk.
+  const Clock clock = [&] {
+    if (std::this_thread::get_id() == frame_thread)
+      while (!claimed.load()) std::this_thread::yield();
+    return t.fetch_add(1000) + 1000;
+  };
+  size_t held = SIZE_MAX;
+  DeadlineTraceResult r;
+  {
+    TraceCrew crew(2);
+    DeadlineTraceOptions opt;
+    opt.chunk = 64;
+    opt.crew = &crew;
+    opt.abandon_after_ns = 50'000;
+    std::mutex first;
+    opt.on_claim = [&](int, size_t start) {
+      std::unique_lock<std::mutex> lock(first);  // the first claim of either helper is held
+      if (held == SIZE_MAX) {
+        held = start;
+        lock.unlock();
+        claimed.store(true);
+        woken.wait();  // descheduled
+      }
+    };
+    r = trace_until(ctx, order.data(), 0, order.size(), samples, clock, 300'000, opt);
+    ASSERT_EQ(r.abandoned.size(), 1u);
+    EXPECT_EQ(r.abandoned[0], std::make_pair(held, held + 64));
+    EXPECT_EQ(r.end, order.size()) << "the other helper traced the rest";
+    wake.set_value();
+  }  // the crew joins its helper, which has finished its dropped chunk by now
+  for (size_t i = 0; i < order.size(); ++i) {
+    const bool dropped = i >= held && i < held + 64;
+    EXPECT_EQ(samples.state[order[i]], dropped ? SampleState::Missing : SampleState::Traced) << i;
+  }
+  EXPECT_EQ(r.rays.primary, order.size() - 64);
+}
+
 TEST_F(SphereFixture, NoBudgetTracesNothingAndAWholeBudgetTracesAll) {
   const TraceContext ctx(*scene, camera, shading_preset(ShadingPreset::Primary), 32, 32);
   std::vector<uint32_t> order(32 * 32);
@@ -93,7 +148,7 @@ struct SteppingClock {
   }
 };
 
-TEST(FrameSession, StillCameraConvergesToTheFullRenderBitForBit) {
+void still_camera_converges_to_the_full_render(TraceCrew* crew) {
   EmbreeDevice device;
   auto scene = Scene::build(device, load_scene("builtin:default"));
   ShadingSettings shading = shading_preset(ShadingPreset::SciVis);
@@ -102,6 +157,7 @@ TEST(FrameSession, StillCameraConvergesToTheFullRenderBitForBit) {
   SessionOptions opt;
   opt.initial_reserve_ns = 1'000'000;
   opt.trace.chunk = 64;
+  opt.trace.abandon_after_ns = int64_t(1) << 60;  // no drops here (they have their own test)
   FrameSession session(scene, nullptr, shading, clock.source(), opt);
   FrameRequest req;
   req.width = 48;
@@ -109,6 +165,11 @@ TEST(FrameSession, StillCameraConvergesToTheFullRenderBitForBit) {
   req.mode = SamplingMode::Pattern;  // no feature cache needed
   req.camera = orbit_camera(scene->bounds(), Orbit{30.0f, 25.0f, 1.6f});
   req.deadline_ms = 4.0;
+  if (crew) {  // a helper runs in real time, not on this clock: a ray cap paces the frames instead
+    req.crew = crew;
+    req.deadline_ms = 1000.0;
+    req.max_rays = 256;
+  }
   req.encoding = ImageFormat::Png;
   int frames = 0;
   size_t last_traced = 0;
@@ -133,6 +194,14 @@ TEST(FrameSession, StillCameraConvergesToTheFullRenderBitForBit) {
   req.camera = orbit_camera(scene->bounds(), Orbit{35.0f, 25.0f, 1.6f});
   req.arrival_ns = clock.t.load();
   EXPECT_FALSE(session.render(req).stats.refined);
+}
+
+TEST(FrameSession, StillCameraConvergesToTheFullRenderBitForBit) { still_camera_converges_to_the_full_render(nullptr); }
+
+// The same with a crew helper tracing beside the frame's thread (gather, shade, commit).
+TEST(FrameSession, StillCameraConvergesBitForBitWithATraceCrew) {
+  TraceCrew crew(1);
+  still_camera_converges_to_the_full_render(&crew);
 }
 
 TEST(FrameSession, LowPriorityRaysTraceAtReducedQualityAndAreRedoneBeforeConvergence) {
