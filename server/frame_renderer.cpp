@@ -4,6 +4,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdio>
+#include <map>
 #include <mutex>
 
 #include "features/volume_isosurface.h"
@@ -61,7 +62,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     return s;
   }
 
-  std::optional<std::string> admit(SessionState& base, int width, int height, double fps,
+  std::optional<std::string> admit(SessionState& base, const ResidentScene& scene, int width, int height, double fps,
                                    double deadline_ms) override {
     auto& state = static_cast<DeadlineSessionState&>(base);
     SessionDemand d;
@@ -69,6 +70,10 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     d.height = height;
     d.fps = fps;
     d.deadline_ms = deadline_ms;
+    {  // a scene's lines and feature buffer cost what they cost: the bunny's twice the default's
+      std::lock_guard<std::mutex> lock(learn_mutex_);
+      if (auto it = scene_fixed_ns_.find(scene.name); it != scene_fixed_ns_.end()) d.fixed_ns_per_pixel = it->second;
+    }
     const AdmissionDecision decision = admission_.admit(state.id, d);
     if (!decision.admitted) return decision.reason;
     state.admission = &admission_;
@@ -80,6 +85,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
         measure_cost_model(scene.scene, scene.features, shading_preset(ShadingPreset::Fast), width, height,
                            scene.features ? SamplingMode::Adaptive : SamplingMode::Pattern);
     std::lock_guard<std::mutex> lock(learn_mutex_);
+    scene_fixed_ns_[scene.name] = measured.fixed_ns_per_pixel;
     if (frames_learnt_ > 0) return;  // real frames already taught the model
     CostModel m = admission_.model();
     m.fixed_ns_per_pixel = measured.fixed_ns_per_pixel;
@@ -129,7 +135,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     if (s.ray_fraction) fr.max_rays = size_t(std::ceil(*s.ray_fraction * double(req.width) * double(req.height)));
     fr.arrival_ns = req.arrival_ns > 0 ? req.arrival_ns : steady_now_ns();
     const RenderedFrame f = scheduler_.submit_frame(*state.session, fr).get();
-    if (learn_costs) learn(f.stats, req.width, req.height);
+    if (learn_costs) learn(f.stats, req.scene ? req.scene->name : std::string(), req.width, req.height);
     if (f.stats.missed) {  // an operator's first question about a late frame: which stage took the time
       const FrameStats& st = f.stats;
       std::fprintf(stderr,
@@ -225,7 +231,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
 
   // Keeps the admission cost model current: fixed per-pixel work and per-ray cost, from
   // frames that planned a new view (refinement frames carry no planning cost).
-  void learn(const FrameStats& st, int width, int height) {
+  void learn(const FrameStats& st, const std::string& scene, int width, int height) {
     if (st.refined || st.rays_this_frame == 0) return;
     const double pixels = double(width) * double(height);
     CostModel m = admission_.model();
@@ -240,6 +246,10 @@ class DeadlineFrameRenderer final : public FrameRenderer {
       m.ns_per_ray = 0.8 * m.ns_per_ray + 0.2 * per_ray;
     }
     admission_.set_model(m);
+    if (!scene.empty()) {
+      auto [it, fresh] = scene_fixed_ns_.emplace(scene, fixed);
+      if (!fresh) it->second = 0.8 * it->second + 0.2 * fixed;
+    }
   }
 
   AdmissionControl admission_;
@@ -247,6 +257,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
   std::atomic<uint64_t> next_id_{1};
   std::mutex learn_mutex_;
   size_t frames_learnt_ = 0;
+  std::map<std::string, double> scene_fixed_ns_;  // per scene: calibrated, then learnt from its frames
 };
 
 }  // namespace

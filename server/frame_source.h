@@ -74,12 +74,13 @@ class FrameRenderer {
   virtual std::unique_ptr<SessionState> new_session_state() { return std::make_unique<SessionState>(); }
   // Admission control at hello: a reason to refuse the session, or nothing to admit it.
   // An admitted session's share is released when its state is destroyed.
-  virtual std::optional<std::string> admit(SessionState& state, int width, int height, double fps,
-                                           double deadline_ms) {
+  virtual std::optional<std::string> admit(SessionState& state, const ResidentScene& scene, int width, int height,
+                                           double fps, double deadline_ms) {
     return std::nullopt;
   }
   // Measures this machine's costs on a resident scene (a frame size viewers typically ask
-  // for), so admission control starts from numbers rather than defaults.
+  // for), so admission control starts from numbers rather than defaults: the scene's own
+  // for its sessions, the first one measured for scenes not measured yet.
   virtual void calibrate(const ResidentScene& scene, int width, int height) {}
   // Once per session before its first frame, off the frame clock: calibration and warm-up.
   virtual void prepare(const ServiceRequest& request, SessionState& state) {}

@@ -89,8 +89,9 @@ int run(const CliArgs& args) {
   ctx.max_sessions = size_t(args.get_int("max-sessions", 16, 1, 4096));
 
   // Admission control's cost model, measured on builtin:default once its lines are built
-  // and the start-up loads are done (or a minute has passed); in the background, so the
-  // server listens at once (on the default model and its first frames until then).
+  // and the start-up loads are done (or a minute has passed), then on every other scene
+  // resident by then (their lines cost what they cost); in the background, so the server
+  // listens at once (on the default model and its first frames until then).
   std::thread calibration([&] {
     for (int i = 0; i < 600 && !ctx.stopping; ++i) {
       try {
@@ -98,6 +99,16 @@ int run(const CliArgs& args) {
         if (scene->features && (scenes.idle() || i >= 599)) {
           renderer->calibrate(*scene, 640, 480);
           if (!quiet) std::fprintf(stderr, "serve: admission cost model measured on builtin:default\n");
+          for (const SceneListing& l : scenes.list()) {
+            if (ctx.stopping) return;
+            if (l.name == "builtin:default" || l.state != "ready" || l.features != "ready") continue;
+            try {
+              renderer->calibrate(*scenes.get(l.name), 640, 480);
+              if (!quiet) std::fprintf(stderr, "serve: admission cost measured on %s\n", l.name.c_str());
+            } catch (const std::exception& e) {
+              std::fprintf(stderr, "serve: cannot measure the admission cost of %s: %s\n", l.name.c_str(), e.what());
+            }
+          }
           return;
         }
       } catch (const std::exception&) {

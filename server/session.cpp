@@ -128,7 +128,7 @@ void Session::handle(const hp::ClientMessage& message) {
     to_engine_camera(camera, *scene->scene);  // throws CameraError
     fps_ = hello->fps.value_or(hello->deadline_ms ? std::clamp(1000.0 / *hello->deadline_ms, ctx_.limits.min_fps, ctx_.limits.max_fps) : 30.0);
     deadline_ms_ = hello->deadline_ms.value_or(1000.0 / fps_);
-    if (auto refused = ctx_.renderer.admit(*render_state_, hello->width, hello->height, fps_, deadline_ms_)) {
+    if (auto refused = ctx_.renderer.admit(*render_state_, *scene, hello->width, hello->height, fps_, deadline_ms_)) {
       ctx_.metrics.session_refused();
       throw hp::ProtocolError(ErrorCode::TooManySessions, "admission control refused this session: " + *refused);
     }

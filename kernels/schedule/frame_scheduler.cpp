@@ -11,7 +11,8 @@ namespace hardline {
 
 double CostModel::frame_ns(const SessionDemand& d) const {
   const double pixels = double(d.width) * double(d.height);
-  return pixels * fixed_ns_per_pixel + pixels * d.min_ray_fraction * ns_per_ray;
+  const double fixed = d.fixed_ns_per_pixel > 0.0 ? d.fixed_ns_per_pixel : fixed_ns_per_pixel;
+  return pixels * fixed + pixels * d.min_ray_fraction * ns_per_ray;
 }
 
 CostModel measure_cost_model(std::shared_ptr<const Scene> scene, std::shared_ptr<const FeatureCache> cache,

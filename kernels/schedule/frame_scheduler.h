@@ -28,6 +28,7 @@ struct SessionDemand {
   double fps = 30.0;
   double deadline_ms = 33.3;
   double min_ray_fraction = 0.01;  // the least a frame may trace and still be worth sending
+  double fixed_ns_per_pixel = 0;   // this session's scene's, where measured (0: the model's)
 };
 
 // Per-frame cost of a session as the machine measures it: fixed per-pixel work (lines,
