@@ -120,7 +120,9 @@ DeadlineTraceResult trace_with_crew(const TraceContext& ctx, const uint32_t* pix
         }
         continue;  // it just finished: it is committing
       }
-      std::this_thread::yield();
+      // Sleep, not yield: the helper may be waiting for this very core, and a yield to a
+      // nice 5 thread left it waiting for the rest of this thread's time slice (18 ms).
+      std::this_thread::sleep_for(std::chrono::microseconds(20));
     }
   }
   std::sort(result.abandoned.begin(), result.abandoned.end());

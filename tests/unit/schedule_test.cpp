@@ -123,8 +123,11 @@ TEST(PostTraceReserve, StartsAtTheCalibrationThenFollowsTheSecondWorstRecentFram
   r.record(2'000'000);
   r.record(40'000'000);                  // one outlier alone is ignored
   EXPECT_EQ(r.reserve_ns(), 6'000'000);
-  r.record(30'000'000);                  // a second one is not
-  EXPECT_EQ(r.reserve_ns(), 45'000'000);
+  r.record(30'000'000);                  // so is the frame right after it (the same hiccup)
+  EXPECT_EQ(r.reserve_ns(), 6'000'000);
+  r.record(1'000'000);
+  r.record(20'000'000);                  // a second hiccup is not
+  EXPECT_EQ(r.reserve_ns(), 30'000'000);
   for (size_t i = 0; i < PostTraceReserve::kWindow; ++i) r.record(1'000'000);
   EXPECT_EQ(r.reserve_ns(), 1'500'000);  // old outliers age out of the window
 }
