@@ -82,7 +82,7 @@ struct RenderedFrame {
 struct SessionOptions {
   DeadlineTraceOptions trace;
   int64_t initial_reserve_ns = 8'000'000;  // until frames measure it
-  double reserve_margin = 1.25;
+  double reserve_margin = 1.5;  // over the 99.9th percentile: 1.25 left 1 late frame in 900 on 2 cores
   float reactive_step = 0.05f;
   // Plan at a coarser feature buffer when planning eats the deadline (see plan_scale()).
   bool plan_scale_follows_deadline = true;

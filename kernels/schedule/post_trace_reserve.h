@@ -26,7 +26,7 @@ class PostTraceReserve {
   // Until this many frames are in, the bound is an estimate from a handful and the first
   // frames after a warm-up run colder: the margin is at least kStartMargin.
   static constexpr size_t kSettled = 32;
-  static constexpr double kStartMargin = 1.5;
+  static constexpr double kStartMargin = 1.75;
 
  private:
   std::array<int64_t, kWindow> recent_{};

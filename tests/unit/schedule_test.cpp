@@ -116,27 +116,27 @@ TEST_F(SphereFixture, NoBudgetTracesNothingAndAWholeBudgetTracesAll) {
 }
 
 TEST(PostTraceReserve, StartsAtTheCalibrationThenFollowsTheSecondWorstRecentFrame) {
-  PostTraceReserve r(10'000'000, 1.5);
-  EXPECT_EQ(r.reserve_ns(), 15'000'000);
+  PostTraceReserve r(10'000'000, 2.0);  // above kStartMargin, so that one margin applies throughout
+  EXPECT_EQ(r.reserve_ns(), 20'000'000);
   r.record(4'000'000);
-  EXPECT_EQ(r.reserve_ns(), 6'000'000);  // one measurement: that one
+  EXPECT_EQ(r.reserve_ns(), 8'000'000);  // one measurement: that one
   r.record(2'000'000);
   r.record(40'000'000);                  // one outlier alone is ignored
-  EXPECT_EQ(r.reserve_ns(), 6'000'000);
+  EXPECT_EQ(r.reserve_ns(), 8'000'000);
   r.record(30'000'000);                  // so is the frame right after it (the same hiccup)
-  EXPECT_EQ(r.reserve_ns(), 6'000'000);
+  EXPECT_EQ(r.reserve_ns(), 8'000'000);
   r.record(1'000'000);
   r.record(20'000'000);                  // a second hiccup is not
-  EXPECT_EQ(r.reserve_ns(), 30'000'000);
+  EXPECT_EQ(r.reserve_ns(), 40'000'000);
   for (size_t i = 0; i < PostTraceReserve::kWindow; ++i) r.record(1'000'000);
-  EXPECT_EQ(r.reserve_ns(), 1'500'000);  // old outliers age out of the window
+  EXPECT_EQ(r.reserve_ns(), 2'000'000);  // old outliers age out of the window
 }
 
 TEST(PostTraceReserve, TheFirstFramesGetAWiderMargin) {
   PostTraceReserve r(4'000'000, 1.25);
-  EXPECT_EQ(r.reserve_ns(), 6'000'000);  // the calibration, x1.5 while nothing is measured
+  EXPECT_EQ(r.reserve_ns(), 7'000'000);  // the calibration, x1.75 while nothing is measured
   for (size_t i = 1; i < PostTraceReserve::kSettled; ++i) r.record(2'000'000);
-  EXPECT_EQ(r.reserve_ns(), 3'000'000);
+  EXPECT_EQ(r.reserve_ns(), 3'500'000);
   r.record(2'000'000);
   EXPECT_EQ(r.reserve_ns(), 2'500'000);  // settled: the session's own margin
 }
@@ -159,6 +159,7 @@ void still_camera_converges_to_the_full_render(TraceCrew* crew) {
   SteppingClock clock(200'000);  // 0.2 ms per reading
   SessionOptions opt;
   opt.initial_reserve_ns = 1'000'000;
+  opt.reserve_margin = 1.25;  // this clock's 4 ms deadline leaves room for a tracing window with it
   opt.trace.chunk = 64;
   opt.trace.abandon_after_ns = int64_t(1) << 60;  // no drops here (they have their own test)
   FrameSession session(scene, nullptr, shading, clock.source(), opt);
@@ -237,6 +238,7 @@ TEST(FrameSession, LowPriorityRaysTraceAtReducedQualityAndAreRedoneBeforeConverg
   SteppingClock clock(200'000);
   SessionOptions opt;
   opt.initial_reserve_ns = 1'000'000;
+  opt.reserve_margin = 1.25;  // this clock's 4 ms deadline leaves room for a tracing window with it
   opt.trace.chunk = 64;
   FrameSession session(scene, nullptr, shading, clock.source(), opt);
   req.deadline_ms = 4.0;
