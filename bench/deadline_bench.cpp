@@ -154,7 +154,7 @@ int deadline_bench(int argc, char** argv) {
     warm.camera = orbit_camera(scene->bounds(), Orbit{float(v) * 90.0f, 20.0f, 2.5f});
     for (int k = 0; k < 2; ++k) {  // two, as the server does (FrameRenderer::prepare)
       warm.arrival_ns = steady_now_ns();
-      s.render(warm);
+      scheduler.submit_frame(s, warm).get();  // through the scheduler and its trace crew, as served
     }
   }
   const int64_t start = steady_now_ns() + 20 * kNsPerMs;

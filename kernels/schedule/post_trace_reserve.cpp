@@ -1,41 +1,64 @@
 #include "schedule/post_trace_reserve.h"
 
 #include <algorithm>
+#include <optional>
 #include <stdexcept>
+#include <vector>
 
 namespace hardline {
 
 PostTraceReserve::PostTraceReserve(int64_t initial_ns, double margin) : initial_ns_(initial_ns), margin_(margin) {
   if (initial_ns < 0 || margin < 1.0) throw std::invalid_argument("post-trace reserve: needs initial >= 0, margin >= 1");
+  reserve_ns_ = compute();
 }
 
-int64_t PostTraceReserve::reserve_ns() const {
+int64_t PostTraceReserve::compute() const {
   const size_t n = std::min(count_, kWindow);
   const double margin = count_ < kSettled ? std::max(margin_, kStartMargin) : margin_;
   if (n == 0) return int64_t(double(initial_ns_) * margin);
-  // The second worst: one cold or descheduled frame alone does not shrink the budget of the
-  // next thousand; two do. One hiccup often hits two frames in a row (the one it stalled and
-  // the next, planned behind it), so the second worst is looked for away from the worst.
   size_t worst = 0;
   for (size_t i = 1; i < n; ++i)
     if (recent_[i] > recent_[worst]) worst = i;
-  const int64_t first = recent_[worst];
-  int64_t second = 0;
-  bool found = false;
-  const bool wrapped = count_ > kWindow;  // the ring's first and last slots are neighbours
-  for (size_t i = 0; i < n; ++i) {
-    const size_t d = i > worst ? i - worst : worst - i;
-    if (i == worst || (n > 3 && std::min(d, wrapped ? n - d : d) <= 1)) continue;
-    if (!found || recent_[i] > second) second = recent_[i];
-    found = true;
+  if (n == 1) return int64_t(double(recent_[worst]) * margin);
+  // The worst one's hiccup: its neighbours in time (the frame it stalled and the next,
+  // planned behind it), and around them every frame above kHiccup x the median.
+  std::vector<int64_t> sorted(recent_.begin(), recent_.begin() + std::ptrdiff_t(n));
+  std::nth_element(sorted.begin(), sorted.begin() + std::ptrdiff_t(n / 2), sorted.end());
+  const double high = kHiccup * double(sorted[n / 2]);
+  // Neighbours in time: the ring wraps once full, but its newest and oldest slots do not touch.
+  const bool full = count_ >= kWindow;
+  auto step = [&](size_t i, int dir) -> std::optional<size_t> {
+    if (dir > 0) {
+      const size_t j = i + 1 < n ? i + 1 : 0;
+      if ((!full && i + 1 >= n) || (full && j == next_)) return std::nullopt;
+      return j;
+    }
+    if ((!full && i == 0) || (full && i == next_)) return std::nullopt;
+    return i > 0 ? i - 1 : n - 1;
+  };
+  std::vector<bool> hiccup(n, false);
+  hiccup[worst] = true;
+  if (n > 3) {
+    for (int dir : {-1, 1}) {
+      std::optional<size_t> i = step(worst, dir);
+      for (size_t k = 0; i && !hiccup[*i]; ++k, i = step(*i, dir)) {
+        if (k > 0 && double(recent_[*i]) <= high) break;  // the direct neighbour always belongs
+        hiccup[*i] = true;
+      }
+    }
   }
-  return int64_t(double(n >= 2 ? second : first) * margin);
+  int64_t second = -1;
+  for (size_t i = 0; i < n; ++i)
+    if (!hiccup[i]) second = std::max(second, recent_[i]);
+  if (second < 0) second = recent_[worst];  // the whole window is one hiccup
+  return int64_t(double(second) * margin);
 }
 
 void PostTraceReserve::record(int64_t measured_ns) {
   recent_[next_] = std::max<int64_t>(0, measured_ns);
   next_ = (next_ + 1) % kWindow;
   ++count_;
+  reserve_ns_ = compute();
 }
 
 }  // namespace hardline

@@ -12,10 +12,12 @@ class PostTraceReserve {
  public:
   // `initial_ns`: the start-up calibration. The reserve is the second largest of the last
   // kWindow measurements (the largest while there is one; the calibration until there is
-  // any), times `margin` (at least kStartMargin for the first kSettled frames).
+  // any), times `margin` (at least kStartMargin for the first kSettled frames). The second
+  // is taken outside the worst one's hiccup: its neighbours, and the run of frames around it
+  // above kHiccup times the median, since a slow patch of the machine spans many frames.
   explicit PostTraceReserve(int64_t initial_ns = 5'000'000, double margin = 1.25);
 
-  int64_t reserve_ns() const;
+  int64_t reserve_ns() const { return reserve_ns_; }
   void record(int64_t measured_ns);
   size_t samples() const { return count_; }
 
@@ -27,6 +29,7 @@ class PostTraceReserve {
   // frames after a warm-up run colder: the margin is at least kStartMargin.
   static constexpr size_t kSettled = 32;
   static constexpr double kStartMargin = 1.75;
+  static constexpr double kHiccup = 1.5;
 
  private:
   std::array<int64_t, kWindow> recent_{};
@@ -34,6 +37,9 @@ class PostTraceReserve {
   size_t next_ = 0;
   int64_t initial_ns_;
   double margin_;
+  int64_t reserve_ns_;  // recomputed by record(), read several times per frame
+
+  int64_t compute() const;
 };
 
 }  // namespace hardline

@@ -132,6 +132,24 @@ TEST(PostTraceReserve, StartsAtTheCalibrationThenFollowsTheSecondWorstRecentFram
   EXPECT_EQ(r.reserve_ns(), 2'000'000);  // old outliers age out of the window
 }
 
+// A slow patch of the machine spans many frames: it is one hiccup, not many, so once it is
+// the worst it alone does not hold the reserve up; a second patch does.
+TEST(PostTraceReserve, ASlowPatchCountsAsOneHiccup) {
+  PostTraceReserve r(1'000'000, 2.0);
+  for (int i = 0; i < 100; ++i) r.record(1'000'000);
+  for (int i = 0; i < 6; ++i) r.record(10'000'000 + i);  // six slow frames in a row
+  for (int i = 0; i < 100; ++i) r.record(1'000'000);
+  EXPECT_EQ(r.reserve_ns(), 2'000'000);
+  for (int i = 0; i < 3; ++i) r.record(8'000'000);  // another patch, later
+  for (int i = 0; i < 10; ++i) r.record(1'000'000);
+  EXPECT_EQ(r.reserve_ns(), 16'000'000);
+  // Across the ring's wrap: the oldest and the newest frames are not neighbours.
+  r.record(9'000'000);
+  for (size_t i = 0; i + 2 < PostTraceReserve::kWindow; ++i) r.record(1'000'000);
+  r.record(10'000'000);  // the window is now 9, 1, ..., 1, 10
+  EXPECT_EQ(r.reserve_ns(), 18'000'000);
+}
+
 TEST(PostTraceReserve, TheFirstFramesGetAWiderMargin) {
   PostTraceReserve r(4'000'000, 1.25);
   EXPECT_EQ(r.reserve_ns(), 7'000'000);  // the calibration, x1.75 while nothing is measured
