@@ -139,9 +139,11 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     if (f.stats.missed) {  // an operator's first question about a late frame: which stage took the time
       const FrameStats& st = f.stats;
       std::fprintf(stderr,
-                   "late frame: session %llu, %.2f ms for a %.2f ms deadline (plan %.2f, trace budget %.2f, "
+                   "late frame: session %llu, %.2f ms for a %.2f ms deadline (plan %.2f = depth %.2f + lines %.2f + "
+                   "visibility %.2f + feature buffer %.2f at 1/%d + queue %.2f + samples %.2f; trace budget %.2f, "
                    "trace %.2f, reconstruct %.2f, display %.2f, encode %.2f)\n",
-                   (unsigned long long)state.id, st.frame_ms, st.deadline_ms, st.plan_ms, st.budget_ms,
+                   (unsigned long long)state.id, st.frame_ms, st.deadline_ms, st.plan_ms, st.depth_ms, st.lines_ms,
+                   st.visibility_ms, st.featurebuf_ms, st.featurebuf_scale, st.queue_ms, st.samples_ms, st.budget_ms,
                    st.trace_ms, st.reconstruct_ms, st.display_ms, st.encode_ms);
     }
 

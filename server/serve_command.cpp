@@ -117,6 +117,16 @@ int run(const CliArgs& args) {
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
     }
   });
+  // Stopped and joined on every way out, a listener that cannot bind included (a joinable
+  // std::thread destroyed by the unwinding would abort the process).
+  struct JoinOnExit {
+    ServiceContext& ctx;
+    std::thread& thread;
+    ~JoinOnExit() {
+      ctx.stopping = true;
+      if (thread.joinable()) thread.join();
+    }
+  } join_calibration{ctx, calibration};
   const int rc = run_http_server(options, ctx);
   ctx.stopping = true;
   calibration.join();

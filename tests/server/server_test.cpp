@@ -382,7 +382,8 @@ TEST(Server, AVolumeSceneTakesTransferFunctionsWithoutDroppingFrames) {
       changed = true;
     }
     if (Clock::now() >= next_update) {
-      ASSERT_TRUE(ws.send_text(camera(++seq, 10.0 * double(seq))));
+      ++seq;
+      ASSERT_TRUE(ws.send_text(camera(seq, 10.0 * double(seq))));
       next_update += 100ms;
     }
     auto m = ws.read(20ms);
@@ -602,6 +603,16 @@ TEST(Server, TheSessionCapRefusesWithItsCode) {
   open_session(second, s, hello("builtin:default"));
   expect_error_and_close(second, hp::ErrorCode::TooManySessions);
   EXPECT_TRUE(next_frame(first));
+}
+
+// A port already taken is an error with exit code 1, not an abort (a background thread was
+// left joinable when binding threw), and the server holding the port keeps serving.
+TEST(Server, APortInUseExitsWithAnErrorAndTheHolderKeepsServing) {
+  Server holder({"--no-feature-cache"});
+  ASSERT_GT(holder.port(), 0);
+  Server second({"--no-feature-cache"}, "127.0.0.1:" + std::to_string(holder.port()));
+  EXPECT_EQ(second.wait_exit(20s), 1);
+  EXPECT_EQ(hc::http_request(holder.url(), "GET", "/healthz").status, 200);
 }
 
 TEST(Server, SigtermFinishesFramesClosesSessionsWithGoingAwayAndExitsZero) {
