@@ -188,8 +188,11 @@ TEST(RayPacket, DisabledLanesAreNeitherTracedNorChecked) {
   }
   occluded16(*scene, valid, &ic, sr);
   for (int i = 0; i < 16; ++i) {
-    if (valid[i]) EXPECT_LT(sr.tfar[i], 0.0f) << "lane " << i;
-    else EXPECT_EQ(sr.tfar[i], 0.0f) << "lane " << i;
+    if (valid[i]) {
+      EXPECT_LT(sr.tfar[i], 0.0f) << "lane " << i;
+    } else {
+      EXPECT_EQ(sr.tfar[i], 0.0f) << "lane " << i;
+    }
   }
 }
 

@@ -112,7 +112,9 @@ TEST(RayQueue, ThresholdModeTracesRaysAbovezero) {
   const std::vector<uint32_t> sel = threshold_selection(in);
   for (uint32_t p : sel) {
     EXPECT_GE(f.p_feat[p], 0.0f);
-    if (f.pattern.level[p] != 0) EXPECT_GT(in.map(f.p_feat[p], pattern_priority(f.pattern.level[p])), 0.0f);
+    if (f.pattern.level[p] != 0) {
+      EXPECT_GT(in.map(f.p_feat[p], pattern_priority(f.pattern.level[p])), 0.0f);
+    }
   }
   in.map.a00 = -2.0f;  // a higher threshold keeps only the base lattice
   for (uint32_t p : threshold_selection(in)) EXPECT_EQ(f.pattern.level[p], 0);
