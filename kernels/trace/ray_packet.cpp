@@ -16,10 +16,15 @@ void copy_ray(const RTCRay16& from, int h, RTCRay8& to) {
   }
 }
 
-bool any_on(const int* valid) {
-  for (int i = 0; i < 8; ++i)
-    if (valid[i]) return true;
-  return false;
+// Calls trace(h, valid8) for each 8-lane half h of a 16-lane packet with a lane on.
+template <class Trace>
+void for_each_half(const int* valid, Trace&& trace) {
+  for (int h = 0; h < 2; ++h) {
+    alignas(32) int valid8[8];
+    bool any = false;
+    for (int i = 0; i < 8; ++i) any |= (valid8[i] = valid[h * 8 + i]) != 0;
+    if (any) trace(h, valid8);
+  }
 }
 
 }  // namespace
@@ -29,11 +34,8 @@ void intersect16(const Scene& scene, const int* valid, RTCIntersectContext* cont
     rtcIntersect16(valid, scene.rtc(), context, &rh);
     return;
   }
-  for (int h = 0; h < 2; ++h) {
-    if (!any_on(valid + h * 8)) continue;
-    alignas(32) int valid8[8];
+  for_each_half(valid, [&](int h, const int* valid8) {
     alignas(32) RTCRayHit8 half;
-    for (int i = 0; i < 8; ++i) valid8[i] = valid[h * 8 + i];
     copy_ray(rh.ray, h, half.ray);
     for (int i = 0; i < 8; ++i) {
       half.hit.geomID[i] = rh.hit.geomID[h * 8 + i];
@@ -49,7 +51,7 @@ void intersect16(const Scene& scene, const int* valid, RTCIntersectContext* cont
       rh.hit.primID[j] = half.hit.primID[i]; rh.hit.geomID[j] = half.hit.geomID[i];
       rh.hit.instID[0][j] = half.hit.instID[0][i];
     }
-  }
+  });
 }
 
 void occluded16(const Scene& scene, const int* valid, RTCIntersectContext* context, RTCRay16& ray) {
@@ -57,16 +59,13 @@ void occluded16(const Scene& scene, const int* valid, RTCIntersectContext* conte
     rtcOccluded16(valid, scene.rtc(), context, &ray);
     return;
   }
-  for (int h = 0; h < 2; ++h) {
-    if (!any_on(valid + h * 8)) continue;
-    alignas(32) int valid8[8];
+  for_each_half(valid, [&](int h, const int* valid8) {
     alignas(32) RTCRay8 half;
-    for (int i = 0; i < 8; ++i) valid8[i] = valid[h * 8 + i];
     copy_ray(ray, h, half);
     rtcOccluded8(valid8, scene.rtc(), context, &half);
     for (int i = 0; i < 8; ++i)
       if (valid8[i]) ray.tfar[h * 8 + i] = half.tfar[i];
-  }
+  });
 }
 
 }  // namespace hardline

@@ -2,8 +2,8 @@
 // 16-wide Embree packets on every ISA.
 // Embree traces 16-wide packets natively only on AVX-512. Elsewhere (AVX2) rtcIntersect16
 // and rtcOccluded16 go through its ray-stream path, which gathers the lanes, ignores the
-// valid mask and skips a lane only when tnear > tfar; on a 2-core AVX2 EPYC that ran at a
-// third of the speed of two native 8-wide packets. So: lanes off in `valid` are also made
+// valid mask and skips a lane only when tnear > tfar; on a 2-core AVX2 EPYC a bare loop of
+// it ran 11 % slower than two native 8-wide packets (hardline-bench trace). So: lanes off in `valid` are also made
 // inert (disable_lane), and intersect16/occluded16 split a packet into two 8-wide halves
 // where the CPU has no 16-wide kernels.
 #include <embree3/rtcore.h>

@@ -18,7 +18,8 @@ constexpr size_t kTraceChunk = 256;  // rays a worker claims at once
 // pixels: y * width + x. Marks each traced pixel SampleState::Traced in `samples`.
 RayCounters trace_pixels(const TraceContext& ctx, const uint32_t* pixels, size_t count, SampleSet& samples);
 
-// One chunk, on the calling thread (the building block of the deadline scheduler).
+// One chunk, on the calling thread (the building block of the deadline scheduler):
+// gather_chunk, shade_chunk and commit_chunk in a row.
 void trace_chunk(const TraceContext& ctx, const uint32_t* pixels, size_t count, SampleSet& samples,
                  RayCounters& counters);
 
