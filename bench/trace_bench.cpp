@@ -21,7 +21,6 @@
 #include "common/threads.h"
 #include "scene/load_scene.h"
 #include "scene/scene.h"
-#include "trace/ray_packet.h"
 #include "trace/render_full.h"
 
 namespace hardline::bench {
@@ -84,31 +83,32 @@ void bare_embree1(const TraceContext& ctx, const BareShader& shade, ImageRGBf& i
   });
 }
 
-void bare_embree16(const TraceContext& ctx, const BareShader& shade, ImageRGBf& img) {
+// Coherent packets of W rays over 4 x (W/4) blocks (rtcIntersect16 over 4x4, rtcIntersect8
+// over 4x2). A lane outside the tile is off in `valid` and inert (tfar < tnear), since
+// without AVX-512 Embree's 16-wide path ignores the mask (trace/ray_packet.h).
+template <int W, class RayHitW, class Intersect>
+void bare_embree_packets(const TraceContext& ctx, const BareShader& shade, ImageRGBf& img, Intersect intersect) {
+  constexpr int kRows = W / 4;
   for_each_tile(ctx.width, ctx.height, [&](int x0, int y0, int x1, int y1) {
     RTCIntersectContext ic;
     rtcInitIntersectContext(&ic);
     ic.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-    alignas(64) RTCRayHit16 rh;
-    alignas(64) int valid[16];
-    for (int by = y0; by < y1; by += 4)
+    alignas(64) RayHitW rh;
+    alignas(64) int valid[W];
+    for (int by = y0; by < y1; by += kRows)
       for (int bx = x0; bx < x1; bx += 4) {
-        for (int i = 0; i < 16; ++i) {
+        for (int i = 0; i < W; ++i) {
           const int x = bx + (i & 3), y = by + (i >> 2);
           valid[i] = (x < x1 && y < y1) ? -1 : 0;
-          if (!valid[i]) {
-            disable_lane(rh, i);
-            continue;
-          }
           const glm::vec3 d = ctx.rays.direction(x + 0.5f, y + 0.5f);
           rh.ray.org_x[i] = ctx.rays.origin.x; rh.ray.org_y[i] = ctx.rays.origin.y; rh.ray.org_z[i] = ctx.rays.origin.z;
           rh.ray.dir_x[i] = d.x; rh.ray.dir_y[i] = d.y; rh.ray.dir_z[i] = d.z;
-          rh.ray.tnear[i] = 0.0f; rh.ray.tfar[i] = kInf; rh.ray.time[i] = 0.0f; rh.ray.mask[i] = ~0u;
+          rh.ray.tnear[i] = 0.0f; rh.ray.tfar[i] = valid[i] ? kInf : -1.0f; rh.ray.time[i] = 0.0f; rh.ray.mask[i] = ~0u;
           rh.ray.id[i] = unsigned(i); rh.ray.flags[i] = 0;
           rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID; rh.hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;
         }
-        rtcIntersect16(valid, ctx.scene.rtc(), &ic, &rh);
-        for (int i = 0; i < 16; ++i) {
+        intersect(valid, ctx.scene.rtc(), &ic, &rh);
+        for (int i = 0; i < W; ++i) {
           if (!valid[i]) continue;
           const int x = bx + (i & 3), y = by + (i >> 2);
           const glm::vec3 d{rh.ray.dir_x[i], rh.ray.dir_y[i], rh.ray.dir_z[i]};
@@ -123,39 +123,12 @@ void bare_embree16(const TraceContext& ctx, const BareShader& shade, ImageRGBf& 
   });
 }
 
+void bare_embree16(const TraceContext& ctx, const BareShader& shade, ImageRGBf& img) {
+  bare_embree_packets<16, RTCRayHit16>(ctx, shade, img, rtcIntersect16);
+}
+
 void bare_embree8(const TraceContext& ctx, const BareShader& shade, ImageRGBf& img) {
-  for_each_tile(ctx.width, ctx.height, [&](int x0, int y0, int x1, int y1) {
-    RTCIntersectContext ic;
-    rtcInitIntersectContext(&ic);
-    ic.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-    alignas(32) RTCRayHit8 rh;
-    alignas(32) int valid[8];
-    for (int by = y0; by < y1; by += 2)
-      for (int bx = x0; bx < x1; bx += 4) {
-        for (int i = 0; i < 8; ++i) {
-          const int x = bx + (i & 3), y = by + (i >> 2);
-          valid[i] = (x < x1 && y < y1) ? -1 : 0;
-          const glm::vec3 d = ctx.rays.direction(x + 0.5f, y + 0.5f);
-          rh.ray.org_x[i] = ctx.rays.origin.x; rh.ray.org_y[i] = ctx.rays.origin.y; rh.ray.org_z[i] = ctx.rays.origin.z;
-          rh.ray.dir_x[i] = d.x; rh.ray.dir_y[i] = d.y; rh.ray.dir_z[i] = d.z;
-          rh.ray.tnear[i] = 0.0f; rh.ray.tfar[i] = valid[i] ? kInf : -1.0f; rh.ray.time[i] = 0.0f; rh.ray.mask[i] = ~0u;
-          rh.ray.id[i] = unsigned(i); rh.ray.flags[i] = 0;
-          rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID; rh.hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;
-        }
-        rtcIntersect8(valid, ctx.scene.rtc(), &ic, &rh);
-        for (int i = 0; i < 8; ++i) {
-          if (!valid[i]) continue;
-          const int x = bx + (i & 3), y = by + (i >> 2);
-          const glm::vec3 d{rh.ray.dir_x[i], rh.ray.dir_y[i], rh.ray.dir_z[i]};
-          const glm::vec3 c = rh.hit.geomID[i] == RTC_INVALID_GEOMETRY_ID
-                                  ? ctx.shading.background
-                                  : shade(d, rh.hit.geomID[i], rh.hit.primID[i], rh.hit.u[i], rh.hit.v[i],
-                                          {rh.hit.Ng_x[i], rh.hit.Ng_y[i], rh.hit.Ng_z[i]});
-          float* p = img.pixel(x, y);
-          p[0] = c.x; p[1] = c.y; p[2] = c.z;
-        }
-      }
-  });
+  bare_embree_packets<8, RTCRayHit8>(ctx, shade, img, rtcIntersect8);
 }
 
 double hit_fraction(const ImageRGBf& img, const glm::vec3& bg) {
