@@ -2,7 +2,7 @@
 // (kernels/schedule/adaptive_frame.cpp) over an orbit of views, each stage timed apart:
 // the coverage depth buffer at frame / scale, the view-dependent lines (+ the cached
 // ridges and valleys), their visibility against that depth buffer, and the feature buffer
-// itself (build_feature_buffer, then the per-frame-pixel p_feat the ray queue reads).
+// itself (build_feature_buffer; the ray queue and the samples read it at its own scale).
 // The feature cache is built once, untimed. `checksum` hashes every buffer's contents, so
 // two builds can be compared for identical output.
 #include <chrono>
@@ -65,7 +65,7 @@ int featurebuf_bench(int argc, char** argv) {
   const float elevation = float(std::stod(args.get("elevation", "20")));
   const float distance = float(std::stod(args.get("distance", "2.5")));
 
-  std::vector<double> t_depth, t_lines, t_vis, t_fb, t_pfeat, t_total, n_visible;
+  std::vector<double> t_depth, t_lines, t_vis, t_fb, t_total, n_visible;
   uint64_t checksum = 1469598103934665603ull;
   ViewScratch scratch;
   FeatureLines lines;
@@ -83,16 +83,13 @@ int featurebuf_bench(int argc, char** argv) {
       const auto t3 = std::chrono::steady_clock::now();
       const FeatureBuffer fb = build_feature_buffer(depth, camera, visible, priorities, width, height, fb_options);
       const auto t4 = std::chrono::steady_clock::now();
-      const std::vector<float> p_feat = fb.frame_p_feat();
-      const auto t5 = std::chrono::steady_clock::now();
       if (pass == 0) continue;
       auto ms = [](auto a, auto b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
       t_depth.push_back(ms(t0, t1));
       t_lines.push_back(ms(t1, t2));
       t_vis.push_back(ms(t2, t3));
       t_fb.push_back(ms(t3, t4));
-      t_pfeat.push_back(ms(t4, t5));
-      t_total.push_back(ms(t0, t5));
+      t_total.push_back(ms(t0, t4));
       n_visible.push_back(double(visible.segments.size()));
       checksum = fnv1a(checksum, fb.p_feat.data(), fb.p_feat.size() * sizeof(float));
       checksum = fnv1a(checksum, fb.primary.data(), fb.primary.size());
@@ -114,7 +111,6 @@ int featurebuf_bench(int argc, char** argv) {
   out["view_lines_ms"] = stat(t_lines);
   out["visibility_ms"] = stat(t_vis);
   out["feature_buffer_ms"] = stat(t_fb);
-  out["frame_p_feat_ms"] = stat(t_pfeat);
   out["total_ms"] = stat(t_total);
   out["visible_segments_median"] = percentile(n_visible, 0.5);
   out["checksum"] = hex64(checksum);

@@ -25,6 +25,9 @@ add_library(hardline_kernels STATIC
   image/encode.cpp
 )
 target_include_directories(hardline_kernels PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+# The engine never enables floating-point traps; without this GCC keeps every loop with a
+# float compare scalar (the ray queue's bucketing pass ran 4 ms instead of under 1 at 1024x768).
+target_compile_options(hardline_kernels PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-fno-trapping-math>)
 target_link_libraries(hardline_kernels
   PUBLIC embree TBB::tbb glm::glm
   PRIVATE OpenMeshCore OpenMeshTools TinyGLTF::TinyGLTF OpenImageIO::OpenImageIO

@@ -27,7 +27,13 @@ struct RayQueue {
 
 struct RayQueueInput {
   int width = 0, height = 0;
-  const float* p_feat = nullptr;   // per pixel, in [0, 1]; negative: background, no ray
+  // p_feat in [0, 1], negative: background, no ray. Per pixel, or, with p_feat_scale > 1,
+  // per cell of a feature buffer that many pixels a side (p_feat_width x p_feat_height,
+  // looked up nearest, as FeatureBuffer::at_frame): the queue then reads the buffer itself
+  // rather than a frame-sized copy of it.
+  const float* p_feat = nullptr;
+  int p_feat_scale = 1;
+  int p_feat_width = 0, p_feat_height = 0;  // 0: the frame's size over the scale, rounded up
   const uint8_t* level = nullptr;  // per pixel pattern level (FractalPattern::level)
   PriorityMap map;
   int buckets = kDefaultBuckets;   // priority buckets after the base-lattice bucket
@@ -38,7 +44,18 @@ struct RayQueueInput {
   bool background_last = false;
 };
 
-RayQueue build_ray_queue(const RayQueueInput& in);
+// What one frame size and seed share from frame to frame: the shuffled block order, and
+// the per-pixel bucket store. A session keeps one so a new view pays for neither again.
+struct RayQueueScratch {
+  int blocks_x = 0, blocks_y = 0;
+  uint32_t seed = 0;
+  std::vector<uint32_t> block_order;  // blocks in fill order
+  std::vector<uint8_t> part;          // per block: which of the fill's parts holds it
+  std::vector<uint16_t> bucket;       // per pixel, block-major
+};
+
+// `scratch` may be null (one is made for the call). The result does not depend on it.
+RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* scratch = nullptr);
 
 // Threshold mode (paper §4.2): the pixels with p_ray > 0, in scan order.
 std::vector<uint32_t> threshold_selection(const RayQueueInput& in);

@@ -88,7 +88,8 @@ AdaptiveFrame render_adaptive(const TraceContext& ctx, const Camera& camera, con
 }
 
 FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const FeatureCache* cache,
-                     const AdaptiveSettings& settings, bool background_last, const FractalPattern* given) {
+                     const AdaptiveSettings& settings, bool background_last, const FractalPattern* given,
+                     RayQueueScratch* queue_scratch) {
   FramePlan plan;
   const int w = ctx.width, h = ctx.height;
   // Feature lines and the feature buffer, from one depth buffer at the buffer's resolution.
@@ -117,7 +118,6 @@ FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const Featur
   plan.features_ms = ms_since(t0);
   t0 = std::chrono::steady_clock::now();
   plan.featurebuf = build_feature_buffer(depth, camera, visible, settings.features, w, h, settings.featurebuf);
-  plan.p_feat = plan.featurebuf.frame_p_feat();
   plan.featurebuf_ms = ms_since(t0);
 
   // Priorities: the budget mode orders the bucketed queue, the threshold mode keeps every
@@ -129,7 +129,10 @@ FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const Featur
   RayQueueInput in;
   in.width = w;
   in.height = h;
-  in.p_feat = plan.p_feat.data();
+  in.p_feat = plan.featurebuf.p_feat.data();
+  in.p_feat_scale = plan.featurebuf.scale;
+  in.p_feat_width = plan.featurebuf.width;
+  in.p_feat_height = plan.featurebuf.height;
   in.level = pattern.level.data();
   in.map = settings.alpha;
   in.seed = settings.seed;
@@ -138,7 +141,7 @@ FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const Featur
     in.map.a00 = -*settings.threshold;
     plan.order = threshold_selection(in);
   } else {
-    RayQueue queue = build_ray_queue(in);
+    RayQueue queue = build_ray_queue(in, queue_scratch);
     plan.order = std::move(queue.pixels);
     plan.bucket_begin = std::move(queue.bucket_begin);
   }
@@ -153,16 +156,25 @@ SampleSet initial_samples(const FramePlan& plan, const TraceContext& ctx) {
 }
 
 void reset_samples(SampleSet& samples, const FramePlan& plan, const TraceContext& ctx) {
-  if (samples.width() != ctx.width || samples.height() != ctx.height) {
-    samples = SampleSet(ctx.width, ctx.height);
-  } else {  // values are only read where the state says so: clearing the states is enough
-    std::fill(samples.state.begin(), samples.state.end(), SampleState::Missing);
-  }
+  // Values are only read where the state says so: the states and the background's colour
+  // are all there is to set, in one pass over the feature buffer's cells.
+  if (samples.width() != ctx.width || samples.height() != ctx.height) samples = SampleSet(ctx.width, ctx.height);
+  const FeatureBuffer& fb = plan.featurebuf;
+  if (fb.frame_width != ctx.width || fb.frame_height != ctx.height || fb.p_feat.empty())
+    throw std::invalid_argument("reset_samples: the plan's feature buffer is for another frame size");
+  std::vector<int> column(size_t(ctx.width));
+  for (int x = 0; x < ctx.width; ++x) column[size_t(x)] = std::min(x / fb.scale, fb.width - 1);
   const float* bg = &ctx.shading.background.x;
   tbb::parallel_for(0, ctx.height, [&](int y) {  // rows are independent
-    const float* p = &plan.p_feat[size_t(y) * size_t(ctx.width)];
-    for (int x = 0; x < ctx.width; ++x)
-      if (p[x] < 0.0f) samples.set(x, y, bg, SampleState::Background);
+    const float* p = &fb.p_feat[size_t(std::min(y / fb.scale, fb.height - 1)) * size_t(fb.width)];
+    SampleState* state = &samples.state[size_t(y) * size_t(ctx.width)];
+    for (int x = 0; x < ctx.width; ++x) {
+      if (p[column[size_t(x)]] < 0.0f) {
+        samples.set(x, y, bg, SampleState::Background);
+      } else {
+        state[x] = SampleState::Missing;
+      }
+    }
   });
 }
 

@@ -12,6 +12,7 @@
 #include "reconstruct/fractal_reconstruct.h"
 #include "sampling/fractal_pattern.h"
 #include "sampling/priority.h"
+#include "sampling/ray_queue.h"
 #include "trace/trace_context.h"
 
 namespace hardline {
@@ -47,8 +48,7 @@ struct AdaptiveFrame {
 
 // The part of an adaptive frame before tracing: lines, feature buffer, ray order.
 struct FramePlan {
-  FeatureBuffer featurebuf;
-  std::vector<float> p_feat;      // per frame pixel; -1: background
+  FeatureBuffer featurebuf;       // p_feat per cell; the queue and the samples read it directly
   std::vector<uint32_t> order;    // pixels to trace, in order (the queue, or the threshold set)
   std::vector<uint32_t> bucket_begin;  // the queue's buckets (empty in threshold mode)
   size_t visible_segments = 0;
@@ -57,10 +57,10 @@ struct FramePlan {
 };
 // For Adaptive and Pattern. `background_last` queues background pixels at the very end.
 // `pattern` may be given when the caller keeps one for the frame size (it is the same for
-// every frame of that size).
+// every frame of that size), and `queue_scratch` when it keeps the queue's between views.
 FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const FeatureCache* cache,
                      const AdaptiveSettings& settings, bool background_last = false,
-                     const FractalPattern* pattern = nullptr);
+                     const FractalPattern* pattern = nullptr, RayQueueScratch* queue_scratch = nullptr);
 // The sample set before tracing: background pixels known, everything else missing.
 SampleSet initial_samples(const FramePlan& plan, const TraceContext& ctx);
 // The same into `samples`, reusing its storage when it has the frame's size.

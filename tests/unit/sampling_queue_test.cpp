@@ -106,6 +106,43 @@ TEST(RayQueue, OrderIsReproducibleFromTheSeedAndRandomWithinBuckets) {
   EXPECT_FALSE(std::is_sorted(a.pixels.begin() + b0, a.pixels.begin() + b1));
 }
 
+// The queue reads a feature buffer at its own resolution: the same queue as from the
+// frame-sized copy of it, for ragged sizes too (the last cells are clamped, as at_frame does).
+TEST(RayQueue, ACoarseFeatureGridGivesTheQueueOfItsFrameSizedCopy) {
+  for (const int scale : {2, 3, 4}) {
+    const int w = 70, h = 43;
+    const int gw = (w + scale - 1) / scale, gh = (h + scale - 1) / scale;
+    const Frame coarse = make_frame(gw, gh, 17);  // its p_feat is the grid
+    Frame fine = make_frame(w, h, 1);
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x)
+        fine.p_feat[size_t(y) * size_t(w) + size_t(x)] =
+            coarse.p_feat[size_t(std::min(y / scale, gh - 1)) * size_t(gw) + size_t(std::min(x / scale, gw - 1))];
+    RayQueueInput grid = input(fine, 5);
+    grid.p_feat = coarse.p_feat.data();
+    grid.p_feat_scale = scale;
+    grid.p_feat_width = gw;
+    grid.p_feat_height = gh;
+    const RayQueue a = build_ray_queue(input(fine, 5)), b = build_ray_queue(grid);
+    EXPECT_EQ(a.pixels, b.pixels) << "scale " << scale;
+    EXPECT_EQ(a.bucket_begin, b.bucket_begin) << "scale " << scale;
+    EXPECT_EQ(threshold_selection(input(fine, 5)), threshold_selection(grid)) << "scale " << scale;
+  }
+}
+
+// A session's scratch carries the block order and bucket store from view to view; what it
+// held before (another size, another seed) never shows in the next queue.
+TEST(RayQueue, ReusedScratchGivesTheSameQueueAsAFreshOne) {
+  RayQueueScratch scratch;
+  const Frame big = make_frame(64, 48, 2), ragged = make_frame(61, 45, 3);
+  for (const auto& [frame, seed] : {std::pair{&big, 1u}, {&ragged, 1u}, {&ragged, 2u}, {&big, 2u}, {&big, 2u}}) {
+    const RayQueue fresh = build_ray_queue(input(*frame, seed));
+    const RayQueue reused = build_ray_queue(input(*frame, seed), &scratch);
+    EXPECT_EQ(fresh.pixels, reused.pixels);
+    EXPECT_EQ(fresh.bucket_begin, reused.bucket_begin);
+  }
+}
+
 TEST(RayQueue, ThresholdModeTracesRaysAbovezero) {
   const Frame f = make_frame(40, 40, 2);
   RayQueueInput in = input(f, 1);
