@@ -11,6 +11,8 @@
 
 #include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
 #include <turbojpeg.h>
 
 namespace hardline {
@@ -96,21 +98,14 @@ ImageFormat image_format_from_path(const std::string& path) {
                    "'; supported: .png, .jpg, .jpeg, .exr (any case)");
 }
 
-std::vector<uint8_t> encode_jpeg(const ImageRGB8& image, int quality) {
-  check_image(image, "encode_jpeg");
-  if (quality < 1 || quality > 100)
-    throw ImageError("encode_jpeg: quality " + std::to_string(quality) + " is outside 1..100");
+namespace {
+
+// One baseline JPEG of `height` rows from `rgb` (rows of width * 3 bytes).
+std::vector<uint8_t> compress_jpeg(const uint8_t* rgb, int width, int height, int subsamp, int quality, int flags) {
   TjHandle tj(tjInitCompress());
-  // Below 90 is the stream profile: 4:2:0 halves the data and the fast DCT saves ~15% of
-  // encode time (1024x768 q85: 1.5 vs 1.8 ms). From 90 up the caller asked for fidelity:
-  // 4:4:4 keeps thin coloured edges that 4:2:0 would smear, and the accurate DCT.
-  const bool stream = quality < 90;
-  const int subsamp = stream ? TJSAMP_420 : TJSAMP_444;
-  const int flags = stream ? TJFLAG_FASTDCT : TJFLAG_ACCURATEDCT;
   unsigned char* jpeg = nullptr;
   unsigned long size = 0;
-  if (tjCompress2(tj.h, image.rgb.data(), image.width, image.width * 3, image.height, TJPF_RGB, &jpeg, &size,
-                  subsamp, quality, flags) != 0) {
+  if (tjCompress2(tj.h, rgb, width, width * 3, height, TJPF_RGB, &jpeg, &size, subsamp, quality, flags) != 0) {
     std::string msg = tjGetErrorStr2(tj.h);
     tjFree(jpeg);
     throw ImageError("encode_jpeg: TurboJPEG: " + msg);
@@ -118,6 +113,92 @@ std::vector<uint8_t> encode_jpeg(const ImageRGB8& image, int quality) {
   std::vector<uint8_t> out(jpeg, jpeg + size);
   tjFree(jpeg);
   return out;
+}
+
+// Where a TurboJPEG stream's frame header (SOF) and scan header (SOS) lie.
+struct JpegLayout {
+  size_t sof = 0;                    // the SOF marker's offset
+  size_t sos = 0, scan_data = 0;     // the SOS marker's offset, and the entropy-coded data's
+};
+
+JpegLayout jpeg_layout(const std::vector<uint8_t>& j) {
+  JpegLayout at;
+  size_t i = 2;  // after SOI
+  while (i + 4 <= j.size() && j[i] == 0xFF) {
+    const uint8_t marker = j[i + 1];
+    const size_t length = size_t(j[i + 2]) << 8 | j[i + 3];
+    if (marker == 0xC0 || marker == 0xC1) at.sof = i;
+    if (marker == 0xDA) {
+      at.sos = i;
+      at.scan_data = i + 2 + length;
+      break;
+    }
+    i += 2 + length;
+  }
+  if (at.sof == 0 || at.scan_data == 0 || at.scan_data + 2 > j.size() || j[j.size() - 2] != 0xFF || j.back() != 0xD9)
+    throw ImageError("encode_jpeg: unexpected stream layout from TurboJPEG");
+  return at;
+}
+
+// Large frames are encoded in horizontal strips side by side and joined with restart
+// markers: a restart resets the DC predictors, which is exactly how each strip's own
+// stream begins, so the joined stream decodes to the pixels of a one-piece encoding
+// (same tables, same blocks) at about 1 / strips of its time. 1024x768 at 4:2:0: 1.6 ms
+// in one piece on this 2-core machine.
+constexpr size_t kStripMinPixels = size_t(1) << 18;
+
+std::vector<uint8_t> encode_jpeg_strips(const ImageRGB8& image, int subsamp, int quality, int flags, int strips) {
+  const int mcu = subsamp == TJSAMP_420 ? 16 : 8;  // MCU height (and width) in pixels
+  const int mcu_rows = (image.height + mcu - 1) / mcu, mcus_per_row = (image.width + mcu - 1) / mcu;
+  // A restart interval counts MCUs in 16 bits.
+  const int rows_per_strip = std::min((mcu_rows + strips - 1) / strips, 65535 / mcus_per_row);
+  strips = (mcu_rows + rows_per_strip - 1) / rows_per_strip;
+  std::vector<std::vector<uint8_t>> part(static_cast<size_t>(strips));
+  tbb::parallel_for(0, strips, [&](int k) {
+    const int y0 = k * rows_per_strip * mcu, y1 = std::min(image.height, y0 + rows_per_strip * mcu);
+    part[size_t(k)] = compress_jpeg(image.rgb.data() + size_t(y0) * size_t(image.width) * 3, image.width, y1 - y0,
+                                    subsamp, quality, flags);
+  });
+  const std::vector<uint8_t>& first = part[0];
+  const JpegLayout head = jpeg_layout(first);
+  std::vector<uint8_t> out(first.begin(), first.begin() + std::ptrdiff_t(head.sos));
+  out[head.sof + 5] = uint8_t(image.height >> 8);  // the frame header states the whole height
+  out[head.sof + 6] = uint8_t(image.height & 0xFF);
+  const int interval = rows_per_strip * mcus_per_row;
+  const uint8_t dri[] = {0xFF, 0xDD, 0x00, 0x04, uint8_t(interval >> 8), uint8_t(interval & 0xFF)};
+  out.insert(out.end(), std::begin(dri), std::end(dri));
+  out.insert(out.end(), first.begin() + std::ptrdiff_t(head.sos), first.begin() + std::ptrdiff_t(head.scan_data));
+  for (int k = 0; k < strips; ++k) {
+    const std::vector<uint8_t>& j = part[size_t(k)];
+    const JpegLayout at = k == 0 ? head : jpeg_layout(j);
+    if (k > 0) {  // RST0..RST7, cycling
+      out.push_back(0xFF);
+      out.push_back(uint8_t(0xD0 + ((k - 1) & 7)));
+    }
+    out.insert(out.end(), j.begin() + std::ptrdiff_t(at.scan_data), j.end() - 2);
+  }
+  out.push_back(0xFF);
+  out.push_back(0xD9);
+  return out;
+}
+
+}  // namespace
+
+std::vector<uint8_t> encode_jpeg(const ImageRGB8& image, int quality, int strips) {
+  check_image(image, "encode_jpeg");
+  if (quality < 1 || quality > 100)
+    throw ImageError("encode_jpeg: quality " + std::to_string(quality) + " is outside 1..100");
+  if (strips < 0) throw ImageError("encode_jpeg: strips must be 0 (automatic) or more, got " + std::to_string(strips));
+  // Below 90 is the stream profile: 4:2:0 halves the data and the fast DCT saves ~15% of
+  // encode time (1024x768 q85: 1.5 vs 1.8 ms). From 90 up the caller asked for fidelity:
+  // 4:4:4 keeps thin coloured edges that 4:2:0 would smear, and the accurate DCT.
+  const bool stream = quality < 90;
+  const int subsamp = stream ? TJSAMP_420 : TJSAMP_444;
+  const int flags = stream ? TJFLAG_FASTDCT : TJFLAG_ACCURATEDCT;
+  if (strips == 0) strips = size_t(image.width) * size_t(image.height) >= kStripMinPixels
+                                ? tbb::this_task_arena::max_concurrency() : 1;
+  if (strips > 1) return encode_jpeg_strips(image, subsamp, quality, flags, strips);
+  return compress_jpeg(image.rgb.data(), image.width, image.height, subsamp, quality, flags);
 }
 
 ImageRGB8 decode_jpeg(const std::vector<uint8_t>& bytes) {

@@ -20,7 +20,9 @@ enum class ImageFormat { Png, Jpeg, Exr };
 // By extension: .png, .jpg/.jpeg, .exr (case-insensitive); throws ImageError otherwise.
 ImageFormat image_format_from_path(const std::string& path);
 
-std::vector<uint8_t> encode_jpeg(const ImageRGB8& image, int quality = 90);
+// `strips`: horizontal strips encoded side by side and joined by restart markers (the
+// same pixels when decoded); 0 picks one per core for frames of 256k pixels and more.
+std::vector<uint8_t> encode_jpeg(const ImageRGB8& image, int quality = 90, int strips = 0);
 ImageRGB8 decode_jpeg(const std::vector<uint8_t>& bytes);
 
 std::vector<uint8_t> encode_png(const ImageRGB8& image);

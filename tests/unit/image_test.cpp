@@ -120,6 +120,30 @@ TEST(Jpeg, StreamQualityKeepsSizeAndShrinks) {
   EXPECT_LT(mean_abs_error(img, back), 6.0);
 }
 
+// Strips joined by restart markers decode, in TurboJPEG and in OpenImageIO's libjpeg
+// reader, to exactly the pixels of the one-piece stream: ragged sizes, both profiles, more
+// strips than the restart markers' eight numbers.
+TEST(Jpeg, StripsJoinedByRestartMarkersDecodeToTheOnePieceImage) {
+  test::ScratchDir dir("jpeg_strips");
+  for (const auto& [w, h] : {std::pair{333, 250}, {64, 48}, {1024, 161}}) {
+    const ImageRGB8 img = shaded_rgb8(w, h, uint32_t(w + h));
+    for (const int quality : {85, 95}) {
+      const ImageRGB8 whole = decode_jpeg(encode_jpeg(img, quality, 1));
+      for (const int strips : {2, 3, 11}) {
+        const std::vector<uint8_t> joined = encode_jpeg(img, quality, strips);
+        const ImageRGB8 back = decode_jpeg(joined);
+        ASSERT_EQ(back.width, w);
+        ASSERT_EQ(back.height, h);
+        EXPECT_EQ(back.rgb, whole.rgb) << w << "x" << h << " q" << quality << ", " << strips << " strips";
+        const std::string path = dir.file("joined.jpg");
+        write_file(path, joined);
+        EXPECT_EQ(read_image_rgb8(path).rgb, whole.rgb) << "OpenImageIO, " << w << "x" << h << " q" << quality;
+      }
+    }
+  }
+  EXPECT_THROW(encode_jpeg(shaded_rgb8(8, 8, 1), 85, -1), ImageError);
+}
+
 TEST(Jpeg, QualityOutOfRangeThrows) {
   const ImageRGB8 img = shaded_rgb8(8, 8, 1);
   EXPECT_THROW(encode_jpeg(img, 0), ImageError);
