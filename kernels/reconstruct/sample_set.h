@@ -1,6 +1,7 @@
 #pragma once
 // The traced samples of one frame, as the reconstruction reads them.
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "common/image.h"
@@ -16,6 +17,9 @@ enum class SampleState : uint8_t {
 struct SampleSet {
   ImageRGBf values;                 // valid where state != Missing
   std::vector<SampleState> state;   // row-major, values.width x values.height
+  // The colour every Background pixel's value holds, once a reset has written it (NaN
+  // before): the next reset with the same colour skips pixels that stay background.
+  float background[3] = {std::numeric_limits<float>::quiet_NaN(), 0.0f, 0.0f};
 
   SampleSet() = default;
   SampleSet(int width, int height)

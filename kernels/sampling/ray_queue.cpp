@@ -137,6 +137,7 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
   std::vector<uint32_t> row_counts(size_t(blocks_y) * row_stride, 0);
   const bool ragged = in.width % kQueueBlock != 0 || in.height % kQueueBlock != 0;
   const BucketCoder coder{in.map, hi, scale, in.buckets, background};
+  const int width = in.width;
   tbb::parallel_for(0, blocks_y, [&](int block_y) {
     uint32_t* counts = row_counts.data() + size_t(block_y) * row_stride;
     const uint8_t* part = scratch.part.data() + size_t(block_y) * size_t(blocks_x);
@@ -156,9 +157,10 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
       }
       // The codes of one row, branch-free (vectorised) ...
       coder.codes(p_feat, in.level + size_t(y) * size_t(in.width), code.data(), in.width);
-      // ... then stored block-major and counted.
+      // ... then stored block-major and counted (the width in a local: the counts' stores
+      // may alias `in`, and reloading it after each one stalled this loop).
       uint16_t* out_row = out + (y % kQueueBlock) * kQueueBlock;
-      for (int x = 0; x < in.width; ++x) {
+      for (int x = 0; x < width; ++x) {
         const uint16_t b = code[size_t(x)];
         out_row[(x / kQueueBlock) * kBlockPixels + x % kQueueBlock] = b;
         ++counts[size_t(part[x / kQueueBlock]) * part_stride + b];

@@ -165,17 +165,21 @@ void reset_samples(SampleSet& samples, const FramePlan& plan, const TraceContext
   std::vector<int> column(size_t(ctx.width));
   for (int x = 0; x < ctx.width; ++x) column[size_t(x)] = std::min(x / fb.scale, fb.width - 1);
   const float* bg = &ctx.shading.background.x;
+  // A pixel that was background in the last view already holds this colour (most of them,
+  // for a moving camera): only its state is written.
+  const bool same_background = std::equal(bg, bg + 3, samples.background);
   tbb::parallel_for(0, ctx.height, [&](int y) {  // rows are independent
     const float* p = &fb.p_feat[size_t(std::min(y / fb.scale, fb.height - 1)) * size_t(fb.width)];
     SampleState* state = &samples.state[size_t(y) * size_t(ctx.width)];
     for (int x = 0; x < ctx.width; ++x) {
       if (p[column[size_t(x)]] < 0.0f) {
-        samples.set(x, y, bg, SampleState::Background);
+        if (!same_background || state[x] != SampleState::Background) samples.set(x, y, bg, SampleState::Background);
       } else {
         state[x] = SampleState::Missing;
       }
     }
   });
+  std::copy(bg, bg + 3, samples.background);
 }
 
 ImageRGB8 traced_mask_image(const SampleSet& samples) {

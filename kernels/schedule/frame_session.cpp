@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -273,21 +274,35 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   st.budget_ms = std::max(0.0, ns_to_ms(stop - clock_()));
   const size_t before = s.cursor;
   const int64_t t_trace = clock_();
-  // Too little time for the base lattice at full quality: trace it with the cheapest look
-  // first (primary + Lambert), so the frame is coarse rather than empty. The cursor does not
-  // move for these, so later frames of the view trace them again at full quality.
-  const size_t base = s.plan.bucket_begin.size() > 1 ? s.plan.bucket_begin[1] : 0;
-  if (!reactive && s.cursor == 0 && base > 0 &&
-      double(stop - t_trace) < double(base) * std::max(ns_per_pixel_, 1.0)) {
-    const TraceContext cheap(*scene_, req.camera, coarse_shading_, req.width, req.height);
-    st.rays += trace_pixels(cheap, s.plan.order.data(), base, s.samples);
-    st.coarse_base = true;
-  }
   const size_t cap = req.max_rays ? before + req.max_rays : SIZE_MAX;
   DeadlineTraceOptions trace_options = options_.trace;
   trace_options.yield_ns = req.yield_ns;
   trace_options.crew = req.crew;
   trace_options.keep_alive = scene_;
+  // Too little time for the base lattice at full quality: trace it with the cheapest look
+  // first (primary + Lambert), so the frame is coarse rather than empty. The cursor does not
+  // move for these, so later frames of the view trace them again at full quality. A quarter
+  // of the lattice (spread over the frame: the queue's order is random) goes out whatever the
+  // clock says, so no frame is empty; the rest stops at the clock, and when the plan ran late
+  // it may eat into the reserve's margin, never into the bound itself: a lattice cut short
+  // reconstructs from the part that was traced.
+  const size_t base = std::min(cap, s.plan.bucket_begin.size() > 1 ? s.plan.bucket_begin[1] : size_t(0));
+  if (!reactive && s.cursor == 0 && base > 0 &&
+      double(stop - t_trace) < double(base) * std::max(ns_per_pixel_, 1.0)) {
+    const TraceContext cheap(*scene_, req.camera, coarse_shading_, req.width, req.height);
+    DeadlineTraceOptions coarse_options = trace_options;
+    coarse_options.reduced = nullptr;
+    coarse_options.yield_ns = nullptr;  // the least a frame sends is not given up for another frame
+    const size_t least = (base + 3) / 4;
+    const DeadlineTraceResult first = trace_until(cheap, s.plan.order.data(), 0, least, s.samples, clock_,
+                                                  std::numeric_limits<int64_t>::max(), coarse_options);
+    coarse_options.yield_ns = trace_options.yield_ns;
+    const DeadlineTraceResult rest = trace_until(cheap, s.plan.order.data(), least, base, s.samples, clock_,
+                                                 std::max(stop, due - reserve_.bound_ns()), coarse_options);
+    st.rays += first.rays;
+    st.rays += rest.rays;
+    st.coarse_base = true;
+  }
   // The quality knob: only while a view is new (a still view's passes are all full quality),
   // from a chunk boundary so that exactly [reduced_from, end) is known to be reduced.
   const size_t reduced_bucket = size_t(std::max(0, req.reduced_quality_bucket));

@@ -9,17 +9,22 @@ namespace hardline {
 
 PostTraceReserve::PostTraceReserve(int64_t initial_ns, double margin) : initial_ns_(initial_ns), margin_(margin) {
   if (initial_ns < 0 || margin < 1.0) throw std::invalid_argument("post-trace reserve: needs initial >= 0, margin >= 1");
-  reserve_ns_ = compute();
+  update();
 }
 
-int64_t PostTraceReserve::compute() const {
-  const size_t n = std::min(count_, kWindow);
+void PostTraceReserve::update() {
   const double margin = count_ < kSettled ? std::max(margin_, kStartMargin) : margin_;
-  if (n == 0) return int64_t(double(initial_ns_) * margin);
+  bound_ns_ = compute_bound();
+  reserve_ns_ = int64_t(double(bound_ns_) * margin);
+}
+
+int64_t PostTraceReserve::compute_bound() const {
+  const size_t n = std::min(count_, kWindow);
+  if (n == 0) return initial_ns_;
   size_t worst = 0;
   for (size_t i = 1; i < n; ++i)
     if (recent_[i] > recent_[worst]) worst = i;
-  if (n == 1) return int64_t(double(recent_[worst]) * margin);
+  if (n == 1) return recent_[worst];
   // The worst one's hiccup: its neighbours in time (the frame it stalled and the next,
   // planned behind it), and around them every frame above kHiccup x the median.
   std::vector<int64_t> sorted(recent_.begin(), recent_.begin() + std::ptrdiff_t(n));
@@ -51,14 +56,14 @@ int64_t PostTraceReserve::compute() const {
   for (size_t i = 0; i < n; ++i)
     if (!hiccup[i]) second = std::max(second, recent_[i]);
   if (second < 0) second = recent_[worst];  // the whole window is one hiccup
-  return int64_t(double(second) * margin);
+  return second;
 }
 
 void PostTraceReserve::record(int64_t measured_ns) {
   recent_[next_] = std::max<int64_t>(0, measured_ns);
   next_ = (next_ + 1) % kWindow;
   ++count_;
-  reserve_ns_ = compute();
+  update();
 }
 
 }  // namespace hardline

@@ -18,6 +18,9 @@ class PostTraceReserve {
   explicit PostTraceReserve(int64_t initial_ns = 5'000'000, double margin = 1.25);
 
   int64_t reserve_ns() const { return reserve_ns_; }
+  // The same bound without the margin: what the post-trace work itself takes at the 99.9th
+  // percentile. A frame that has run out of time may eat into the margin, never past this.
+  int64_t bound_ns() const { return bound_ns_; }
   void record(int64_t measured_ns);
   size_t samples() const { return count_; }
 
@@ -38,8 +41,10 @@ class PostTraceReserve {
   int64_t initial_ns_;
   double margin_;
   int64_t reserve_ns_;  // recomputed by record(), read several times per frame
+  int64_t bound_ns_;
 
-  int64_t compute() const;
+  int64_t compute_bound() const;  // the second worst outside the worst's hiccup (no margin)
+  void update();
 };
 
 }  // namespace hardline

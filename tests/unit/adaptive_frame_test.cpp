@@ -89,6 +89,41 @@ TEST_F(AdaptiveFixture, FullModeIsTheFullRenderAndSubsampleUsesTheBudget) {
   EXPECT_EQ(sub.image.width, 64);
 }
 
+// Resetting the samples for a new view writes the background colour only where it is not
+// already held; every Background pixel still holds it afterwards, whatever it held before
+// (a traced colour, another background).
+TEST_F(AdaptiveFixture, ResetSamplesLeavesTheBackgroundColourInEveryBackgroundPixel) {
+  const int w = 64, h = 48;
+  SampleSet samples;
+  ShadingSettings look = shading;
+  auto plan_with_stripe = [&](int x0) {  // background left of column x0, object to its right
+    FramePlan plan;
+    FeatureBuffer& fb = plan.featurebuf;
+    fb.width = w / 2, fb.height = h / 2, fb.frame_width = w, fb.frame_height = h, fb.scale = 2;
+    fb.p_feat.assign(size_t(fb.width) * size_t(fb.height), 0.0f);
+    for (int y = 0; y < fb.height; ++y)
+      for (int x = 0; x < x0 / 2; ++x) fb.p_feat[size_t(y) * size_t(fb.width) + size_t(x)] = -1.0f;
+    return plan;
+  };
+  auto check = [&](int x0, const char* what) {
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) {
+        ASSERT_EQ(samples.at(x, y), x < x0 ? SampleState::Background : SampleState::Missing) << what;
+        if (x < x0)
+          for (int c = 0; c < 3; ++c) ASSERT_EQ(samples.values.pixel(x, y)[c], (&look.background.x)[c]) << what;
+      }
+  };
+  reset_samples(samples, plan_with_stripe(32), TraceContext(*scene, camera, look, w, h));
+  check(32, "first view");
+  const float red[3] = {1.0f, 0.0f, 0.0f};
+  for (int y = 0; y < h; ++y) samples.set(40, y, red, SampleState::Traced);  // traced, background next
+  reset_samples(samples, plan_with_stripe(48), TraceContext(*scene, camera, look, w, h));
+  check(48, "wider background over traced pixels");
+  look.background = glm::vec3(0.2f, 0.3f, 0.4f);
+  reset_samples(samples, plan_with_stripe(16), TraceContext(*scene, camera, look, w, h));
+  check(16, "another background colour");
+}
+
 TEST(Subsample, BilinearUpscaleOfAConstantAndOfARamp) {
   ImageRGBf low(4, 4);
   for (int y = 0; y < 4; ++y)

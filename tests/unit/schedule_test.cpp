@@ -327,7 +327,8 @@ TEST(FrameSession, NoTimeLeftStillSendsTheBaseLatticeCoarselyNotAnEmptyFrame) {
   const RenderedFrame f = session.render(req);
   EXPECT_TRUE(f.stats.coarse_base);
   EXPECT_TRUE(f.stats.missed);
-  EXPECT_GE(f.stats.pixels_traced, 16u) << "the base lattice of the sphere";
+  // The sphere covers about 40 of the 64 base-lattice pixels: a quarter of them is the least.
+  EXPECT_GE(f.stats.pixels_traced, 10u) << "a quarter of the sphere's base lattice, whatever the clock says";
   EXPECT_EQ(f.stats.rays_this_frame, 0u) << "nothing at full quality: the queue has not moved";
   EXPECT_EQ(f.stats.rays.ao, 0u);
 }
