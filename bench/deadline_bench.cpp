@@ -29,6 +29,7 @@ struct FrameRecord {
   bool within_1ms;
   double plan_ms, trace_ms, reconstruct_ms, display_ms, encode_ms;
   double depth_ms, lines_ms, visibility_ms, featurebuf_ms, queue_ms, samples_ms;
+  double plan_scale;  // the feature-buffer scale the frame's view was planned at
 };
 
 nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline_ms) {
@@ -68,6 +69,7 @@ nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline
                        {"reconstruct", median_of(&FrameRecord::reconstruct_ms)},
                        {"display", median_of(&FrameRecord::display_ms)},
                        {"encode", median_of(&FrameRecord::encode_ms)}};
+  j["plan_scale_p50"] = median_of(&FrameRecord::plan_scale);  // what the session chose (featurebuf_scale: asked)
   const double fixed = median_of(&FrameRecord::plan_ms) + median_of(&FrameRecord::reconstruct_ms) +
                        median_of(&FrameRecord::display_ms) + median_of(&FrameRecord::encode_ms);
   j["fixed_share_of_deadline"] = fixed / deadline_ms;
@@ -179,7 +181,7 @@ int deadline_bench(int argc, char** argv) {
                               f.stats.frame_ms <= deadline_ms + 1.0, f.stats.plan_ms, f.stats.trace_ms,
                               f.stats.reconstruct_ms, f.stats.display_ms, f.stats.encode_ms, f.stats.depth_ms,
                               f.stats.lines_ms, f.stats.visibility_ms, f.stats.featurebuf_ms, f.stats.queue_ms,
-                              f.stats.samples_ms});
+                              f.stats.samples_ms, double(f.stats.featurebuf_scale)});
         if (f.stats.frame_ms > deadline_ms + 1.0)  // say why a frame was late, on stderr
           std::fprintf(stderr,
                        "late: session %zu frame %d: %.2f ms (plan %.2f, budget %.2f, trace %.2f, reconstruct %.2f, "
@@ -234,7 +236,10 @@ int deadline_bench(int argc, char** argv) {
   out["sessions_admitted"] = admitted.size();
   out["refused"] = refusals;
   out["admission"] = admission_mode;
-  out["cost_model"] = {{"fixed_ns_per_pixel", model.fixed_ns_per_pixel}, {"ns_per_ray", model.ns_per_ray}};
+  out["cost_model"] = {{"fixed_ns_per_pixel", model.fixed_ns_per_pixel},
+                       {"coarsest_fixed_ns_per_pixel", model.coarsest_fixed_ns_per_pixel},
+                       {"ns_per_ray", model.ns_per_ray},
+                       {"base_ray_fraction", model.base_ray_fraction}};
   if (!full_ms.empty()) {
     std::sort(full_ms.begin(), full_ms.end());
     out["full_frame_ms"] = {{"p50", full_ms[full_ms.size() / 2]}, {"max", full_ms.back()}};

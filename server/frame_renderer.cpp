@@ -73,6 +73,8 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     {  // a scene's lines and feature buffer cost what they cost: the bunny's twice the default's
       std::lock_guard<std::mutex> lock(learn_mutex_);
       if (auto it = scene_fixed_ns_.find(scene.name); it != scene_fixed_ns_.end()) d.fixed_ns_per_pixel = it->second;
+      if (auto it = scene_coarsest_ns_.find(scene.name); it != scene_coarsest_ns_.end())
+        d.coarsest_fixed_ns_per_pixel = it->second;
     }
     const AdmissionDecision decision = admission_.admit(state.id, d);
     if (!decision.admitted) return decision.reason;
@@ -86,9 +88,11 @@ class DeadlineFrameRenderer final : public FrameRenderer {
                            scene.features ? SamplingMode::Adaptive : SamplingMode::Pattern);
     std::lock_guard<std::mutex> lock(learn_mutex_);
     scene_fixed_ns_[scene.name] = measured.fixed_ns_per_pixel;
+    scene_coarsest_ns_[scene.name] = measured.coarsest_fixed_ns_per_pixel;
     if (frames_learnt_ > 0) return;  // real frames already taught the model
     CostModel m = admission_.model();
     m.fixed_ns_per_pixel = measured.fixed_ns_per_pixel;
+    m.coarsest_fixed_ns_per_pixel = measured.coarsest_fixed_ns_per_pixel;
     m.ns_per_ray = measured.ns_per_ray;
     admission_.set_model(m);
     frames_learnt_ = 1;  // later frames blend into this
@@ -260,6 +264,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
   std::mutex learn_mutex_;
   size_t frames_learnt_ = 0;
   std::map<std::string, double> scene_fixed_ns_;  // per scene: calibrated, then learnt from its frames
+  std::map<std::string, double> scene_coarsest_ns_;  // per scene, planned at the coarsest scale: calibrated
 };
 
 }  // namespace

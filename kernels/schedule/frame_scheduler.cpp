@@ -1,6 +1,7 @@
 #include "schedule/frame_scheduler.h"
 
 #include <cmath>
+#include <algorithm>
 #include <limits>
 #include <sstream>
 #include <stdexcept>
@@ -9,39 +10,60 @@
 
 namespace hardline {
 
+double CostModel::min_rays(const SessionDemand& d) const {
+  return d.min_ray_fraction > 0.0 ? d.min_ray_fraction : base_ray_fraction;
+}
+
 double CostModel::frame_ns(const SessionDemand& d) const {
   const double pixels = double(d.width) * double(d.height);
   const double fixed = d.fixed_ns_per_pixel > 0.0 ? d.fixed_ns_per_pixel : fixed_ns_per_pixel;
-  return pixels * fixed + pixels * d.min_ray_fraction * ns_per_ray;
+  return pixels * fixed + pixels * min_rays(d) * ns_per_ray;
+}
+
+double CostModel::least_frame_ns(const SessionDemand& d) const {
+  const double pixels = double(d.width) * double(d.height);
+  double fixed = d.coarsest_fixed_ns_per_pixel > 0.0 ? d.coarsest_fixed_ns_per_pixel : coarsest_fixed_ns_per_pixel;
+  if (!(fixed > 0.0)) fixed = d.fixed_ns_per_pixel > 0.0 ? d.fixed_ns_per_pixel : fixed_ns_per_pixel;
+  return pixels * fixed + pixels * min_rays(d) * ns_per_ray;
 }
 
 CostModel measure_cost_model(std::shared_ptr<const Scene> scene, std::shared_ptr<const FeatureCache> cache,
                              const ShadingSettings& shading, int width, int height, SamplingMode mode) {
-  // The least of three new views: a busy moment (a scene loading beside it) must not make
-  // the machine look slower than it is for good.
-  FrameSession probe(scene, cache, shading);
-  probe.calibrate(width, height, ImageFormat::Jpeg);
-  FrameRequest req;
-  req.width = width;
-  req.height = height;
-  req.mode = mode == SamplingMode::Subsample ? SamplingMode::Pattern : mode;
-  req.camera = orbit_camera(scene->bounds(), Orbit{0.0f, 20.0f, 2.5f});
-  req.deadline_ms = 1000.0;
-  req.arrival_ns = steady_now_ns();
-  probe.render(req);  // cold
-  CostModel model;
+  FrameScheduler scheduler;
   const double pixels = double(width) * double(height);
-  model.fixed_ns_per_pixel = std::numeric_limits<double>::infinity();
-  for (int i = 1; i <= 3; ++i) {
-    req.camera = orbit_camera(scene->bounds(), Orbit{5.0f * float(i), 20.0f, 2.5f});  // a new view, planned again
-    req.arrival_ns = steady_now_ns();
-    const FrameStats st = probe.render(req).stats;
-    const double fixed = (st.plan_ms + st.reconstruct_ms + st.display_ms + st.encode_ms) * 1e6 / pixels;
-    if (fixed < model.fixed_ns_per_pixel) {
-      model.fixed_ns_per_pixel = fixed;
-      if (st.rays_this_frame) model.ns_per_ray = st.trace_ms * 1e6 / double(st.rays_this_frame);
+  CostModel model;
+  // The least of three new views after two warm-ups (cold caches, allocations, first
+  // touches): a busy moment (a scene loading beside it) must not make the machine look
+  // slower than it is for good.
+  auto fixed_at = [&](int plan_scale, bool keep_ray_cost) {
+    FrameSession probe(scene, cache, shading);
+    probe.calibrate(width, height, ImageFormat::Jpeg);
+    FrameRequest req;
+    req.width = width;
+    req.height = height;
+    req.mode = mode == SamplingMode::Subsample ? SamplingMode::Pattern : mode;
+    req.settings.featurebuf.scale = plan_scale;
+    req.deadline_ms = 1000.0;
+    req.max_rays = std::max<size_t>(256, size_t(pixels / 50.0));  // 2 % of the pixels: time enough per ray
+    double least = std::numeric_limits<double>::infinity();
+    for (int i = 0; i < 5; ++i) {
+      req.camera = orbit_camera(scene->bounds(), Orbit{5.0f * float(i), 20.0f, 2.5f});  // a new view, planned again
+      req.arrival_ns = steady_now_ns();
+      const FrameStats st = scheduler.submit_frame(probe, req).get().stats;
+      if (i < 2) continue;
+      const double fixed = (st.plan_ms + st.reconstruct_ms + st.display_ms + st.encode_ms) * 1e6 / pixels;
+      if (fixed < least) {
+        least = fixed;
+        if (keep_ray_cost && st.rays_this_frame) {
+          model.ns_per_ray = st.trace_ms * 1e6 / double(st.rays_this_frame);
+          model.base_ray_fraction = double(st.base_rays) / pixels;
+        }
+      }
     }
-  }
+    return least;
+  };
+  model.fixed_ns_per_pixel = fixed_at(FeatureBufferOptions{}.scale, true);
+  model.coarsest_fixed_ns_per_pixel = fixed_at(kCoarsestPlanScale, false);
   return model;
 }
 
@@ -74,8 +96,8 @@ AdmissionDecision AdmissionControl::admit(uint64_t session, const SessionDemand&
     out.load = load_locked();
     return out;
   }
-  const double need_ms = model_.frame_ns(d) / 1e6;
-  const double share = d.fps * need_ms / 1000.0;
+  const double need_ms = model_.least_frame_ns(d) / 1e6;
+  const double share = d.fps * model_.frame_ns(d) / 1e9;
   const double before = load_locked();
   std::ostringstream why;
   why.precision(3);

@@ -27,25 +27,39 @@ struct SessionDemand {
   int width = 1024, height = 768;
   double fps = 30.0;
   double deadline_ms = 33.3;
-  double min_ray_fraction = 0.01;  // the least a frame may trace and still be worth sending
+  // The least a frame may trace and still be worth sending, as a share of its pixels; 0:
+  // the base lattice of the scene's views (CostModel::base_ray_fraction), with which every
+  // frame reconstructs.
+  double min_ray_fraction = 0.0;
   double fixed_ns_per_pixel = 0;   // this session's scene's, where measured (0: the model's)
+  double coarsest_fixed_ns_per_pixel = 0;  // the same at the coarsest plan (0: the model's)
 };
 
 // Per-frame cost of a session as the machine measures it: fixed per-pixel work (lines,
 // feature buffer, queue, reconstruction, display, encoding) plus the minimum rays.
+// Two fixed costs: a new view planned at the requested feature-buffer scale, what a session
+// costs while it has time (admission shares the machine by it), and planned at the coarsest
+// scale a session falls back to when planning eats its deadline (kCoarsestPlanScale), what
+// its frames cost at the minimum quality (admission checks that this fits the deadline).
 struct CostModel {
   double fixed_ns_per_pixel = 20.0;
+  double coarsest_fixed_ns_per_pixel = 0.0;  // 0: as fixed_ns_per_pixel
   double ns_per_ray = 150.0;       // a SciVis pixel (primary + shadow + AO) on all cores
+  double base_ray_fraction = 1.0 / 64.0;  // the base lattice's rays per pixel (less where background)
   // Share of the machine admission may hand out: the rest absorbs network threads, the OS,
   // and frames of sessions whose phases collide (at 0.85, four 320x240 viewers on 2 cores
   // missed 1.3% of their deadlines).
   double utilization = 0.75;
 
-  double frame_ns(const SessionDemand& d) const;
+  double frame_ns(const SessionDemand& d) const;        // at the requested plan scale
+  double least_frame_ns(const SessionDemand& d) const;  // at the coarsest, the minimum rays
+  double min_rays(const SessionDemand& d) const;        // per pixel
 };
 
-// The cost model measured on this machine: a new view of `scene` planned and rendered
-// twice at width x height (the first pays for cold caches and allocations), in `mode`.
+// The cost model measured on this machine: new views of `scene` at width x height in
+// `mode`, through a FrameScheduler as served frames are (its crew traces), at the default
+// plan scale and at the coarsest; the least of three after two warm-up views each, a ray
+// cap keeping every probe frame short.
 CostModel measure_cost_model(std::shared_ptr<const Scene> scene, std::shared_ptr<const FeatureCache> cache,
                              const ShadingSettings& shading, int width, int height, SamplingMode mode);
 

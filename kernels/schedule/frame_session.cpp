@@ -203,13 +203,13 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     if (options_.plan_scale_follows_deadline) {
       // The plan's resolution follows the deadline: from the last plan's time (each halving
       // of the feature buffer's resolution roughly halves it), the finest scale, from the
-      // request's down to 1/8, whose plan stays under 35 % of this deadline.
+      // request's down to 1/kCoarsestPlanScale, whose plan stays under 35 % of this deadline.
       const int requested = settings.featurebuf.scale;
       int scale = std::max(plan_scale_, requested);
       if (last_plan_ns_ > 0) {
         const double deadline_ns = double(ms_to_ns(req.deadline_ms));
         double estimate = double(last_plan_ns_) * double(last_plan_scale_) / double(scale);
-        while (estimate > 0.35 * deadline_ns && scale < 8) { scale *= 2; estimate /= 2.0; }
+        while (estimate > 0.35 * deadline_ns && scale < kCoarsestPlanScale) { scale *= 2; estimate /= 2.0; }
         while (scale > requested && estimate * 2.0 < 0.12 * deadline_ns) { scale /= 2; estimate *= 2.0; }
       }
       plan_scale_ = scale;
@@ -274,6 +274,9 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   st.budget_ms = std::max(0.0, ns_to_ms(stop - clock_()));
   const size_t before = s.cursor;
   const int64_t t_trace = clock_();
+  // A stop already past when tracing began (the plan ran over) counts from then: the plan's
+  // overrun is not post-trace work, and counting it would feed back into an ever larger reserve.
+  int64_t planned_stop = std::max(stop, t_trace);
   const size_t cap = req.max_rays ? before + req.max_rays : SIZE_MAX;
   DeadlineTraceOptions trace_options = options_.trace;
   trace_options.yield_ns = req.yield_ns;
@@ -286,7 +289,8 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   // clock says, so no frame is empty; the rest stops at the clock, and when the plan ran late
   // it may eat into the reserve's margin, never into the bound itself: a lattice cut short
   // reconstructs from the part that was traced.
-  const size_t base = std::min(cap, s.plan.bucket_begin.size() > 1 ? s.plan.bucket_begin[1] : size_t(0));
+  st.base_rays = s.plan.bucket_begin.size() > 1 ? s.plan.bucket_begin[1] : 0;
+  const size_t base = std::min(cap, st.base_rays);
   if (!reactive && s.cursor == 0 && base > 0 &&
       double(stop - t_trace) < double(base) * std::max(ns_per_pixel_, 1.0)) {
     const TraceContext cheap(*scene_, req.camera, coarse_shading_, req.width, req.height);
@@ -297,11 +301,15 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     const DeadlineTraceResult first = trace_until(cheap, s.plan.order.data(), 0, least, s.samples, clock_,
                                                   std::numeric_limits<int64_t>::max(), coarse_options);
     coarse_options.yield_ns = trace_options.yield_ns;
+    const int64_t coarse_stop = std::max(stop, due - reserve_.bound_ns());
     const DeadlineTraceResult rest = trace_until(cheap, s.plan.order.data(), least, base, s.samples, clock_,
-                                                 std::max(stop, due - reserve_.bound_ns()), coarse_options);
+                                                 coarse_stop, coarse_options);
     st.rays += first.rays;
     st.rays += rest.rays;
     st.coarse_base = true;
+    // Past the stop on purpose: the reserve must learn from the coarse pass's own stop, or
+    // the pass's time feeds a larger reserve, which makes the next frames coarse too.
+    if (rest.stopped_ns > stop) planned_stop = std::max(planned_stop, coarse_stop);
   }
   // The quality knob: only while a view is new (a still view's passes are all full quality),
   // from a chunk boundary so that exactly [reduced_from, end) is known to be reduced.
@@ -372,9 +380,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
         dst[0] = src[0]; dst[1] = src[1]; dst[2] = src[2];
       }
   }
-  // A stop already past when tracing began (the plan ran over) counts from then: the plan's
-  // overrun is not post-trace work, and counting it would feed back into an ever larger reserve.
-  RenderedFrame out = finish(req, s.image, st, due, post, std::max(stop, t_trace), req.view == FrameView::Color ? nullptr : &view);
+  RenderedFrame out = finish(req, s.image, st, due, post, planned_stop, req.view == FrameView::Color ? nullptr : &view);
 
   if (req.control == ControlMode::Reactive) {  // paper §5: fewer rays when late, more with headroom
     float lo, hi;

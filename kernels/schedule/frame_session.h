@@ -19,6 +19,10 @@
 
 namespace hardline {
 
+// The coarsest feature buffer a session plans at when planning would eat its deadline
+// (1/8 of the frame a side): what admission reckons a frame at the minimum quality with.
+constexpr int kCoarsestPlanScale = 8;
+
 enum class ControlMode {
   HardDeadline,  // the bucketed queue, cut by the clock
   Reactive,      // threshold mode, a00 nudged from the previous frame's time (coherent sequences)
@@ -61,6 +65,7 @@ struct FrameStats {
   size_t rays_this_frame = 0;             // primary rays traced by this frame
   size_t reduced_rays = 0;                // of which at reduced quality
   size_t abandoned_rays = 0;              // claimed by a descheduled helper, dropped, queued again
+  size_t base_rays = 0;                   // the view's base lattice (the least a frame traces)
   double traced_fraction = 0;             // pixels_traced / frame pixels
   int buckets_done = 0;
   bool refined = false;                   // continued the previous frame's queue

@@ -429,6 +429,41 @@ TEST(AdmissionControl, ALoneSessionMayUseTheWholeMachineButNotShareIt) {
   EXPECT_TRUE(ac.admit(2, d).admitted);
 }
 
+// A frame that does not fit its deadline planned at the requested scale, but does at the
+// coarsest (where sessions go when planning eats the deadline), is admitted; sharing is
+// still reckoned at the requested scale's cost.
+TEST(AdmissionControl, AFrameThatFitsOnlyAtTheCoarsestPlanIsAdmittedAlone) {
+  CostModel model;
+  model.fixed_ns_per_pixel = 45.0;           // 1024x768: 35.4 ms + rays, over a 33.3 ms deadline
+  model.coarsest_fixed_ns_per_pixel = 16.0;  // 12.6 ms + rays
+  model.ns_per_ray = 500.0;                  // 1 % of the pixels: 3.9 ms
+  AdmissionControl ac(model);
+  SessionDemand d;  // 1024x768 at 30 fps
+  d.min_ray_fraction = 0.01;
+  const AdmissionDecision one = ac.admit(1, d);
+  EXPECT_TRUE(one.admitted) << one.reason;
+  const AdmissionDecision two = ac.admit(2, d);
+  EXPECT_FALSE(two.admitted);
+  EXPECT_NE(two.reason.find("capacity"), std::string::npos) << two.reason;
+  SessionDemand fast = d;
+  fast.fps = 90.0;
+  fast.deadline_ms = 1000.0 / 90.0;  // 11.1 ms: not even the coarsest plan fits
+  const AdmissionDecision no = ac.admit(3, fast);
+  EXPECT_FALSE(no.admitted);
+  EXPECT_NE(no.reason.find("needs at least 16.5 ms"), std::string::npos) << no.reason;
+  // A scene measured apart brings its own coarsest cost.
+  ac.release(1);
+  SessionDemand heavy = d;
+  heavy.coarsest_fixed_ns_per_pixel = 40.0;
+  EXPECT_FALSE(ac.admit(4, heavy).admitted);
+  // Without a ray share of its own, a frame's least is the base lattice the probe measured.
+  SessionDemand base = d;
+  base.min_ray_fraction = 0.0;
+  CostModel sparse = model;
+  sparse.base_ray_fraction = 0.004;  // a small object: most of the lattice is background
+  EXPECT_NEAR(sparse.least_frame_ns(base), 786432.0 * (16.0 + 0.004 * 500.0), 1.0);
+}
+
 TEST(FrameScheduler, RunsQueuedFramesEarliestDueFirst) {
   FrameScheduler s;
   std::promise<void> gate;
