@@ -69,6 +69,12 @@ nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline
                        {"reconstruct", median_of(&FrameRecord::reconstruct_ms)},
                        {"display", median_of(&FrameRecord::display_ms)},
                        {"encode", median_of(&FrameRecord::encode_ms)}};
+  {  // what the post-trace reserve must cover: its spread, not only its median
+    std::vector<double> post;
+    for (const FrameRecord& f : frames) post.push_back(f.reconstruct_ms + f.display_ms + f.encode_ms);
+    j["post_trace_ms"] = {{"p50", percentile(post, 0.5)}, {"p99", percentile(post, 0.99)},
+                          {"p999", percentile(post, 0.999)}, {"max", percentile(post, 1.0)}};
+  }
   j["plan_scale_p50"] = median_of(&FrameRecord::plan_scale);  // what the session chose (featurebuf_scale: asked)
   const double fixed = median_of(&FrameRecord::plan_ms) + median_of(&FrameRecord::reconstruct_ms) +
                        median_of(&FrameRecord::display_ms) + median_of(&FrameRecord::encode_ms);
