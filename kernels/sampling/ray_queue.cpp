@@ -28,8 +28,8 @@ struct Pcg32 {
 };
 
 void check(const RayQueueInput& in) {
-  if (in.width <= 0 || in.height <= 0 || !in.p_feat || !in.level)
-    throw std::invalid_argument("ray queue: needs a frame size, p_feat and pattern levels");
+  if (in.width <= 0 || in.height <= 0 || !in.p_feat)
+    throw std::invalid_argument("ray queue: needs a frame size and p_feat");
   if (in.buckets < 1 || in.buckets > 4096)
     throw std::invalid_argument("ray queue: buckets must be in [1, 4096], got " + std::to_string(in.buckets));
   if (in.p_feat_scale < 1 || in.p_feat_width < 0 || in.p_feat_height < 0)
@@ -74,6 +74,16 @@ struct BucketCoder {
   float hi, scale;  // the map's top, and buckets per unit of priority
   int buckets;
   int background;   // the code of a background pixel
+  // One pixel's code, the same arithmetic as codes() (IEEE, no contraction on this target).
+  uint16_t code(float f, int l) const {
+    const float pp = 1.0f - float(l) / float(kPatternLevels - 1);
+    const float p = map.a00 + map.a10 * f + map.a01 * pp + map.a11 * f * pp + map.a20 * f * f + map.a02 * pp * pp;
+    int q = int((hi - p) * scale);
+    q = std::min(std::max(q, 0), buckets - 1);
+    int b = l == 0 ? 0 : 1 + q;
+    b = f < 0.0f ? background : b;
+    return uint16_t(b);
+  }
   void codes(const float* __restrict p_feat, const uint8_t* __restrict level, uint16_t* __restrict out, int n) const {
     const float a00 = map.a00, a10 = map.a10, a01 = map.a01, a11 = map.a11, a20 = map.a20, a02 = map.a02;
     const float top = hi, per_unit = scale;
@@ -126,37 +136,93 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
   constexpr int kBlockPixels = kQueueBlock * kQueueBlock;
   prepare_block_order(scratch, blocks_x, blocks_y, in.seed);
   const PFeatGrid grid(in);
-  // Each pixel's bucket, stored block-major (the 16 pixels of a 4x4 block side by side), so
-  // the fill below, which visits blocks in random order, reads one cache line per block
-  // rather than four rows apart. Block rows in parallel (independent), each read row by row;
-  // the counts per block row and fill part ride along (slot `none` counts nothing used).
-  std::vector<uint16_t>& bucket = scratch.bucket;
-  bucket.resize(size_t(blocks_x) * size_t(blocks_y) * kBlockPixels);
   const size_t part_stride = size_t(total_buckets) + 1;
   const size_t row_stride = kFillParts * part_stride;
   std::vector<uint32_t> row_counts(size_t(blocks_y) * row_stride, 0);
-  const bool ragged = in.width % kQueueBlock != 0 || in.height % kQueueBlock != 0;
   const BucketCoder coder{in.map, hi, scale, in.buckets, background};
-  const int width = in.width;
+  const int width = in.width, height = in.height;
+  // Two ways to each block's 16 codes, the same codes either way:
+  //  - the paper's pattern (level null) on a buffer whose cells cover whole blocks (a scale
+  //    that 4 divides, the usual 1/4 and 1/8): one p_feat per block and the pattern's period
+  //    of 8 make a block's codes 7 evaluations, one per level, and nothing is stored;
+  //  - otherwise every pixel's code, computed a row at a time and stored block-major.
+  const bool per_block = in.level == nullptr && grid.scale % kQueueBlock == 0;
+  const uint8_t* level = in.level;
+  if (!level && !per_block) {  // the pattern's levels, made once per size
+    if (scratch.pattern.width != width || scratch.pattern.height != height)
+      scratch.pattern = make_fractal_pattern(width, height);
+    level = scratch.pattern.level.data();
+  }
+  // The pattern's four 4x4 block layouts, by block column and row parity, and how many
+  // pixels of each level each holds.
+  uint8_t layout[4][kBlockPixels];
+  uint8_t per_level[4][kPatternLevels] = {};
+  for (int l = 0; l < 4; ++l)
+    for (int k = 0; k < kBlockPixels; ++k) {
+      layout[l][k] = uint8_t(pattern_level((l & 1) * kQueueBlock + k % kQueueBlock, (l >> 1) * kQueueBlock + k / kQueueBlock));
+      ++per_level[l][layout[l][k]];
+    }
+  auto block_f = [&](int bx, int by) {  // the one p_feat of a block (per_block only)
+    const int cx = std::min(bx * kQueueBlock / grid.scale, grid.width - 1);
+    const int cy = std::min(by * kQueueBlock / grid.scale, grid.height - 1);
+    return grid.values[size_t(cy) * size_t(grid.width) + size_t(cx)];
+  };
+  // A block's 16 codes into `out` (`none` outside the frame), for the per-block way.
+  auto block_codes = [&](int bx, int by, uint16_t* out) {
+    const float f = block_f(bx, by);
+    uint16_t by_level[kPatternLevels];
+    for (int l = 0; l < kPatternLevels; ++l) by_level[l] = coder.code(f, l);
+    const uint8_t* lay = layout[(bx & 1) | ((by & 1) << 1)];
+    for (int k = 0; k < kBlockPixels; ++k) {
+      const int x = bx * kQueueBlock + k % kQueueBlock, y = by * kQueueBlock + k / kQueueBlock;
+      out[k] = x < width && y < height ? by_level[lay[k]] : none;
+    }
+  };
+  std::vector<uint16_t>& bucket = scratch.bucket;
+  if (!per_block) bucket.resize(size_t(blocks_x) * size_t(blocks_y) * kBlockPixels);
+  const bool ragged = width % kQueueBlock != 0 || height % kQueueBlock != 0;
+  // The counts per block row and fill part (slot `none` counts nothing used); the store,
+  // where there is one, is block-major (the 16 pixels of a block side by side), so the
+  // fill, which visits blocks in random order, reads one cache line per block.
   tbb::parallel_for(0, blocks_y, [&](int block_y) {
     uint32_t* counts = row_counts.data() + size_t(block_y) * row_stride;
     const uint8_t* part = scratch.part.data() + size_t(block_y) * size_t(blocks_x);
+    if (per_block) {
+      const bool bottom = (block_y + 1) * kQueueBlock > height;
+      for (int bx = 0; bx < blocks_x; ++bx) {
+        uint32_t* c = counts + size_t(part[bx]) * part_stride;
+        if (bottom || (bx + 1) * kQueueBlock > width) {  // an edge block: pixel by pixel
+          uint16_t codes[kBlockPixels];
+          block_codes(bx, block_y, codes);
+          for (const uint16_t b : codes) ++c[b];
+          continue;
+        }
+        const float f = block_f(bx, block_y);
+        if (f < 0.0f) {
+          c[background] += kBlockPixels;
+          continue;
+        }
+        const uint8_t* n = per_level[(bx & 1) | ((block_y & 1) << 1)];
+        for (int l = 0; l < kPatternLevels; ++l) c[coder.code(f, l)] += n[l];
+      }
+      return;
+    }
     uint16_t* out = bucket.data() + size_t(block_y) * size_t(blocks_x) * kBlockPixels;
     if (ragged) std::fill(out, out + size_t(blocks_x) * kBlockPixels, none);  // the store is reused
-    std::vector<float> expanded(grid.scale > 1 ? size_t(in.width) : 0);  // a buffer row at frame width
-    std::vector<uint16_t> code(size_t(in.width));
+    std::vector<float> expanded(grid.scale > 1 ? static_cast<size_t>(width) : 0);  // a buffer row at frame width
+    std::vector<uint16_t> code(static_cast<size_t>(width));
     const float* expanded_from = nullptr;
-    const int y_end = std::min(in.height, (block_y + 1) * kQueueBlock);
+    const int y_end = std::min(height, (block_y + 1) * kQueueBlock);
     for (int y = block_y * kQueueBlock; y < y_end; ++y) {
       const float* p_feat = grid.row(y);
       if (grid.scale > 1) {
         if (p_feat != expanded_from)
-          for (int x = 0; x < in.width; ++x) expanded[size_t(x)] = p_feat[grid.column[size_t(x)]];
+          for (int x = 0; x < width; ++x) expanded[size_t(x)] = p_feat[grid.column[size_t(x)]];
         expanded_from = p_feat;
         p_feat = expanded.data();
       }
       // The codes of one row, branch-free (vectorised) ...
-      coder.codes(p_feat, in.level + size_t(y) * size_t(in.width), code.data(), in.width);
+      coder.codes(p_feat, level + size_t(y) * size_t(width), code.data(), width);
       // ... then stored block-major and counted (the width in a local: the counts' stores
       // may alias `in`, and reloading it after each one stalled this loop).
       uint16_t* out_row = out + (y % kQueueBlock) * kQueueBlock;
@@ -173,7 +239,7 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
   for (int by = 0; by < blocks_y; ++by)
     for (size_t i = 0; i < row_stride; ++i) part_count[i] += row_counts[size_t(by) * row_stride + i];
   RayQueue q;
-  q.width = in.width;
+  q.width = width;
   q.bucket_begin.assign(size_t(total_buckets) + 1, 0);
   std::vector<uint32_t> fill(kFillParts * part_stride, 0);
   for (int b = 0; b < total_buckets; ++b) {
@@ -195,14 +261,23 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
     const size_t n = scratch.block_order.size();
     const size_t i0 = n * size_t(p) / kFillParts, i1 = n * size_t(p + 1) / kFillParts;
     constexpr size_t kPrefetch = 8;  // blocks ahead: the walk is random, its reads miss the cache
+    uint16_t computed[kBlockPixels];
     for (size_t i = i0; i < i1; ++i) {
-      if (i + kPrefetch < i1) __builtin_prefetch(bucket.data() + size_t(scratch.block_order[i + kPrefetch]) * kBlockPixels);
       const uint32_t block = scratch.block_order[i];
-      const uint16_t* bb = bucket.data() + size_t(block) * kBlockPixels;
-      const uint32_t bx = (block % uint32_t(blocks_x)) * kQueueBlock, by = (block / uint32_t(blocks_x)) * kQueueBlock;
+      const uint32_t bx = block % uint32_t(blocks_x), by = block / uint32_t(blocks_x);
+      const uint16_t* bb;
+      if (per_block) {
+        if (block_f(int(bx), int(by)) < 0.0f && background == none) continue;  // nothing to queue
+        block_codes(int(bx), int(by), computed);
+        bb = computed;
+      } else {
+        if (i + kPrefetch < i1) __builtin_prefetch(bucket.data() + size_t(scratch.block_order[i + kPrefetch]) * kBlockPixels);
+        bb = bucket.data() + size_t(block) * kBlockPixels;
+      }
+      const uint32_t x0 = bx * kQueueBlock, y0 = by * kQueueBlock;
       for (int k = 0; k < kBlockPixels; ++k) {
         const uint16_t b = bb[k];
-        if (b != none) q.pixels[at[b]++] = (by + uint32_t(k / kQueueBlock)) * uint32_t(in.width) + bx + uint32_t(k % kQueueBlock);
+        if (b != none) q.pixels[at[b]++] = (y0 + uint32_t(k / kQueueBlock)) * uint32_t(width) + x0 + uint32_t(k % kQueueBlock);
       }
     }
   });
@@ -218,7 +293,8 @@ std::vector<uint32_t> threshold_selection(const RayQueueInput& in) {
     for (int x = 0; x < in.width; ++x) {
       const size_t i = size_t(y) * size_t(in.width) + size_t(x);
       const float f = p_feat[grid.column[size_t(x)]];
-      if (f >= 0.0f && (in.level[i] == 0 || in.map(f, pattern_priority(in.level[i])) > 0.0f)) out.push_back(uint32_t(i));
+      const int l = in.level ? in.level[i] : pattern_level(x, y);
+      if (f >= 0.0f && (l == 0 || in.map(f, pattern_priority(l)) > 0.0f)) out.push_back(uint32_t(i));
     }
   }
   return out;

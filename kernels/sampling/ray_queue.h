@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "sampling/fractal_pattern.h"
 #include "sampling/priority.h"
 
 namespace hardline {
@@ -34,7 +35,9 @@ struct RayQueueInput {
   const float* p_feat = nullptr;
   int p_feat_scale = 1;
   int p_feat_width = 0, p_feat_height = 0;  // 0: the frame's size over the scale, rounded up
-  const uint8_t* level = nullptr;  // per pixel pattern level (FractalPattern::level)
+  // Per pixel pattern level (FractalPattern::level); null: the paper's pattern itself, which
+  // lets a buffer whose cells cover whole 4x4 blocks be bucketed a block at a time.
+  const uint8_t* level = nullptr;
   PriorityMap map;
   int buckets = kDefaultBuckets;   // priority buckets after the base-lattice bucket
   uint32_t seed = 1;
@@ -51,7 +54,8 @@ struct RayQueueScratch {
   uint32_t seed = 0;
   std::vector<uint32_t> block_order;  // blocks in fill order
   std::vector<uint8_t> part;          // per block: which of the fill's parts holds it
-  std::vector<uint16_t> bucket;       // per pixel, block-major
+  std::vector<uint16_t> bucket;       // per pixel, block-major (where codes are stored)
+  FractalPattern pattern;             // the pattern's levels, where a pixel-wise pass needs them
 };
 
 // `scratch` may be null (one is made for the call). The result does not depend on it.

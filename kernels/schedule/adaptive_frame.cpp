@@ -88,8 +88,7 @@ AdaptiveFrame render_adaptive(const TraceContext& ctx, const Camera& camera, con
 }
 
 FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const FeatureCache* cache,
-                     const AdaptiveSettings& settings, bool background_last, const FractalPattern* given,
-                     RayQueueScratch* queue_scratch) {
+                     const AdaptiveSettings& settings, bool background_last, RayQueueScratch* queue_scratch) {
   FramePlan plan;
   const int w = ctx.width, h = ctx.height;
   // Feature lines and the feature buffer, from one depth buffer at the buffer's resolution.
@@ -123,9 +122,6 @@ FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const Featur
   // Priorities: the budget mode orders the bucketed queue, the threshold mode keeps every
   // ray above zero.
   t0 = std::chrono::steady_clock::now();
-  FractalPattern made;
-  if (!given || given->width != w || given->height != h) made = make_fractal_pattern(w, h);
-  const FractalPattern& pattern = given && given->width == w && given->height == h ? *given : made;
   RayQueueInput in;
   in.width = w;
   in.height = h;
@@ -133,7 +129,7 @@ FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const Featur
   in.p_feat_scale = plan.featurebuf.scale;
   in.p_feat_width = plan.featurebuf.width;
   in.p_feat_height = plan.featurebuf.height;
-  in.level = pattern.level.data();
+  in.level = nullptr;  // the paper's pattern: the queue buckets whole blocks where the buffer allows
   in.map = settings.alpha;
   in.seed = settings.seed;
   in.background_last = background_last;

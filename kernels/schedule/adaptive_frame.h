@@ -56,11 +56,11 @@ struct FramePlan {
   double depth_ms = 0, lines_ms = 0, visibility_ms = 0;  // the parts of features_ms
 };
 // For Adaptive and Pattern. `background_last` queues background pixels at the very end.
-// `pattern` may be given when the caller keeps one for the frame size (it is the same for
-// every frame of that size), and `queue_scratch` when it keeps the queue's between views.
+// `queue_scratch` may be given when the caller keeps the queue's between views (the block
+// order and, where needed, the pattern's levels are the same for every view of a size).
 FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const FeatureCache* cache,
                      const AdaptiveSettings& settings, bool background_last = false,
-                     const FractalPattern* pattern = nullptr, RayQueueScratch* queue_scratch = nullptr);
+                     RayQueueScratch* queue_scratch = nullptr);
 // The sample set before tracing: background pixels known, everything else missing.
 SampleSet initial_samples(const FramePlan& plan, const TraceContext& ctx);
 // The same into `samples`, reusing its storage when it has the frame's size.

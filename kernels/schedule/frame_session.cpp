@@ -215,11 +215,9 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
       plan_scale_ = scale;
       settings.featurebuf.scale = scale;
     }
-    if (pattern_.width != req.width || pattern_.height != req.height)
-      pattern_ = make_fractal_pattern(req.width, req.height);
     // Background pixels join the queue only once it is exhausted (a still camera
     // converging): a moving camera never pays for ordering them.
-    p->plan = plan_frame(ctx, req.camera, cache_.get(), settings, false, &pattern_, &queue_scratch_);
+    p->plan = plan_frame(ctx, req.camera, cache_.get(), settings, false, &queue_scratch_);
     if (refined) {  // reactive, still view: keep every sample, trace only what the new threshold adds
       p->samples = std::move(state_->samples);
       p->image = std::move(state_->image);

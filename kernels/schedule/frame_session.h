@@ -139,7 +139,6 @@ class FrameSession {
   PostTraceReserve reserve_;
   DisplayTransform display_;
   std::shared_ptr<Progressive> state_;
-  FractalPattern pattern_;  // of the last frame size
   RayQueueScratch queue_scratch_;  // the queue's block order and bucket store, between views
   std::optional<float> reactive_a00_;
   double subsample_ns_per_pixel_ = 0;  // measured cost of a full-quality pixel (subsample mode)

@@ -109,8 +109,9 @@ TEST_F(AdaptiveFixture, ResetSamplesLeavesTheBackgroundColourInEveryBackgroundPi
     for (int y = 0; y < h; ++y)
       for (int x = 0; x < w; ++x) {
         ASSERT_EQ(samples.at(x, y), x < x0 ? SampleState::Background : SampleState::Missing) << what;
-        if (x < x0)
+        if (x < x0) {
           for (int c = 0; c < 3; ++c) ASSERT_EQ(samples.values.pixel(x, y)[c], (&look.background.x)[c]) << what;
+        }
       }
   };
   reset_samples(samples, plan_with_stripe(32), TraceContext(*scene, camera, look, w, h));

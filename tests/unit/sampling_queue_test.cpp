@@ -143,6 +143,38 @@ TEST(RayQueue, ReusedScratchGivesTheSameQueueAsAFreshOne) {
   }
 }
 
+// Without a level array the queue uses the paper's pattern itself; on a buffer whose cells
+// cover whole 4x4 blocks it then buckets a block at a time: the same queue, edge blocks,
+// background in the last bucket or not, and other scales included.
+TEST(RayQueue, ThePatternItselfGivesTheQueueOfItsLevelArray) {
+  for (const auto& [w, h] : {std::pair{64, 48}, {70, 43}, {33, 17}})
+    for (const int scale : {1, 2, 4, 8, 12})
+      for (const bool background_last : {false, true}) {
+        const int gw = (w + scale - 1) / scale, gh = (h + scale - 1) / scale;
+        const Frame coarse = make_frame(gw, gh, uint32_t(w * scale));
+        const FractalPattern pattern = make_fractal_pattern(w, h);
+        RayQueueInput in;
+        in.width = w;
+        in.height = h;
+        in.p_feat = coarse.p_feat.data();
+        in.p_feat_scale = scale;
+        in.seed = 3;
+        in.background_last = background_last;
+        in.level = pattern.level.data();
+        const RayQueue given = build_ray_queue(in);
+        in.level = nullptr;
+        RayQueueScratch scratch;
+        const RayQueue itself = build_ray_queue(in, &scratch);
+        const std::string what = std::to_string(w) + "x" + std::to_string(h) + " scale " + std::to_string(scale) +
+                                 (background_last ? " background last" : "");
+        EXPECT_EQ(given.pixels, itself.pixels) << what;
+        EXPECT_EQ(given.bucket_begin, itself.bucket_begin) << what;
+        const std::vector<uint32_t> selected_itself = threshold_selection(in);
+        in.level = pattern.level.data();
+        EXPECT_EQ(threshold_selection(in), selected_itself) << what;
+      }
+}
+
 TEST(RayQueue, ThresholdModeTracesRaysAbovezero) {
   const Frame f = make_frame(40, 40, 2);
   RayQueueInput in = input(f, 1);
