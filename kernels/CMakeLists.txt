@@ -21,6 +21,7 @@ add_library(hardline_kernels STATIC
   trace/render_full.cpp
   trace/trace_pixels.cpp
   color/display_transform.cpp
+  color/baked_codes.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/builtin_config.cpp
   image/encode.cpp
 )

@@ -1,6 +1,8 @@
 // Scene-linear -> sRGB display through OpenColorIO 2.1, then 8-bit quantization.
 #include "color/display_transform.h"
 
+#include "color/baked_codes.h"
+
 #include <algorithm>
 #include <cfloat>
 #include <cstring>
@@ -210,6 +212,10 @@ ImageRGB8 DisplayTransform::to_display(const ImageRGBf& linear) const {
     uint8_t* dst = out.rgb.data() + y0 * row_floats;
     const float* src = linear.rgb.data() + y0 * row_floats;
     const size_t n = size_t(y1 - y0) * row_floats;
+    if (impl_->baked && impl_->table[0] == impl_->table[1] && impl_->table[1] == impl_->table[2]) {
+      baked_codes(impl_->table[0], src, dst, n);  // one curve for all three channels (sRGB)
+      return;
+    }
     if (impl_->baked) {
       // Table pointers in locals: the uint8_t stores may alias anything, so members would be
       // reloaded after every byte written.

@@ -5,9 +5,12 @@
 #include <limits>
 #include <cstring>
 #include <random>
+#include <vector>
+#include <algorithm>
 
 #include <gtest/gtest.h>
 
+#include "color/baked_codes.h"
 #include "color/display_transform.h"
 
 namespace hardline {
@@ -45,6 +48,30 @@ TEST(DisplayBaked, BuiltinConfigIsBakedAndExactEverywhere) {
   const ImageRGB8 out = d.to_display(img);
   for (size_t i = 0; i < img.rgb.size(); ++i)
     ASSERT_EQ(out.rgb[i], exact(d, img.rgb[i], int(i % 3))) << "value " << img.rgb[i];
+}
+
+// The AVX2 loop gives the scalar loop's codes on any table and any float bits (NaN, inf,
+// negatives, denormals), for every tail length.
+TEST(DisplayBaked, TheAvx2LoopGivesTheScalarCodes) {
+  if (!baked_codes_avx2_available()) GTEST_SKIP() << "this CPU has no AVX2: only the scalar loop runs here";
+  std::mt19937 rng(23);
+  std::vector<uint32_t> table(1u << 15);
+  for (uint32_t& e : table) e = (rng() % 255u) << 24 | (rng() % 3 == 0 ? 0x10000u : rng() % 0x10000u);
+  std::vector<float> values(4099);
+  for (float& v : values) {
+    const uint32_t bits = rng();
+    std::memcpy(&v, &bits, 4);
+  }
+  const float special[] = {-0.5f, 1e30f, std::numeric_limits<float>::quiet_NaN(), -std::numeric_limits<float>::quiet_NaN(),
+                           std::numeric_limits<float>::infinity(), -std::numeric_limits<float>::infinity(), -0.0f, 0.0f,
+                           FLT_MAX, -FLT_MAX, std::numeric_limits<float>::denorm_min(), 1.0f, 1.0000001f};
+  std::copy(std::begin(special), std::end(special), values.begin() + 5);
+  for (size_t n : {values.size(), size_t(7), size_t(8), size_t(9), size_t(0)}) {
+    std::vector<uint8_t> scalar(n), avx2(n);
+    baked_codes_scalar(table.data(), values.data(), scalar.data(), n);
+    baked_codes_avx2(table.data(), values.data(), avx2.data(), n);
+    EXPECT_EQ(scalar, avx2) << n << " values";
+  }
 }
 
 }  // namespace
