@@ -46,10 +46,12 @@ struct CostModel {
   double coarsest_fixed_ns_per_pixel = 0.0;  // 0: as fixed_ns_per_pixel
   double ns_per_ray = 150.0;       // a SciVis pixel (primary + shadow + AO) on all cores
   double base_ray_fraction = 1.0 / 64.0;  // the base lattice's rays per pixel (less where background)
-  // Share of the machine admission may hand out: the rest absorbs network threads, the OS,
-  // and frames of sessions whose phases collide (at 0.85, four 320x240 viewers on 2 cores
-  // missed 1.3% of their deadlines).
-  double utilization = 0.75;
+  // Share of the machine admission may hand out to sessions sharing it, reckoned from their
+  // median fixed costs: the rest absorbs the tracing every frame needs, the slow frames
+  // (1.5x the median at the 99.9th percentile here), network threads, the OS, and frames of
+  // sessions whose phases collide. At 0.85, four 320x240 viewers on 2 cores missed 1.3% of
+  // their deadlines; at 0.75, three 640x480 bunny viewers (21% each) missed 17%.
+  double utilization = 0.6;
 
   double frame_ns(const SessionDemand& d) const;        // at the requested plan scale
   double least_frame_ns(const SessionDemand& d) const;  // at the coarsest, the minimum rays
