@@ -167,14 +167,21 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     }
     const double budget_ns = double(due - clock_() - reserve_.reserve_ns());
     // The largest frame of the same aspect whose trace fits the budget.
-    const double fraction = std::clamp(budget_ns / (subsample_ns_per_pixel_ * frame_pixels), 1e-4, 1.0);
+    // The dearest pixel of the last few frames, and 20 % more: the trace cannot stop early,
+    // and from one view to the next of an orbit its cost per pixel moves by up to 20 % (the
+    // mean of the last two let the baseline run 10-20 % past its budget at 10 fps).
+    double per_pixel = subsample_ns_per_pixel_;
+    for (const double v : subsample_recent_) per_pixel = std::max(per_pixel, v);
+    per_pixel *= 1.2;
+    const double fraction = std::clamp(budget_ns / (per_pixel * frame_pixels), 1e-4, 1.0);
     const SubsampleSize low = subsample_size(req.width, req.height, fraction);
     const int lw = low.width, lh = low.height;
     ImageRGBf small;
     const int64_t t0 = clock_();
     st.rays = render_full(TraceContext(*scene_, req.camera, shading_, lw, lh), small);
     const int64_t traced = clock_() - t0;
-    subsample_ns_per_pixel_ = 0.5 * subsample_ns_per_pixel_ + 0.5 * double(traced) / (double(lw) * double(lh));
+    subsample_ns_per_pixel_ = double(traced) / (double(lw) * double(lh));
+    subsample_recent_[subsample_next_++ % subsample_recent_.size()] = subsample_ns_per_pixel_;
     st.trace_ms = ns_to_ms(traced);
     st.budget_ms = budget_ns / 1e6;
     st.subsample_scale = double(lw) / double(req.width);

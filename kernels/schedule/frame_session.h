@@ -5,6 +5,7 @@
 // after it (reconstruction, display, encoding). While camera, size and settings stay the
 // same, the next frame continues the queue where it stopped and keeps every sample: the
 // image converges to the full render, and the session reports when it has.
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -141,7 +142,9 @@ class FrameSession {
   std::shared_ptr<Progressive> state_;
   RayQueueScratch queue_scratch_;  // the queue's block order and bucket store, between views
   std::optional<float> reactive_a00_;
-  double subsample_ns_per_pixel_ = 0;  // measured cost of a full-quality pixel (subsample mode)
+  double subsample_ns_per_pixel_ = 0;  // measured cost of a full-quality pixel (subsample mode) ...
+  std::array<double, 8> subsample_recent_{};  // ... and of the last frames'
+  size_t subsample_next_ = 0;
   double ns_per_pixel_ = 0;            // the same for adaptive frames, traced by priority
   int plan_scale_ = 0;         // 0: the request's until a plan is measured
   int64_t last_plan_ns_ = 0;   // the last new view's planning time (0: none yet) ...
