@@ -88,7 +88,8 @@ AdaptiveFrame render_adaptive(const TraceContext& ctx, const Camera& camera, con
 }
 
 FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const FeatureCache* cache,
-                     const AdaptiveSettings& settings, bool background_last, RayQueueScratch* queue_scratch) {
+                     const AdaptiveSettings& settings, bool background_last, RayQueueScratch* queue_scratch,
+                     const std::function<bool(PlanStage)>& out_of_time) {
   FramePlan plan;
   const int w = ctx.width, h = ctx.height;
   // Feature lines and the feature buffer, from one depth buffer at the buffer's resolution.
@@ -102,16 +103,21 @@ FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const Featur
   plan.depth_ms = ms_since(t0);
   FeatureLines visible;
   const FeatureTypeMask types = settings.features.enabled();
-  if (settings.mode == SamplingMode::Adaptive && types != 0) {
+  auto late = [&](PlanStage next) {
+    return out_of_time && (plan.features_skipped = plan.features_skipped || out_of_time(next));
+  };
+  if (settings.mode == SamplingMode::Adaptive && types != 0 && !late(PlanStage::Lines)) {
     if (!cache) throw std::invalid_argument("adaptive mode needs the scene's feature cache");
     FeatureLines lines;
     ViewScratch scratch;
     const auto t_lines = std::chrono::steady_clock::now();
     view_lines(*cache, camera.eye, types, scratch, lines);
     plan.lines_ms = ms_since(t_lines);
-    const auto t_vis = std::chrono::steady_clock::now();
-    visible = visible_lines(depth, camera, lines, types, ctx.scene.bounds().radius());
-    plan.visibility_ms = ms_since(t_vis);
+    if (!late(PlanStage::Visibility)) {
+      const auto t_vis = std::chrono::steady_clock::now();
+      visible = visible_lines(depth, camera, lines, types, ctx.scene.bounds().radius());
+      plan.visibility_ms = ms_since(t_vis);
+    }
   }
   plan.visible_segments = visible.segments.size();
   plan.features_ms = ms_since(t0);

@@ -3,6 +3,7 @@
 // feature lines -> feature buffer -> ray priorities -> trace -> reconstruct. Also the two
 // baselines at the same ray budget: the pattern alone, and regular subsampling.
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -52,15 +53,22 @@ struct FramePlan {
   std::vector<uint32_t> order;    // pixels to trace, in order (the queue, or the threshold set)
   std::vector<uint32_t> bucket_begin;  // the queue's buckets (empty in threshold mode)
   size_t visible_segments = 0;
+  bool features_skipped = false;  // out of time: planned from coverage alone
   double features_ms = 0, featurebuf_ms = 0, queue_ms = 0;
   double depth_ms = 0, lines_ms = 0, visibility_ms = 0;  // the parts of features_ms
 };
 // For Adaptive and Pattern. `background_last` queues background pixels at the very end.
 // `queue_scratch` may be given when the caller keeps the queue's between views (the block
 // order and, where needed, the pattern's levels are the same for every view of a size).
+// `out_of_time`, if set, is asked before the lines and before their visibility, with the
+// stage about to start: once it says so, the view is planned from coverage alone (the
+// pattern's order on the object, as SamplingMode::Pattern), since those stages only refine
+// the order and the frame has no time for them.
+enum class PlanStage { Lines, Visibility };
 FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const FeatureCache* cache,
                      const AdaptiveSettings& settings, bool background_last = false,
-                     RayQueueScratch* queue_scratch = nullptr);
+                     RayQueueScratch* queue_scratch = nullptr,
+                     const std::function<bool(PlanStage next)>& out_of_time = {});
 // The sample set before tracing: background pixels known, everything else missing.
 SampleSet initial_samples(const FramePlan& plan, const TraceContext& ctx);
 // The same into `samples`, reusing its storage when it has the frame's size.

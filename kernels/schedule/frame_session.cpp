@@ -224,7 +224,23 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     }
     // Background pixels join the queue only once it is exhausted (a still camera
     // converging): a moving camera never pays for ordering them.
-    p->plan = plan_frame(ctx, req.camera, cache_.get(), settings, false, &queue_scratch_);
+    // The lines, their visibility and their splats only refine the order: when they would
+    // not be done within half the time to the trace's stop, by the last whole plan's times at
+    // this scale (a slow machine this frame, or a deadline too short for them), the view goes
+    // without. Each view that goes without lowers that estimate by a tenth, so that a slow
+    // moment does not keep the lines away for good.
+    const int64_t plan_stop = t_plan + (due - reserve_.reserve_ns() - t_plan) / 2;
+    FeatureStageNs& cost = feature_ns_[settings.featurebuf.scale];
+    p->plan = plan_frame(ctx, req.camera, cache_.get(), settings, false, &queue_scratch_, [&](PlanStage next) {
+      const int64_t rest = (next == PlanStage::Lines ? cost.lines : 0) + cost.visibility + cost.splats;
+      return clock_() + rest > plan_stop;
+    });
+    st.features_skipped = p->plan.features_skipped;
+    if (p->plan.features_skipped) {
+      cost = {cost.lines * 9 / 10, cost.visibility * 9 / 10, cost.splats * 9 / 10};
+    } else if (p->plan.visible_segments > 0) {
+      cost = {ms_to_ns(p->plan.lines_ms), ms_to_ns(p->plan.visibility_ms), ms_to_ns(p->plan.featurebuf_ms)};
+    }
     if (refined) {  // reactive, still view: keep every sample, trace only what the new threshold adds
       p->samples = std::move(state_->samples);
       p->image = std::move(state_->image);
@@ -250,7 +266,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   st.refined = refined;
   st.featurebuf_scale = s.plan.featurebuf.scale;
   st.plan_ms = ns_to_ms(clock_() - t_plan);
-  if (!refined) {
+  if (!refined && !st.features_skipped) {  // a plan cut short says nothing of what a whole one costs
     last_plan_ns_ = std::max<int64_t>(1, clock_() - t_plan);
     last_plan_scale_ = state_->plan.featurebuf.scale;
   }

@@ -7,6 +7,7 @@
 // image converges to the full render, and the session reports when it has.
 #include <array>
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <optional>
 #include <vector>
@@ -72,6 +73,7 @@ struct FrameStats {
   bool refined = false;                   // continued the previous frame's queue
   bool converged = false;                 // the queue is exhausted: the frame is the full render
   bool coarse_base = false;               // the base lattice went out primary + Lambert first (no time)
+  bool features_skipped = false;          // the plan ran late: this view was ordered from coverage alone
   float reactive_a00 = 0;
   double subsample_scale = 0;             // Subsample mode: low-resolution width / frame width
   int featurebuf_scale = 0;               // the feature buffer's scale this view was planned at
@@ -146,6 +148,8 @@ class FrameSession {
   std::array<double, 8> subsample_recent_{};  // ... and of the last frames'
   size_t subsample_next_ = 0;
   double ns_per_pixel_ = 0;            // the same for adaptive frames, traced by priority
+  struct FeatureStageNs { int64_t lines = 0, visibility = 0, splats = 0; };
+  std::map<int, FeatureStageNs> feature_ns_;  // per plan scale: what the lines cost last time
   int plan_scale_ = 0;         // 0: the request's until a plan is measured
   int64_t last_plan_ns_ = 0;   // the last new view's planning time (0: none yet) ...
   int last_plan_scale_ = 2;    // ... at this feature-buffer scale

@@ -71,6 +71,41 @@ TEST_F(AdaptiveFixture, AdaptiveSpendsRaysOnTheContourFirst) {
   EXPECT_GT(traced_sum / double(traced_n), 2.0 * all_sum / double(all_n));
 }
 
+// A plan out of time skips the lines (or, after them, their visibility) and orders the view
+// from coverage alone: the pattern mode's queue. With time, the lines shape the order.
+TEST_F(AdaptiveFixture, APlanOutOfTimeOrdersTheViewFromCoverageAlone) {
+  const int w = 160, h = 120;
+  const TraceContext ctx(*scene, camera, shading, w, h);
+  const FeatureCache cache = build_feature_cache(scene->data());
+  AdaptiveSettings s;
+  s.mode = SamplingMode::Pattern;
+  const FramePlan pattern = plan_frame(ctx, camera, &cache, s);
+  s.mode = SamplingMode::Adaptive;
+  const FramePlan on_time = plan_frame(ctx, camera, &cache, s, false, nullptr, [](PlanStage) { return false; });
+  EXPECT_FALSE(on_time.features_skipped);
+  EXPECT_GT(on_time.visible_segments, 0u);
+  EXPECT_NE(on_time.order, pattern.order);
+  std::vector<PlanStage> asked;
+  const FramePlan late = plan_frame(ctx, camera, &cache, s, false, nullptr, [&](PlanStage next) {
+    asked.push_back(next);
+    return true;
+  });
+  EXPECT_TRUE(late.features_skipped);
+  EXPECT_EQ(asked, std::vector<PlanStage>{PlanStage::Lines}) << "out of time before the lines: asked once";
+  EXPECT_EQ(late.visible_segments, 0u);
+  EXPECT_EQ(late.order, pattern.order);
+  EXPECT_EQ(late.bucket_begin, pattern.bucket_begin);
+  asked.clear();
+  const FramePlan after_lines = plan_frame(ctx, camera, &cache, s, false, nullptr, [&](PlanStage next) {
+    asked.push_back(next);
+    return next == PlanStage::Visibility;
+  });
+  EXPECT_TRUE(after_lines.features_skipped);
+  EXPECT_EQ(asked, (std::vector<PlanStage>{PlanStage::Lines, PlanStage::Visibility}))
+      << "in time for the lines, not for their visibility";
+  EXPECT_EQ(after_lines.order, pattern.order);
+}
+
 TEST_F(AdaptiveFixture, FullModeIsTheFullRenderAndSubsampleUsesTheBudget) {
   const TraceContext ctx(*scene, camera, shading, 64, 48);
   AdaptiveSettings s;

@@ -8,6 +8,7 @@
 #include <thread>
 #include <gtest/gtest.h>
 
+#include "features/view_independent.h"
 #include "reconstruct/sample_set.h"
 #include "schedule/deadline_trace.h"
 #include "schedule/frame_session.h"
@@ -331,6 +332,33 @@ TEST(FrameSession, NoTimeLeftStillSendsTheBaseLatticeCoarselyNotAnEmptyFrame) {
   EXPECT_GE(f.stats.pixels_traced, 10u) << "a quarter of the sphere's base lattice, whatever the clock says";
   EXPECT_EQ(f.stats.rays_this_frame, 0u) << "nothing at full quality: the queue has not moved";
   EXPECT_EQ(f.stats.rays.ao, 0u);
+}
+
+// A session whose plan has used half the time to its stop plans the view without lines; one
+// with time plans with them.
+TEST(FrameSession, APlanThatRunsLateGoesWithoutTheLines) {
+  EmbreeDevice device;
+  auto scene = Scene::build(device, test::single_sphere_scene(1.0f, 32));
+  auto cache = std::make_shared<const FeatureCache>(build_feature_cache(scene->data()));
+  FrameRequest req;
+  req.width = 64;
+  req.height = 64;
+  req.mode = SamplingMode::Adaptive;
+  req.encoding = ImageFormat::Png;
+  req.camera = orbit_camera(scene->bounds(), Orbit{0.0f, 0.0f, 2.0f});
+  ManualClock still;  // time stands still: always in time
+  FrameSession on_time(scene, cache, shading_preset(ShadingPreset::Primary), still.source());
+  req.deadline_ms = 1000.0;
+  EXPECT_FALSE(on_time.render(req).stats.features_skipped);
+  // Every reading costs 4 ms of a 20 ms deadline, 14 ms of it the first frame's reserve: the
+  // plan's half of the rest is gone by the first question.
+  SteppingClock slow(4'000'000);
+  FrameSession late(scene, cache, shading_preset(ShadingPreset::Primary), slow.source());
+  req.deadline_ms = 20.0;
+  req.arrival_ns = slow.t.load();
+  const RenderedFrame f = late.render(req);
+  EXPECT_TRUE(f.stats.features_skipped);
+  EXPECT_GT(f.stats.pixels_traced, 0u) << "still a frame";
 }
 
 TEST(FrameSession, ReactiveModeLowersA00WhenLateAndRaisesItWithHeadroom) {
