@@ -222,15 +222,16 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
       plan_scale_ = scale;
       settings.featurebuf.scale = scale;
     }
+    // The lines, their visibility and their splats only refine the order: when, by the last
+    // whole plan's times at this scale, they and the queue after them would end past the
+    // trace's stop (a slow machine this frame, or a deadline too short for them), the view
+    // goes without. Each view that goes without lowers that estimate by a tenth, so that a
+    // slow moment does not keep the lines away for good. (Going without at half the time to
+    // the stop cost SSIM at 45 fps: the lines are worth more than the rays they cost.)
+    const int64_t plan_stop = due - reserve_.reserve_ns() - last_queue_ns_;
+    FeatureStageNs& cost = feature_ns_[settings.featurebuf.scale];
     // Background pixels join the queue only once it is exhausted (a still camera
     // converging): a moving camera never pays for ordering them.
-    // The lines, their visibility and their splats only refine the order: when they would
-    // not be done within half the time to the trace's stop, by the last whole plan's times at
-    // this scale (a slow machine this frame, or a deadline too short for them), the view goes
-    // without. Each view that goes without lowers that estimate by a tenth, so that a slow
-    // moment does not keep the lines away for good.
-    const int64_t plan_stop = t_plan + (due - reserve_.reserve_ns() - t_plan) / 2;
-    FeatureStageNs& cost = feature_ns_[settings.featurebuf.scale];
     p->plan = plan_frame(ctx, req.camera, cache_.get(), settings, false, &queue_scratch_, [&](PlanStage next) {
       const int64_t rest = (next == PlanStage::Lines ? cost.lines : 0) + cost.visibility + cost.splats;
       return clock_() + rest > plan_stop;
@@ -238,6 +239,8 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     st.features_skipped = p->plan.features_skipped;
     if (p->plan.features_skipped) {
       cost = {cost.lines * 9 / 10, cost.visibility * 9 / 10, cost.splats * 9 / 10};
+      // No time for the lines at this scale: the next view tries them at a coarser one.
+      if (options_.plan_scale_follows_deadline && plan_scale_ < kCoarsestPlanScale) plan_scale_ *= 2;
     } else if (p->plan.visible_segments > 0) {
       cost = {ms_to_ns(p->plan.lines_ms), ms_to_ns(p->plan.visibility_ms), ms_to_ns(p->plan.featurebuf_ms)};
     }
@@ -255,6 +258,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
       reset_samples(p->samples, p->plan, ctx);
       st.samples_ms = ns_to_ms(clock_() - t_samples);
     }
+    last_queue_ns_ = ms_to_ns(p->plan.queue_ms + st.samples_ms);
     st.depth_ms = p->plan.depth_ms;
     st.lines_ms = p->plan.lines_ms;
     st.visibility_ms = p->plan.visibility_ms;

@@ -150,6 +150,7 @@ class FrameSession {
   double ns_per_pixel_ = 0;            // the same for adaptive frames, traced by priority
   struct FeatureStageNs { int64_t lines = 0, visibility = 0, splats = 0; };
   std::map<int, FeatureStageNs> feature_ns_;  // per plan scale: what the lines cost last time
+  int64_t last_queue_ns_ = 0;                 // the last new view's queue and samples
   int plan_scale_ = 0;         // 0: the request's until a plan is measured
   int64_t last_plan_ns_ = 0;   // the last new view's planning time (0: none yet) ...
   int last_plan_scale_ = 2;    // ... at this feature-buffer scale

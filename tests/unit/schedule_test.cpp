@@ -334,7 +334,7 @@ TEST(FrameSession, NoTimeLeftStillSendsTheBaseLatticeCoarselyNotAnEmptyFrame) {
   EXPECT_EQ(f.stats.rays.ao, 0u);
 }
 
-// A session whose plan has used half the time to its stop plans the view without lines; one
+// A session whose plan would run past the trace's stop plans the view without lines; one
 // with time plans with them.
 TEST(FrameSession, APlanThatRunsLateGoesWithoutTheLines) {
   EmbreeDevice device;
@@ -351,7 +351,7 @@ TEST(FrameSession, APlanThatRunsLateGoesWithoutTheLines) {
   req.deadline_ms = 1000.0;
   EXPECT_FALSE(on_time.render(req).stats.features_skipped);
   // Every reading costs 4 ms of a 20 ms deadline, 14 ms of it the first frame's reserve: the
-  // plan's half of the rest is gone by the first question.
+  // stop has passed by the first question.
   SteppingClock slow(4'000'000);
   FrameSession late(scene, cache, shading_preset(ShadingPreset::Primary), slow.source());
   req.deadline_ms = 20.0;
