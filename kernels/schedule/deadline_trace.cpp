@@ -1,6 +1,7 @@
 #include "schedule/deadline_trace.h"
 
 #include <algorithm>
+#include <limits>
 #include <atomic>
 #include <chrono>
 #include <mutex>
@@ -107,7 +108,10 @@ DeadlineTraceResult trace_with_crew(const TraceContext& ctx, const uint32_t* pix
   crew.finish();
   // Wait for the helpers' chunks in flight, up to abandon_after_ns past the stop.
   DeadlineTraceResult result;
-  const int64_t let_go = stop_ns + std::max<int64_t>(0, options.abandon_after_ns);
+  // Saturating: a stop of "never" (INT64_MAX) waits for every chunk.
+  const int64_t after = std::max<int64_t>(0, options.abandon_after_ns);
+  const int64_t let_go = stop_ns > std::numeric_limits<int64_t>::max() - after ? std::numeric_limits<int64_t>::max()
+                                                                               : stop_ns + after;
   for (size_t i = 1; i < job->slots.size(); ++i) {
     Slot& slot = job->slots[i];
     for (;;) {

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include <future>
+#include <limits>
 #include <mutex>
 #include <thread>
 #include <gtest/gtest.h>
@@ -104,6 +105,26 @@ TEST_F(SphereFixture, ACrewHelperDescheduledMidChunkIsDroppedNotWaitedFor) {
     EXPECT_EQ(samples.state[order[i]], dropped ? SampleState::Missing : SampleState::Traced) << i;
   }
   EXPECT_EQ(r.rays.primary, order.size() - 64);
+}
+
+// A stop of "never" (what a frame's least base lattice is traced with) waits for every
+// chunk on the crew: nothing is dropped, whatever the clock reads (the let-go time saturates).
+TEST_F(SphereFixture, ACrewWithNoStopTracesEveryChunk) {
+  const TraceContext ctx(*scene, camera, shading_preset(ShadingPreset::Primary), 32, 32);
+  std::vector<uint32_t> order(32 * 32);
+  for (uint32_t i = 0; i < order.size(); ++i) order[i] = i;
+  SampleSet samples(32, 32);
+  std::atomic<int64_t> t{std::numeric_limits<int64_t>::max() / 2};
+  const Clock clock = [&] { return t.fetch_add(1'000'000) + 1'000'000; };  // 1 ms a reading
+  TraceCrew crew(2);
+  DeadlineTraceOptions opt;
+  opt.chunk = 64;
+  opt.crew = &crew;
+  const DeadlineTraceResult r =
+      trace_until(ctx, order.data(), 0, order.size(), samples, clock, std::numeric_limits<int64_t>::max(), opt);
+  EXPECT_TRUE(r.abandoned.empty());
+  EXPECT_EQ(r.end, order.size());
+  EXPECT_EQ(std::count(samples.state.begin(), samples.state.end(), SampleState::Traced), std::ptrdiff_t(order.size()));
 }
 
 TEST_F(SphereFixture, NoBudgetTracesNothingAndAWholeBudgetTracesAll) {
