@@ -74,32 +74,17 @@ struct BucketCoder {
   float hi, scale;  // the map's top, and buckets per unit of priority
   int buckets;
   int background;   // the code of a background pixel
-  // One pixel's code, the same arithmetic as codes() (IEEE, no contraction on this target).
   uint16_t code(float f, int l) const {
-    const float pp = 1.0f - float(l) / float(kPatternLevels - 1);
-    const float p = map.a00 + map.a10 * f + map.a01 * pp + map.a11 * f * pp + map.a20 * f * f + map.a02 * pp * pp;
-    int q = int((hi - p) * scale);
-    q = std::min(std::max(q, 0), buckets - 1);
-    int b = l == 0 ? 0 : 1 + q;
-    b = f < 0.0f ? background : b;
-    return uint16_t(b);
+    const float p = map(f, pattern_priority(l));
+    // Highest priority first: bucket 1 holds the top of the range. Not std::clamp: its
+    // references keep the loop below scalar.
+    const int q = std::min(std::max(int((hi - p) * scale), 0), buckets - 1);
+    const int b = l == 0 ? 0 : 1 + q;
+    return uint16_t(f < 0.0f ? background : b);
   }
   void codes(const float* __restrict p_feat, const uint8_t* __restrict level, uint16_t* __restrict out, int n) const {
-    const float a00 = map.a00, a10 = map.a10, a01 = map.a01, a11 = map.a11, a20 = map.a20, a02 = map.a02;
-    const float top = hi, per_unit = scale;
-    const int last = buckets - 1, background_code = background;
-    for (int x = 0; x < n; ++x) {
-      const float f = p_feat[x];
-      const int l = level[x];
-      const float pp = 1.0f - float(l) / float(kPatternLevels - 1);  // pattern_priority(l)
-      const float p = a00 + a10 * f + a01 * pp + a11 * f * pp + a20 * f * f + a02 * pp * pp;  // PriorityMap
-      // Highest priority first: bucket 1 holds the top of the range.
-      int q = int((top - p) * per_unit);
-      q = std::min(std::max(q, 0), last);  // not std::clamp: its references keep the loop scalar
-      int b = l == 0 ? 0 : 1 + q;
-      b = f < 0.0f ? background_code : b;
-      out[x] = uint16_t(b);
-    }
+    const BucketCoder c = *this;  // a local copy: read through `this`, the loop stayed scalar
+    for (int x = 0; x < n; ++x) out[x] = c.code(p_feat[x], level[x]);
   }
 };
 
