@@ -48,17 +48,21 @@ PixelClass FeatureBuffer::classify(int bx, int by) const {
   return p_feat[i] > 0.0f ? PixelClass::Secondary : PixelClass::Homogeneous;
 }
 
+std::vector<int> FeatureBuffer::frame_columns() const {
+  std::vector<int> column(static_cast<size_t>(std::max(0, frame_width)));
+  for (int x = 0; x < frame_width; ++x) column[size_t(x)] = std::min(x / scale, width - 1);
+  return column;
+}
+
 std::vector<float> FeatureBuffer::frame_p_feat() const {
   std::vector<float> out(size_t(frame_width) * size_t(frame_height));
   if (out.empty()) return out;
-  std::vector<int> column(static_cast<size_t>(frame_width));  // nearest buffer column per frame column
-  for (int x = 0; x < frame_width; ++x) column[size_t(x)] = std::min(x / scale, width - 1);
+  const std::vector<int> column = frame_columns();
   tbb::parallel_for(tbb::blocked_range<int>(0, frame_height, 32), [&](const tbb::blocked_range<int>& r) {
     for (int y = r.begin(); y < r.end(); ++y) {
-      const int by = std::min(y / scale, height - 1);
-      const float* row = &p_feat[size_t(by) * size_t(width)];
+      const float* row = frame_row(y);
       float* dst = &out[size_t(y) * size_t(frame_width)];
-      if (y > r.begin() && std::min((y - 1) / scale, height - 1) == by) {  // the same buffer row again
+      if (y > r.begin() && frame_row(y - 1) == row) {  // the same buffer row again
         std::memcpy(dst, dst - frame_width, size_t(frame_width) * sizeof(float));
         continue;
       }

@@ -48,7 +48,11 @@ struct FeatureBuffer {
     const int bx = std::min(x / scale, width - 1), by = std::min(y / scale, height - 1);
     return p_feat[size_t(by) * size_t(width) + size_t(bx)];
   }
-  // Per frame pixel p_feat, frame_width x frame_height (what the ray queue reads).
+  // The lookup of at_frame a row at a time: per frame column its buffer column, and the
+  // buffer row of frame row y.
+  std::vector<int> frame_columns() const;
+  const float* frame_row(int y) const { return &p_feat[size_t(std::min(y / scale, height - 1)) * size_t(width)]; }
+  // Per frame pixel p_feat, frame_width x frame_height (the ray queue reads the buffer itself).
   std::vector<float> frame_p_feat() const;
 };
 

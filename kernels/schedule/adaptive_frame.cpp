@@ -164,14 +164,13 @@ void reset_samples(SampleSet& samples, const FramePlan& plan, const TraceContext
   const FeatureBuffer& fb = plan.featurebuf;
   if (fb.frame_width != ctx.width || fb.frame_height != ctx.height || fb.p_feat.empty())
     throw std::invalid_argument("reset_samples: the plan's feature buffer is for another frame size");
-  std::vector<int> column(size_t(ctx.width));
-  for (int x = 0; x < ctx.width; ++x) column[size_t(x)] = std::min(x / fb.scale, fb.width - 1);
+  const std::vector<int> column = fb.frame_columns();
   const float* bg = &ctx.shading.background.x;
   // A pixel that was background in the last view already holds this colour (most of them,
   // for a moving camera): only its state is written.
   const bool same_background = std::equal(bg, bg + 3, samples.background);
   tbb::parallel_for(0, ctx.height, [&](int y) {  // rows are independent
-    const float* p = &fb.p_feat[size_t(std::min(y / fb.scale, fb.height - 1)) * size_t(fb.width)];
+    const float* p = fb.frame_row(y);
     SampleState* state = &samples.state[size_t(y) * size_t(ctx.width)];
     for (int x = 0; x < ctx.width; ++x) {
       if (p[column[size_t(x)]] < 0.0f) {
