@@ -6,25 +6,8 @@
 
 namespace hardline {
 
-namespace {
-
-uint32_t sanitized_bits(float v) {
-  uint32_t b;
-  std::memcpy(&b, &v, 4);
-  // +inf is FLT_MAX; NaN and every negative (and -0) is 0, whose code the table's builder
-  // checked to be theirs.
-  if (b >= 0x7F800000u) b = b == 0x7F800000u ? 0x7F7FFFFFu : 0u;
-  return b;
-}
-
-}  // namespace
-
 void baked_codes_scalar(const uint32_t* table, const float* src, uint8_t* dst, size_t n) {
-  for (size_t i = 0; i < n; ++i) {
-    const uint32_t b = sanitized_bits(src[i]);
-    const uint32_t e = table[b >> 16];
-    dst[i] = uint8_t((e >> 24) + ((b & 0xFFFFu) >= (e & 0x1FFFFu) ? 1u : 0u));
-  }
+  for (size_t i = 0; i < n; ++i) dst[i] = baked_code(table, src[i]);
 }
 
 bool baked_codes_avx2_available() {

@@ -78,7 +78,7 @@ struct BakedChannel {
 
   // The same table in 4 bytes a bin, for the frame loop: low code << 24 | the threshold's
   // low 16 bits (its top 16 are the bin's), 0x10000 when none. Half the cache footprint of
-  // `bins`, and the compare is an integer one.
+  // `bins`, and the compare is an integer one (baked_code, color/baked_codes.h).
   std::vector<uint32_t> packed;
   void pack() {
     packed.resize(bins.size());
@@ -86,11 +86,6 @@ struct BakedChannel {
       const uint32_t thr = std::isinf(bins[i].threshold) ? 0x10000u : (float_bits(bins[i].threshold) & 0xFFFFu);
       packed[i] = (bins[i].low << 24) | thr;
     }
-  }
-  // `b`: the bits of a sanitised value (see to_display).
-  static uint8_t packed_code(const uint32_t* table, uint32_t b) {
-    const uint32_t e = table[b >> 16];
-    return uint8_t((e >> 24) + ((b & 0xFFFFu) >= (e & 0x1FFFFu) ? 1u : 0u));
   }
 };
 
@@ -221,13 +216,7 @@ ImageRGB8 DisplayTransform::to_display(const ImageRGBf& linear) const {
       // reloaded after every byte written.
       const uint32_t* const table[3] = {impl_->table[0], impl_->table[1], impl_->table[2]};
       for (size_t i = 0; i < n; i += 3)
-        for (int c = 0; c < 3; ++c) {
-          // sanitize() on the bits: +inf is FLT_MAX; NaN and every negative (and -0) is 0,
-          // whose code was checked to be theirs when the table was built.
-          uint32_t b = float_bits(src[i + size_t(c)]);
-          if (b >= 0x7F800000u) b = b == 0x7F800000u ? 0x7F7FFFFFu : 0u;
-          dst[i + size_t(c)] = BakedChannel::packed_code(table[c], b);
-        }
+        for (int c = 0; c < 3; ++c) dst[i + size_t(c)] = baked_code(table[c], src[i + size_t(c)]);
       return;
     }
     std::vector<float> block(src, src + n);
