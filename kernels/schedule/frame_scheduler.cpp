@@ -14,17 +14,19 @@ double CostModel::min_rays(const SessionDemand& d) const {
   return d.min_ray_fraction > 0.0 ? d.min_ray_fraction : base_ray_fraction;
 }
 
-double CostModel::frame_ns(const SessionDemand& d) const {
+// A frame of `d` at `fixed_ns_per_pixel` of fixed work, with its minimum rays.
+static double frame_ns_at(const CostModel& m, const SessionDemand& d, double fixed_ns_per_pixel) {
   const double pixels = double(d.width) * double(d.height);
-  const double fixed = d.fixed_ns_per_pixel > 0.0 ? d.fixed_ns_per_pixel : fixed_ns_per_pixel;
-  return pixels * fixed + pixels * min_rays(d) * ns_per_ray;
+  return pixels * fixed_ns_per_pixel + pixels * m.min_rays(d) * m.ns_per_ray;
+}
+
+double CostModel::frame_ns(const SessionDemand& d) const {
+  return frame_ns_at(*this, d, d.fixed_ns_per_pixel > 0.0 ? d.fixed_ns_per_pixel : fixed_ns_per_pixel);
 }
 
 double CostModel::least_frame_ns(const SessionDemand& d) const {
-  const double pixels = double(d.width) * double(d.height);
-  double fixed = d.coarsest_fixed_ns_per_pixel > 0.0 ? d.coarsest_fixed_ns_per_pixel : coarsest_fixed_ns_per_pixel;
-  if (!(fixed > 0.0)) fixed = d.fixed_ns_per_pixel > 0.0 ? d.fixed_ns_per_pixel : fixed_ns_per_pixel;
-  return pixels * fixed + pixels * min_rays(d) * ns_per_ray;
+  const double coarsest = d.coarsest_fixed_ns_per_pixel > 0.0 ? d.coarsest_fixed_ns_per_pixel : coarsest_fixed_ns_per_pixel;
+  return coarsest > 0.0 ? frame_ns_at(*this, d, coarsest) : frame_ns(d);
 }
 
 CostModel measure_cost_model(std::shared_ptr<const Scene> scene, std::shared_ptr<const FeatureCache> cache,
