@@ -76,9 +76,9 @@ nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline
     j["post_trace_ms"] = {{"p50", percentile(post, 0.5)}, {"p99", percentile(post, 0.99)},
                           {"p999", percentile(post, 0.999)}, {"max", percentile(post, 1.0)}};
   }
-  j["plan_scale_p50"] = median_of(&FrameRecord::plan_scale);
+  j["plan_scale_p50"] = median_of(&FrameRecord::plan_scale);  // what the session chose (featurebuf_scale: asked)
   j["features_skipped"] = size_t(std::count_if(frames.begin(), frames.end(),
-                                               [](const FrameRecord& f) { return f.features_skipped; }));  // what the session chose (featurebuf_scale: asked)
+                                               [](const FrameRecord& f) { return f.features_skipped; }));
   const double fixed = median_of(&FrameRecord::plan_ms) + median_of(&FrameRecord::reconstruct_ms) +
                        median_of(&FrameRecord::display_ms) + median_of(&FrameRecord::encode_ms);
   j["fixed_share_of_deadline"] = fixed / deadline_ms;

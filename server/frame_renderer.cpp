@@ -72,9 +72,10 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     d.deadline_ms = deadline_ms;
     {  // a scene's lines and feature buffer cost what they cost: the bunny's twice the default's
       std::lock_guard<std::mutex> lock(learn_mutex_);
-      if (auto it = scene_fixed_ns_.find(scene.name); it != scene_fixed_ns_.end()) d.fixed_ns_per_pixel = it->second;
-      if (auto it = scene_coarsest_ns_.find(scene.name); it != scene_coarsest_ns_.end())
-        d.coarsest_fixed_ns_per_pixel = it->second;
+      if (auto it = scene_cost_.find(scene.name); it != scene_cost_.end()) {
+        d.fixed_ns_per_pixel = it->second.fixed_ns_per_pixel;
+        d.coarsest_fixed_ns_per_pixel = it->second.coarsest_fixed_ns_per_pixel;
+      }
     }
     const AdmissionDecision decision = admission_.admit(state.id, d);
     if (!decision.admitted) return decision.reason;
@@ -87,8 +88,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
         measure_cost_model(scene.scene, scene.features, shading_preset(ShadingPreset::Fast), width, height,
                            scene.features ? SamplingMode::Adaptive : SamplingMode::Pattern);
     std::lock_guard<std::mutex> lock(learn_mutex_);
-    scene_fixed_ns_[scene.name] = measured.fixed_ns_per_pixel;
-    scene_coarsest_ns_[scene.name] = measured.coarsest_fixed_ns_per_pixel;
+    scene_cost_[scene.name] = {measured.fixed_ns_per_pixel, measured.coarsest_fixed_ns_per_pixel};
     if (frames_learnt_ > 0) return;  // real frames already taught the model
     CostModel m = admission_.model();
     m.fixed_ns_per_pixel = measured.fixed_ns_per_pixel;
@@ -253,8 +253,8 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     }
     admission_.set_model(m);
     if (!scene.empty()) {
-      auto [it, fresh] = scene_fixed_ns_.emplace(scene, fixed);
-      if (!fresh) it->second = 0.8 * it->second + 0.2 * fixed;
+      auto [it, fresh] = scene_cost_.emplace(scene, SceneCost{fixed, 0.0});
+      if (!fresh) it->second.fixed_ns_per_pixel = 0.8 * it->second.fixed_ns_per_pixel + 0.2 * fixed;
     }
   }
 
@@ -263,8 +263,12 @@ class DeadlineFrameRenderer final : public FrameRenderer {
   std::atomic<uint64_t> next_id_{1};
   std::mutex learn_mutex_;
   size_t frames_learnt_ = 0;
-  std::map<std::string, double> scene_fixed_ns_;  // per scene: calibrated, then learnt from its frames
-  std::map<std::string, double> scene_coarsest_ns_;  // per scene, planned at the coarsest scale: calibrated
+  // Per scene: its fixed cost (calibrated, then learnt from its frames) and at the coarsest
+  // plan scale (calibrated; 0: the model's).
+  struct SceneCost {
+    double fixed_ns_per_pixel = 0, coarsest_fixed_ns_per_pixel = 0;
+  };
+  std::map<std::string, SceneCost> scene_cost_;
 };
 
 }  // namespace
