@@ -212,7 +212,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
       // Calibrate once per viewer; a replacement session (new lines, new shading) starts
       // from what the last one learnt, so the switch costs no frame its deadline.
       SessionOptions options;
-      if (state.session) options.initial_reserve_ns = int64_t(double(state.session->reserve_ns()) / options.reserve_margin);
+      if (state.session) options.initial_reserve_ns = state.session->post_trace_bound_ns();
       const bool calibrate = !state.session;
       state.session = std::make_unique<FrameSession>(req.scene->scene, features, shading, steady_clock_source(), options);
       if (calibrate) state.session->calibrate(req.width, req.height, ImageFormat::Jpeg);

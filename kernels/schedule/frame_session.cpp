@@ -62,7 +62,7 @@ void validate(const FrameRequest& r) {
 FrameSession::FrameSession(std::shared_ptr<const Scene> scene, std::shared_ptr<const FeatureCache> cache,
                            ShadingSettings shading, Clock clock, SessionOptions options)
     : scene_(std::move(scene)), cache_(std::move(cache)), shading_(shading), clock_(std::move(clock)),
-      options_(options), reserve_(options.initial_reserve_ns, options.reserve_margin) {
+      options_(options), reserve_(options.initial_reserve_ns, options.reserve_margin, options.reserve_min_margin_ns) {
   if (!scene_) throw std::invalid_argument("frame session: no scene");
   coarse_shading_ = shading_preset(ShadingPreset::Primary);
   has_reduced_ = shading_.ao_samples > 1 || scene_->data().volume;
@@ -102,7 +102,7 @@ void FrameSession::calibrate(int width, int height, ImageFormat encoding) {
     if (encoding == ImageFormat::Png) encode_png(shown); else encode_jpeg(shown, 85);
     worst = std::max(worst, clock_() - t0);
   }
-  reserve_ = PostTraceReserve(worst, options_.reserve_margin);
+  reserve_ = PostTraceReserve(worst, options_.reserve_margin, options_.reserve_min_margin_ns);
 }
 
 RenderedFrame FrameSession::finish(const FrameRequest& request, const ImageRGBf& image, FrameStats st,

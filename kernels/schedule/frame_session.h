@@ -90,7 +90,10 @@ struct RenderedFrame {
 struct SessionOptions {
   DeadlineTraceOptions trace;
   int64_t initial_reserve_ns = 8'000'000;  // until frames measure it
-  double reserve_margin = 1.5;  // over the 99.9th percentile: 1.25 left 1 late frame in 900 on 2 cores
+  // Over the 99.9th percentile: a share of the median post-trace time, at least the floor
+  // (PostTraceReserve). At 640x480 on 2 cores a margin under 1.5 ms left 1 frame in 900 late.
+  double reserve_margin = 0.5;
+  int64_t reserve_min_margin_ns = 1'500'000;
   float reactive_step = 0.05f;
   // Plan at a coarser feature buffer when planning eats the deadline (see plan_scale()).
   bool plan_scale_follows_deadline = true;
@@ -107,6 +110,7 @@ class FrameSession {
   // first deadline frame already has a realistic reserve.
   void calibrate(int width, int height, ImageFormat encoding);
   int64_t reserve_ns() const { return reserve_.reserve_ns(); }
+  int64_t post_trace_bound_ns() const { return reserve_.bound_ns(); }  // the reserve less its margin
   // What a new view costs besides tracing (the last planning time, or a guess before the
   // first), for the scheduler's reckoning of when a waiting frame must start.
   int64_t plan_estimate_ns() const { return last_plan_ns_ > 0 ? last_plan_ns_ : 10'000'000; }

@@ -7,29 +7,33 @@
 
 namespace hardline {
 
-PostTraceReserve::PostTraceReserve(int64_t initial_ns, double margin) : initial_ns_(initial_ns), margin_(margin) {
-  if (initial_ns < 0 || margin < 1.0) throw std::invalid_argument("post-trace reserve: needs initial >= 0, margin >= 1");
+PostTraceReserve::PostTraceReserve(int64_t initial_ns, double margin, int64_t min_margin_ns)
+    : initial_ns_(initial_ns), margin_(margin), min_margin_ns_(min_margin_ns) {
+  if (initial_ns < 0 || !(margin >= 0.0) || min_margin_ns < 0)
+    throw std::invalid_argument("post-trace reserve: needs initial >= 0, margin >= 0, min margin >= 0");
   update();
 }
 
 void PostTraceReserve::update() {
-  const double margin = count_ < kSettled ? std::max(margin_, kStartMargin) : margin_;
-  bound_ns_ = compute_bound();
-  reserve_ns_ = int64_t(double(bound_ns_) * margin);
+  const Spread s = compute_spread();
+  bound_ns_ = s.bound;
+  reserve_ns_ = s.bound + std::max(int64_t(margin_ * double(s.median)), min_margin_ns_);
+  if (count_ < kSettled) reserve_ns_ = std::max(reserve_ns_, int64_t(double(s.bound) * kStartMargin));
 }
 
-int64_t PostTraceReserve::compute_bound() const {
+PostTraceReserve::Spread PostTraceReserve::compute_spread() const {
   const size_t n = std::min(count_, kWindow);
-  if (n == 0) return initial_ns_;
+  if (n == 0) return {initial_ns_, initial_ns_};
   size_t worst = 0;
   for (size_t i = 1; i < n; ++i)
     if (recent_[i] > recent_[worst]) worst = i;
-  if (n == 1) return recent_[worst];
+  if (n == 1) return {recent_[worst], recent_[worst]};
   // The worst one's hiccup: its neighbours in time (the frame it stalled and the next,
   // planned behind it), and around them every frame above kHiccup x the median.
   std::vector<int64_t> sorted(recent_.begin(), recent_.begin() + std::ptrdiff_t(n));
   std::nth_element(sorted.begin(), sorted.begin() + std::ptrdiff_t(n / 2), sorted.end());
-  const double high = kHiccup * double(sorted[n / 2]);
+  const int64_t median = sorted[n / 2];
+  const double high = kHiccup * double(median);
   // Neighbours in time: the ring wraps once full, but its newest and oldest slots do not touch.
   const bool full = count_ >= kWindow;
   auto step = [&](size_t i, int dir) -> std::optional<size_t> {
@@ -56,7 +60,7 @@ int64_t PostTraceReserve::compute_bound() const {
   for (size_t i = 0; i < n; ++i)
     if (!hiccup[i]) second = std::max(second, recent_[i]);
   if (second < 0) second = recent_[worst];  // the whole window is one hiccup
-  return second;
+  return {second, median};
 }
 
 void PostTraceReserve::record(int64_t measured_ns) {

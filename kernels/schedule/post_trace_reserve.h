@@ -10,12 +10,17 @@ namespace hardline {
 
 class PostTraceReserve {
  public:
-  // `initial_ns`: the start-up calibration. The reserve is the second largest of the last
+  // `initial_ns`: the start-up calibration. The bound is the second largest of the last
   // kWindow measurements (the largest while there is one; the calibration until there is
-  // any), times `margin` (at least kStartMargin for the first kSettled frames). The second
-  // is taken outside the worst one's hiccup: its neighbours, and the run of frames around it
-  // above kHiccup times the median, since a slow patch of the machine spans many frames.
-  explicit PostTraceReserve(int64_t initial_ns = 5'000'000, double margin = 1.25);
+  // any), taken outside the worst one's hiccup: its neighbours, and the run of frames around
+  // it above kHiccup times the median, since a slow patch of the machine spans many frames.
+  // The reserve is the bound plus `margin` times the window's median, or `min_margin_ns`
+  // where that is more (the bound times kStartMargin, where larger, for the first kSettled
+  // frames). The margin is a share of the median, not of the bound: on a VM whose slow
+  // frames take twice the median, a margin on the bound would double the hiccup itself,
+  // which the bound already covers. The floor is absolute time since a hiccup is (a
+  // descheduled thread costs milliseconds however small the frame).
+  explicit PostTraceReserve(int64_t initial_ns = 5'000'000, double margin = 0.5, int64_t min_margin_ns = 0);
 
   int64_t reserve_ns() const { return reserve_ns_; }
   // The same bound without the margin: what the post-trace work itself takes at the 99.9th
@@ -39,11 +44,16 @@ class PostTraceReserve {
   size_t count_ = 0;
   size_t next_ = 0;
   int64_t initial_ns_;
-  double margin_;
+  double margin_;  // a share of the median
+  int64_t min_margin_ns_;
   int64_t reserve_ns_;  // recomputed by record(), read several times per frame
   int64_t bound_ns_;
 
-  int64_t compute_bound() const;  // the second worst outside the worst's hiccup (no margin)
+  struct Spread {
+    int64_t bound;   // the second worst outside the worst's hiccup
+    int64_t median;
+  };
+  Spread compute_spread() const;
   void update();
 };
 

@@ -138,47 +138,63 @@ TEST_F(SphereFixture, NoBudgetTracesNothingAndAWholeBudgetTracesAll) {
 }
 
 TEST(PostTraceReserve, StartsAtTheCalibrationThenFollowsTheSecondWorstRecentFrame) {
-  PostTraceReserve r(10'000'000, 2.0);  // above kStartMargin, so that one margin applies throughout
-  EXPECT_EQ(r.reserve_ns(), 20'000'000);
+  PostTraceReserve r(10'000'000, 1.0);  // bound + 1 x median: above kStartMargin throughout
+  EXPECT_EQ(r.reserve_ns(), 20'000'000);  // the calibration is bound and median
   r.record(4'000'000);
-  EXPECT_EQ(r.reserve_ns(), 8'000'000);  // one measurement: that one
+  EXPECT_EQ(r.bound_ns(), 4'000'000);  // one measurement: that one
+  EXPECT_EQ(r.reserve_ns(), 8'000'000);
   r.record(2'000'000);
-  r.record(40'000'000);                  // one outlier alone is ignored
-  EXPECT_EQ(r.reserve_ns(), 8'000'000);
-  r.record(30'000'000);                  // so is the frame right after it (the same hiccup)
-  EXPECT_EQ(r.reserve_ns(), 8'000'000);
+  r.record(40'000'000);  // one outlier alone is ignored
+  EXPECT_EQ(r.bound_ns(), 4'000'000);
+  EXPECT_EQ(r.reserve_ns(), 8'000'000);  // median of 2, 4, 40
+  r.record(30'000'000);  // so is the frame right after it (the same hiccup)
+  EXPECT_EQ(r.bound_ns(), 4'000'000);
   r.record(1'000'000);
-  r.record(20'000'000);                  // a second hiccup is not
-  EXPECT_EQ(r.reserve_ns(), 40'000'000);
+  r.record(20'000'000);  // a second hiccup is not
+  EXPECT_EQ(r.bound_ns(), 20'000'000);
   for (size_t i = 0; i < PostTraceReserve::kWindow; ++i) r.record(1'000'000);
-  EXPECT_EQ(r.reserve_ns(), 2'000'000);  // old outliers age out of the window
+  EXPECT_EQ(r.bound_ns(), 1'000'000);  // old outliers age out of the window
+  EXPECT_EQ(r.reserve_ns(), 2'000'000);
+}
+
+// The margin is a share of the median: a spiky machine's reserve is its bound plus a little,
+// not its bound scaled up.
+TEST(PostTraceReserve, TheMarginIsAShareOfTheMedianNotOfTheBound) {
+  PostTraceReserve r(1'000'000, 0.5);
+  for (int i = 0; i < 200; ++i) r.record(i % 50 == 10 ? 12'000'000 : 6'000'000);  // a slow frame in 50
+  EXPECT_EQ(r.bound_ns(), 12'000'000);
+  EXPECT_EQ(r.reserve_ns(), 15'000'000);  // 12 + 0.5 x 6, where x1.5 would give 18
+  PostTraceReserve floored(1'000'000, 0.5, 2'000'000);
+  for (int i = 0; i < 200; ++i) floored.record(1'000'000);
+  EXPECT_EQ(floored.reserve_ns(), 3'000'000);  // half the median is less than the floor
 }
 
 // A slow patch of the machine spans many frames: it is one hiccup, not many, so once it is
 // the worst it alone does not hold the reserve up; a second patch does.
 TEST(PostTraceReserve, ASlowPatchCountsAsOneHiccup) {
-  PostTraceReserve r(1'000'000, 2.0);
+  PostTraceReserve r(1'000'000, 1.0);
   for (int i = 0; i < 100; ++i) r.record(1'000'000);
   for (int i = 0; i < 6; ++i) r.record(10'000'000 + i);  // six slow frames in a row
   for (int i = 0; i < 100; ++i) r.record(1'000'000);
-  EXPECT_EQ(r.reserve_ns(), 2'000'000);
+  EXPECT_EQ(r.bound_ns(), 1'000'000);
   for (int i = 0; i < 3; ++i) r.record(8'000'000);  // another patch, later
   for (int i = 0; i < 10; ++i) r.record(1'000'000);
-  EXPECT_EQ(r.reserve_ns(), 16'000'000);
+  EXPECT_EQ(r.bound_ns(), 8'000'000);
+  EXPECT_EQ(r.reserve_ns(), 9'000'000);
   // Across the ring's wrap: the oldest and the newest frames are not neighbours.
   r.record(9'000'000);
   for (size_t i = 0; i + 2 < PostTraceReserve::kWindow; ++i) r.record(1'000'000);
   r.record(10'000'000);  // the window is now 9, 1, ..., 1, 10
-  EXPECT_EQ(r.reserve_ns(), 18'000'000);
+  EXPECT_EQ(r.bound_ns(), 9'000'000);
 }
 
 TEST(PostTraceReserve, TheFirstFramesGetAWiderMargin) {
-  PostTraceReserve r(4'000'000, 1.25);
+  PostTraceReserve r(4'000'000, 0.25);
   EXPECT_EQ(r.reserve_ns(), 7'000'000);  // the calibration, x1.75 while nothing is measured
   for (size_t i = 1; i < PostTraceReserve::kSettled; ++i) r.record(2'000'000);
   EXPECT_EQ(r.reserve_ns(), 3'500'000);
   r.record(2'000'000);
-  EXPECT_EQ(r.reserve_ns(), 2'500'000);  // settled: the session's own margin
+  EXPECT_EQ(r.reserve_ns(), 2'500'000);  // settled: the bound plus a quarter of the median
 }
 
 // A session clock that moves by `step` every time anything reads it.
@@ -199,7 +215,8 @@ void still_camera_converges_to_the_full_render(TraceCrew* crew) {
   SteppingClock clock(200'000);  // 0.2 ms per reading
   SessionOptions opt;
   opt.initial_reserve_ns = 1'000'000;
-  opt.reserve_margin = 1.25;  // this clock's 4 ms deadline leaves room for a tracing window with it
+  opt.reserve_margin = 0.25;  // this clock's 4 ms deadline leaves room for a tracing window with it
+  opt.reserve_min_margin_ns = 0;
   opt.trace.chunk = 64;
   opt.trace.abandon_after_ns = int64_t(1) << 60;  // no drops here (they have their own test)
   FrameSession session(scene, nullptr, shading, clock.source(), opt);
@@ -278,7 +295,8 @@ TEST(FrameSession, LowPriorityRaysTraceAtReducedQualityAndAreRedoneBeforeConverg
   SteppingClock clock(200'000);
   SessionOptions opt;
   opt.initial_reserve_ns = 1'000'000;
-  opt.reserve_margin = 1.25;  // this clock's 4 ms deadline leaves room for a tracing window with it
+  opt.reserve_margin = 0.25;  // this clock's 4 ms deadline leaves room for a tracing window with it
+  opt.reserve_min_margin_ns = 0;
   opt.trace.chunk = 64;
   FrameSession session(scene, nullptr, shading, clock.source(), opt);
   req.deadline_ms = 4.0;
