@@ -248,7 +248,9 @@ int deadline_bench(int argc, char** argv) {
   out["cost_model"] = {{"fixed_ns_per_pixel", model.fixed_ns_per_pixel},
                        {"coarsest_fixed_ns_per_pixel", model.coarsest_fixed_ns_per_pixel},
                        {"ns_per_ray", model.ns_per_ray},
-                       {"base_ray_fraction", model.base_ray_fraction}};
+                       {"coarse_ns_per_ray", model.coarse_ns_per_ray},
+                       {"base_ray_fraction", model.base_ray_fraction},
+                       {"least_frame_ms", model.least_frame_ns(demand) / 1e6}};
   if (!full_ms.empty()) {
     std::sort(full_ms.begin(), full_ms.end());
     out["full_frame_ms"] = {{"p50", full_ms[full_ms.size() / 2]}, {"max", full_ms.back()}};

@@ -75,6 +75,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
       if (auto it = scene_cost_.find(scene.name); it != scene_cost_.end()) {
         d.fixed_ns_per_pixel = it->second.fixed_ns_per_pixel;
         d.coarsest_fixed_ns_per_pixel = it->second.coarsest_fixed_ns_per_pixel;
+        d.coarse_ns_per_ray = it->second.coarse_ns_per_ray;
       }
     }
     const AdmissionDecision decision = admission_.admit(state.id, d);
@@ -88,12 +89,14 @@ class DeadlineFrameRenderer final : public FrameRenderer {
         measure_cost_model(scene.scene, scene.features, shading_preset(ShadingPreset::Fast), width, height,
                            scene.features ? SamplingMode::Adaptive : SamplingMode::Pattern);
     std::lock_guard<std::mutex> lock(learn_mutex_);
-    scene_cost_[scene.name] = {measured.fixed_ns_per_pixel, measured.coarsest_fixed_ns_per_pixel};
+    scene_cost_[scene.name] = {measured.fixed_ns_per_pixel, measured.coarsest_fixed_ns_per_pixel,
+                               measured.coarse_ns_per_ray};
     if (frames_learnt_ > 0) return;  // real frames already taught the model
     CostModel m = admission_.model();
     m.fixed_ns_per_pixel = measured.fixed_ns_per_pixel;
     m.coarsest_fixed_ns_per_pixel = measured.coarsest_fixed_ns_per_pixel;
     m.ns_per_ray = measured.ns_per_ray;
+    m.coarse_ns_per_ray = measured.coarse_ns_per_ray;
     admission_.set_model(m);
     frames_learnt_ = 1;  // later frames blend into this
   }
@@ -253,7 +256,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     }
     admission_.set_model(m);
     if (!scene.empty()) {
-      auto [it, fresh] = scene_cost_.emplace(scene, SceneCost{fixed, 0.0});
+      auto [it, fresh] = scene_cost_.emplace(scene, SceneCost{fixed, 0.0, 0.0});
       if (!fresh) it->second.fixed_ns_per_pixel = 0.8 * it->second.fixed_ns_per_pixel + 0.2 * fixed;
     }
   }
@@ -263,10 +266,10 @@ class DeadlineFrameRenderer final : public FrameRenderer {
   std::atomic<uint64_t> next_id_{1};
   std::mutex learn_mutex_;
   size_t frames_learnt_ = 0;
-  // Per scene: its fixed cost (calibrated, then learnt from its frames) and at the coarsest
-  // plan scale (calibrated; 0: the model's).
+  // Per scene: its fixed cost (calibrated, then learnt from its frames), and its least frame's
+  // fixed and per-ray costs (calibrated; 0: the model's).
   struct SceneCost {
-    double fixed_ns_per_pixel = 0, coarsest_fixed_ns_per_pixel = 0;
+    double fixed_ns_per_pixel = 0, coarsest_fixed_ns_per_pixel = 0, coarse_ns_per_ray = 0;
   };
   std::map<std::string, SceneCost> scene_cost_;
 };

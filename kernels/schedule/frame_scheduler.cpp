@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <limits>
 #include <sstream>
+#include <tuple>
+#include <utility>
 #include <stdexcept>
 
 #include <tbb/global_control.h>
@@ -14,19 +16,21 @@ double CostModel::min_rays(const SessionDemand& d) const {
   return d.min_ray_fraction > 0.0 ? d.min_ray_fraction : base_ray_fraction;
 }
 
-// A frame of `d` at `fixed_ns_per_pixel` of fixed work, with its minimum rays.
-static double frame_ns_at(const CostModel& m, const SessionDemand& d, double fixed_ns_per_pixel) {
+// A frame of `d` at `fixed_ns_per_pixel` of fixed work, with its minimum rays at `ns_per_ray`.
+static double frame_ns_at(const CostModel& m, const SessionDemand& d, double fixed_ns_per_pixel, double ns_per_ray) {
   const double pixels = double(d.width) * double(d.height);
-  return pixels * fixed_ns_per_pixel + pixels * m.min_rays(d) * m.ns_per_ray;
+  return pixels * fixed_ns_per_pixel + pixels * m.min_rays(d) * ns_per_ray;
 }
 
 double CostModel::frame_ns(const SessionDemand& d) const {
-  return frame_ns_at(*this, d, d.fixed_ns_per_pixel > 0.0 ? d.fixed_ns_per_pixel : fixed_ns_per_pixel);
+  return frame_ns_at(*this, d, d.fixed_ns_per_pixel > 0.0 ? d.fixed_ns_per_pixel : fixed_ns_per_pixel, ns_per_ray);
 }
 
 double CostModel::least_frame_ns(const SessionDemand& d) const {
   const double coarsest = d.coarsest_fixed_ns_per_pixel > 0.0 ? d.coarsest_fixed_ns_per_pixel : coarsest_fixed_ns_per_pixel;
-  return coarsest > 0.0 ? frame_ns_at(*this, d, coarsest) : frame_ns(d);
+  if (!(coarsest > 0.0)) return frame_ns(d);
+  const double coarse = d.coarse_ns_per_ray > 0.0 ? d.coarse_ns_per_ray : coarse_ns_per_ray;
+  return frame_ns_at(*this, d, coarsest, coarse > 0.0 ? coarse : ns_per_ray);
 }
 
 CostModel measure_cost_model(std::shared_ptr<const Scene> scene, std::shared_ptr<const FeatureCache> cache,
@@ -37,17 +41,17 @@ CostModel measure_cost_model(std::shared_ptr<const Scene> scene, std::shared_ptr
   // The least of three new views after two warm-ups (cold caches, allocations, first
   // touches): a busy moment (a scene loading beside it) must not make the machine look
   // slower than it is for good.
-  auto fixed_at = [&](int plan_scale, bool keep_ray_cost) {
-    FrameSession probe(scene, cache, shading);
+  // Returns the least fixed cost per pixel and that frame's cost per traced ray.
+  auto fixed_at = [&](FrameSession& probe, int plan_scale, SamplingMode probe_mode) {
     probe.calibrate(width, height, ImageFormat::Jpeg);
     FrameRequest req;
     req.width = width;
     req.height = height;
-    req.mode = mode == SamplingMode::Subsample ? SamplingMode::Pattern : mode;
+    req.mode = probe_mode;
     req.settings.featurebuf.scale = plan_scale;
     req.deadline_ms = 1000.0;
     req.max_rays = std::max<size_t>(256, size_t(pixels / 50.0));  // 2 % of the pixels: time enough per ray
-    double least = std::numeric_limits<double>::infinity();
+    double least = std::numeric_limits<double>::infinity(), ray_ns = 0.0;
     for (int i = 0; i < 5; ++i) {
       req.camera = orbit_camera(scene->bounds(), Orbit{5.0f * float(i), 20.0f, 2.5f});  // a new view, planned again
       req.arrival_ns = steady_now_ns();
@@ -56,16 +60,20 @@ CostModel measure_cost_model(std::shared_ptr<const Scene> scene, std::shared_ptr
       const double fixed = (st.plan_ms + st.reconstruct_ms + st.display_ms + st.encode_ms) * 1e6 / pixels;
       if (fixed < least) {
         least = fixed;
-        if (keep_ray_cost && st.rays_this_frame) {
-          model.ns_per_ray = st.trace_ms * 1e6 / double(st.rays_this_frame);
-          model.base_ray_fraction = double(st.base_rays) / pixels;
+        if (st.rays_this_frame) {
+          ray_ns = st.trace_ms * 1e6 / double(st.rays_this_frame);
+          if (plan_scale == FeatureBufferOptions{}.scale) model.base_ray_fraction = double(st.base_rays) / pixels;
         }
       }
     }
-    return least;
+    return std::pair{least, ray_ns};
   };
-  model.fixed_ns_per_pixel = fixed_at(FeatureBufferOptions{}.scale, true);
-  model.coarsest_fixed_ns_per_pixel = fixed_at(kCoarsestPlanScale, false);
+  FrameSession probe(scene, cache, shading);
+  std::tie(model.fixed_ns_per_pixel, model.ns_per_ray) =
+      fixed_at(probe, FeatureBufferOptions{}.scale, mode == SamplingMode::Subsample ? SamplingMode::Pattern : mode);
+  FrameSession least(scene, cache, probe.coarse_shading());
+  std::tie(model.coarsest_fixed_ns_per_pixel, model.coarse_ns_per_ray) =
+      fixed_at(least, kCoarsestPlanScale, SamplingMode::Pattern);
   return model;
 }
 

@@ -33,19 +33,24 @@ struct SessionDemand {
   double min_ray_fraction = 0.0;
   double fixed_ns_per_pixel = 0;   // this session's scene's, where measured (0: the model's)
   double coarsest_fixed_ns_per_pixel = 0;  // the same at the coarsest plan (0: the model's)
+  double coarse_ns_per_ray = 0;  // its base lattice in the coarse look (0: the model's)
 };
 
 // Per-frame cost of a session as the machine measures it: fixed per-pixel work (lines,
 // feature buffer, queue, reconstruction, display, encoding) plus the minimum rays.
 // Two fixed costs: a new view planned at the requested feature-buffer scale, what a session
 // costs while it has time (admission shares the machine by it), and planned at the coarsest
-// scale a session falls back to when planning eats its deadline (kCoarsestPlanScale), what
-// its frames cost at the minimum quality (admission checks that this fits the deadline).
+// scale a session falls back to when planning eats its deadline (kCoarsestPlanScale) from
+// coverage alone, what its frames cost at the minimum quality (admission checks that this
+// fits the deadline).
 struct CostModel {
   double fixed_ns_per_pixel = 20.0;
   double coarsest_fixed_ns_per_pixel = 0.0;  // 0: as fixed_ns_per_pixel
   double ns_per_ray = 150.0;       // a SciVis pixel (primary + shadow + AO) on all cores
   double base_ray_fraction = 1.0 / 64.0;  // the base lattice's rays per pixel (less where background)
+  // A base-lattice pixel in the coarse look (primary + Lambert), which a frame short of time
+  // traces it with (FrameSession); 0: as ns_per_ray.
+  double coarse_ns_per_ray = 0.0;
   // Share of the machine admission may hand out to sessions sharing it, reckoned from their
   // median fixed costs: the rest absorbs the tracing every frame needs, the slow frames
   // (1.5x the median at the 99.9th percentile here), network threads, the OS, and frames of
@@ -53,15 +58,18 @@ struct CostModel {
   // their deadlines; at 0.75, three 640x480 bunny viewers (21% each) missed 17%.
   double utilization = 0.6;
 
-  double frame_ns(const SessionDemand& d) const;        // at the requested plan scale
-  double least_frame_ns(const SessionDemand& d) const;  // at the coarsest, the minimum rays
+  double frame_ns(const SessionDemand& d) const;  // at the requested plan scale
+  // The least a frame can be: planned at the coarsest scale from coverage alone (what a
+  // session short of time falls back to), its base lattice in the coarse look.
+  double least_frame_ns(const SessionDemand& d) const;
   double min_rays(const SessionDemand& d) const;        // per pixel
 };
 
-// The cost model measured on this machine: new views of `scene` at width x height in
-// `mode`, through a FrameScheduler as served frames are (its crew traces), at the default
-// plan scale and at the coarsest; the least of three after two warm-up views each, a ray
-// cap keeping every probe frame short.
+// The cost model measured on this machine: new views of `scene` at width x height through
+// a FrameScheduler as served frames are (its crew traces): in `mode` at the default plan
+// scale, and as the least frame (at the coarsest scale, in the pattern's order, in the
+// coarse look); the least of three after two warm-up views each, a ray cap keeping every
+// probe frame short.
 CostModel measure_cost_model(std::shared_ptr<const Scene> scene, std::shared_ptr<const FeatureCache> cache,
                              const ShadingSettings& shading, int width, int height, SamplingMode mode);
 

@@ -111,6 +111,8 @@ class FrameSession {
   void calibrate(int width, int height, ImageFormat encoding);
   int64_t reserve_ns() const { return reserve_.reserve_ns(); }
   int64_t post_trace_bound_ns() const { return reserve_.bound_ns(); }  // the reserve less its margin
+  // The look a frame short of time traces its base lattice in (primary + Lambert).
+  const ShadingSettings& coarse_shading() const { return coarse_shading_; }
   // What a new view costs besides tracing (the last planning time, or a guess before the
   // first), for the scheduler's reckoning of when a waiting frame must start.
   int64_t plan_estimate_ns() const { return last_plan_ns_ > 0 ? last_plan_ns_ : 10'000'000; }

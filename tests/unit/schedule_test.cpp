@@ -529,6 +529,14 @@ TEST(AdmissionControl, AFrameThatFitsOnlyAtTheCoarsestPlanIsAdmittedAlone) {
   CostModel sparse = model;
   sparse.base_ray_fraction = 0.004;  // a small object: most of the lattice is background
   EXPECT_NEAR(sparse.least_frame_ns(base), 786432.0 * (16.0 + 0.004 * 500.0), 1.0);
+  // The least frame traces its lattice in the coarse look, where that cost is measured; the
+  // shared cost keeps the full look's.
+  sparse.coarse_ns_per_ray = 50.0;
+  EXPECT_NEAR(sparse.least_frame_ns(base), 786432.0 * (16.0 + 0.004 * 50.0), 1.0);
+  EXPECT_NEAR(sparse.frame_ns(base), 786432.0 * (45.0 + 0.004 * 500.0), 1.0);
+  SessionDemand own = base;
+  own.coarse_ns_per_ray = 100.0;  // a scene's own, where the server measured one
+  EXPECT_NEAR(sparse.least_frame_ns(own), 786432.0 * (16.0 + 0.004 * 100.0), 1.0);
 }
 
 TEST(FrameScheduler, RunsQueuedFramesEarliestDueFirst) {
