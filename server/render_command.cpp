@@ -55,7 +55,7 @@ const char* kRenderUsage =
     "  --threshold T               trace rays with p_ray > 0 for a00 = -T instead of a budget\n"
     "  --alpha a00,a10,a01,a11,a20,a02\n"
     "                              the priority map p_ray = sum a_ij p_feat^i p_patt^j\n"
-    "                              (default -0.3,0.5,0.5,0.5,0,0)\n"
+    "                              (default -0.55,0.5,1,0,0,0)\n"
     "  --features TYPE=P,...       feature priorities in [0,1], 0 switches a type off: contours,\n"
     "                              silhouettes, suggestive, highlights, ridges, valleys\n"
     "                              (default contours=1,silhouettes=1,suggestive=0.5,\n"

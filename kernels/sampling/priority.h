@@ -7,13 +7,18 @@
 namespace hardline {
 
 struct PriorityMap {
-  // Paper defaults: a20 = a02 = 0, the others 0.5 +- 0.2. In threshold mode -a00 is the
-  // threshold; -0.3 traces levels 0-2 of homogeneous areas (1/16 of their pixels), all of a
-  // primary feature and levels 0-5 of a medium one (p_feat 0.5).
-  float a00 = -0.3f;
+  // The paper's "simple choice" is a20 = a02 = 0 and the others 0.5 +- 0.2; for images
+  // with few homogeneous areas it raises the pattern's weight a01. The SciVis look (AO and
+  // shadows everywhere) is such an image: at equal rays on the shared meshes, a01 = 1 and
+  // a11 = 0 gave a higher SSIM and a lower FLIP than 0.5 everywhere on 6 views of 3 meshes
+  // at 0.6 % and 1.2 % rays (e.g. the Buddha at 1.2 %: FLIP 0.0276 -> 0.0242). In
+  // threshold mode -a00 is the threshold; -0.55 traces levels 0-2 of homogeneous areas
+  // (1/16 of their pixels), levels 0-5 of a primary feature and 0-4 of a medium one
+  // (p_feat 0.5). In budget mode a00 does not change the order.
+  float a00 = -0.55f;
   float a10 = 0.5f;
-  float a01 = 0.5f;
-  float a11 = 0.5f;
+  float a01 = 1.0f;
+  float a11 = 0.0f;
   float a20 = 0.0f;
   float a02 = 0.0f;
 
