@@ -96,6 +96,7 @@ int run(const CliArgs& args) {
   if (scene->data().volume)
     shading.volume =
         std::make_shared<const VolumeStyle>(load_transfer_function(args.get_or("tf", kDefaultTransferFunction)));
+  cache_options.coarse_faces = 0;  // the drawing is of the feature mesh itself; no plan reads a coarse level
   const FeatureCache cache = build_scene_feature_cache(scene->data(), volume_style_of(shading).tf(), cache_options);
   const Scene& hiding = cache.depth_scene ? *cache.depth_scene : *scene;  // what hides lines
   if (!quiet)

@@ -17,9 +17,29 @@ FeatureCache finish(FeatureCache cache, const FeatureCacheOptions& options) {
   extract_ridges_valleys(cache.mesh, cache.curvature, cache.thresholds, true, cache.ridges_valleys);
   extract_ridges_valleys(cache.mesh, cache.curvature, cache.thresholds, false, cache.ridges_valleys);
   cache.ridges_ms = ms_since(t0);
+  if (options.coarse_faces > 0 && cache.mesh.face_count() > 2 * options.coarse_faces) {
+    t0 = std::chrono::steady_clock::now();
+    // The feature mesh is smoothed already: decimation alone.
+    std::vector<glm::vec3> positions = cache.mesh.positions;
+    std::vector<glm::uvec3> faces = cache.mesh.faces;
+    decimate(positions, faces, options.coarse_faces);
+    if (!faces.empty()) {
+      FeatureCache coarse;
+      coarse.source_faces = cache.mesh.face_count();
+      coarse.mesh = make_feature_mesh(std::move(positions), std::move(faces));
+      FeatureCacheOptions one_level = options;
+      one_level.coarse_faces = 0;
+      cache.coarse = std::make_shared<const FeatureCache>(finish(std::move(coarse), one_level));
+    }
+    cache.coarse_ms = ms_since(t0);
+  }
   return cache;
 }
 }  // namespace
+
+const FeatureCache& view_lines_cache(const FeatureCache& cache, int plan_scale) {
+  return cache.coarse && plan_scale >= kCoarseLinesScale ? *cache.coarse : cache;
+}
 
 FeatureCache build_feature_cache(const SceneData& scene, const FeatureCacheOptions& options) {
   const auto t0 = std::chrono::steady_clock::now();

@@ -111,7 +111,7 @@ FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const Featur
     FeatureLines lines;
     ViewScratch scratch;
     const auto t_lines = std::chrono::steady_clock::now();
-    view_lines(*cache, camera.eye, types, scratch, lines);
+    view_lines(view_lines_cache(*cache, scale), camera.eye, types, scratch, lines);
     plan.lines_ms = ms_since(t_lines);
     if (!late(PlanStage::Visibility)) {
       const auto t_vis = std::chrono::steady_clock::now();

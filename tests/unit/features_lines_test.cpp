@@ -263,5 +263,33 @@ TEST(FeaturesVisibility, HiddenLinesAreRemovedAndBackgroundMakesSilhouettes) {
   EXPECT_GT(vis.count_of(FeatureType::Silhouette), 100u);
 }
 
+// Views planned at 1/8 draw the coarse level: the same silhouette from a quarter of the faces.
+TEST(FeatureCache, ACoarseLevelForCoarsePlansDrawsTheSameContour) {
+  const FeatureMesh m = torus(1.0f, 0.35f, 48, 96);  // 9216 faces
+  FeatureCacheOptions options;
+  options.prep.target_faces = 0;  // the mesh as it is
+  options.coarse_faces = 2000;
+  const FeatureCache cache = build_feature_cache(m, options);
+  ASSERT_NE(cache.coarse, nullptr);
+  EXPECT_LE(cache.coarse->mesh.face_count(), 2000u);
+  EXPECT_EQ(cache.coarse->coarse, nullptr);  // one level down only
+  EXPECT_EQ(&view_lines_cache(cache, kCoarseLinesScale), cache.coarse.get());
+  EXPECT_EQ(&view_lines_cache(cache, kCoarseLinesScale / 2), &cache);
+  const Camera cam = front_camera(4.0f);
+  ViewScratch scratch;
+  FeatureLines fine, coarse;
+  view_lines(cache, cam.eye, bit(FeatureType::Contour), scratch, fine);
+  view_lines(*cache.coarse, cam.eye, bit(FeatureType::Contour), scratch, coarse);
+  const float lf = total_length(fine, FeatureType::Contour), lc = total_length(coarse, FeatureType::Contour);
+  ASSERT_GT(lf, 0.0f);
+  EXPECT_NEAR(lc / lf, 1.0f, 0.1f);
+  EXPECT_LT(coarse.segments.size(), fine.segments.size());
+  // A mesh no larger than twice the coarse level keeps no second level.
+  options.coarse_faces = 5000;
+  const FeatureCache small = build_feature_cache(m, options);
+  EXPECT_EQ(small.coarse, nullptr);
+  EXPECT_EQ(&view_lines_cache(small, kCoarseLinesScale), &small);
+}
+
 }  // namespace
 }  // namespace hardline
