@@ -99,6 +99,15 @@ TEST(VolumeIso, FeatureCacheFromTheHistogramPeak) {
   EXPECT_GT(cache.mesh.face_count(), 500u);
   ASSERT_TRUE(cache.depth_scene);
   EXPECT_EQ(cache.depth_scene->triangle_count(), cache.mesh.face_count());
+  // The coarse level for views planned at 1/8: a coarser extraction of the same iso-surface.
+  VolumeFeatureOptions two_levels;
+  two_levels.cache.coarse_faces = cache.mesh.face_count() / 5;
+  const FeatureCache both = build_volume_feature_cache(*ball, tf, two_levels);
+  ASSERT_NE(both.coarse, nullptr);
+  EXPECT_LT(both.coarse->mesh.face_count(), both.mesh.face_count() / 2);
+  EXPECT_GT(both.coarse->mesh.face_count(), 50u);
+  EXPECT_EQ(both.coarse->coarse, nullptr);
+  EXPECT_NEAR(both.coarse->mesh.radius, both.mesh.radius, 0.1f * both.mesh.radius);
   // A transparent transfer function over the ball's values gives no surface.
   const TransferFunction none({{0.0f, {1, 1, 1}, 0.0f}, {1.0f, {1, 1, 1}, 0.0f}}, "none");
   EXPECT_TRUE(choose_isovalues(*ball, none).empty());
