@@ -17,7 +17,9 @@ FeatureCache finish(FeatureCache cache, const FeatureCacheOptions& options) {
   extract_ridges_valleys(cache.mesh, cache.curvature, cache.thresholds, true, cache.ridges_valleys);
   extract_ridges_valleys(cache.mesh, cache.curvature, cache.thresholds, false, cache.ridges_valleys);
   cache.ridges_ms = ms_since(t0);
-  if (options.coarse_faces > 0 && cache.mesh.face_count() > 2 * options.coarse_faces) {
+  // Not with prep.target_faces 0 ("the mesh as it is"): that mesh may have any size, and
+  // decimating 871k faces takes seconds.
+  if (options.coarse_faces > 0 && options.prep.target_faces > 0 && cache.mesh.face_count() > 2 * options.coarse_faces) {
     t0 = std::chrono::steady_clock::now();
     // The feature mesh is smoothed already: decimation alone.
     std::vector<glm::vec3> positions = cache.mesh.positions;

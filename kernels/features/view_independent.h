@@ -25,7 +25,7 @@ struct FeatureCacheOptions {
   PrepOptions prep;           // feature-mesh size and smoothing
   LineThresholds thresholds;  // the ridge/valley threshold is applied here, once
   // The coarse level's faces (0: none). Built only for a feature mesh of more than twice as
-  // many faces.
+  // many faces, and not with prep.target_faces 0 (the mesh kept as it is, at any size).
   size_t coarse_faces = kDefaultCoarseFeatureFaces;
 };
 

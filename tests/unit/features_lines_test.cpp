@@ -267,7 +267,7 @@ TEST(FeaturesVisibility, HiddenLinesAreRemovedAndBackgroundMakesSilhouettes) {
 TEST(FeatureCache, ACoarseLevelForCoarsePlansDrawsTheSameContour) {
   const FeatureMesh m = torus(1.0f, 0.35f, 48, 96);  // 9216 faces
   FeatureCacheOptions options;
-  options.prep.target_faces = 0;  // the mesh as it is
+  options.prep.target_faces = 20000;  // more than the mesh has: the mesh as it is
   options.coarse_faces = 2000;
   const FeatureCache cache = build_feature_cache(m, options);
   ASSERT_NE(cache.coarse, nullptr);
@@ -289,6 +289,10 @@ TEST(FeatureCache, ACoarseLevelForCoarsePlansDrawsTheSameContour) {
   const FeatureCache small = build_feature_cache(m, options);
   EXPECT_EQ(small.coarse, nullptr);
   EXPECT_EQ(&view_lines_cache(small, kCoarseLinesScale), &small);
+  // Nor a mesh kept as it is at any size (--feature-faces 0): its decimation could take seconds.
+  options.coarse_faces = 2000;
+  options.prep.target_faces = 0;
+  EXPECT_EQ(build_feature_cache(m, options).coarse, nullptr);
 }
 
 }  // namespace
