@@ -1,7 +1,6 @@
 #include "schedule/frame_session.h"
 
 #include <algorithm>
-#include <iterator>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -230,12 +229,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     // slow moment does not keep the lines away for good. (Going without at half the time to
     // the stop cost SSIM at 45 fps: the lines are worth more than the rays they cost.)
     const int64_t plan_stop = due - reserve_.reserve_ns() - last_queue_ns_;
-    const auto [at, fresh] = feature_ns_.try_emplace(settings.featurebuf.scale);
-    // A scale not planned at yet (the first views after the warm-up, which plan at the
-    // requested scale): the nearest finer scale's times, which a coarser plan does not
-    // exceed. Without them the first 60 fps views drew lines that cost them their deadline.
-    if (fresh && at != feature_ns_.begin()) at->second = std::prev(at)->second;
-    FeatureStageNs& cost = at->second;
+    FeatureStageNs& cost = feature_ns_.at(settings.featurebuf.scale);
     // Background pixels join the queue only once it is exhausted (a still camera
     // converging): a moving camera never pays for ordering them.
     p->plan = plan_frame(ctx, req.camera, cache_.get(), settings, false, &queue_scratch_, [&](PlanStage next) {

@@ -17,6 +17,7 @@
 #include "schedule/adaptive_frame.h"
 #include "schedule/deadline_trace.h"
 #include "schedule/frame_clock.h"
+#include "schedule/feature_cost_book.h"
 #include "schedule/post_trace_reserve.h"
 
 namespace hardline {
@@ -154,8 +155,7 @@ class FrameSession {
   std::array<double, 8> subsample_recent_{};  // ... and of the last frames'
   size_t subsample_next_ = 0;
   double ns_per_pixel_ = 0;            // the same for adaptive frames, traced by priority
-  struct FeatureStageNs { int64_t lines = 0, visibility = 0, splats = 0; };
-  std::map<int, FeatureStageNs> feature_ns_;  // per plan scale: what the lines cost last time
+  FeatureCostBook feature_ns_;  // per plan scale: what the lines cost last time
   int64_t last_queue_ns_ = 0;                 // the last new view's queue and samples
   int plan_scale_ = 0;         // 0: the request's until a plan is measured
   int64_t last_plan_ns_ = 0;   // the last new view's planning time (0: none yet) ...

@@ -12,6 +12,7 @@
 #include "features/view_independent.h"
 #include "reconstruct/sample_set.h"
 #include "schedule/deadline_trace.h"
+#include "schedule/feature_cost_book.h"
 #include "schedule/frame_session.h"
 #include "schedule/post_trace_reserve.h"
 #include "scene/load_scene.h"
@@ -195,6 +196,23 @@ TEST(PostTraceReserve, TheFirstFramesGetAWiderMargin) {
   EXPECT_EQ(r.reserve_ns(), 3'500'000);
   r.record(2'000'000);
   EXPECT_EQ(r.reserve_ns(), 2'500'000);  // settled: the bound plus a quarter of the median
+}
+
+// The plan clock's line costs: a scale not planned at yet starts from the nearest finer
+// scale's (a coarser plan costs no more), and each scale then keeps its own.
+TEST(FeatureCostBook, ANewScaleStartsFromTheNearestFinerOne) {
+  FeatureCostBook book;
+  EXPECT_EQ(book.at(2).lines, 0);  // nothing known: free
+  book.at(2) = {1'000'000, 2'000'000, 5'000'000};
+  const FeatureStageNs eighth = book.at(8);
+  EXPECT_EQ(eighth.lines, 1'000'000);
+  EXPECT_EQ(eighth.visibility, 2'000'000);
+  EXPECT_EQ(eighth.splats, 5'000'000);
+  book.at(8) = {300'000, 400'000, 500'000};  // measured there: its own from now on
+  EXPECT_EQ(book.at(8).splats, 500'000);
+  EXPECT_EQ(book.at(2).splats, 5'000'000);
+  EXPECT_EQ(book.at(4).splats, 5'000'000);  // the nearest finer scale is 2, not 8
+  EXPECT_EQ(book.at(1).splats, 0);          // none finer than 1
 }
 
 // A session clock that moves by `step` every time anything reads it.
