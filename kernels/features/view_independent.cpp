@@ -17,10 +17,7 @@ FeatureCache finish(FeatureCache cache, const FeatureCacheOptions& options) {
   extract_ridges_valleys(cache.mesh, cache.curvature, cache.thresholds, true, cache.ridges_valleys);
   extract_ridges_valleys(cache.mesh, cache.curvature, cache.thresholds, false, cache.ridges_valleys);
   cache.ridges_ms = ms_since(t0);
-  // Not with prep.target_faces 0 ("the mesh as it is"): that mesh may have any size, and
-  // decimating 871k faces takes seconds.
-  if (options.coarse_faces > 0 && options.prep.target_faces > 0 && cache.mesh.face_count() > 2 * options.coarse_faces) {
-    t0 = std::chrono::steady_clock::now();
+  if (wants_coarse_level(options, cache.mesh.face_count())) {
     // The feature mesh is smoothed already: decimation alone.
     std::vector<glm::vec3> positions = cache.mesh.positions;
     std::vector<glm::uvec3> faces = cache.mesh.faces;
@@ -33,11 +30,16 @@ FeatureCache finish(FeatureCache cache, const FeatureCacheOptions& options) {
       one_level.coarse_faces = 0;
       cache.coarse = std::make_shared<const FeatureCache>(finish(std::move(coarse), one_level));
     }
-    cache.coarse_ms = ms_since(t0);
   }
   return cache;
 }
 }  // namespace
+
+bool wants_coarse_level(const FeatureCacheOptions& options, size_t faces) {
+  // Not with prep.target_faces 0 ("the mesh as it is"): that mesh may have any size, and
+  // decimating 871k faces takes seconds.
+  return options.coarse_faces > 0 && options.prep.target_faces > 0 && faces > 2 * options.coarse_faces;
+}
 
 const FeatureCache& view_lines_cache(const FeatureCache& cache, int plan_scale) {
   return cache.coarse && plan_scale >= kCoarseLinesScale ? *cache.coarse : cache;

@@ -38,15 +38,17 @@ struct FeatureCache {
   double prep_ms = 0.0;         // merge + weld + Taubin + decimation + Taubin
   double curvature_ms = 0.0;    // curvature and its derivative
   double ridges_ms = 0.0;       // ridges and valleys
-  // The same lines from the feature mesh decimated to FeatureCacheOptions::coarse_faces, for
-  // views planned at kCoarseLinesScale or coarser; null where the mesh is small already.
+  // The same lines from a feature mesh of about FeatureCacheOptions::coarse_faces faces (this
+  // one decimated; for a volume, a coarser extraction), for views planned at
+  // kCoarseLinesScale or coarser; null where the mesh is small already.
   std::shared_ptr<const FeatureCache> coarse;
-  double coarse_ms = 0.0;  // its decimation, curvature and ridges
   // Volume scenes (features/volume_isosurface.h): the iso-surfaces as a resident scene, what
   // the lines are depth-tested against (a volume has no surface of its own). Null for meshes.
   std::shared_ptr<const Scene> depth_scene;
 };
 
+// Whether a feature mesh of `faces` faces, prepared under `options`, gets a coarse level.
+bool wants_coarse_level(const FeatureCacheOptions& options, size_t faces);
 // The plan scale from which view_lines_cache() answers with the coarse level.
 constexpr int kCoarseLinesScale = 8;
 // The cache whose lines a view planned at `plan_scale` draws: the coarse level where there

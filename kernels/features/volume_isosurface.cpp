@@ -128,18 +128,16 @@ FeatureCache build_volume_feature_cache(const VolumeData& v, const TransferFunct
   // would take half a second, which a transfer-function change cannot wait for.
   FeatureCacheOptions one_level = options.cache;
   one_level.coarse_faces = 0;
-  const size_t coarse_faces = options.cache.coarse_faces;
-  const bool coarse = coarse_faces > 0 && std::min(mesh.face_count(), target) > 2 * coarse_faces;
   FeatureCache cache = build_feature_cache(std::move(mesh), one_level);
-  if (coarse) {
+  if (wants_coarse_level(options.cache, cache.mesh.face_count())) {
     // Faces go with the square of the resolution: the factor that brings the extraction
     // near the coarse level's size, so that it needs no decimation either.
-    const double ratio = double(t.extracted_faces) / double(coarse_faces);
+    const double ratio = double(t.extracted_faces) / double(options.cache.coarse_faces);
     const int rough_factor = factor * std::max(2, int(std::ceil(std::sqrt(ratio))));
     IsoSurface rough = extract_isosurfaces(v, values, options.adaptivity, rough_factor);
     if (!rough.triangles.empty()) {
       FeatureCacheOptions rough_options = one_level;
-      rough_options.prep.target_faces = 0;
+      rough_options.prep.target_faces = 0;  // as extracted
       cache.coarse = std::make_shared<const FeatureCache>(build_feature_cache(
           make_feature_mesh(std::move(rough.positions), std::move(rough.triangles)), rough_options));
     }
