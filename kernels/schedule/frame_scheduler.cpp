@@ -1,11 +1,9 @@
 #include "schedule/frame_scheduler.h"
 
-#include <cmath>
 #include <algorithm>
+#include <cmath>
 #include <limits>
 #include <sstream>
-#include <tuple>
-#include <utility>
 #include <stdexcept>
 
 #include <tbb/global_control.h>
@@ -38,10 +36,13 @@ CostModel measure_cost_model(std::shared_ptr<const Scene> scene, std::shared_ptr
   FrameScheduler scheduler;
   const double pixels = double(width) * double(height);
   CostModel model;
-  // The least of three new views after two warm-ups (cold caches, allocations, first
-  // touches): a busy moment (a scene loading beside it) must not make the machine look
-  // slower than it is for good.
-  // Returns the least fixed cost per pixel and that frame's cost per traced ray.
+  // Of three new views after two warm-ups (cold caches, allocations, first touches), the
+  // least fixed cost per pixel, and that frame's cost per traced ray and base lattice: a busy
+  // moment (a scene loading beside it) must not make the machine look slower than it is.
+  struct Probe {
+    double fixed_ns_per_pixel = std::numeric_limits<double>::infinity(), ns_per_ray = 0, base_ray_fraction = 0;
+    bool traced = false;  // some least frame traced rays (else the two above say nothing)
+  };
   auto fixed_at = [&](FrameSession& probe, int plan_scale, SamplingMode probe_mode) {
     probe.calibrate(width, height, ImageFormat::Jpeg);
     FrameRequest req;
@@ -51,29 +52,34 @@ CostModel measure_cost_model(std::shared_ptr<const Scene> scene, std::shared_ptr
     req.settings.featurebuf.scale = plan_scale;
     req.deadline_ms = 1000.0;
     req.max_rays = std::max<size_t>(256, size_t(pixels / 50.0));  // 2 % of the pixels: time enough per ray
-    double least = std::numeric_limits<double>::infinity(), ray_ns = 0.0;
+    Probe least;
     for (int i = 0; i < 5; ++i) {
       req.camera = orbit_camera(scene->bounds(), Orbit{5.0f * float(i), 20.0f, 2.5f});  // a new view, planned again
       req.arrival_ns = steady_now_ns();
       const FrameStats st = scheduler.submit_frame(probe, req).get().stats;
       if (i < 2) continue;
       const double fixed = (st.plan_ms + st.reconstruct_ms + st.display_ms + st.encode_ms) * 1e6 / pixels;
-      if (fixed < least) {
-        least = fixed;
+      if (fixed < least.fixed_ns_per_pixel) {
+        least.fixed_ns_per_pixel = fixed;
         if (st.rays_this_frame) {
-          ray_ns = st.trace_ms * 1e6 / double(st.rays_this_frame);
-          if (plan_scale == FeatureBufferOptions{}.scale) model.base_ray_fraction = double(st.base_rays) / pixels;
+          least.ns_per_ray = st.trace_ms * 1e6 / double(st.rays_this_frame);
+          least.base_ray_fraction = double(st.base_rays) / pixels;
+          least.traced = true;
         }
       }
     }
-    return std::pair{least, ray_ns};
+    return least;
   };
   FrameSession probe(scene, cache, shading);
-  std::tie(model.fixed_ns_per_pixel, model.ns_per_ray) =
+  const Probe requested =
       fixed_at(probe, FeatureBufferOptions{}.scale, mode == SamplingMode::Subsample ? SamplingMode::Pattern : mode);
+  model.fixed_ns_per_pixel = requested.fixed_ns_per_pixel;
+  model.ns_per_ray = requested.ns_per_ray;
+  if (requested.traced) model.base_ray_fraction = requested.base_ray_fraction;
   FrameSession least(scene, cache, probe.coarse_shading());
-  std::tie(model.coarsest_fixed_ns_per_pixel, model.coarse_ns_per_ray) =
-      fixed_at(least, kCoarsestPlanScale, SamplingMode::Pattern);
+  const Probe coarsest = fixed_at(least, kCoarsestPlanScale, SamplingMode::Pattern);
+  model.coarsest_fixed_ns_per_pixel = coarsest.fixed_ns_per_pixel;
+  model.coarse_ns_per_ray = coarsest.ns_per_ray;
   return model;
 }
 

@@ -7,7 +7,6 @@
 // image converges to the full render, and the session reports when it has.
 #include <array>
 #include <cstdint>
-#include <map>
 #include <memory>
 #include <optional>
 #include <vector>
@@ -16,8 +15,8 @@
 #include "image/encode.h"
 #include "schedule/adaptive_frame.h"
 #include "schedule/deadline_trace.h"
-#include "schedule/frame_clock.h"
 #include "schedule/feature_cost_book.h"
+#include "schedule/frame_clock.h"
 #include "schedule/post_trace_reserve.h"
 
 namespace hardline {
@@ -156,7 +155,7 @@ class FrameSession {
   size_t subsample_next_ = 0;
   double ns_per_pixel_ = 0;            // the same for adaptive frames, traced by priority
   FeatureCostBook feature_ns_;  // per plan scale: what the lines cost last time
-  int64_t last_queue_ns_ = 0;                 // the last new view's queue and samples
+  int64_t last_queue_ns_ = 0;   // the last new view's queue and samples
   int plan_scale_ = 0;         // 0: the request's until a plan is measured
   int64_t last_plan_ns_ = 0;   // the last new view's planning time (0: none yet) ...
   int last_plan_scale_ = 2;    // ... at this feature-buffer scale
