@@ -236,11 +236,12 @@ inline void shade_lanes(const TraceContext& ctx, Lane&& lane, Emit&& emit, RayCo
   if (n_ao > 0) {
     int unoccluded[16] = {0};
     oc.flags = RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
+    uint32_t pixel_seed[16];
+    for (int i = 0; i < 16; ++i) pixel_seed[i] = opaque[i] ? sample_seed(px[i], py[i], 0, kPurposeAO) : 0;
     for (int s = 0; s < n_ao; ++s) {
       for (int i = 0; i < 16; ++i)
         if (opaque[i])
-          set_ray(i, cosine_hemisphere(sp[i].normal, sample_seed(px[i], py[i], uint32_t(s), kPurposeAO)),
-                  ctx.ao_distance);
+          set_ray(i, cosine_hemisphere(sp[i].normal, stratified_point(uint32_t(s), pixel_seed[i])), ctx.ao_distance);
       occluded16(ctx.scene, opaque, &oc, sr);
       for (int i = 0; i < 16; ++i)
         if (opaque[i] && sr.tfar[i] >= 0.0f) ++unoccluded[i];
