@@ -84,14 +84,21 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     return std::nullopt;
   }
 
-  void calibrate(const ResidentScene& scene, int width, int height) override {
+  std::string calibrate(const ResidentScene& scene, int width, int height) override {
     const CostModel measured =
         measure_cost_model(scene.scene, scene.features, shading_preset(ShadingPreset::Fast), width, height,
                            scene.features ? SamplingMode::Adaptive : SamplingMode::Pattern);
+    // The numbers admission will reckon with, so an operator can tell a noisy start-up
+    // measurement (a refusal reason quotes shares computed from these) from a slow machine.
+    char line[256];
+    std::snprintf(line, sizeof line,
+                  "at %dx%d: fixed %.1f ns/pixel, %.0f ns/ray; least frame %.1f ns/pixel + %.0f ns/ray", width,
+                  height, measured.fixed_ns_per_pixel, measured.ns_per_ray, measured.coarsest_fixed_ns_per_pixel,
+                  measured.coarse_ns_per_ray);
     std::lock_guard<std::mutex> lock(learn_mutex_);
     scene_cost_[scene.name] = {measured.fixed_ns_per_pixel, measured.coarsest_fixed_ns_per_pixel,
                                measured.coarse_ns_per_ray};
-    if (frames_learnt_ > 0) return;  // real frames already taught the model
+    if (frames_learnt_ > 0) return line;  // real frames already taught the model
     CostModel m = admission_.model();
     m.fixed_ns_per_pixel = measured.fixed_ns_per_pixel;
     m.coarsest_fixed_ns_per_pixel = measured.coarsest_fixed_ns_per_pixel;
@@ -99,6 +106,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     m.coarse_ns_per_ray = measured.coarse_ns_per_ray;
     admission_.set_model(m);
     frames_learnt_ = 1;  // later frames blend into this
+    return line;
   }
 
   void prepare(const ServiceRequest& req, SessionState& base) override {

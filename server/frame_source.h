@@ -80,8 +80,9 @@ class FrameRenderer {
   }
   // Measures this machine's costs on a resident scene (a frame size viewers typically ask
   // for), so admission control starts from numbers rather than defaults: the scene's own
-  // for its sessions, the first one measured for scenes not measured yet.
-  virtual void calibrate(const ResidentScene& scene, int width, int height) {}
+  // for its sessions, the first one measured for scenes not measured yet. Returns what it
+  // measured in a line for the operator's log (empty: nothing).
+  virtual std::string calibrate(const ResidentScene& scene, int width, int height) { return {}; }
   // Once per session before its first frame, off the frame clock: calibration and warm-up.
   virtual void prepare(const ServiceRequest& request, SessionState& state) {}
   // Called from several session threads at once. Throws std::exception on engine failure

@@ -97,14 +97,14 @@ int run(const CliArgs& args) {
       try {
         const auto scene = scenes.get("builtin:default");
         if (scene->features && (scenes.idle() || i >= 599)) {
-          renderer->calibrate(*scene, 640, 480);
-          if (!quiet) std::fprintf(stderr, "serve: admission cost model measured on builtin:default\n");
+          const std::string measured = renderer->calibrate(*scene, 640, 480);
+          if (!quiet) std::fprintf(stderr, "serve: admission cost model measured on builtin:default %s\n", measured.c_str());
           for (const SceneListing& l : scenes.list()) {
             if (ctx.stopping) return;
             if (l.name == "builtin:default" || l.state != "ready" || l.features != "ready") continue;
             try {
-              renderer->calibrate(*scenes.get(l.name), 640, 480);
-              if (!quiet) std::fprintf(stderr, "serve: admission cost measured on %s\n", l.name.c_str());
+              const std::string measured = renderer->calibrate(*scenes.get(l.name), 640, 480);
+              if (!quiet) std::fprintf(stderr, "serve: admission cost measured on %s %s\n", l.name.c_str(), measured.c_str());
             } catch (const std::exception& e) {
               std::fprintf(stderr, "serve: cannot measure the admission cost of %s: %s\n", l.name.c_str(), e.what());
             }
