@@ -183,6 +183,7 @@ int deadline_bench(int argc, char** argv) {
         req.deadline_ms = deadline_ms;
         req.reduced_quality_bucket = reduced_bucket;
         req.settings.featurebuf.scale = featurebuf_scale;
+        req.settings.alpha = default_priority_map(scene->data().volume != nullptr);
         req.camera = orbit_camera(scene->bounds(), Orbit{float(v) * 90.0f + 360.0f * float(i) / float(frames), 20.0f, 2.5f});
         req.arrival_ns = steady_now_ns();
         const RenderedFrame f = scheduler.submit_frame(session, req).get();

@@ -136,7 +136,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     fr.camera = req.camera;
     fr.width = req.width;
     fr.height = req.height;
-    fr.settings = adaptive_settings(s);
+    fr.settings = adaptive_settings(s, req.scene->scene->data().volume != nullptr);
     fr.mode = parse_sampling_mode(s.mode.value_or("adaptive"));
     if (fr.mode == SamplingMode::Adaptive && !features) fr.mode = SamplingMode::Pattern;  // lines still building
     if (req.mode == FrameMode::Full) fr.mode = SamplingMode::Full;
@@ -233,8 +233,9 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     }
   }
 
-  static AdaptiveSettings adaptive_settings(const protocol::RenderSettings& s) {
+  static AdaptiveSettings adaptive_settings(const protocol::RenderSettings& s, bool volume_scene) {
     AdaptiveSettings a;
+    a.alpha = default_priority_map(volume_scene);
     if (s.alpha) {
       const auto& v = *s.alpha;
       a.alpha = PriorityMap{float(v[0]), float(v[1]), float(v[2]), float(v[3]), float(v[4]), float(v[5])};

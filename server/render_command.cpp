@@ -55,7 +55,7 @@ const char* kRenderUsage =
     "  --threshold T               trace rays with p_ray > 0 for a00 = -T instead of a budget\n"
     "  --alpha a00,a10,a01,a11,a20,a02\n"
     "                              the priority map p_ray = sum a_ij p_feat^i p_patt^j\n"
-    "                              (default -0.55,0.5,1,0,0,0)\n"
+    "                              (default -0.55,0.5,1,0,0,0; volumes -0.825,0.25,1.5,0,0,0)\n"
     "  --features TYPE=P,...       feature priorities in [0,1], 0 switches a type off: contours,\n"
     "                              silhouettes, suggestive, highlights, ridges, valleys\n"
     "                              (default contours=1,silhouettes=1,suggestive=0.5,\n"
@@ -181,6 +181,7 @@ int run(const CliArgs& args) {
   adaptive.mode = mode;
   adaptive.ray_fraction = float(args.get_double("rays", 0.1, 1e-6, 1.0));
   if (args.has("threshold")) adaptive.threshold = float(args.get_double("threshold", 0.3, -100.0, 100.0));
+  adaptive.alpha = default_priority_map(scene->data().volume != nullptr);
   if (auto a = args.get("alpha")) adaptive.alpha = parse_alpha(*a);
   if (auto f = args.get("features")) adaptive.features = parse_feature_priorities(*f);
   adaptive.featurebuf.scale = args.get_int("featurebuf-scale", 2, 1, 16);

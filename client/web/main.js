@@ -31,7 +31,7 @@ const state = {
   shading: params.get('shading') || 'fast',
   tf: P.TF_PRESETS.includes(params.get('tf')) ? params.get('tf') : 'ct-bone', // volume scenes
   features: { ...P.DEFAULT_FEATURES },
-  alpha: [...P.DEFAULT_ALPHA],
+  alpha: null, // null: the scene's default (the server's, by scene kind) until a slider moves
   spin: numParam('spin', 0), // degrees per second of automatic orbit (a turntable)
   ray_fraction: numParam('ray_fraction', undefined), // a cap on each frame's rays, as a share of its pixels
 };
@@ -89,7 +89,7 @@ function currentSettings() {
     transfer_function: state.tf, // ignored by mesh scenes
     ...(state.ray_fraction > 0 && state.ray_fraction <= 1 ? { ray_fraction: state.ray_fraction } : {}),
     features: { ...state.features },
-    alpha: [...state.alpha],
+    ...(state.alpha ? { alpha: [...state.alpha] } : {}),
     // The mask and the feature buffer are shown exactly (PNG); the final image as JPEG.
     encoding: state.view === 'color' ? 'jpeg' : 'png',
   };
@@ -236,6 +236,7 @@ function onText(text) {
       boundsScene = m.scene;
     }
     $('tf-picker').hidden = !m.volume; // the preset picker only where it does something
+    refreshers.forEach((r) => r()); // the α sliders show this scene kind's default
     setStatus(null);
     resizeCanvas();
   } else if (m.type === 'stats') {
@@ -488,17 +489,20 @@ for (const f of P.FEATURE_NAMES)
     state.features[f] = v;
     changeSettings({ features: { ...state.features } });
   }));
+const defaultAlpha = () => (welcome && welcome.volume ? P.DEFAULT_ALPHA_VOLUME : P.DEFAULT_ALPHA);
 P.ALPHA_NAMES.forEach((a, i) => {
-  refreshers.push(slider($('alpha'), `α${a.slice(1)}`, -2, 2, 0.05, () => state.alpha[i], (v) => {
+  refreshers.push(slider($('alpha'), `α${a.slice(1)}`, -2, 2, 0.05, () => (state.alpha ?? defaultAlpha())[i], (v) => {
+    state.alpha = [...(state.alpha ?? defaultAlpha())];
     state.alpha[i] = v;
     changeSettings({ alpha: [...state.alpha] });
   }));
 });
 $('reset-sampling').addEventListener('click', () => {
   state.features = { ...P.DEFAULT_FEATURES };
-  state.alpha = [...P.DEFAULT_ALPHA];
+  state.alpha = null;
   refreshers.forEach((r) => r());
-  changeSettings({ features: { ...state.features }, alpha: [...state.alpha] });
+  // Explicitly: the session keeps a map it was sent until it is sent another.
+  changeSettings({ features: { ...state.features }, alpha: [...defaultAlpha()] });
 });
 
 attachControls(canvas, camera, () => { cameraDirty = true; });

@@ -20,6 +20,8 @@ export const FEATURE_NAMES = ['contours', 'silhouettes', 'suggestive', 'highligh
 export const DEFAULT_FEATURES = { contours: 1, silhouettes: 1, suggestive: 0.5, highlights: 0.5, ridges: 0.6, valleys: 0.5 };
 export const ALPHA_NAMES = ['a00', 'a10', 'a01', 'a11', 'a20', 'a02'];
 export const DEFAULT_ALPHA = [-0.55, 0.5, 1, 0, 0, 0];
+// Volume scenes weigh the pattern more (the server's default for them; README: adaptive sampling).
+export const DEFAULT_ALPHA_VOLUME = [-0.825, 0.25, 1.5, 0, 0, 0];
 
 export const DEFAULT_LIMITS = Object.freeze({
   max_width: 4096, max_height: 4096, max_message_bytes: 65536,

@@ -31,6 +31,18 @@ struct PriorityMap {
   void range(float& lo, float& hi) const;
 };
 
+// The default for volume scenes. Direct volume rendering has detail wherever the transfer
+// function is steep, not only along the iso-surfaces' lines, so the pattern weighs more
+// still (paper §4.2 on semi-transparent images): at equal rays (1 %, plan at 1/4) on two
+// views each of the three CT volumes, a10 = 0.25 and a01 = 1.5 beat the mesh default in
+// SSIM and FLIP on five and tied on one (head at 30°: SSIM 0.9358 -> 0.9379, FLIP 0.0290 ->
+// 0.0269), where on the meshes they lost SSIM at 1.2 %. a00 scales with a01, so threshold
+// mode traces the same levels of homogeneous areas as with the mesh map.
+inline PriorityMap volume_priority_map() { return PriorityMap{-0.825f, 0.25f, 1.5f, 0.0f, 0.0f, 0.0f}; }
+inline PriorityMap default_priority_map(bool volume_scene) {
+  return volume_scene ? volume_priority_map() : PriorityMap{};
+}
+
 // "a00,a10,a01,a11,a20,a02"; throws std::invalid_argument naming the problem.
 PriorityMap parse_alpha(const std::string& text);
 

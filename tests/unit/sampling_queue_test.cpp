@@ -22,6 +22,23 @@ TEST(Priority, DefaultMapIsMonotoneInFeatureAndPatternPriority) {
   EXPECT_FLOAT_EQ(m(0.0f, 0.0f), m.a00);
 }
 
+// The volume default weighs the pattern more against the lines, but threshold mode traces the
+// same pattern levels of homogeneous areas (p_feat 0) as with the mesh default.
+TEST(Priority, VolumeDefaultKeepsHomogeneousLevelsAndWeighsThePatternMore) {
+  const PriorityMap mesh = default_priority_map(false), volume = default_priority_map(true);
+  EXPECT_FLOAT_EQ(mesh.a01, PriorityMap{}.a01);
+  for (int level = 0; level < kPatternLevels; ++level) {
+    const float p = pattern_priority(level);
+    EXPECT_EQ(mesh(0.0f, p) > 0.0f, volume(0.0f, p) > 0.0f) << "level " << level;
+  }
+  // A full-priority line one pattern level down: ahead of a homogeneous pixel of the same
+  // level in both, by a smaller share of a level's step for volumes.
+  const float step = pattern_priority(0) - pattern_priority(1);
+  auto lead = [&](const PriorityMap& m) { return (m(1.0f, 0.5f) - m(0.0f, 0.5f)) / (m(0.0f, 0.5f + step) - m(0.0f, 0.5f)); };
+  EXPECT_GT(lead(volume), 0.0f);
+  EXPECT_LT(lead(volume), lead(mesh));
+}
+
 TEST(Priority, ParseAlpha) {
   const PriorityMap m = parse_alpha("-0.2,0.6,0.4,0.5,0.1,0");
   EXPECT_FLOAT_EQ(m.a00, -0.2f);
