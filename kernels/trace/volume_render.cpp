@@ -5,6 +5,7 @@
 #include <limits>
 
 #include <glm/geometric.hpp>
+#include <tbb/parallel_for.h>
 #include <glm/matrix.hpp>
 
 #include "trace/trace_context.h"
@@ -73,7 +74,10 @@ VolumeOccupancy compute_occupancy(const VolumeData& v, const TransferFunction& t
     for (int by = 0; by < v.bricks.y; ++by)
       for (int bx = 0; bx < v.bricks.x; ++bx) {
         const size_t b = brick_index(v, bx, by, bz);
-        if (!(tf.max_opacity(v.normalized(v.brick_min[b]), v.normalized(v.brick_max[b])) > 0.0f)) continue;
+        // Widened by a bin of the pre-integration table, whose bilinear lookup reads that far:
+        // a step between skipped bricks is then exactly transparent, skipped or marched.
+        constexpr float bin = 1.0f / float(VolumeStyle::kPreintegrated - 1);
+        if (!(tf.max_opacity(v.normalized(v.brick_min[b]) - bin, v.normalized(v.brick_max[b]) + bin) > 0.0f)) continue;
         occ.occupied[b] = 1;
         lo = glm::min(lo, glm::ivec3(bx, by, bz));
         hi = glm::max(hi, glm::ivec3(bx, by, bz));
@@ -93,13 +97,55 @@ VolumeStyle::VolumeStyle(TransferFunction tf, const VolumeStyleOptions& options)
     throw TransferFunctionError("volume sample step must be in (0, 64] voxels, got " + std::to_string(options_.step));
   if (!(options_.termination > 0.0f) || options_.termination > 1.0f)
     throw TransferFunctionError("early-termination opacity must be in (0, 1]");
-  // Opacity correction for the step: a voxel-length opacity a becomes 1 - (1 - a)^step.
-  step_lut_.resize(TransferFunction::kLutSize);
-  for (int i = 0; i < TransferFunction::kLutSize; ++i) {
-    glm::vec4 c = tf_.lookup(float(i) / float(TransferFunction::kLutSize - 1));
-    c.a = 1.0f - std::pow(std::max(0.0f, 1.0f - c.a), options_.step);
-    step_lut_[size_t(i)] = c;
+  // The transfer function as extinction per reference length: a voxel-length opacity a is
+  // sigma = -ln(1 - a), so a length L has opacity 1 - exp(-sigma L) (1 - (1 - a)^L).
+  constexpr int kLut = TransferFunction::kLutSize;
+  std::vector<float> sigma(kLut);
+  std::vector<glm::vec3> colour(kLut);
+  for (int k = 0; k < kLut; ++k) {
+    const glm::vec4 c = tf_.lookup(float(k) / float(kLut - 1));
+    sigma[size_t(k)] = -std::log(std::max(1e-6f, 1.0f - c.a));
+    colour[size_t(k)] = glm::vec3(c);
   }
+  // Each step front-to-back in sub-steps, one per table bin the value crosses (at most
+  // kMaxSubsteps): 1.8 M sub-steps in all, a few ms. Equal ends take one, the exact
+  // point-sampled step, so a constant region composites as before.
+  constexpr int N = kPreintegrated, kMaxSubsteps = 32;
+  // A bin has opacity when a LUT entry a step's sub-samples may read around it does (one bin
+  // either side, so the bilinear cells next to a clear step are clear too).
+  next_opaque_bin_.assign(size_t(N) + 1, N + 1);
+  for (int k = N - 1; k >= 0; --k) {
+    const int first = std::max(0, int(std::floor(float(k - 1) / float(N - 1) * float(kLut - 1))));
+    const int last = std::min(kLut - 1, int(std::ceil(float(k + 1) / float(N - 1) * float(kLut - 1))));
+    bool opaque = false;
+    for (int e = first; e <= last && !opaque; ++e) opaque = sigma[size_t(e)] > 0.0f;
+    next_opaque_bin_[size_t(k)] = opaque ? k : next_opaque_bin_[size_t(k) + 1];
+  }
+  preintegrated_.resize(size_t(N) * N);
+  centre_.resize(size_t(N) * N);
+  tbb::parallel_for(0, N, [&](int i) {
+    for (int j = 0; j < N; ++j) {
+      const int m = std::min(std::abs(j - i) + 1, kMaxSubsteps);
+      const float length = options_.step / float(m);
+      glm::vec3 rgb(0.0f);
+      float alpha = 0.0f, moment = 0.0f;
+      for (int k = 0; k < m; ++k) {
+        const float u = (float(i) + float(j - i) * (float(k) + 0.5f) / float(m)) / float(N - 1);
+        const float x = u * float(kLut - 1);
+        const int lo = std::min(int(x), kLut - 2);
+        const float f = x - float(lo);
+        const float s = sigma[size_t(lo)] + (sigma[size_t(lo) + 1] - sigma[size_t(lo)]) * f;
+        if (!(s > 0.0f)) continue;
+        const glm::vec3 c = colour[size_t(lo)] + (colour[size_t(lo) + 1] - colour[size_t(lo)]) * f;
+        const float a = (1.0f - alpha) * (1.0f - std::exp(-s * length));
+        rgb += c * a;
+        alpha += a;
+        moment += a * (float(k) + 0.5f) / float(m);
+      }
+      preintegrated_[size_t(i) * N + size_t(j)] = glm::vec4(rgb, alpha);
+      centre_[size_t(i) * N + size_t(j)] = alpha > 0.0f ? moment / alpha : 1.0f;
+    }
+  });
 }
 
 const VolumeOccupancy& VolumeStyle::occupancy(const std::shared_ptr<const VolumeData>& volume) const {
@@ -165,6 +211,10 @@ glm::vec4 march_volume(const VolumeData& v, const VolumeStyle& style, const Volu
   float kf = std::ceil((t0 - g0) / dt - 0.5f);  // first k with g0 + (k + 0.5) dt >= t0
   if (kf < 0.0f) kf = 0.0f;
   uint64_t taken = 0;
+  // The value at the grid sample before this one, which the step from it integrates over;
+  // read again after a skip (or at the first sample) so skipping changes nothing.
+  float front = 0.0f;
+  bool have_front = false;
   for (float t = g0 + (kf + 0.5f) * dt; t <= t1; t = g0 + (kf + 0.5f) * dt) {
     const glm::vec3 p = o + d * t;
     if (opt.skip_empty) {
@@ -178,18 +228,27 @@ glm::vec4 march_volume(const VolumeData& v, const VolumeStyle& style, const Volu
         slab(o, d, blo, blo + glm::vec3(float(kBrickSize)), e0, e1);
         const float next = std::ceil((e1 - g0) / dt - 0.5f);
         kf = std::max(kf + 1.0f, next);
+        have_front = false;
         continue;
       }
     }
     kf += 1.0f;
     ++taken;
     const float value = trilinear(v, p);
-    const glm::vec4 c = style.sample((value - v.tf_lo) * inv_range);
+    if (!have_front) front = trilinear(v, p - d * dt);
+    const float u_front = (front - v.tf_lo) * inv_range, u_back = (value - v.tf_lo) * inv_range;
+    const float front_was = front;
+    front = value;
+    have_front = true;
+    if (style.clear_segment(u_front, u_back)) continue;
+    const glm::vec4 c = style.segment(u_front, u_back);
     if (!(c.a > 0.0f)) continue;
+    const glm::vec3 q = p - d * (dt * (1.0f - style.segment_centre((front_was - v.tf_lo) * inv_range,
+                                                                     (value - v.tf_lo) * inv_range)));
     // Central differences of the trilinear field, one voxel apart.
-    const glm::vec3 g((trilinear(v, p + glm::vec3(1, 0, 0)) - trilinear(v, p - glm::vec3(1, 0, 0))),
-                      (trilinear(v, p + glm::vec3(0, 1, 0)) - trilinear(v, p - glm::vec3(0, 1, 0))),
-                      (trilinear(v, p + glm::vec3(0, 0, 1)) - trilinear(v, p - glm::vec3(0, 0, 1))));
+    const glm::vec3 g((trilinear(v, q + glm::vec3(1, 0, 0)) - trilinear(v, q - glm::vec3(1, 0, 0))),
+                      (trilinear(v, q + glm::vec3(0, 1, 0)) - trilinear(v, q - glm::vec3(0, 1, 0))),
+                      (trilinear(v, q + glm::vec3(0, 0, 1)) - trilinear(v, q - glm::vec3(0, 0, 1))));
     glm::vec3 n = -(normal_map * g);  // towards lower values: out of the material
     const float len = glm::length(n);
     glm::vec3 rgb;
@@ -197,14 +256,13 @@ glm::vec4 march_volume(const VolumeData& v, const VolumeStyle& style, const Volu
       n /= len;
       if (glm::dot(n, view) > 0.0f) n = -n;  // face the viewer
       const float ndl = std::max(0.0f, glm::dot(n, light));
-      rgb = glm::vec3(c) * (ambient + diffuse * ndl);
+      rgb = glm::vec3(c) * (ambient + diffuse * ndl);  // c is premultiplied: the step's colour
       if (specular && ndl > 0.0f)
-        rgb += glm::vec3(opt.specular * diffuse * std::pow(std::max(0.0f, glm::dot(n, half)), opt.shininess));
+        rgb += glm::vec3(c.a * opt.specular * diffuse * std::pow(std::max(0.0f, glm::dot(n, half)), opt.shininess));
     } else {
       rgb = glm::vec3(c) * (ambient + diffuse);
     }
-    const float w = (1.0f - acc.a) * c.a;
-    acc += glm::vec4(rgb * w, w);
+    acc += (1.0f - acc.a) * glm::vec4(rgb, c.a);
     if (acc.a >= termination) break;
   }
   if (samples) *samples += taken;

@@ -1,7 +1,7 @@
 #pragma once
 // Direct volume rendering (paper §7.2): rays are marched through the volume's box in index
 // space (the affine index->world map keeps the ray parameter t), with trilinear samples of
-// the dense grid, the transfer function's colour and step-corrected opacity, Phong shading
+// the dense grid, the transfer function pre-integrated over each step, Phong shading
 // from the central-difference gradient and the scene's light, front-to-back compositing
 // and early termination. Empty-space skipping uses the volume's 8^3 min/max bricks: a brick
 // whose value range maps to zero opacity under the transfer function is jumped over, landing
@@ -10,6 +10,7 @@
 // The box is not an Embree geometry: the tracer intersects it analytically per ray, and
 // composites the segment in front of the first surface hit (or to the box exit on a miss)
 // over the surface or background colour. Meshes and a volume can share a scene.
+#include <algorithm>
 #include <atomic>
 #include <memory>
 #include <mutex>
@@ -51,21 +52,51 @@ class VolumeStyle {
   explicit VolumeStyle(TransferFunction tf, const VolumeStyleOptions& options = {});
   const TransferFunction& tf() const { return tf_; }
   const VolumeStyleOptions& options() const { return options_; }
-  // Colour and opacity for one step of options().step reference lengths.
-  glm::vec4 sample(float u) const {
-    float x = u * float(TransferFunction::kLutSize - 1);
-    x = x < 0.0f ? 0.0f : (x > float(TransferFunction::kLutSize - 1) ? float(TransferFunction::kLutSize - 1) : x);
-    const int i = int(x);
-    const int j = i + 1 < TransferFunction::kLutSize ? i + 1 : i;
-    const float f = x - float(i);
-    return step_lut_[size_t(i)] * (1.0f - f) + step_lut_[size_t(j)] * f;
+  // Pre-integrated classification (Engel, Kraus and Ertl 2001): the premultiplied colour and
+  // opacity of one step of options().step reference lengths over which the value runs
+  // linearly from u_front to u_back (both normalised), integrated through the transfer
+  // function, bilinear in a kPreintegrated^2 table. Point sampling (the value at one end,
+  // for the whole step) shows the sample grid as wood-grain rings wherever the transfer
+  // function is steep (bone); the integral follows the surface between samples.
+  static constexpr int kPreintegrated = 128;
+  glm::vec4 segment(float u_front, float u_back) const {
+    constexpr float top = float(kPreintegrated - 1);
+    float x = u_front * top, y = u_back * top;
+    x = x < 0.0f ? 0.0f : (x > top ? top : x);
+    y = y < 0.0f ? 0.0f : (y > top ? top : y);
+    const int i = std::min(int(x), kPreintegrated - 2), j = std::min(int(y), kPreintegrated - 2);
+    const float fx = x - float(i), fy = y - float(j);
+    const glm::vec4* row = &preintegrated_[size_t(i) * kPreintegrated + size_t(j)];
+    const glm::vec4 a = row[0] + (row[1] - row[0]) * fy;
+    const glm::vec4 b = row[kPreintegrated] + (row[kPreintegrated + 1] - row[kPreintegrated]) * fy;
+    return a + (b - a) * fx;
+  }
+  // True when segment() is exactly 0 for these ends: no bin the step (or its bilinear
+  // neighbours) crosses has any opacity. One small table, read before the big one, since
+  // most steps through a CT scan cross clear tissue.
+  bool clear_segment(float u_front, float u_back) const {
+    constexpr float top = float(kPreintegrated - 1);
+    const float lo = std::min(u_front, u_back) * top, hi = std::max(u_front, u_back) * top;
+    const int i = lo <= 0.0f ? 0 : (lo >= top ? kPreintegrated - 1 : int(lo));
+    const int j = hi <= 0.0f ? 0 : (hi >= top ? kPreintegrated - 1 : int(hi) + 1);
+    return next_opaque_bin_[size_t(i)] > j;
+  }
+  // Where in that step its opacity sits (0: the front, 1: the back), opacity-weighted: the
+  // point to shade at, so the normal is the surface's where the step enters it.
+  float segment_centre(float u_front, float u_back) const {
+    constexpr float top = float(kPreintegrated - 1);
+    const int i = std::clamp(int(u_front * top + 0.5f), 0, kPreintegrated - 1);
+    const int j = std::clamp(int(u_back * top + 0.5f), 0, kPreintegrated - 1);
+    return centre_[size_t(i) * kPreintegrated + size_t(j)];
   }
   const VolumeOccupancy& occupancy(const std::shared_ptr<const VolumeData>& volume) const;
 
  private:
   TransferFunction tf_;
   VolumeStyleOptions options_;
-  std::vector<glm::vec4> step_lut_;
+  std::vector<glm::vec4> preintegrated_;  // [front * kPreintegrated + back]
+  std::vector<float> centre_;              // the same cells: segment_centre
+  std::vector<int> next_opaque_bin_;       // per bin: the first bin at or above with opacity
   // The occupancy for the volume last asked about; entries are never freed while the
   // style lives (readers may hold any of them), and pin their volume so its address cannot
   // be reused.

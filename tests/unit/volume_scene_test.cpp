@@ -134,6 +134,34 @@ TEST(VolumeMarch, ConstantSlabFollowsBeerLambert) {
   }
 }
 
+// Pre-integration: through a linear ramp and a transfer function that steps from clear to
+// opaque at one value, the opacity at step 1 follows the edge between the samples. Point
+// sampling would move only when the edge passes a sample, in jumps of a whole voxel's
+// opacity (0.016 here), the wood-grain rings of a bone surface.
+TEST(VolumeMarch, PreintegrationFollowsAnEdgeBetweenSamples) {
+  const int n = 48;
+  const auto ramp = make_volume(n, [&](float, float, float z) { return z / float(n - 1); });
+  const float a = 0.05f;
+  for (int phase = 0; phase < 8; ++phase) {
+    const float z_edge = 23.0f + float(phase) / 8.0f;  // in voxels along z
+    const float u = z_edge / float(n - 1);
+    const TransferFunction tf({{0.0f, {1, 1, 1}, 0.0f}, {u - 1e-4f, {1, 1, 1}, 0.0f}, {u + 1e-4f, {1, 1, 1}, a},
+                               {1.0f, {1, 1, 1}, a}},
+                              "edge");
+    VolumeStyleOptions o;
+    o.termination = 1.0f;
+    const VolumeStyle style(tf, o);
+    ShadingSettings sh;
+    const glm::vec3 origin(20.3f, 21.7f, -5.0f), dir(0.0f, 0.0f, 1.0f);
+    const glm::vec4 c = march_volume(*ramp, style, style.occupancy(ramp), origin, dir, 0.0f, 1e30f,
+                                     glm::vec3(0, 1, 0), sh);
+    // Samples sit at z = k + 0.5 (k >= 0), each step integrating the voxel before it: the
+    // march covers z up to the last sample, 46.5.
+    const double expected = 1.0 - std::pow(1.0 - double(a), 46.5 - double(z_edge));
+    EXPECT_NEAR(c.a, expected, 0.003) << "edge at z " << z_edge;
+  }
+}
+
 TEST(VolumeMarch, EmptyVolumeRendersBackgroundWithNoWork) {
   const EmbreeDevice device;
   const auto empty = make_volume(32, [](float, float, float) { return 0.0f; });
