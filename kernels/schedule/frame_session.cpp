@@ -316,8 +316,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   // reconstructs from the part that was traced.
   st.base_rays = s.plan.bucket_begin.size() > 1 ? s.plan.bucket_begin[1] : 0;
   const size_t base = std::min(cap, st.base_rays);
-  if (!reactive && s.cursor == 0 && base > 0 &&
-      double(stop - t_trace) < double(base) * std::max(ns_per_pixel_, 1.0)) {
+  if (!reactive && s.cursor == 0 && base_lattice_needs_coarse_look(double(stop - t_trace), base, ns_per_pixel_)) {
     const TraceContext cheap(*scene_, req.camera, coarse_shading_, req.width, req.height);
     DeadlineTraceOptions coarse_options = trace_options;
     coarse_options.reduced = nullptr;

@@ -369,6 +369,16 @@ TEST(FrameSession, APlanThatEatsTheDeadlinePlansTheNextViewsCoarser) {
   EXPECT_EQ(session.render(req).stats.featurebuf_scale, 2);
 }
 
+TEST(FrameSession, TheBaseLatticeGoesCoarseOnlyWithoutTimeForAQuarterOfIt) {
+  // 400 lattice rays at 1 us each: a quarter is 100 us.
+  EXPECT_FALSE(base_lattice_needs_coarse_look(400e3, 400, 1000.0)) << "time for all of it";
+  EXPECT_FALSE(base_lattice_needs_coarse_look(100e3, 400, 1000.0)) << "a quarter: full look, cut by the clock";
+  EXPECT_TRUE(base_lattice_needs_coarse_look(99e3, 400, 1000.0));
+  EXPECT_TRUE(base_lattice_needs_coarse_look(-5e6, 400, 1000.0)) << "the plan ran past the stop";
+  EXPECT_FALSE(base_lattice_needs_coarse_look(0.0, 0, 1000.0)) << "no lattice (all background)";
+  EXPECT_TRUE(base_lattice_needs_coarse_look(100.0, 401, 0.0)) << "no cost learnt yet counts 1 ns a pixel";
+}
+
 TEST(FrameSession, NoTimeLeftStillSendsTheBaseLatticeCoarselyNotAnEmptyFrame) {
   EmbreeDevice device;
   auto scene = Scene::build(device, test::single_sphere_scene(1.0f, 32));
