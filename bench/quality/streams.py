@@ -11,7 +11,8 @@ what a stream shows (no warm caches, no reserve learnt from earlier frames), hen
 
 A run is reused when its folder holds the same command line and binary (sha256) and all its
 frames; --fresh runs it again. Runs go one after another: the deadline is real time, a second
-one would steal its cores.
+one would steal its cores. With --repeats N each stream runs N times (folders _r1.._rN-1
+beside the first), the modes taking turns, and a cell is the median over its runs.
 """
 from __future__ import annotations
 
@@ -81,6 +82,10 @@ def parser(fig: Figure, doc: str, scene_options: Callable[[argparse.ArgumentPars
     ap.add_argument("--target-fps", type=float, default=30.0, help="frame rate of the SSIM check (default %(default)s)")
     ap.add_argument("--ssim-min", type=float, default=fig.ssim_min,
                     help="SSIM the check asks for (default %(default)s)")
+    ap.add_argument("--repeats", type=int, default=1,
+                    help="run each stream N times, the modes taking turns, and score each cell by the "
+                         "median over the runs: on a machine whose speed drifts, one slow moment then "
+                         "does not decide a cell (default %(default)s)")
     ap.add_argument("--fresh", action="store_true", help="run every stream again, reusing nothing")
     ap.add_argument("--out", default=os.path.join(REPO, "build", f"quality-{fig.name}"),
                     help="output folder (default %(default)s)")
@@ -178,16 +183,18 @@ def refusal_of(bench: dict) -> str | None:
     return "; ".join(r for r in reasons if r) or "no session admitted"
 
 
-def run_dir_of(scene: str, fps: float, mode: str, args) -> str:
+def run_dir_of(scene: str, fps: float, mode: str, args, repeat: int = 0) -> str:
     # The transfer function is part of a volume's folder, so runs with another --tf are kept too.
+    # Repeat 0 keeps the folder it always had; later repeats get their own beside it.
     tf = tf_of(scene, args)
-    return os.path.join(args.out, "runs", slug_of(scene), *([slug_of(tf)] if tf else []), f"{fps:g}fps_{mode}")
+    return os.path.join(args.out, "runs", slug_of(scene), *([slug_of(tf)] if tf else []),
+                        f"{fps:g}fps_{mode}" + (f"_r{repeat}" if repeat else ""))
 
 
-def run_cell(binary: str, sha: str, scene: str, fps: float, mode: str, args, log) -> dict:
+def run_cell(binary: str, sha: str, scene: str, fps: float, mode: str, args, log, repeat: int = 0) -> dict:
     """One stream, run (or reused) and scored: its mean metrics, timings and the bench's JSON."""
     slug = slug_of(scene)
-    run_dir = run_dir_of(scene, fps, mode, args)
+    run_dir = run_dir_of(scene, fps, mode, args, repeat)
     r = run_bench(binary, sha, scene, fps, mode, args, run_dir)
     bench = r["bench"]
     cell = {"run_dir": os.path.relpath(run_dir, args.out), "bench_wall_s": r["wall_s"], "reused": r["reused"],
@@ -232,9 +239,39 @@ def same_references(cells: list[dict], args, out_dir: str) -> dict:
     return {"identical": not differ, "differ": differ}
 
 
+def median_cell(runs: list[dict]) -> dict:
+    """Repeats of one stream as one cell: each metric the median over the runs that rendered,
+    timings and the bench's JSON from the run whose SSIM is the median, within_deadline_1ms the
+    worst run's (the check is on every frame), and each run's summary under `repeats`."""
+    if len(runs) == 1:
+        return runs[0]
+    done = [r for r in runs if r["refused"] is None]
+    if not done:
+        return {**runs[0], "repeats": [{"refused": r["refused"]} for r in runs]}
+    by_ssim = sorted(done, key=lambda r: r["ssim"])
+    cell = dict(by_ssim[(len(by_ssim) - 1) // 2])
+    for k in metrics.METRICS:
+        cell[k] = statistics.median(r[k] for r in done)
+    cell["traced_fraction"] = statistics.median(r["traced_fraction"] for r in done)
+    cell["within_deadline_1ms"] = min(r["within_deadline_1ms"] for r in done)
+    cell["late_frames"] = sum(r["late_frames"] for r in done)
+    cell["repeats"] = [{"run_dir": r["run_dir"], "refused": r["refused"],
+                        **{k: r.get(k) for k in (*metrics.METRICS, "traced_fraction", "within_deadline_1ms")}}
+                       for r in runs]
+    return cell
+
+
 def run_scene(binary: str, sha: str, scene: str, args, rates: list[float], log) -> dict:
-    """All streams of one scene, one after another (the deadline is real time)."""
-    cells = {f"{f:g}": {m: run_cell(binary, sha, scene, f, m, args, log) for m in MODES} for f in rates}
+    """All streams of one scene, one after another (the deadline is real time); with --repeats
+    the modes take turns, so that both see the machine's slow and fast moments alike."""
+    repeats = max(1, args.repeats)
+    cells = {}
+    for f in rates:
+        runs = {m: [] for m in MODES}
+        for k in range(repeats):
+            for m in MODES:
+                runs[m].append(run_cell(binary, sha, scene, f, m, args, log, k))
+        cells[f"{f:g}"] = {m: median_cell(runs[m]) for m in MODES}
     flat = [c for cell in cells.values() for c in cell.values()]
     full = [c["full_frame_ms"]["p50"] for c in flat if c["full_frame_ms"]]
     return {
@@ -289,7 +326,9 @@ def report(fig: Figure, result: dict) -> str:
     w = max([16, *map(len, result["scenes"])])  # the mesh names are longer than the volumes'
     tf = f"tf {cfg['tf']}, " if cfg["tf"] else ""
     lines = [f"hardline {fig.label} ({fig.kind}, hardline-bench deadline streams): {cfg['width']}x{cfg['height']}, "
-             f"{cfg['frames']}-frame streams, {len(cfg['saved_frames'])} frames scored (every {cfg['save_every']}), "
+             f"{cfg['frames']}-frame streams"
+             f"{' x' + str(cfg['repeats']) + ' (medians)' if cfg.get('repeats', 1) > 1 else ''}, "
+             f"{len(cfg['saved_frames'])} frames scored (every {cfg['save_every']}), "
              f"{tf}admission {cfg['admission']}, wall {result['wall_s']:.0f} s", "",
              f"{'scene':<{w}} {'full ms':>8} {'fps':>5} {'mode':>10} {'SSIM':>7} {'AAPD':>7} {'FLIP':>7} "
              f"{'traced':>7} {'in 1ms':>7} {'p99 ms':>7}"]
@@ -368,13 +407,14 @@ def config_of(args, rates: list[float], sha: str) -> dict:
     return {"width": args.width, "height": args.height, "frames": args.frames, "save_every": args.save_every,
             "saved_frames": saved_frames(args), "orbit": ORBIT, "fps": rates, "tf": args.tf,
             "ao_samples": args.ao_samples, "threads": args.threads, "admission": args.admission,
-            "bench": args.bench, "bench_sha256": sha,
+            "bench": args.bench, "bench_sha256": sha, "repeats": max(1, args.repeats),
             "deadline_ms": {f"{f:g}": 1000.0 / f for f in rates},
             "metrics": "mean over the saved frames of SSIM/AAPD/FLIP of the displayed frame (PNG) "
                        "against the full render of the same camera",
             "full_frame_ms": "render_full of the saved frames' cameras after the timed run; per scene "
                              "the median of the runs' full_frame_ms.p50",
-            "within_deadline_1ms": "share of the stream's frames done within deadline + 1 ms",
+            "within_deadline_1ms": "share of the stream's frames done within deadline + 1 ms "
+                                   "(with repeats: the worst run's; the metrics are medians over the runs)",
             # A volume frame does not trace the background around the volume, so a finished
             # adaptive frame can show a share well below 1.
             "traced_fraction": "stream mean of pixels traced / all pixels"}
@@ -387,8 +427,8 @@ def main(fig: Figure, args, resolve: Callable[[argparse.Namespace], tuple[list[s
         print(f"{fig.prog}: {args.bench} not found; build it: cmake --build build -j2 --target hardline-bench",
               file=sys.stderr)
         return 2
-    if args.frames < 1 or args.save_every < 1:
-        print(f"{fig.prog}: --frames and --save-every must be positive", file=sys.stderr)
+    if args.frames < 1 or args.save_every < 1 or args.repeats < 1:
+        print(f"{fig.prog}: --frames, --save-every and --repeats must be positive", file=sys.stderr)
         return 2
     scenes, notes = resolve(args)
     for n in notes:
