@@ -5,8 +5,8 @@
 #include <limits>
 
 #include <glm/geometric.hpp>
-#include <tbb/parallel_for.h>
 #include <glm/matrix.hpp>
+#include <tbb/parallel_for.h>
 
 #include "trace/trace_context.h"
 
@@ -237,14 +237,12 @@ glm::vec4 march_volume(const VolumeData& v, const VolumeStyle& style, const Volu
     const float value = trilinear(v, p);
     if (!have_front) front = trilinear(v, p - d * dt);
     const float u_front = (front - v.tf_lo) * inv_range, u_back = (value - v.tf_lo) * inv_range;
-    const float front_was = front;
     front = value;
     have_front = true;
     if (style.clear_segment(u_front, u_back)) continue;
     const glm::vec4 c = style.segment(u_front, u_back);
     if (!(c.a > 0.0f)) continue;
-    const glm::vec3 q = p - d * (dt * (1.0f - style.segment_centre((front_was - v.tf_lo) * inv_range,
-                                                                     (value - v.tf_lo) * inv_range)));
+    const glm::vec3 q = p - d * (dt * (1.0f - style.segment_centre(u_front, u_back)));
     // Central differences of the trilinear field, one voxel apart.
     const glm::vec3 g((trilinear(v, q + glm::vec3(1, 0, 0)) - trilinear(v, q - glm::vec3(1, 0, 0))),
                       (trilinear(v, q + glm::vec3(0, 1, 0)) - trilinear(v, q - glm::vec3(0, 1, 0))),
