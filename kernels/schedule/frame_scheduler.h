@@ -48,8 +48,8 @@ struct CostModel {
   double coarsest_fixed_ns_per_pixel = 0.0;  // 0: as fixed_ns_per_pixel
   double ns_per_ray = 150.0;       // a SciVis pixel (primary + shadow + AO) on all cores
   double base_ray_fraction = 1.0 / 64.0;  // the base lattice's rays per pixel (less where background)
-  // A base-lattice pixel in the coarse look (primary + Lambert), which a frame short of time
-  // traces it with (FrameSession); 0: as ns_per_ray.
+  // A base-lattice pixel in the coarse look (primary + Lambert + shadow), which a frame short
+  // of time traces it with (FrameSession); 0: as ns_per_ray.
   double coarse_ns_per_ray = 0.0;
   // Share of the machine admission may hand out to sessions sharing it, reckoned from their
   // median fixed costs: the rest absorbs the tracing every frame needs, the slow frames

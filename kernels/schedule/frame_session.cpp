@@ -64,7 +64,14 @@ FrameSession::FrameSession(std::shared_ptr<const Scene> scene, std::shared_ptr<c
     : scene_(std::move(scene)), cache_(std::move(cache)), shading_(shading), clock_(std::move(clock)),
       options_(options), reserve_(options.initial_reserve_ns, options.reserve_margin, options.reserve_min_margin_ns) {
   if (!scene_) throw std::invalid_argument("frame session: no scene");
-  coarse_shading_ = shading_preset(ShadingPreset::Primary);
+  // The session's own look less AO, specular and glass bounces; its shadows stay: at 60 fps
+  // on the Buddha and the dragon, the lattice without them cost SSIM 0.012-0.014 and FLIP
+  // x1.27 for one ray more a pixel.
+  coarse_shading_ = shading_;
+  coarse_shading_.preset = shading_.shadows ? ShadingPreset::Fast : ShadingPreset::Primary;
+  coarse_shading_.ao_samples = 0;
+  coarse_shading_.specular = false;
+  coarse_shading_.bounces = 0;
   has_reduced_ = shading_.ao_samples > 1 || scene_->data().volume;
   // Marching is a volume's whole cost: "primary rays" alone would be no cheaper.
   if (scene_->data().volume) coarse_shading_.volume = coarser_volume(4.0f);
@@ -307,8 +314,8 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   trace_options.yield_ns = req.yield_ns;
   trace_options.crew = req.crew;
   trace_options.keep_alive = scene_;
-  // Too little time for the base lattice at full quality: trace it with the cheapest look
-  // first (primary + Lambert), so the frame is coarse rather than empty. The cursor does not
+  // Too little time for the base lattice at full quality: trace it with the cheap look
+  // first (primary + Lambert + shadow), so the frame is coarse rather than empty. The cursor does not
   // move for these, so later frames of the view trace them again at full quality. A quarter
   // of the lattice (spread over the frame: the queue's order is random) goes out whatever the
   // clock says, so no frame is empty; the rest stops at the clock, and when the plan ran late

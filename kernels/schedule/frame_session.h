@@ -73,7 +73,7 @@ struct FrameStats {
   int buckets_done = 0;
   bool refined = false;                   // continued the previous frame's queue
   bool converged = false;                 // the queue is exhausted: the frame is the full render
-  bool coarse_base = false;               // the base lattice went out primary + Lambert first (no time)
+  bool coarse_base = false;               // the base lattice went out in the coarse look first (no time)
   bool features_skipped = false;          // the plan ran late: this view was ordered from coverage alone
   float reactive_a00 = 0;
   double subsample_scale = 0;             // Subsample mode: low-resolution width / frame width
@@ -88,7 +88,7 @@ struct RenderedFrame {
   FrameStats stats;
 };
 
-// Whether a new view's base lattice must go out in the coarse look (primary + Lambert) first:
+// Whether a new view's base lattice must go out in the coarse look (coarse_shading()) first:
 // only when the time to the trace's stop does not cover a quarter of it at full quality.
 // With that much, the frame traces as usual, and a lattice the clock cuts short is filled
 // from its traced neighbours: a coarser frame in the right shading (bunny at 60 fps: SSIM
@@ -121,7 +121,8 @@ class FrameSession {
   void calibrate(int width, int height, ImageFormat encoding);
   int64_t reserve_ns() const { return reserve_.reserve_ns(); }
   int64_t post_trace_bound_ns() const { return reserve_.bound_ns(); }  // the reserve less its margin
-  // The look a frame short of time traces its base lattice in (primary + Lambert).
+  // The look a frame short of time traces its base lattice in: primary + Lambert + shadow
+  // (the session's shadows, light and background; no AO, specular or glass).
   const ShadingSettings& coarse_shading() const { return coarse_shading_; }
   // What a new view costs besides tracing (the last planning time, or a guess before the
   // first), for the scheduler's reckoning of when a waiting frame must start.
@@ -152,7 +153,7 @@ class FrameSession {
   std::optional<ShadingSettings> reduced_shading_;  // the per-ray quality knob's lower setting
   bool has_reduced_ = false;         // the lower setting differs (a volume, or AO samples)
   ShadingSettings coarse_shading_;   // the base lattice when there is no time: primary +
-                                     // Lambert, and a volume at a quarter of its samples
+                                     // Lambert + shadow, a volume at a quarter of its samples
   Clock clock_;
   SessionOptions options_;
   PostTraceReserve reserve_;

@@ -399,6 +399,17 @@ TEST(FrameSession, NoTimeLeftStillSendsTheBaseLatticeCoarselyNotAnEmptyFrame) {
   EXPECT_GE(f.stats.pixels_traced, 10u) << "a quarter of the sphere's base lattice, whatever the clock says";
   EXPECT_EQ(f.stats.rays_this_frame, 0u) << "nothing at full quality: the queue has not moved";
   EXPECT_EQ(f.stats.rays.ao, 0u);
+  EXPECT_GT(f.stats.rays.shadow, 0u) << "the coarse look keeps the session's shadows";
+  // A session without shadows gets none in its coarse look either.
+  ShadingSettings unshadowed = shading_preset(ShadingPreset::SciVis);
+  unshadowed.shadows = false;
+  FrameSession plain(scene, nullptr, unshadowed, clock.source());
+  EXPECT_FALSE(plain.coarse_shading().shadows);
+  EXPECT_EQ(plain.coarse_shading().ao_samples, 0);
+  req.arrival_ns = clock.t.load();
+  const RenderedFrame g = plain.render(req);
+  EXPECT_TRUE(g.stats.coarse_base);
+  EXPECT_EQ(g.stats.rays.shadow, 0u);
 }
 
 // A session whose plan would run past the trace's stop plans the view without lines; one
