@@ -1,5 +1,6 @@
 // The adaptive frame pipeline end to end on analytic scenes.
 #include <algorithm>
+#include <array>
 #include <cmath>
 
 #include <gtest/gtest.h>
@@ -158,6 +159,28 @@ TEST_F(AdaptiveFixture, ResetSamplesLeavesTheBackgroundColourInEveryBackgroundPi
   look.background = glm::vec3(0.2f, 0.3f, 0.4f);
   reset_samples(samples, plan_with_stripe(16), TraceContext(*scene, camera, look, w, h));
   check(16, "another background colour");
+}
+
+// The reset reads the buffer a cell's run at a time; each pixel still gets its nearest
+// cell's verdict, also on a ragged edge and a buffer narrower than the frame over the scale
+// (whose last cell takes the rest of the row, as FeatureBuffer::frame_columns).
+TEST_F(AdaptiveFixture, ResetSamplesFollowsEachPixelsCellOnRaggedEdges) {
+  for (const auto [w, h, scale, cells_x] : {std::array{67, 45, 4, 17}, std::array{67, 45, 4, 15}, std::array{64, 48, 8, 8}}) {
+    FramePlan plan;
+    FeatureBuffer& fb = plan.featurebuf;
+    fb.width = cells_x, fb.height = (h + scale - 1) / scale, fb.frame_width = w, fb.frame_height = h, fb.scale = scale;
+    fb.p_feat.resize(size_t(fb.width) * size_t(fb.height));
+    for (size_t i = 0; i < fb.p_feat.size(); ++i) fb.p_feat[i] = (i * 2654435761u) % 7 < 3 ? -1.0f : 0.5f;
+    SampleSet samples;
+    reset_samples(samples, plan, TraceContext(*scene, camera, shading, w, h));
+    const std::vector<int> column = fb.frame_columns();
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) {
+        const bool background = fb.frame_row(y)[column[size_t(x)]] < 0.0f;
+        ASSERT_EQ(samples.at(x, y), background ? SampleState::Background : SampleState::Missing)
+            << w << "x" << h << " at 1/" << scale << " over " << cells_x << " cells: pixel " << x << "," << y;
+      }
+  }
 }
 
 TEST(Subsample, BilinearUpscaleOfAConstantAndOfARamp) {
