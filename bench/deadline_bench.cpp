@@ -31,6 +31,7 @@ struct FrameRecord {
   double depth_ms, lines_ms, visibility_ms, featurebuf_ms, queue_ms, samples_ms;
   double plan_scale;  // the feature-buffer scale the frame's view was planned at
   bool features_skipped;  // planned from coverage alone: the plan ran late
+  bool coarse_base;       // its base lattice went out in the coarse look: no time for a quarter of it
 };
 
 nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline_ms) {
@@ -79,6 +80,7 @@ nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline
   j["plan_scale_p50"] = median_of(&FrameRecord::plan_scale);  // what the session chose (featurebuf_scale: asked)
   j["features_skipped"] = size_t(std::count_if(frames.begin(), frames.end(),
                                                [](const FrameRecord& f) { return f.features_skipped; }));
+  j["coarse_base"] = size_t(std::count_if(frames.begin(), frames.end(), [](const FrameRecord& f) { return f.coarse_base; }));
   const double fixed = median_of(&FrameRecord::plan_ms) + median_of(&FrameRecord::reconstruct_ms) +
                        median_of(&FrameRecord::display_ms) + median_of(&FrameRecord::encode_ms);
   j["fixed_share_of_deadline"] = fixed / deadline_ms;
@@ -191,7 +193,8 @@ int deadline_bench(int argc, char** argv) {
                               f.stats.frame_ms <= deadline_ms + 1.0, f.stats.plan_ms, f.stats.trace_ms,
                               f.stats.reconstruct_ms, f.stats.display_ms, f.stats.encode_ms, f.stats.depth_ms,
                               f.stats.lines_ms, f.stats.visibility_ms, f.stats.featurebuf_ms, f.stats.queue_ms,
-                              f.stats.samples_ms, double(f.stats.featurebuf_scale), f.stats.features_skipped});
+                              f.stats.samples_ms, double(f.stats.featurebuf_scale), f.stats.features_skipped,
+                              f.stats.coarse_base});
         if (f.stats.frame_ms > deadline_ms + 1.0)  // say why a frame was late, on stderr
           std::fprintf(stderr,
                        "late: session %zu frame %d: %.2f ms (plan %.2f, budget %.2f, trace %.2f, reconstruct %.2f, "
