@@ -1,9 +1,12 @@
 #include "schedule/adaptive_frame.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
 
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
 #include "common/stopwatch.h"
@@ -169,15 +172,33 @@ void reset_samples(SampleSet& samples, const FramePlan& plan, const TraceContext
   // A pixel that was background in the last view already holds this colour (most of them,
   // for a moving camera): only its state is written.
   const bool same_background = std::equal(bg, bg + 3, samples.background);
-  tbb::parallel_for(0, ctx.height, [&](int y) {  // rows are independent
-    const float* p = fb.frame_row(y);
-    SampleState* state = &samples.state[size_t(y) * size_t(ctx.width)];
-    for (int x = 0; x < ctx.width; ++x) {
-      if (p[column[size_t(x)]] < 0.0f) {
-        if (!same_background || state[x] != SampleState::Background) samples.set(x, y, bg, SampleState::Background);
-      } else {
-        state[x] = SampleState::Missing;
+  const int width = ctx.width;
+  constexpr int kSpan = 64;  // pixels whose colour check is one vectorised pass
+  static_assert(uint8_t(SampleState::Missing) == 0 && uint8_t(SampleState::Background) == 2);
+  tbb::parallel_for(tbb::blocked_range<int>(0, ctx.height, 16), [&](const tbb::blocked_range<int>& rows) {
+    std::vector<uint8_t> verdict(static_cast<size_t>(width));  // per pixel: Background (2) or Missing (0)
+    const float* verdict_of = nullptr;
+    for (int y = rows.begin(); y < rows.end(); ++y) {
+      const float* p = fb.frame_row(y);
+      if (p != verdict_of) {  // the buffer row's verdicts at frame width, once for its `scale` rows
+        for (int x = 0; x < width; ++x) verdict[size_t(x)] = p[column[size_t(x)]] < 0.0f ? 2 : 0;
+        verdict_of = p;
       }
+      uint8_t* state = reinterpret_cast<uint8_t*>(&samples.state[size_t(y) * size_t(width)]);
+      // Pixels turning background need the colour; a span without any is one branch-free
+      // compare, and the states are then one branch-free copy.
+      for (int x0 = 0; x0 < width; x0 += kSpan) {
+        const int x1 = std::min(width, x0 + kSpan);
+        bool need = !same_background;
+        for (int x = x0; x < x1; ++x) need |= verdict[size_t(x)] > state[x];  // 2 > 0 or 1
+        if (!need) continue;
+        for (int x = x0; x < x1; ++x)
+          if (verdict[size_t(x)] == 2 && (!same_background || state[x] != 2)) {
+            float* v = samples.values.pixel(x, y);
+            v[0] = bg[0]; v[1] = bg[1]; v[2] = bg[2];
+          }
+      }
+      std::memcpy(state, verdict.data(), size_t(width));
     }
   });
   std::copy(bg, bg + 3, samples.background);
