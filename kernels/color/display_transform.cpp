@@ -201,33 +201,10 @@ ImageRGB8 DisplayTransform::to_display(const ImageRGBf& linear) const {
   ImageRGB8 out(linear.width, linear.height);
   if (out.rgb.empty()) return out;
 
-  const size_t row_floats = size_t(linear.width) * 3;
-  // Each task works on its own copy of a row block: OCIO applies in place, the input is const.
   auto process_rows = [&](int y0, int y1) {
-    uint8_t* dst = out.rgb.data() + y0 * row_floats;
-    const float* src = linear.rgb.data() + y0 * row_floats;
-    const size_t n = size_t(y1 - y0) * row_floats;
-    if (impl_->baked && impl_->table[0] == impl_->table[1] && impl_->table[1] == impl_->table[2]) {
-      baked_codes(impl_->table[0], src, dst, n);  // one curve for all three channels (sRGB)
-      return;
-    }
-    if (impl_->baked) {
-      // Table pointers in locals: the uint8_t stores may alias anything, so members would be
-      // reloaded after every byte written.
-      const uint32_t* const table[3] = {impl_->table[0], impl_->table[1], impl_->table[2]};
-      for (size_t i = 0; i < n; i += 3)
-        for (int c = 0; c < 3; ++c) dst[i + size_t(c)] = baked_code(table[c], src[i + size_t(c)]);
-      return;
-    }
-    std::vector<float> block(src, src + n);
-    for (float& v : block) v = sanitize(v);
-    try {
-      OCIO::PackedImageDesc desc(block.data(), linear.width, y1 - y0, 3);
-      impl_->cpu->apply(desc);
-    } catch (const OCIO::Exception& e) {
-      throw std::runtime_error("OpenColorIO apply failed (" + impl_->source + "): " + e.what());
-    }
-    for (size_t i = 0; i < block.size(); ++i) dst[i] = quantize(block[i]);
+    const size_t row_floats = size_t(linear.width) * 3;
+    to_display_rows(linear.rgb.data() + size_t(y0) * row_floats, linear.width, y1 - y0,
+                    out.rgb.data() + size_t(y0) * row_floats);
   };
 
   if (linear.height <= kRowsPerTask) {
@@ -237,6 +214,33 @@ ImageRGB8 DisplayTransform::to_display(const ImageRGBf& linear) const {
                       [&](const tbb::blocked_range<int>& r) { process_rows(r.begin(), r.end()); });
   }
   return out;
+}
+
+void DisplayTransform::to_display_rows(const float* src, int width, int rows, uint8_t* dst) const {
+  const size_t n = size_t(std::max(0, rows)) * size_t(std::max(0, width)) * 3;
+  if (n == 0) return;
+  if (impl_->baked && impl_->table[0] == impl_->table[1] && impl_->table[1] == impl_->table[2]) {
+    baked_codes(impl_->table[0], src, dst, n);  // one curve for all three channels (sRGB)
+    return;
+  }
+  if (impl_->baked) {
+    // Table pointers in locals: the uint8_t stores may alias anything, so members would be
+    // reloaded after every byte written.
+    const uint32_t* const table[3] = {impl_->table[0], impl_->table[1], impl_->table[2]};
+    for (size_t i = 0; i < n; i += 3)
+      for (int c = 0; c < 3; ++c) dst[i + size_t(c)] = baked_code(table[c], src[i + size_t(c)]);
+    return;
+  }
+  // OCIO applies in place and the input is const: a copy of the rows.
+  std::vector<float> block(src, src + n);
+  for (float& v : block) v = sanitize(v);
+  try {
+    OCIO::PackedImageDesc desc(block.data(), width, rows, 3);
+    impl_->cpu->apply(desc);
+  } catch (const OCIO::Exception& e) {
+    throw std::runtime_error("OpenColorIO apply failed (" + impl_->source + "): " + e.what());
+  }
+  for (size_t i = 0; i < block.size(); ++i) dst[i] = quantize(block[i]);
 }
 
 void DisplayTransform::apply(float rgb[3]) const {

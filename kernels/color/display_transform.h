@@ -1,5 +1,6 @@
 #pragma once
 // Scene-linear -> display (sRGB) through OpenColorIO, from the config shipped in the repo.
+#include <cstdint>
 #include <memory>
 #include <string>
 
@@ -19,6 +20,9 @@ class DisplayTransform {
 
   // Applies the display view to scene-linear RGB and quantizes to 8-bit code values.
   ImageRGB8 to_display(const ImageRGBf& linear) const;
+  // The same for `rows` rows of `width` RGB pixels, on the calling thread: for a stage that
+  // has a row hot in cache (the reconstruction, as it finishes each one).
+  void to_display_rows(const float* linear, int width, int rows, uint8_t* out) const;
   // Applies the display view to one linear value per channel (for tests and palettes).
   void apply(float rgb[3]) const;
 

@@ -607,8 +607,9 @@ struct FractalReconstructor::Impl {
     for (; i < n; ++i) dst[i] = src[i];
   }
 
-  // Step 3 for frame rows [y0, y1) (y0 a multiple of 8), written to the output.
-  void sweep(int y0, int y1, float* ring) const {
+  // Step 3 for frame rows [y0, y1) (y0 a multiple of 8), written to the output and shown
+  // to `on_row` (null: none) from the ring.
+  void sweep(int y0, int y1, float* ring, const FinishedRow* on_row) const {
     const int ys = y0 >= kWarmRows ? y0 - kWarmRows : 0;
     const bool cold = ys == 0;  // nothing above: every row is valid from the start
     const int ylast = std::min(y1 - 1, hp - 1) + kMaxLag;
@@ -627,8 +628,11 @@ struct FractalReconstructor::Impl {
         }
       }
       const int e = Y - kMaxLag;
-      if (e >= y0 && e < y1)
-        emit(outp + size_t(e) * row_floats, ring + size_t(e & (kRingRows - 1)) * ring_stride, row_floats);
+      if (e >= y0 && e < y1) {
+        const float* row = ring + size_t(e & (kRingRows - 1)) * ring_stride;
+        emit(outp + size_t(e) * row_floats, row, row_floats);
+        if (on_row) (*on_row)(e, row);
+      }
     }
     _mm_sfence();
   }
@@ -641,7 +645,8 @@ FractalReconstructor& FractalReconstructor::operator=(FractalReconstructor&&) no
 
 void FractalReconstructor::set_max_chunks(int n) { impl_->max_chunks = std::max(0, n); }
 
-ReconstructStats FractalReconstructor::reconstruct(const SampleSet& samples, ImageRGBf& out) {
+ReconstructStats FractalReconstructor::reconstruct(const SampleSet& samples, ImageRGBf& out,
+                                                   const FinishedRow& on_row) {
   ReconstructStats stats;
   const int w = samples.width(), h = samples.height();
   if (out.width != w || out.height != h) out = ImageRGBf(w, h);
@@ -670,25 +675,25 @@ ReconstructStats FractalReconstructor::reconstruct(const SampleSet& samples, Ima
   tbb::parallel_for(0, strips, [&](int c) {
     std::vector<float>& ring = m.rings[size_t(c)];
     if (ring.size() != m.ring_stride * kRingRows) ring.assign(m.ring_stride * kRingRows, 0.0f);
-    m.sweep(c * rows, std::min(h, (c + 1) * rows), ring.data());
+    m.sweep(c * rows, std::min(h, (c + 1) * rows), ring.data(), on_row ? &on_row : nullptr);
   });
   return stats;
 }
 
-ReconstructStats reconstruct_fractal(const SampleSet& samples, ImageRGBf& out) {
+ReconstructStats reconstruct_fractal(const SampleSet& samples, ImageRGBf& out, const FinishedRow& on_row) {
   // One workspace per thread; a nested call on the same thread (a task stolen while this
   // one waits inside parallel_for) gets a workspace of its own.
   thread_local FractalReconstructor workspace;
   thread_local bool busy = false;
   if (busy) {
     FractalReconstructor local;
-    return local.reconstruct(samples, out);
+    return local.reconstruct(samples, out, on_row);
   }
   busy = true;
   struct Release {
     ~Release() { busy = false; }
   } release;
-  return workspace.reconstruct(samples, out);
+  return workspace.reconstruct(samples, out, on_row);
 }
 
 }  // namespace hardline

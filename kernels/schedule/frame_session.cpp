@@ -104,20 +104,27 @@ void FrameSession::calibrate(int width, int height, ImageFormat encoding) {
   int64_t worst = 0;
   for (int round = 0; round < 2; ++round) {  // the first round also pays for first touches
     const int64_t t0 = clock_();
-    reconstruct_fractal(empty, image);
-    const ImageRGB8 shown = display_.to_display(image);
+    const ImageRGB8 shown = reconstruct_shown(empty, image);
     if (encoding == ImageFormat::Png) encode_png(shown); else encode_jpeg(shown, 85);
     worst = std::max(worst, clock_() - t0);
   }
   reserve_ = PostTraceReserve(worst, options_.reserve_margin, options_.reserve_min_margin_ns);
 }
 
+ImageRGB8 FrameSession::reconstruct_shown(const SampleSet& samples, ImageRGBf& image) const {
+  ImageRGB8 shown(samples.width(), samples.height());
+  reconstruct_fractal(samples, image, [&](int y, const float* row) {
+    display_.to_display_rows(row, shown.width, 1, shown.pixel(0, y));
+  });
+  return shown;
+}
+
 RenderedFrame FrameSession::finish(const FrameRequest& request, const ImageRGBf& image, FrameStats st,
                                    int64_t due_ns, int64_t post_start_ns, int64_t planned_stop_ns,
-                                   const ImageRGB8* shown) {
+                                   ImageRGB8* shown) {
   RenderedFrame out;
   int64_t t = clock_();
-  out.display = shown ? *shown : display_.to_display(image);
+  out.display = shown ? std::move(*shown) : display_.to_display(image);
   st.display_ms = ns_to_ms(clock_() - t);
   t = clock_();
   out.encoding = request.encoding;
@@ -395,9 +402,13 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   }
 
   const int64_t post = clock_();
-  reconstruct_fractal(s.samples, s.image);
-  st.reconstruct_ms = ns_to_ms(clock_() - post);
   ImageRGB8 view;
+  if (req.view == FrameView::Color) {
+    view = reconstruct_shown(s.samples, s.image);
+  } else {
+    reconstruct_fractal(s.samples, s.image);
+  }
+  st.reconstruct_ms = ns_to_ms(clock_() - post);
   if (req.view == FrameView::Mask) {
     view = traced_mask_image(s.samples);
   } else if (req.view == FrameView::FeatureBuffer) {  // nearest upscale to the frame size
@@ -411,7 +422,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
         dst[0] = src[0]; dst[1] = src[1]; dst[2] = src[2];
       }
   }
-  RenderedFrame out = finish(req, s.image, st, due, post, planned_stop, req.view == FrameView::Color ? nullptr : &view);
+  RenderedFrame out = finish(req, s.image, st, due, post, planned_stop, &view);
 
   if (req.control == ControlMode::Reactive) {  // paper §5: fewer rays when late, more with headroom
     float lo, hi;

@@ -61,6 +61,8 @@ struct FrameStats {
   double frame_ms = 0;                    // arrival to encoded bytes
   bool missed = false;                    // done after arrival + deadline
   double overshoot_ms = 0;                // max(0, done - due)
+  // reconstruct_ms includes the display transform where it runs row by row inside the
+  // reconstruction (the adaptive and pattern modes' colour view); display_ms is then 0.
   double plan_ms = 0, trace_ms = 0, reconstruct_ms = 0, display_ms = 0, encode_ms = 0;
   // The parts of plan_ms for a newly planned view (0 when the frame refined the last one).
   double depth_ms = 0, lines_ms = 0, visibility_ms = 0, featurebuf_ms = 0, queue_ms = 0, samples_ms = 0;
@@ -144,8 +146,12 @@ class FrameSession {
   // inside its chunk) makes the next frames leave room for that as well.
   std::shared_ptr<const VolumeStyle> coarser_volume(float step_factor) const;  // the session's, step x factor
   const ShadingSettings& reduced_shading();
+  // The reconstruction with the display transform applied to each row as it is finished,
+  // while it is in cache (a separate pass read the whole float frame back from memory).
+  ImageRGB8 reconstruct_shown(const SampleSet& samples, ImageRGBf& image) const;
+  // `shown`: the displayed image, moved into the frame (null: the display transform of `image`).
   RenderedFrame finish(const FrameRequest& request, const ImageRGBf& image, FrameStats stats, int64_t due_ns,
-                       int64_t post_start_ns, int64_t planned_stop_ns, const ImageRGB8* shown = nullptr);
+                       int64_t post_start_ns, int64_t planned_stop_ns, ImageRGB8* shown = nullptr);
 
   std::shared_ptr<const Scene> scene_;
   std::shared_ptr<const FeatureCache> cache_;

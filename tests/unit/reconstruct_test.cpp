@@ -503,5 +503,28 @@ TEST(FractalReconstruct, BitForBitTheSameAsTheReferenceOnLargeFramesAndReusedWor
   }
 }
 
+// The finished-row hook sees every row once, with the values the frame gets, whatever the
+// split into strips (the display transform runs on it while the row is in cache).
+TEST(FractalReconstruct, EachFinishedRowIsShownOnceWithTheFramesValues) {
+  std::mt19937 rng(7);
+  FractalReconstructor rec;
+  for (auto [w, h] : {std::pair{1024, 768}, std::pair{333, 517}, std::pair{5, 3}}) {
+    const SampleSet s = random_sample_set(rng, w, h);
+    for (int chunks : {1, 3, 0}) {
+      rec.set_max_chunks(chunks);
+      std::vector<std::atomic<int>> seen(static_cast<size_t>(h));
+      std::vector<float> copy(size_t(w) * size_t(h) * 3);
+      ImageRGBf got;
+      rec.reconstruct(s, got, [&](int y, const float* rgb) {
+        if (y < 0 || y >= h) return;  // counted below as a row never seen
+        seen[size_t(y)].fetch_add(1);
+        std::memcpy(&copy[size_t(y) * size_t(w) * 3], rgb, size_t(w) * 3 * sizeof(float));
+      });
+      for (int y = 0; y < h; ++y) ASSERT_EQ(seen[size_t(y)].load(), 1) << w << "x" << h << " row " << y;
+      EXPECT_TRUE(copy == got.rgb) << w << "x" << h << " chunks " << chunks;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace hardline

@@ -9,6 +9,7 @@
 #include <thread>
 #include <gtest/gtest.h>
 
+#include "color/display_transform.h"
 #include "features/view_independent.h"
 #include "reconstruct/sample_set.h"
 #include "schedule/deadline_trace.h"
@@ -269,6 +270,9 @@ void still_camera_converges_to_the_full_render(TraceCrew* crew) {
   render_full(TraceContext(*scene, req.camera, shading, req.width, req.height), full);
   ASSERT_NE(session.progressive_image(), nullptr);
   EXPECT_TRUE(session.progressive_image()->rgb == full.rgb);
+  // What is shown was converted row by row inside the reconstruction: the same bytes as the
+  // display transform of the whole frame.
+  EXPECT_TRUE(f.display.rgb == DisplayTransform().to_display(full).rgb);
   // A moved camera starts over.
   req.camera = orbit_camera(scene->bounds(), Orbit{35.0f, 25.0f, 1.6f});
   req.arrival_ns = clock.t.load();
