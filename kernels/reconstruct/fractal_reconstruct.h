@@ -6,18 +6,12 @@
 // reconstructed exactly from any sample set that holds every level-0 pixel of the frame
 // (background counts as known).
 #include <cstddef>
-#include <functional>
 #include <memory>
 
 #include "common/image.h"
 #include "reconstruct/sample_set.h"
 
 namespace hardline {
-
-// Called with each finished row, its index and width x 3 floats valid only during the call,
-// on the thread that finished it, while the row is still in cache: each row once, in no
-// fixed order, from several threads at a time (so each call must touch only its own row).
-using FinishedRow = std::function<void(int y, const float* rgb)>;
 
 struct ReconstructStats {
   size_t interpolated = 0;     // pixels that got an interpolated value
@@ -37,7 +31,7 @@ class FractalReconstructor {
   FractalReconstructor& operator=(FractalReconstructor&&) noexcept;
 
   // Writes the full frame to `out` (resized if needed). Traced and background pixels are
-  // copied unchanged. `on_row`, if set, sees each finished row (see FinishedRow).
+  // copied unchanged. `on_row`, if set, sees each finished row (common/image.h).
   ReconstructStats reconstruct(const SampleSet& samples, ImageRGBf& out, const FinishedRow& on_row = {});
 
   // At most this many row strips reconstructed in parallel (0: chosen from the thread

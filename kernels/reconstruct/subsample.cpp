@@ -3,29 +3,51 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <vector>
 
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
 namespace hardline {
 
 ImageRGBf upscale_bilinear(const ImageRGBf& low, int width, int height) {
+  ImageRGBf out;
+  upscale_bilinear(low, width, height, out);
+  return out;
+}
+
+void upscale_bilinear(const ImageRGBf& low, int width, int height, ImageRGBf& out, const FinishedRow& on_row) {
   if (low.width <= 0 || low.height <= 0) throw std::invalid_argument("upscale: empty source image");
-  ImageRGBf out(width, height);
+  if (width <= 0 || height <= 0) throw std::invalid_argument("upscale: empty target size");
+  if (out.width != width || out.height != height) out = ImageRGBf(width, height);
   const float sx = float(low.width) / float(width), sy = float(low.height) / float(height);
-  tbb::parallel_for(0, height, [&](int y) {
-    const float fy = std::clamp((float(y) + 0.5f) * sy - 0.5f, 0.0f, float(low.height - 1));
-    const int y0 = int(fy), y1 = std::min(y0 + 1, low.height - 1);
-    const float ty = fy - float(y0);
-    for (int x = 0; x < width; ++x) {
-      const float fx = std::clamp((float(x) + 0.5f) * sx - 0.5f, 0.0f, float(low.width - 1));
-      const int x0 = int(fx), x1 = std::min(x0 + 1, low.width - 1);
-      const float tx = fx - float(x0);
-      const float *a = low.pixel(x0, y0), *b = low.pixel(x1, y0), *c = low.pixel(x0, y1), *d = low.pixel(x1, y1);
-      float* o = out.pixel(x, y);
-      for (int k = 0; k < 3; ++k) o[k] = (a[k] * (1 - tx) + b[k] * tx) * (1 - ty) + (c[k] * (1 - tx) + d[k] * tx) * ty;
+  // The taps of every column, once (they are the same on every row).
+  struct Tap {
+    int x0, x1;
+    float tx;
+  };
+  std::vector<Tap> taps(static_cast<size_t>(width));
+  for (int x = 0; x < width; ++x) {
+    const float fx = std::clamp((float(x) + 0.5f) * sx - 0.5f, 0.0f, float(low.width - 1));
+    const int x0 = int(fx);
+    taps[size_t(x)] = {x0 * 3, std::min(x0 + 1, low.width - 1) * 3, fx - float(x0)};
+  }
+  tbb::parallel_for(tbb::blocked_range<int>(0, height, 8), [&](const tbb::blocked_range<int>& rows) {
+    for (int y = rows.begin(); y < rows.end(); ++y) {
+      const float fy = std::clamp((float(y) + 0.5f) * sy - 0.5f, 0.0f, float(low.height - 1));
+      const int y0 = int(fy), y1 = std::min(y0 + 1, low.height - 1);
+      const float ty = fy - float(y0);
+      const float *r0 = low.pixel(0, y0), *r1 = low.pixel(0, y1);
+      float* o = out.pixel(0, y);
+      for (int x = 0; x < width; ++x, o += 3) {
+        const Tap t = taps[size_t(x)];
+        const float *a = r0 + t.x0, *b = r0 + t.x1, *c = r1 + t.x0, *d = r1 + t.x1;
+        for (int k = 0; k < 3; ++k)
+          o[k] = (a[k] * (1 - t.tx) + b[k] * t.tx) * (1 - ty) + (c[k] * (1 - t.tx) + d[k] * t.tx) * ty;
+      }
+      if (on_row) on_row(y, out.pixel(0, y));
     }
   });
-  return out;
 }
 
 SubsampleSize subsample_size(int width, int height, double fraction) {

@@ -7,6 +7,10 @@ namespace hardline {
 
 // Bilinear upscale of `low` to width x height, pixel centres aligned (edge pixels clamp).
 ImageRGBf upscale_bilinear(const ImageRGBf& low, int width, int height);
+// The same into `out` (its storage reused when it has the size), each row shown to `on_row`
+// as it is finished: what a stream's baseline frame does, as the adaptive one does with
+// its reconstruction, so both pay the display transform the same way.
+void upscale_bilinear(const ImageRGBf& low, int width, int height, ImageRGBf& out, const FinishedRow& on_row = {});
 
 struct SubsampleSize {
   int width, height;

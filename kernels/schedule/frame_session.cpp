@@ -203,9 +203,12 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     st.traced_fraction = double(st.pixels_traced) / frame_pixels;
     st.plan_ms = ns_to_ms(t0 - t_start);
     const int64_t post = clock_();
-    const ImageRGBf image = upscale_bilinear(small, req.width, req.height);
+    ImageRGB8 shown(req.width, req.height);  // the display transform row by row, as adaptive frames do
+    upscale_bilinear(small, req.width, req.height, subsample_frame_, [&](int y, const float* row) {
+      display_.to_display_rows(row, req.width, 1, shown.pixel(0, y));
+    });
     st.reconstruct_ms = ns_to_ms(clock_() - post);
-    return finish(req, image, st, due, post, post);
+    return finish(req, subsample_frame_, st, due, post, post, &shown);
   }
 
   // Adaptive / Pattern: plan once per view, then trace until the budget, frame after frame.

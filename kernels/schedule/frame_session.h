@@ -62,7 +62,7 @@ struct FrameStats {
   bool missed = false;                    // done after arrival + deadline
   double overshoot_ms = 0;                // max(0, done - due)
   // reconstruct_ms includes the display transform where it runs row by row inside the
-  // reconstruction (the adaptive and pattern modes' colour view); display_ms is then 0.
+  // reconstruction (or the subsample mode's upscale) of a colour view; display_ms is then 0.
   double plan_ms = 0, trace_ms = 0, reconstruct_ms = 0, display_ms = 0, encode_ms = 0;
   // The parts of plan_ms for a newly planned view (0 when the frame refined the last one).
   double depth_ms = 0, lines_ms = 0, visibility_ms = 0, featurebuf_ms = 0, queue_ms = 0, samples_ms = 0;
@@ -169,6 +169,7 @@ class FrameSession {
   std::optional<float> reactive_a00_;
   double subsample_ns_per_pixel_ = 0;  // measured cost of a full-quality pixel (subsample mode) ...
   std::array<double, 8> subsample_recent_{};  // ... and of the last frames'
+  ImageRGBf subsample_frame_;  // the upscaled frame, its storage kept between frames
   size_t subsample_next_ = 0;
   double ns_per_pixel_ = 0;            // the same for adaptive frames, traced by priority
   FeatureCostBook feature_ns_;  // per plan scale: what the lines cost last time

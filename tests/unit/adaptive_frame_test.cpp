@@ -183,6 +183,24 @@ TEST_F(AdaptiveFixture, ResetSamplesFollowsEachPixelsCellOnRaggedEdges) {
   }
 }
 
+// Into a reused buffer, each finished row shown once with the values the frame gets.
+TEST(Subsample, UpscaleIntoABufferShowsEachRowOnce) {
+  ImageRGBf low(13, 7);
+  for (size_t i = 0; i < low.rgb.size(); ++i) low.rgb[i] = float((i * 2654435761u) % 1000) / 1000.0f;
+  const ImageRGBf want = upscale_bilinear(low, 100, 61);
+  ImageRGBf out(100, 61);
+  std::vector<int> seen(61, 0);
+  std::vector<float> copy(want.rgb.size());
+  upscale_bilinear(low, 100, 61, out, [&](int y, const float* row) {
+    ++seen[size_t(y)];  // each row is its own element: no two calls share one
+    std::copy(row, row + 300, copy.begin() + std::ptrdiff_t(y) * 300);
+  });
+  EXPECT_TRUE(out.rgb == want.rgb);
+  EXPECT_TRUE(copy == want.rgb);
+  EXPECT_EQ(std::count(seen.begin(), seen.end(), 1), 61);
+  EXPECT_THROW(upscale_bilinear(low, 0, 10, out), std::invalid_argument);
+}
+
 TEST(Subsample, BilinearUpscaleOfAConstantAndOfARamp) {
   ImageRGBf low(4, 4);
   for (int y = 0; y < 4; ++y)
