@@ -116,17 +116,21 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
   in.map.range(lo, hi);
   const float scale = hi > lo ? float(in.buckets) / (hi - lo) : 0.0f;
   const uint16_t background = in.background_last ? uint16_t(total_buckets - 1) : none;
-  const int blocks_x = (in.width + kQueueBlock - 1) / kQueueBlock;
-  const int blocks_y = (in.height + kQueueBlock - 1) / kQueueBlock;
-  constexpr int kBlockPixels = kQueueBlock * kQueueBlock;
-  prepare_block_order(scratch, blocks_x, blocks_y, in.seed);
   const PFeatGrid grid(in);
+  // The block shuffled as a unit: 4x4, or 8x8 (one period of the pattern) on a buffer whose
+  // cells are a multiple of 8 pixels a side, the 1/8 a session plans at when short of time:
+  // a quarter of the blocks to count, shuffle and visit, which is where the queue's time goes.
+  const int shift = grid.scale % kQueueBlockCoarse == 0 ? 3 : 2;
+  const int unit = 1 << shift, unit_pixels = unit * unit;
+  const int blocks_x = (in.width + unit - 1) >> shift;
+  const int blocks_y = (in.height + unit - 1) >> shift;
+  prepare_block_order(scratch, blocks_x, blocks_y, in.seed);
   const size_t part_stride = size_t(total_buckets) + 1;
   const size_t row_stride = kFillParts * part_stride;
   std::vector<uint32_t> row_counts(size_t(blocks_y) * row_stride, 0);
   const BucketCoder coder{in.map, hi, scale, in.buckets, background};
   const int width = in.width, height = in.height;
-  // Two ways to each block's 16 codes, the same codes either way:
+  // Two ways to each block's codes, the same codes either way:
   //  - the paper's pattern (level null) on a buffer whose cells cover whole blocks (a scale
   //    that 4 divides, the usual 1/4 and 1/8): one p_feat per block and the pattern's period
   //    of 8 make a block's codes 7 evaluations, one per level, and nothing is stored;
@@ -138,18 +142,21 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
       scratch.pattern = make_fractal_pattern(width, height);
     level = scratch.pattern.level.data();
   }
-  // The pattern's four 4x4 block layouts, by block column and row parity, and how many
-  // pixels of each level each holds.
-  uint8_t layout[4][kBlockPixels];
+  // The pattern's block layouts and how many pixels of each level each holds: four for 4x4
+  // blocks, by block column and row parity; one for 8x8 blocks, the pattern's period.
+  constexpr int kMaxUnitPixels = kQueueBlockCoarse * kQueueBlockCoarse;
+  uint8_t layout[4][kMaxUnitPixels];
   uint8_t per_level[4][kPatternLevels] = {};
   for (int l = 0; l < 4; ++l)
-    for (int k = 0; k < kBlockPixels; ++k) {
-      layout[l][k] = uint8_t(pattern_level((l & 1) * kQueueBlock + k % kQueueBlock, (l >> 1) * kQueueBlock + k / kQueueBlock));
+    for (int k = 0; k < unit_pixels; ++k) {
+      const int lx = (unit == kQueueBlock ? (l & 1) * unit : 0) + (k & (unit - 1));
+      const int ly = (unit == kQueueBlock ? (l >> 1) * unit : 0) + (k >> shift);
+      layout[l][k] = uint8_t(pattern_level(lx, ly));
       ++per_level[l][layout[l][k]];
     }
   auto block_f = [&](int bx, int by) {  // the one p_feat of a block (per_block only)
-    const int cx = std::min(bx * kQueueBlock / grid.scale, grid.width - 1);
-    const int cy = std::min(by * kQueueBlock / grid.scale, grid.height - 1);
+    const int cx = std::min((bx << shift) / grid.scale, grid.width - 1);
+    const int cy = std::min((by << shift) / grid.scale, grid.height - 1);
     return grid.values[size_t(cy) * size_t(grid.width) + size_t(cx)];
   };
   // A block's 16 codes into `out` (`none` outside the frame), for the per-block way.
@@ -158,14 +165,14 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
     uint16_t by_level[kPatternLevels];
     for (int l = 0; l < kPatternLevels; ++l) by_level[l] = coder.code(f, l);
     const uint8_t* lay = layout[(bx & 1) | ((by & 1) << 1)];
-    for (int k = 0; k < kBlockPixels; ++k) {
-      const int x = bx * kQueueBlock + k % kQueueBlock, y = by * kQueueBlock + k / kQueueBlock;
+    for (int k = 0; k < unit_pixels; ++k) {
+      const int x = (bx << shift) + (k & (unit - 1)), y = (by << shift) + (k >> shift);
       out[k] = x < width && y < height ? by_level[lay[k]] : none;
     }
   };
   std::vector<uint16_t>& bucket = scratch.bucket;
-  if (!per_block) bucket.resize(size_t(blocks_x) * size_t(blocks_y) * kBlockPixels);
-  const bool ragged = width % kQueueBlock != 0 || height % kQueueBlock != 0;
+  if (!per_block) bucket.resize(size_t(blocks_x) * size_t(blocks_y) * size_t(unit_pixels));
+  const bool ragged = (width & (unit - 1)) != 0 || (height & (unit - 1)) != 0;
   // The counts per block row and fill part (slot `none` counts nothing used); the store,
   // where there is one, is block-major (the 16 pixels of a block side by side), so the
   // fill, which visits blocks in random order, reads one cache line per block.
@@ -173,18 +180,18 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
     uint32_t* counts = row_counts.data() + size_t(block_y) * row_stride;
     const uint8_t* part = scratch.part.data() + size_t(block_y) * size_t(blocks_x);
     if (per_block) {
-      const bool bottom = (block_y + 1) * kQueueBlock > height;
+      const bool bottom = (block_y + 1) << shift > height;
       for (int bx = 0; bx < blocks_x; ++bx) {
         uint32_t* c = counts + size_t(part[bx]) * part_stride;
-        if (bottom || (bx + 1) * kQueueBlock > width) {  // an edge block: pixel by pixel
-          uint16_t codes[kBlockPixels];
+        if (bottom || (bx + 1) << shift > width) {  // an edge block: pixel by pixel
+          uint16_t codes[kMaxUnitPixels];
           block_codes(bx, block_y, codes);
-          for (const uint16_t b : codes) ++c[b];
+          for (int k = 0; k < unit_pixels; ++k) ++c[codes[k]];
           continue;
         }
         const float f = block_f(bx, block_y);
         if (f < 0.0f) {
-          c[background] += kBlockPixels;
+          c[background] += uint32_t(unit_pixels);
           continue;
         }
         const uint8_t* n = per_level[(bx & 1) | ((block_y & 1) << 1)];
@@ -192,13 +199,13 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
       }
       return;
     }
-    uint16_t* out = bucket.data() + size_t(block_y) * size_t(blocks_x) * kBlockPixels;
-    if (ragged) std::fill(out, out + size_t(blocks_x) * kBlockPixels, none);  // the store is reused
+    uint16_t* out = bucket.data() + size_t(block_y) * size_t(blocks_x) * size_t(unit_pixels);
+    if (ragged) std::fill(out, out + size_t(blocks_x) * size_t(unit_pixels), none);  // the store is reused
     std::vector<float> expanded(grid.scale > 1 ? static_cast<size_t>(width) : 0);  // a buffer row at frame width
     std::vector<uint16_t> code(static_cast<size_t>(width));
     const float* expanded_from = nullptr;
-    const int y_end = std::min(height, (block_y + 1) * kQueueBlock);
-    for (int y = block_y * kQueueBlock; y < y_end; ++y) {
+    const int y_end = std::min(height, (block_y + 1) << shift);
+    for (int y = block_y << shift; y < y_end; ++y) {
       const float* p_feat = grid.row(y);
       if (grid.scale > 1) {
         if (p_feat != expanded_from)
@@ -210,11 +217,11 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
       coder.codes(p_feat, level + size_t(y) * size_t(width), code.data(), width);
       // ... then stored block-major and counted (the width in a local: the counts' stores
       // may alias `in`, and reloading it after each one stalled this loop).
-      uint16_t* out_row = out + (y % kQueueBlock) * kQueueBlock;
+      uint16_t* out_row = out + ((y & (unit - 1)) << shift);
       for (int x = 0; x < width; ++x) {
         const uint16_t b = code[size_t(x)];
-        out_row[(x / kQueueBlock) * kBlockPixels + x % kQueueBlock] = b;
-        ++counts[size_t(part[x / kQueueBlock]) * part_stride + b];
+        out_row[((x >> shift) * unit_pixels) + (x & (unit - 1))] = b;
+        ++counts[size_t(part[x >> shift]) * part_stride + b];
       }
     }
   });
@@ -246,7 +253,7 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
     const size_t n = scratch.block_order.size();
     const size_t i0 = n * size_t(p) / kFillParts, i1 = n * size_t(p + 1) / kFillParts;
     constexpr size_t kPrefetch = 8;  // blocks ahead: the walk is random, its reads miss the cache
-    uint16_t computed[kBlockPixels];
+    uint16_t computed[kMaxUnitPixels];
     for (size_t i = i0; i < i1; ++i) {
       const uint32_t block = scratch.block_order[i];
       const uint32_t bx = block % uint32_t(blocks_x), by = block / uint32_t(blocks_x);
@@ -256,13 +263,13 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
         block_codes(int(bx), int(by), computed);
         bb = computed;
       } else {
-        if (i + kPrefetch < i1) __builtin_prefetch(bucket.data() + size_t(scratch.block_order[i + kPrefetch]) * kBlockPixels);
-        bb = bucket.data() + size_t(block) * kBlockPixels;
+        if (i + kPrefetch < i1) __builtin_prefetch(bucket.data() + size_t(scratch.block_order[i + kPrefetch]) * size_t(unit_pixels));
+        bb = bucket.data() + size_t(block) * size_t(unit_pixels);
       }
-      const uint32_t x0 = bx * kQueueBlock, y0 = by * kQueueBlock;
-      for (int k = 0; k < kBlockPixels; ++k) {
+      const uint32_t x0 = bx << shift, y0 = by << shift;
+      for (int k = 0; k < unit_pixels; ++k) {
         const uint16_t b = bb[k];
-        if (b != none) q.pixels[at[b]++] = (y0 + uint32_t(k / kQueueBlock)) * uint32_t(width) + x0 + uint32_t(k % kQueueBlock);
+        if (b != none) q.pixels[at[b]++] = (y0 + uint32_t(k >> shift)) * uint32_t(width) + x0 + uint32_t(k & (unit - 1));
       }
     }
   });

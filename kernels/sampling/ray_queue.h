@@ -2,10 +2,10 @@
 // The ray queue (paper §5): pixels sorted into a fixed number of priority buckets by a
 // counting pass (no full sort), in a seeded random order inside each bucket so a bucket cut
 // off by the deadline leaves no hole, highest priority first. The order is random per 4x4
-// block, not per pixel: a bucket's pixels of one block stay together, so they trace as one
-// coherent packet, and a cut-off still spreads over the whole frame. The base lattice
-// (level 0 of the pattern) always goes first, in its own bucket: with it every frame
-// reconstructs.
+// block (8x8 on a 1/8 feature buffer), not per pixel: a bucket's pixels of one block stay
+// together, so they trace as one coherent packet, and a cut-off still spreads over the
+// frame. The base lattice (level 0 of the pattern) always goes first, in its own bucket:
+// with it every frame reconstructs.
 #include <cstdint>
 #include <vector>
 
@@ -15,7 +15,8 @@
 namespace hardline {
 
 constexpr int kDefaultBuckets = 64;
-constexpr int kQueueBlock = 4;  // pixels a side of the blocks shuffled as units
+constexpr int kQueueBlock = 4;        // pixels a side of the blocks shuffled as units ...
+constexpr int kQueueBlockCoarse = 8;  // ... on a p_feat grid whose cells are 8k pixels a side
 
 struct RayQueue {
   int width = 0;

@@ -192,6 +192,35 @@ TEST(RayQueue, ThePatternItselfGivesTheQueueOfItsLevelArray) {
       }
 }
 
+// A bucket's pixels of one block are one run of the queue (they trace as one packet): 4x4
+// blocks, 8x8 on a buffer of 8-pixel cells.
+TEST(RayQueue, ABucketsPixelsOfOneBlockAreOneRun) {
+  for (const auto& [scale, unit] : {std::pair{4, 4}, {8, 8}, {12, 4}, {16, 8}}) {
+    const int w = 70, h = 43;
+    const int gw = (w + scale - 1) / scale, gh = (h + scale - 1) / scale;
+    const Frame coarse = make_frame(gw, gh, uint32_t(scale));
+    RayQueueInput in;
+    in.width = w;
+    in.height = h;
+    in.p_feat = coarse.p_feat.data();
+    in.p_feat_scale = scale;
+    in.seed = 4;
+    const RayQueue q = build_ray_queue(in);
+    for (int b = 0; b < q.buckets(); ++b) {
+      std::set<uint32_t> done;  // blocks whose run has ended
+      uint32_t current = UINT32_MAX;
+      for (uint32_t i = q.bucket_begin[size_t(b)]; i < q.bucket_begin[size_t(b) + 1]; ++i) {
+        const uint32_t px = q.pixels[i];
+        const uint32_t block = (px / uint32_t(w)) / uint32_t(unit) * 1000u + (px % uint32_t(w)) / uint32_t(unit);
+        if (block == current) continue;
+        ASSERT_EQ(done.count(block), 0u) << "scale " << scale << " bucket " << b << ": block " << block << " split";
+        if (current != UINT32_MAX) done.insert(current);
+        current = block;
+      }
+    }
+  }
+}
+
 TEST(RayQueue, ThresholdModeTracesRaysAbovezero) {
   const Frame f = make_frame(40, 40, 2);
   RayQueueInput in = input(f, 1);
