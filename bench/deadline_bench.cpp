@@ -32,6 +32,7 @@ struct FrameRecord {
   double plan_scale;  // the feature-buffer scale the frame's view was planned at
   bool features_skipped;  // planned from coverage alone: the plan ran late
   bool coarse_base;       // its base lattice went out in the coarse look: no time for a quarter of it
+  bool queue_completed;   // it wrote the rest of a queue its view planned in part
 };
 
 nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline_ms) {
@@ -81,6 +82,8 @@ nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline
   j["features_skipped"] = size_t(std::count_if(frames.begin(), frames.end(),
                                                [](const FrameRecord& f) { return f.features_skipped; }));
   j["coarse_base"] = size_t(std::count_if(frames.begin(), frames.end(), [](const FrameRecord& f) { return f.coarse_base; }));
+  j["queue_completed"] =
+      size_t(std::count_if(frames.begin(), frames.end(), [](const FrameRecord& f) { return f.queue_completed; }));
   const double fixed = median_of(&FrameRecord::plan_ms) + median_of(&FrameRecord::reconstruct_ms) +
                        median_of(&FrameRecord::display_ms) + median_of(&FrameRecord::encode_ms);
   j["fixed_share_of_deadline"] = fixed / deadline_ms;
@@ -194,7 +197,7 @@ int deadline_bench(int argc, char** argv) {
                               f.stats.reconstruct_ms, f.stats.display_ms, f.stats.encode_ms, f.stats.depth_ms,
                               f.stats.lines_ms, f.stats.visibility_ms, f.stats.featurebuf_ms, f.stats.queue_ms,
                               f.stats.samples_ms, double(f.stats.featurebuf_scale), f.stats.features_skipped,
-                              f.stats.coarse_base});
+                              f.stats.coarse_base, f.stats.queue_completed});
         if (f.stats.frame_ms > deadline_ms + 1.0)  // say why a frame was late, on stderr
           std::fprintf(stderr,
                        "late: session %zu frame %d: %.2f ms (plan %.2f, budget %.2f, trace %.2f, reconstruct %.2f, "

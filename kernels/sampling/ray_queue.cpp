@@ -159,7 +159,7 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
     const int cy = std::min((by << shift) / grid.scale, grid.height - 1);
     return grid.values[size_t(cy) * size_t(grid.width) + size_t(cx)];
   };
-  // A block's 16 codes into `out` (`none` outside the frame), for the per-block way.
+  // A block's codes into `out` (`none` outside the frame), for the per-block way.
   auto block_codes = [&](int bx, int by, uint16_t* out) {
     const float f = block_f(bx, by);
     uint16_t by_level[kPatternLevels];
@@ -243,6 +243,13 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
     q.bucket_begin[size_t(b) + 1] = at;
   }
   q.pixels.resize(q.bucket_begin.back());
+  // Only the buckets holding the first eager_rays positions, when asked (the base lattice's always).
+  int written = total_buckets;
+  if (in.eager_rays < q.pixels.size()) {
+    written = 1;
+    while (written < total_buckets && q.bucket_begin[size_t(written)] < in.eager_rays) ++written;
+  }
+  q.filled = q.bucket_begin[size_t(written)];
   // Fill block by block, the blocks in one seeded random order: each bucket then holds its
   // pixels grouped by 4x4 block (coherent packets), its blocks in random order (a cut-off
   // bucket leaves no hole), since a uniform permutation restricted to any subset of blocks
@@ -269,11 +276,22 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
       const uint32_t x0 = bx << shift, y0 = by << shift;
       for (int k = 0; k < unit_pixels; ++k) {
         const uint16_t b = bb[k];
-        if (b != none) q.pixels[at[b]++] = (y0 + uint32_t(k >> shift)) * uint32_t(width) + x0 + uint32_t(k & (unit - 1));
+        if (b < written) q.pixels[at[b]++] = (y0 + uint32_t(k >> shift)) * uint32_t(width) + x0 + uint32_t(k & (unit - 1));
       }
     }
   });
   return q;
+}
+
+void complete_ray_queue(const RayQueueInput& in, RayQueueScratch* scratch, std::vector<uint32_t>& pixels,
+                        size_t& filled) {
+  RayQueueInput whole_in = in;
+  whole_in.eager_rays = SIZE_MAX;
+  const RayQueue whole = build_ray_queue(whole_in, scratch);
+  if (whole.pixels.size() > pixels.size() || filled > whole.pixels.size())
+    throw std::logic_error("complete_ray_queue: the queue does not come from this input");
+  std::copy(whole.pixels.begin() + std::ptrdiff_t(filled), whole.pixels.end(), pixels.begin() + std::ptrdiff_t(filled));
+  filled = whole.pixels.size();
 }
 
 std::vector<uint32_t> threshold_selection(const RayQueueInput& in) {

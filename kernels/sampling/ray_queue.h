@@ -6,6 +6,7 @@
 // together, so they trace as one coherent packet, and a cut-off still spreads over the
 // frame. The base lattice (level 0 of the pattern) always goes first, in its own bucket:
 // with it every frame reconstructs.
+#include <cstddef>
 #include <cstdint>
 #include <vector>
 
@@ -20,7 +21,8 @@ constexpr int kQueueBlockCoarse = 8;  // ... on a p_feat grid whose cells are 8k
 
 struct RayQueue {
   int width = 0;
-  std::vector<uint32_t> pixels;        // y * width + x, in trace order
+  std::vector<uint32_t> pixels;        // y * width + x, in trace order; [0, filled) written
+  size_t filled = 0;                   // = pixels.size() unless built with eager_rays
   std::vector<uint32_t> bucket_begin;  // bucket b is pixels[bucket_begin[b], bucket_begin[b+1])
   int buckets() const { return int(bucket_begin.size()) - 1; }
   // The first bucket whose end is past `done` rays (buckets() when all are done).
@@ -46,6 +48,10 @@ struct RayQueueInput {
   // that exhausts the queue then equals the full render even where the (lower-resolution)
   // feature buffer called an object pixel background.
   bool background_last = false;
+  // Write only the buckets that hold the first `eager_rays` positions (the base lattice's at
+  // least); complete_ray_queue writes the rest when a frame gets there. A frame at 45-60 fps
+  // traces 1-3 % of its queue: writing all of it was a third of the queue's time.
+  size_t eager_rays = SIZE_MAX;
 };
 
 // What one frame size and seed share from frame to frame: the shuffled block order, and
@@ -61,6 +67,12 @@ struct RayQueueScratch {
 
 // `scratch` may be null (one is made for the call). The result does not depend on it.
 RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* scratch = nullptr);
+
+// Writes the part of a queue that `eager_rays` left out, pixels[filled, queue size), the
+// same entries as a queue built whole from `in`, which it builds again (a frame that gets
+// this far has time to spare). `pixels` may run on past the queue (rays queued again).
+void complete_ray_queue(const RayQueueInput& in, RayQueueScratch* scratch, std::vector<uint32_t>& pixels,
+                        size_t& filled);
 
 // Threshold mode (paper §4.2): the pixels with p_ray > 0, in scan order.
 std::vector<uint32_t> threshold_selection(const RayQueueInput& in);

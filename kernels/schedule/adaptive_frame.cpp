@@ -92,7 +92,7 @@ AdaptiveFrame render_adaptive(const TraceContext& ctx, const Camera& camera, con
 
 FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const FeatureCache* cache,
                      const AdaptiveSettings& settings, bool background_last, RayQueueScratch* queue_scratch,
-                     const std::function<bool(PlanStage)>& out_of_time) {
+                     const std::function<bool(PlanStage)>& out_of_time, size_t eager_rays) {
   FramePlan plan;
   const int w = ctx.width, h = ctx.height;
   // Feature lines and the feature buffer, from one depth buffer at the buffer's resolution.
@@ -145,13 +145,25 @@ FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const Featur
   if (settings.threshold) {
     in.map.a00 = -*settings.threshold;
     plan.order = threshold_selection(in);
+    plan.queue_filled = plan.order.size();
   } else {
+    in.eager_rays = eager_rays;
     RayQueue queue = build_ray_queue(in, queue_scratch);
     plan.order = std::move(queue.pixels);
     plan.bucket_begin = std::move(queue.bucket_begin);
+    plan.queue_filled = queue.filled;
   }
+  plan.queue_input = in;
+  plan.queue_input.p_feat = nullptr;  // the buffer's, which moves with the plan
   plan.queue_ms = ms_since(t0);
   return plan;
+}
+
+void complete_queue(FramePlan& plan, RayQueueScratch* queue_scratch) {
+  if (plan.bucket_begin.empty() || plan.queue_filled >= plan.bucket_begin.back()) return;
+  RayQueueInput in = plan.queue_input;
+  in.p_feat = plan.featurebuf.p_feat.data();
+  complete_ray_queue(in, queue_scratch, plan.order, plan.queue_filled);
 }
 
 SampleSet initial_samples(const FramePlan& plan, const TraceContext& ctx) {

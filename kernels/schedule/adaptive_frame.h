@@ -52,6 +52,10 @@ struct FramePlan {
   FeatureBuffer featurebuf;       // p_feat per cell; the queue and the samples read it directly
   std::vector<uint32_t> order;    // pixels to trace, in order (the queue, or the threshold set)
   std::vector<uint32_t> bucket_begin;  // the queue's buckets (empty in threshold mode)
+  // order[0, queue_filled) is written; with eager_rays the queue's rest, up to
+  // bucket_begin.back(), waits for complete_queue() (RayQueueInput::eager_rays).
+  size_t queue_filled = 0;
+  RayQueueInput queue_input;      // what the queue was built from (p_feat: featurebuf's, set at use)
   size_t visible_segments = 0;
   bool features_skipped = false;  // out of time: planned from coverage alone
   double features_ms = 0, featurebuf_ms = 0, queue_ms = 0;
@@ -65,10 +69,13 @@ struct FramePlan {
 // pattern's order on the object, as SamplingMode::Pattern), since those stages only refine
 // the order and the frame has no time for them.
 enum class PlanStage { Lines, Visibility };
+// `eager_rays`: write only the queue's buckets that hold that many rays (RayQueueInput).
 FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const FeatureCache* cache,
                      const AdaptiveSettings& settings, bool background_last = false,
                      RayQueueScratch* queue_scratch = nullptr,
-                     const std::function<bool(PlanStage next)>& out_of_time = {});
+                     const std::function<bool(PlanStage next)>& out_of_time = {}, size_t eager_rays = SIZE_MAX);
+// Writes the rest of a queue planned with eager_rays (nothing when it is whole).
+void complete_queue(FramePlan& plan, RayQueueScratch* queue_scratch);
 // The sample set before tracing: background pixels known, everything else missing.
 SampleSet initial_samples(const FramePlan& plan, const TraceContext& ctx);
 // The same into `samples`, reusing its storage when it has the frame's size.

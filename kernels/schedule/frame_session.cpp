@@ -248,11 +248,17 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     const int64_t plan_stop = due - reserve_.reserve_ns() - last_queue_ns_;
     FeatureStageNs& cost = feature_ns_.at(settings.featurebuf.scale);
     // Background pixels join the queue only once it is exhausted (a still camera
-    // converging): a moving camera never pays for ordering them.
+    // converging): a moving camera never pays for ordering them. Only the part of the queue
+    // this frame could trace four times over is written now (by the last views' cost per
+    // pixel; all of it before one is known), the rest when a frame gets there.
+    const double to_stop_ns = double(due - reserve_.reserve_ns() - clock_());
+    const size_t eager = reactive || !(ns_per_pixel_ > 0.0)
+                             ? SIZE_MAX
+                             : size_t(4.0 * std::max(0.0, to_stop_ns) / ns_per_pixel_) + 1;
     p->plan = plan_frame(ctx, req.camera, cache_.get(), settings, false, &queue_scratch_, [&](PlanStage next) {
       const int64_t rest = (next == PlanStage::Lines ? cost.lines : 0) + cost.visibility + cost.splats;
       return clock_() + rest > plan_stop;
-    });
+    }, eager);
     st.features_skipped = p->plan.features_skipped;
     if (p->plan.features_skipped) {
       cost = {cost.lines * 9 / 10, cost.visibility * 9 / 10, cost.splats * 9 / 10};
@@ -266,6 +272,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
       p->image = std::move(state_->image);
       std::erase_if(p->plan.order, [&](uint32_t px) { return p->samples.state[px] == SampleState::Traced; });
       p->plan.bucket_begin.clear();
+      p->plan.queue_filled = p->plan.order.size();
     } else {
       const int64_t t_samples = clock_();
       if (state_) {  // reuse the last view's buffers: no new pages to fault in every frame
@@ -366,10 +373,19 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     trace_options.reduced_from = reduced_from;
   }
   // Trace until the budget; a queue exhausted with time to spare goes on with the rest
-  // (background, then reduced pixels at full quality) in the same frame.
-  int64_t stopped = t_trace;
+  // (background, then reduced pixels at full quality) in the same frame. A frame that
+  // reaches the unwritten part of the queue writes it first (its time is not the pixels').
+  int64_t stopped = t_trace, completing_ns = 0;
+  const auto queue_end = [&] { return s.plan.bucket_begin.empty() ? s.plan.order.size() : size_t(s.plan.bucket_begin.back()); };
   for (;;) {
-    const size_t end = std::min(s.plan.order.size(), cap);
+    if (s.cursor >= s.plan.queue_filled && s.plan.queue_filled < queue_end()) {
+      const int64_t t = clock_();
+      complete_queue(s.plan, &queue_scratch_);
+      completing_ns += clock_() - t;
+      st.queue_completed = true;
+    }
+    const size_t written_end = s.plan.queue_filled < queue_end() ? s.plan.queue_filled : s.plan.order.size();
+    const size_t end = std::min({s.plan.order.size(), cap, written_end});
     const DeadlineTraceResult traced =
         trace_until(ctx, s.plan.order.data(), s.cursor, end, s.samples, clock_, stop, trace_options);
     if (trace_options.reduced && traced.end > reduced_from) {
@@ -386,11 +402,12 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     st.rays += traced.rays;
     stopped = traced.stopped_ns;
     trace_options.reduced = nullptr;  // what follows is full quality
-    if (s.cursor >= cap || clock_() >= stop || !queue_the_rest()) break;
+    const bool at_unwritten = s.cursor >= s.plan.queue_filled && s.plan.queue_filled < queue_end();
+    if (s.cursor >= cap || clock_() >= stop || !(at_unwritten || queue_the_rest())) break;
   }
   st.trace_ms = ns_to_ms(stopped - t_trace);
   if (s.cursor > before) {  // the cost of a full-quality pixel, for the test above
-    const double ns = double(stopped - t_trace) / double(s.cursor - before);
+    const double ns = double(stopped - t_trace - completing_ns) / double(s.cursor - before);
     ns_per_pixel_ = ns_per_pixel_ > 0.0 ? 0.8 * ns_per_pixel_ + 0.2 * ns : ns;
   }
   st.rays_this_frame = s.cursor - before - st.abandoned_rays;

@@ -77,6 +77,7 @@ struct FrameStats {
   bool converged = false;                 // the queue is exhausted: the frame is the full render
   bool coarse_base = false;               // the base lattice went out in the coarse look first (no time)
   bool features_skipped = false;          // the plan ran late: this view was ordered from coverage alone
+  bool queue_completed = false;           // wrote the rest of a queue its view planned only in part
   float reactive_a00 = 0;
   double subsample_scale = 0;             // Subsample mode: low-resolution width / frame width
   int featurebuf_scale = 0;               // the feature buffer's scale this view was planned at

@@ -221,6 +221,43 @@ TEST(RayQueue, ABucketsPixelsOfOneBlockAreOneRun) {
   }
 }
 
+// Built with eager_rays, a queue writes the buckets holding that many rays (the base
+// lattice's at least) and leaves the rest to complete_ray_queue, which makes it the queue
+// built whole, without touching rays queued again after its end.
+TEST(RayQueue, AnEagerPrefixCompletesToTheWholeQueue) {
+  for (const int scale : {1, 4, 8}) {
+    const int w = 70, h = 43;
+    const int gw = (w + scale - 1) / scale, gh = (h + scale - 1) / scale;
+    const Frame coarse = make_frame(gw, gh, uint32_t(scale + 30));
+    RayQueueInput in;
+    in.width = w;
+    in.height = h;
+    in.p_feat = coarse.p_feat.data();
+    in.p_feat_scale = scale;
+    in.seed = 6;
+    const RayQueue whole = build_ray_queue(in);
+    EXPECT_EQ(whole.filled, whole.pixels.size());
+    for (const size_t eager : {size_t(0), size_t(1), size_t(200), whole.pixels.size() / 2, whole.pixels.size() + 5}) {
+      in.eager_rays = eager;
+      RayQueueScratch scratch;
+      RayQueue q = build_ray_queue(in, &scratch);
+      const std::string what = "scale " + std::to_string(scale) + " eager " + std::to_string(eager);
+      EXPECT_EQ(q.bucket_begin, whole.bucket_begin) << what;
+      ASSERT_EQ(q.pixels.size(), whole.pixels.size()) << what;
+      EXPECT_GE(q.filled, std::min(eager, whole.pixels.size())) << what;
+      EXPECT_GE(q.filled, size_t(whole.bucket_begin[1])) << what << ": the base lattice always";
+      EXPECT_NE(std::find(q.bucket_begin.begin(), q.bucket_begin.end(), uint32_t(q.filled)), q.bucket_begin.end())
+          << what << ": a bucket boundary";
+      EXPECT_TRUE(std::equal(q.pixels.begin(), q.pixels.begin() + std::ptrdiff_t(q.filled), whole.pixels.begin())) << what;
+      q.pixels.push_back(7);  // a ray queued again
+      complete_ray_queue(in, &scratch, q.pixels, q.filled);
+      EXPECT_EQ(q.filled, whole.pixels.size()) << what;
+      EXPECT_TRUE(std::equal(whole.pixels.begin(), whole.pixels.end(), q.pixels.begin())) << what;
+      EXPECT_EQ(q.pixels.back(), 7u) << what;
+    }
+  }
+}
+
 TEST(RayQueue, ThresholdModeTracesRaysAbovezero) {
   const Frame f = make_frame(40, 40, 2);
   RayQueueInput in = input(f, 1);

@@ -273,10 +273,25 @@ void still_camera_converges_to_the_full_render(TraceCrew* crew) {
   // What is shown was converted row by row inside the reconstruction: the same bytes as the
   // display transform of the whole frame.
   EXPECT_TRUE(f.display.rgb == DisplayTransform().to_display(full).rgb);
-  // A moved camera starts over.
+  // A moved camera starts over. Its queue is written only as far as the first frame could
+  // trace it (the session knows the cost of a pixel now), and completed on the way: the
+  // view still converges to its full render, bit for bit.
   req.camera = orbit_camera(scene->bounds(), Orbit{35.0f, 25.0f, 1.6f});
   req.arrival_ns = clock.t.load();
-  EXPECT_FALSE(session.render(req).stats.refined);
+  f = session.render(req);
+  EXPECT_FALSE(f.stats.refined);
+  bool completed = f.stats.queue_completed;
+  for (frames = 0; !f.stats.converged && frames < 500; ++frames) {
+    req.arrival_ns = clock.t.load();
+    f = session.render(req);
+    completed |= f.stats.queue_completed;
+  }
+  ASSERT_TRUE(f.stats.converged);
+  if (!crew) {
+    EXPECT_TRUE(completed) << "the new view's queue was planned in part";
+  }
+  render_full(TraceContext(*scene, req.camera, shading, req.width, req.height), full);
+  EXPECT_TRUE(session.progressive_image()->rgb == full.rgb);
 }
 
 TEST(FrameSession, StillCameraConvergesToTheFullRenderBitForBit) { still_camera_converges_to_the_full_render(nullptr); }
