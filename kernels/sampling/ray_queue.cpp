@@ -270,13 +270,15 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
         block_codes(int(bx), int(by), computed);
         bb = computed;
       } else {
-        if (i + kPrefetch < i1) __builtin_prefetch(bucket.data() + size_t(scratch.block_order[i + kPrefetch]) * size_t(unit_pixels));
+        if (i + kPrefetch < i1)
+          __builtin_prefetch(bucket.data() + size_t(scratch.block_order[i + kPrefetch]) * size_t(unit_pixels));
         bb = bucket.data() + size_t(block) * size_t(unit_pixels);
       }
       const uint32_t x0 = bx << shift, y0 = by << shift;
       for (int k = 0; k < unit_pixels; ++k) {
         const uint16_t b = bb[k];
-        if (b < written) q.pixels[at[b]++] = (y0 + uint32_t(k >> shift)) * uint32_t(width) + x0 + uint32_t(k & (unit - 1));
+        if (b < written)
+          q.pixels[at[b]++] = (y0 + uint32_t(k >> shift)) * uint32_t(width) + x0 + uint32_t(k & (unit - 1));
       }
     }
   });

@@ -145,13 +145,12 @@ FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const Featur
   if (settings.threshold) {
     in.map.a00 = -*settings.threshold;
     plan.order = threshold_selection(in);
-    plan.queue_filled = plan.order.size();
   } else {
     in.eager_rays = eager_rays;
     RayQueue queue = build_ray_queue(in, queue_scratch);
     plan.order = std::move(queue.pixels);
     plan.bucket_begin = std::move(queue.bucket_begin);
-    plan.queue_filled = queue.filled;
+    if (queue.filled < plan.order.size()) plan.queue_filled = queue.filled;
   }
   plan.queue_input = in;
   plan.queue_input.p_feat = nullptr;  // the buffer's, which moves with the plan
@@ -160,10 +159,11 @@ FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const Featur
 }
 
 void complete_queue(FramePlan& plan, RayQueueScratch* queue_scratch) {
-  if (plan.bucket_begin.empty() || plan.queue_filled >= plan.bucket_begin.back()) return;
+  if (plan.queue_filled == SIZE_MAX) return;
   RayQueueInput in = plan.queue_input;
   in.p_feat = plan.featurebuf.p_feat.data();
   complete_ray_queue(in, queue_scratch, plan.order, plan.queue_filled);
+  plan.queue_filled = SIZE_MAX;
 }
 
 SampleSet initial_samples(const FramePlan& plan, const TraceContext& ctx) {

@@ -52,9 +52,9 @@ struct FramePlan {
   FeatureBuffer featurebuf;       // p_feat per cell; the queue and the samples read it directly
   std::vector<uint32_t> order;    // pixels to trace, in order (the queue, or the threshold set)
   std::vector<uint32_t> bucket_begin;  // the queue's buckets (empty in threshold mode)
-  // order[0, queue_filled) is written; with eager_rays the queue's rest, up to
-  // bucket_begin.back(), waits for complete_queue() (RayQueueInput::eager_rays).
-  size_t queue_filled = 0;
+  // Planned with eager_rays, order[queue_filled, bucket_begin.back()) is not written yet:
+  // tracing stops at queue_filled until complete_queue(). SIZE_MAX: the queue is whole.
+  size_t queue_filled = SIZE_MAX;
   RayQueueInput queue_input;      // what the queue was built from (p_feat: featurebuf's, set at use)
   size_t visible_segments = 0;
   bool features_skipped = false;  // out of time: planned from coverage alone

@@ -111,11 +111,15 @@ void FrameSession::calibrate(int width, int height, ImageFormat encoding) {
   reserve_ = PostTraceReserve(worst, options_.reserve_margin, options_.reserve_min_margin_ns);
 }
 
+FinishedRow FrameSession::display_rows_into(ImageRGB8& shown) const {
+  return [this, &shown](int y, const float* row) {
+    display_.to_display_rows(row, shown.width, 1, shown.pixel(0, y));
+  };
+}
+
 ImageRGB8 FrameSession::reconstruct_shown(const SampleSet& samples, ImageRGBf& image) const {
   ImageRGB8 shown(samples.width(), samples.height());
-  reconstruct_fractal(samples, image, [&](int y, const float* row) {
-    display_.to_display_rows(row, shown.width, 1, shown.pixel(0, y));
-  });
+  reconstruct_fractal(samples, image, display_rows_into(shown));
   return shown;
 }
 
@@ -204,9 +208,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     st.plan_ms = ns_to_ms(t0 - t_start);
     const int64_t post = clock_();
     ImageRGB8 shown(req.width, req.height);  // the display transform row by row, as adaptive frames do
-    upscale_bilinear(small, req.width, req.height, subsample_frame_, [&](int y, const float* row) {
-      display_.to_display_rows(row, req.width, 1, shown.pixel(0, y));
-    });
+    upscale_bilinear(small, req.width, req.height, subsample_frame_, display_rows_into(shown));
     st.reconstruct_ms = ns_to_ms(clock_() - post);
     return finish(req, subsample_frame_, st, due, post, post, &shown);
   }
@@ -272,7 +274,6 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
       p->image = std::move(state_->image);
       std::erase_if(p->plan.order, [&](uint32_t px) { return p->samples.state[px] == SampleState::Traced; });
       p->plan.bucket_begin.clear();
-      p->plan.queue_filled = p->plan.order.size();
     } else {
       const int64_t t_samples = clock_();
       if (state_) {  // reuse the last view's buffers: no new pages to fault in every frame
@@ -331,13 +332,13 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   trace_options.yield_ns = req.yield_ns;
   trace_options.crew = req.crew;
   trace_options.keep_alive = scene_;
-  // Too little time for the base lattice at full quality: trace it with the cheap look
-  // first (primary + Lambert + shadow), so the frame is coarse rather than empty. The cursor does not
-  // move for these, so later frames of the view trace them again at full quality. A quarter
-  // of the lattice (spread over the frame: the queue's order is random) goes out whatever the
-  // clock says, so no frame is empty; the rest stops at the clock, and when the plan ran late
-  // it may eat into the reserve's margin, never into the bound itself: a lattice cut short
-  // reconstructs from the part that was traced.
+  // Too little time for the base lattice at full quality: trace it with the cheap look first
+  // (primary + Lambert + shadow), so the frame is coarse rather than empty. The cursor does
+  // not move for these, so later frames of the view trace them again at full quality. A
+  // quarter of the lattice (spread over the frame: the queue's order is random) goes out
+  // whatever the clock says, so no frame is empty; the rest stops at the clock, and when the
+  // plan ran late it may eat into the reserve's margin, never into the bound itself: a
+  // lattice cut short reconstructs from the part that was traced.
   st.base_rays = s.plan.bucket_begin.size() > 1 ? s.plan.bucket_begin[1] : 0;
   const size_t base = std::min(cap, st.base_rays);
   if (!reactive && s.cursor == 0 && base_lattice_needs_coarse_look(double(stop - t_trace), base, ns_per_pixel_)) {
@@ -376,16 +377,14 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   // (background, then reduced pixels at full quality) in the same frame. A frame that
   // reaches the unwritten part of the queue writes it first (its time is not the pixels').
   int64_t stopped = t_trace, completing_ns = 0;
-  const auto queue_end = [&] { return s.plan.bucket_begin.empty() ? s.plan.order.size() : size_t(s.plan.bucket_begin.back()); };
   for (;;) {
-    if (s.cursor >= s.plan.queue_filled && s.plan.queue_filled < queue_end()) {
+    if (s.cursor >= s.plan.queue_filled) {
       const int64_t t = clock_();
       complete_queue(s.plan, &queue_scratch_);
       completing_ns += clock_() - t;
       st.queue_completed = true;
     }
-    const size_t written_end = s.plan.queue_filled < queue_end() ? s.plan.queue_filled : s.plan.order.size();
-    const size_t end = std::min({s.plan.order.size(), cap, written_end});
+    const size_t end = std::min({s.plan.order.size(), cap, s.plan.queue_filled});
     const DeadlineTraceResult traced =
         trace_until(ctx, s.plan.order.data(), s.cursor, end, s.samples, clock_, stop, trace_options);
     if (trace_options.reduced && traced.end > reduced_from) {
@@ -402,7 +401,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     st.rays += traced.rays;
     stopped = traced.stopped_ns;
     trace_options.reduced = nullptr;  // what follows is full quality
-    const bool at_unwritten = s.cursor >= s.plan.queue_filled && s.plan.queue_filled < queue_end();
+    const bool at_unwritten = s.cursor >= s.plan.queue_filled;
     if (s.cursor >= cap || clock_() >= stop || !(at_unwritten || queue_the_rest())) break;
   }
   st.trace_ms = ns_to_ms(stopped - t_trace);

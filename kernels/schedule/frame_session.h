@@ -150,6 +150,7 @@ class FrameSession {
   // The reconstruction with the display transform applied to each row as it is finished,
   // while it is in cache (a separate pass read the whole float frame back from memory).
   ImageRGB8 reconstruct_shown(const SampleSet& samples, ImageRGBf& image) const;
+  FinishedRow display_rows_into(ImageRGB8& shown) const;  // each finished row's display codes into `shown`
   // `shown`: the displayed image, moved into the frame (null: the display transform of `image`).
   RenderedFrame finish(const FrameRequest& request, const ImageRGBf& image, FrameStats stats, int64_t due_ns,
                        int64_t post_start_ns, int64_t planned_stop_ns, ImageRGB8* shown = nullptr);

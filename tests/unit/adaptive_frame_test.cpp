@@ -107,6 +107,28 @@ TEST_F(AdaptiveFixture, APlanOutOfTimeOrdersTheViewFromCoverageAlone) {
   EXPECT_EQ(after_lines.order, pattern.order);
 }
 
+// A plan with eager_rays holds back the queue's later buckets until complete_queue(); a
+// threshold plan (no buckets) is always whole, so rays queued after it are traced.
+TEST_F(AdaptiveFixture, AnEagerPlanIsCompletedToTheWholeQueueAndAThresholdPlanIsWhole) {
+  const int w = 160, h = 120;
+  const TraceContext ctx(*scene, camera, shading, w, h);
+  AdaptiveSettings s;
+  s.mode = SamplingMode::Pattern;
+  const FramePlan whole = plan_frame(ctx, camera, nullptr, s);
+  EXPECT_EQ(whole.queue_filled, SIZE_MAX);
+  RayQueueScratch scratch;
+  FramePlan eager = plan_frame(ctx, camera, nullptr, s, false, &scratch, {}, 50);
+  ASSERT_LT(eager.queue_filled, eager.order.size());
+  EXPECT_GE(eager.queue_filled, size_t(eager.bucket_begin[1]));
+  complete_queue(eager, &scratch);
+  EXPECT_EQ(eager.queue_filled, SIZE_MAX);
+  EXPECT_EQ(eager.order, whole.order);
+  s.threshold = 0.5f;
+  const FramePlan threshold = plan_frame(ctx, camera, nullptr, s, false, &scratch, {}, 50);
+  EXPECT_TRUE(threshold.bucket_begin.empty());
+  EXPECT_EQ(threshold.queue_filled, SIZE_MAX);
+}
+
 TEST_F(AdaptiveFixture, FullModeIsTheFullRenderAndSubsampleUsesTheBudget) {
   const TraceContext ctx(*scene, camera, shading, 64, 48);
   AdaptiveSettings s;
