@@ -341,6 +341,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   // lattice cut short reconstructs from the part that was traced.
   st.base_rays = s.plan.bucket_begin.size() > 1 ? s.plan.bucket_begin[1] : 0;
   const size_t base = std::min(cap, st.base_rays);
+  int64_t t_full = t_trace;  // when the full-quality tracing began, for the cost of its pixels
   if (!reactive && s.cursor == 0 && base_lattice_needs_coarse_look(double(stop - t_trace), base, ns_per_pixel_)) {
     const TraceContext cheap(*scene_, req.camera, coarse_shading_, req.width, req.height);
     DeadlineTraceOptions coarse_options = trace_options;
@@ -359,6 +360,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     // Past the stop on purpose: the reserve must learn from the coarse pass's own stop, or
     // the pass's time feeds a larger reserve, which makes the next frames coarse too.
     if (rest.stopped_ns > stop) planned_stop = std::max(planned_stop, coarse_stop);
+    t_full = clock_();
   }
   // The quality knob: only while a view is new (a still view's passes are all full quality),
   // from a chunk boundary so that exactly [reduced_from, end) is known to be reduced.
@@ -406,7 +408,9 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   }
   st.trace_ms = ns_to_ms(stopped - t_trace);
   if (s.cursor > before) {  // the cost of a full-quality pixel, for the test above
-    const double ns = double(stopped - t_trace - completing_ns) / double(s.cursor - before);
+    // Not counting the coarse pass: its time over the few full pixels after it made the
+    // next views coarse too (the dragon at 60 fps went coarse in 58 frames of 60).
+    const double ns = double(stopped - t_full - completing_ns) / double(s.cursor - before);
     ns_per_pixel_ = ns_per_pixel_ > 0.0 ? 0.8 * ns_per_pixel_ + 0.2 * ns : ns;
   }
   st.rays_this_frame = s.cursor - before - st.abandoned_rays;
