@@ -226,18 +226,9 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
       if (!reactive_a00_) reactive_a00_ = req.settings.alpha.a00;
       settings.threshold = -*reactive_a00_;
     }
-    if (options_.plan_scale_follows_deadline) {
-      // The plan's resolution follows the deadline: from the last plan's time (each halving
-      // of the feature buffer's resolution roughly halves it), the finest scale, from the
-      // request's down to 1/kCoarsestPlanScale, whose plan stays under 35 % of this deadline.
-      const int requested = settings.featurebuf.scale;
-      int scale = std::max(plan_scale_, requested);
-      if (last_plan_ns_ > 0) {
-        const double deadline_ns = double(ms_to_ns(req.deadline_ms));
-        double estimate = double(last_plan_ns_) * double(last_plan_scale_) / double(scale);
-        while (estimate > 0.35 * deadline_ns && scale < kCoarsestPlanScale) { scale *= 2; estimate /= 2.0; }
-        while (scale > requested && estimate * 2.0 < 0.12 * deadline_ns) { scale /= 2; estimate *= 2.0; }
-      }
+    if (options_.plan_scale_follows_deadline) {  // the plan's resolution follows the deadline
+      const int scale = choose_plan_scale(plan_costs_, plan_scale_, settings.featurebuf.scale,
+                                          double(ms_to_ns(req.deadline_ms)));
       plan_scale_ = scale;
       settings.featurebuf.scale = scale;
     }
@@ -297,7 +288,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   st.plan_ms = ns_to_ms(clock_() - t_plan);
   if (!refined && !st.features_skipped) {  // a plan cut short says nothing of what a whole one costs
     last_plan_ns_ = std::max<int64_t>(1, clock_() - t_plan);
-    last_plan_scale_ = state_->plan.featurebuf.scale;
+    plan_costs_.record(state_->plan.featurebuf.scale, last_plan_ns_);
   }
 
   // Once the queue is exhausted: first what the feature buffer called background (so the

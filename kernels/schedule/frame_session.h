@@ -18,13 +18,10 @@
 #include "schedule/deadline_trace.h"
 #include "schedule/feature_cost_book.h"
 #include "schedule/frame_clock.h"
+#include "schedule/plan_scale_book.h"
 #include "schedule/post_trace_reserve.h"
 
 namespace hardline {
-
-// The coarsest feature buffer a session plans at when planning would eat its deadline
-// (1/8 of the frame a side): what admission reckons a frame at the minimum quality with.
-constexpr int kCoarsestPlanScale = 8;
 
 enum class ControlMode {
   HardDeadline,  // the bucketed queue, cut by the clock
@@ -177,8 +174,8 @@ class FrameSession {
   FeatureCostBook feature_ns_;  // per plan scale: what the lines cost last time
   int64_t last_queue_ns_ = 0;   // the last new view's queue and samples
   int plan_scale_ = 0;         // 0: the request's until a plan is measured
-  int64_t last_plan_ns_ = 0;   // the last new view's planning time (0: none yet) ...
-  int last_plan_scale_ = 2;    // ... at this feature-buffer scale
+  PlanScaleBook plan_costs_;    // what a whole plan cost at each scale
+  int64_t last_plan_ns_ = 0;   // the last new view's planning time (0: none yet)
 };
 
 }  // namespace hardline
