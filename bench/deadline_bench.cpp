@@ -79,11 +79,12 @@ nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline
                           {"p999", percentile(post, 0.999)}, {"max", percentile(post, 1.0)}};
   }
   j["plan_scale_p50"] = median_of(&FrameRecord::plan_scale);  // what the session chose (featurebuf_scale: asked)
-  j["features_skipped"] = size_t(std::count_if(frames.begin(), frames.end(),
-                                               [](const FrameRecord& f) { return f.features_skipped; }));
-  j["coarse_base"] = size_t(std::count_if(frames.begin(), frames.end(), [](const FrameRecord& f) { return f.coarse_base; }));
-  j["queue_completed"] =
-      size_t(std::count_if(frames.begin(), frames.end(), [](const FrameRecord& f) { return f.queue_completed; }));
+  auto count_of = [&](bool FrameRecord::*flag) {
+    return size_t(std::count_if(frames.begin(), frames.end(), [&](const FrameRecord& f) { return f.*flag; }));
+  };
+  j["features_skipped"] = count_of(&FrameRecord::features_skipped);
+  j["coarse_base"] = count_of(&FrameRecord::coarse_base);
+  j["queue_completed"] = count_of(&FrameRecord::queue_completed);
   const double fixed = median_of(&FrameRecord::plan_ms) + median_of(&FrameRecord::reconstruct_ms) +
                        median_of(&FrameRecord::display_ms) + median_of(&FrameRecord::encode_ms);
   j["fixed_share_of_deadline"] = fixed / deadline_ms;

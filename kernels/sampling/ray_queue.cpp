@@ -174,7 +174,7 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
   if (!per_block) bucket.resize(size_t(blocks_x) * size_t(blocks_y) * size_t(unit_pixels));
   const bool ragged = (width & (unit - 1)) != 0 || (height & (unit - 1)) != 0;
   // The counts per block row and fill part (slot `none` counts nothing used); the store,
-  // where there is one, is block-major (the 16 pixels of a block side by side), so the
+  // where there is one, is block-major (the pixels of a block side by side), so the
   // fill, which visits blocks in random order, reads one cache line per block.
   tbb::parallel_for(0, blocks_y, [&](int block_y) {
     uint32_t* counts = row_counts.data() + size_t(block_y) * row_stride;
@@ -251,7 +251,7 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
   }
   q.filled = q.bucket_begin[size_t(written)];
   // Fill block by block, the blocks in one seeded random order: each bucket then holds its
-  // pixels grouped by 4x4 block (coherent packets), its blocks in random order (a cut-off
+  // pixels grouped by block (coherent packets), its blocks in random order (a cut-off
   // bucket leaves no hole), since a uniform permutation restricted to any subset of blocks
   // is a uniform permutation of that subset. One shuffle of the blocks replaces one per
   // bucket. The parts of the order fill side by side, each into its own slice of a bucket.

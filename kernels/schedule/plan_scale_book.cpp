@@ -26,7 +26,7 @@ int choose_plan_scale(const PlanScaleBook& book, int start, int requested, doubl
   if (book.empty()) return scale;
   const double max_ns = kPlanShareMax * deadline_ns, fine_ns = kPlanShareFine * deadline_ns;
   while (book.estimate(scale) > max_ns && scale < kCoarsestPlanScale) scale *= 2;
-  while (scale > requested && scale / 2 >= requested && book.estimate(scale / 2) < fine_ns) scale /= 2;
+  while (scale / 2 >= requested && book.estimate(scale / 2) < fine_ns) scale /= 2;
   // A scale over the fine share gives way to a coarser one under it.
   while (scale < kCoarsestPlanScale && book.estimate(scale) > fine_ns && book.estimate(scale * 2) < fine_ns) scale *= 2;
   return scale;

@@ -73,6 +73,18 @@ RayQueueInput input(const Frame& f, uint32_t seed) {
   return in;
 }
 
+// The input of a w x h frame whose p_feat is `grid`, a buffer of cells `scale` pixels a side
+// (make_frame at the frame's size over the scale, rounded up).
+RayQueueInput grid_input(const Frame& grid, int w, int h, int scale, uint32_t seed) {
+  RayQueueInput in;
+  in.width = w;
+  in.height = h;
+  in.p_feat = grid.p_feat.data();
+  in.p_feat_scale = scale;
+  in.seed = seed;
+  return in;
+}
+
 TEST(RayQueue, IsAPermutationOfTheNonBackgroundPixels) {
   const Frame f = make_frame(61, 45, 3);
   const RayQueue q = build_ray_queue(input(f, 9));
@@ -170,12 +182,7 @@ TEST(RayQueue, ThePatternItselfGivesTheQueueOfItsLevelArray) {
         const int gw = (w + scale - 1) / scale, gh = (h + scale - 1) / scale;
         const Frame coarse = make_frame(gw, gh, uint32_t(w * scale));
         const FractalPattern pattern = make_fractal_pattern(w, h);
-        RayQueueInput in;
-        in.width = w;
-        in.height = h;
-        in.p_feat = coarse.p_feat.data();
-        in.p_feat_scale = scale;
-        in.seed = 3;
+        RayQueueInput in = grid_input(coarse, w, h, scale, 3);
         in.background_last = background_last;
         in.level = pattern.level.data();
         const RayQueue given = build_ray_queue(in);
@@ -199,13 +206,7 @@ TEST(RayQueue, ABucketsPixelsOfOneBlockAreOneRun) {
     const int w = 70, h = 43;
     const int gw = (w + scale - 1) / scale, gh = (h + scale - 1) / scale;
     const Frame coarse = make_frame(gw, gh, uint32_t(scale));
-    RayQueueInput in;
-    in.width = w;
-    in.height = h;
-    in.p_feat = coarse.p_feat.data();
-    in.p_feat_scale = scale;
-    in.seed = 4;
-    const RayQueue q = build_ray_queue(in);
+    const RayQueue q = build_ray_queue(grid_input(coarse, w, h, scale, 4));
     for (int b = 0; b < q.buckets(); ++b) {
       std::set<uint32_t> done;  // blocks whose run has ended
       uint32_t current = UINT32_MAX;
@@ -229,12 +230,7 @@ TEST(RayQueue, AnEagerPrefixCompletesToTheWholeQueue) {
     const int w = 70, h = 43;
     const int gw = (w + scale - 1) / scale, gh = (h + scale - 1) / scale;
     const Frame coarse = make_frame(gw, gh, uint32_t(scale + 30));
-    RayQueueInput in;
-    in.width = w;
-    in.height = h;
-    in.p_feat = coarse.p_feat.data();
-    in.p_feat_scale = scale;
-    in.seed = 6;
+    RayQueueInput in = grid_input(coarse, w, h, scale, 6);
     const RayQueue whole = build_ray_queue(in);
     EXPECT_EQ(whole.filled, whole.pixels.size());
     for (const size_t eager : {size_t(0), size_t(1), size_t(200), whole.pixels.size() / 2, whole.pixels.size() + 5}) {
