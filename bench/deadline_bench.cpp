@@ -158,14 +158,17 @@ int deadline_bench(int argc, char** argv) {
   // does at a session's start: cold caches and first page touches are not the stream's.
   std::vector<std::unique_ptr<FrameSession>> sessions_of;
   for (size_t v = 0; v < admitted.size(); ++v) {
-    sessions_of.push_back(std::make_unique<FrameSession>(scene, cache, shading));
+    SessionOptions options;  // seeded with the calibration's plan costs, as served sessions are
+    options.initial_plan_ns = model.fixed.plan_ns(width, height);
+    sessions_of.push_back(std::make_unique<FrameSession>(scene, cache, shading, steady_clock_source(), options));
     FrameSession& s = *sessions_of.back();
     s.calibrate(width, height, ImageFormat::Jpeg);
     FrameRequest warm;
     warm.width = width;
     warm.height = height;
     warm.mode = mode;
-    warm.deadline_ms = 1000.0;
+    warm.deadline_ms = deadline_ms;  // planned at the scale the stream's frames will be
+    warm.settings.featurebuf.scale = featurebuf_scale;
     warm.max_rays = size_t(width) * size_t(height) / 100;
     // The first frame's camera, as the server warms a session with its first request's.
     warm.camera = orbit_camera(scene->bounds(), Orbit{float(v) * 90.0f, 20.0f, 2.5f});
@@ -253,7 +256,12 @@ int deadline_bench(int argc, char** argv) {
   out["sessions_admitted"] = admitted.size();
   out["refused"] = refusals;
   out["admission"] = admission_mode;
+  nlohmann::json plan_by_scale = nlohmann::json::object();
+  for (const auto& [scale, ns] : model.fixed.plan_ns_per_pixel) plan_by_scale[std::to_string(scale)] = ns;
   out["cost_model"] = {{"fixed_ns_per_pixel", model.fixed_ns_per_pixel},
+                       {"plan_ns_per_pixel", plan_by_scale},
+                       {"post_ns_per_pixel", model.fixed.post_ns_per_pixel},
+                       {"session_fixed_ns_per_pixel", model.fixed.ns_per_pixel(width, height, deadline_ms)},
                        {"coarsest_fixed_ns_per_pixel", model.coarsest_fixed_ns_per_pixel},
                        {"ns_per_ray", model.ns_per_ray},
                        {"coarse_ns_per_ray", model.coarse_ns_per_ray},

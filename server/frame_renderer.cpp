@@ -73,7 +73,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     {  // a scene's lines and feature buffer cost what they cost: the bunny's twice the default's
       std::lock_guard<std::mutex> lock(learn_mutex_);
       if (auto it = scene_cost_.find(scene.name); it != scene_cost_.end()) {
-        d.fixed_ns_per_pixel = it->second.fixed_ns_per_pixel;
+        d.fixed_ns_per_pixel = it->second.fixed.ns_per_pixel(width, height, deadline_ms);
         d.coarsest_fixed_ns_per_pixel = it->second.coarsest_fixed_ns_per_pixel;
         d.coarse_ns_per_ray = it->second.coarse_ns_per_ray;
       }
@@ -90,17 +90,24 @@ class DeadlineFrameRenderer final : public FrameRenderer {
                            scene.features ? SamplingMode::Adaptive : SamplingMode::Pattern);
     // The numbers admission will reckon with, so an operator can tell a noisy start-up
     // measurement (a refusal reason quotes shares computed from these) from a slow machine.
-    char line[256];
+    std::string plans;
+    for (const auto& [scale, ns] : measured.fixed.plan_ns_per_pixel) {
+      char one[48];
+      std::snprintf(one, sizeof one, "%s%.1f at 1/%d", plans.empty() ? "" : ", ", ns, scale);
+      plans += one;
+    }
+    char line[384];
     std::snprintf(line, sizeof line,
-                  "at %dx%d: fixed %.1f ns/pixel, %.0f ns/ray; least frame %.1f ns/pixel + %.0f ns/ray", width,
-                  height, measured.fixed_ns_per_pixel, measured.ns_per_ray, measured.coarsest_fixed_ns_per_pixel,
-                  measured.coarse_ns_per_ray);
+                  "at %dx%d: plan %s ns/pixel, then %.1f ns/pixel, %.0f ns/ray; least frame %.1f ns/pixel + %.0f "
+                  "ns/ray",
+                  width, height, plans.c_str(), measured.fixed.post_ns_per_pixel, measured.ns_per_ray,
+                  measured.coarsest_fixed_ns_per_pixel, measured.coarse_ns_per_ray);
     std::lock_guard<std::mutex> lock(learn_mutex_);
-    scene_cost_[scene.name] = {measured.fixed_ns_per_pixel, measured.coarsest_fixed_ns_per_pixel,
-                               measured.coarse_ns_per_ray};
+    scene_cost_[scene.name] = {measured.fixed, measured.coarsest_fixed_ns_per_pixel, measured.coarse_ns_per_ray};
     if (frames_learnt_ > 0) return line;  // real frames already taught the model
     CostModel m = admission_.model();
     m.fixed_ns_per_pixel = measured.fixed_ns_per_pixel;
+    m.fixed = measured.fixed;
     m.coarsest_fixed_ns_per_pixel = measured.coarsest_fixed_ns_per_pixel;
     m.ns_per_ray = measured.ns_per_ray;
     m.coarse_ns_per_ray = measured.coarse_ns_per_ray;
@@ -115,8 +122,10 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     // Two light frames off the clock: page faults, allocations and cold caches of the
     // planning stages land here instead of in the viewer's first deadline, and the second
     // (a refinement of the first) gives the reserve a warm measurement of the later stages.
+    // At the session's deadline, so that they plan at the scale its frames will (a 1 s
+    // deadline plans at the finest: 9 ms of a 640x480 bunny that no other frame could cut).
     ServiceRequest warm = req;
-    warm.deadline_ms = 1000.0;
+    if (!(warm.deadline_ms > 0.0)) warm.deadline_ms = 1000.0;
     warm.arrival_ns = 0;
     warm.settings.ray_fraction = 0.01;
     for (int i = 0; i < 2; ++i) render_frame(warm, state, false);
@@ -127,7 +136,8 @@ class DeadlineFrameRenderer final : public FrameRenderer {
   }
 
  private:
-  // `learn`: feed the admission cost model (not from the warm-up frame, which is cold).
+  // `learn_costs`: a served frame, which feeds the admission cost model (not a warm-up frame,
+  // which is cold and off the record).
   ServiceFrame render_frame(const ServiceRequest& req, DeadlineSessionState& state, bool learn_costs) {
     const protocol::RenderSettings& s = req.settings;
     ensure_session(req, state);
@@ -151,7 +161,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     fr.arrival_ns = req.arrival_ns > 0 ? req.arrival_ns : steady_now_ns();
     const RenderedFrame f = scheduler_.submit_frame(*state.session, fr).get();
     if (learn_costs) learn(f.stats, req.scene ? req.scene->name : std::string(), req.width, req.height);
-    if (f.stats.missed) {  // an operator's first question about a late frame: which stage took the time
+    if (f.stats.missed && learn_costs) {  // an operator's first question about a late frame: which stage took the time
       const FrameStats& st = f.stats;
       std::fprintf(stderr,
                    "late frame: session %llu, %.2f ms for a %.2f ms deadline (plan %.2f = depth %.2f + lines %.2f + "
@@ -204,7 +214,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
   }
 
   // A new scene, new shading, or new lines for the scene: a new session state.
-  static void ensure_session(const ServiceRequest& req, DeadlineSessionState& state) {
+  void ensure_session(const ServiceRequest& req, DeadlineSessionState& state) {
     const protocol::RenderSettings& s = req.settings;
     ShadingSettings shading = shading_preset(parse_shading_preset(s.shading.value_or("fast")));
     if (s.ao_samples) shading.ao_samples = *s.ao_samples;
@@ -224,9 +234,19 @@ class DeadlineFrameRenderer final : public FrameRenderer {
       // from what the last one learnt, so the switch costs no frame its deadline.
       SessionOptions options;
       if (state.session) options.initial_reserve_ns = state.session->post_trace_bound_ns();
+      {
+        std::lock_guard<std::mutex> lock(learn_mutex_);
+        if (auto it = scene_cost_.find(req.scene->name); it != scene_cost_.end())
+          options.initial_plan_ns = it->second.fixed.plan_ns(req.width, req.height);
+      }
       const bool calibrate = !state.session;
       state.session = std::make_unique<FrameSession>(req.scene->scene, features, shading, steady_clock_source(), options);
-      if (calibrate) state.session->calibrate(req.width, req.height, ImageFormat::Jpeg);
+      if (calibrate) {  // on the frame thread between frames, not on a core another session's frame is using
+        FrameSession& session = *state.session;
+        scheduler_.submit(steady_now_ns() + ms_to_ns(1000.0),
+                          [&session, &req] { session.calibrate(req.width, req.height, ImageFormat::Jpeg); })
+            .get();
+      }
       state.scene = req.scene;
       state.shading = shading;
       state.features = features;
@@ -253,21 +273,18 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     if (st.refined || st.rays_this_frame == 0) return;
     const double pixels = double(width) * double(height);
     CostModel m = admission_.model();
-    const double fixed = (st.plan_ms + st.reconstruct_ms + st.display_ms + st.encode_ms) * 1e6 / pixels;
+    const double plan = st.plan_ms * 1e6 / pixels;
+    const double post = (st.reconstruct_ms + st.display_ms + st.encode_ms) * 1e6 / pixels;
     const double per_ray = st.trace_ms * 1e6 / double(st.rays_this_frame);
     std::lock_guard<std::mutex> lock(learn_mutex_);
-    if (frames_learnt_++ == 0) {
-      m.fixed_ns_per_pixel = fixed;
-      m.ns_per_ray = per_ray;
-    } else {
-      m.fixed_ns_per_pixel = 0.8 * m.fixed_ns_per_pixel + 0.2 * fixed;
-      m.ns_per_ray = 0.8 * m.ns_per_ray + 0.2 * per_ray;
-    }
+    const double weight = frames_learnt_++ == 0 ? 1.0 : 0.2;
+    m.fixed_ns_per_pixel += weight * (plan + post - m.fixed_ns_per_pixel);
+    m.ns_per_ray += weight * (per_ray - m.ns_per_ray);
+    // Costs by the scale the frame planned at: a session's next admission reckons with the
+    // scale its own deadline affords.
+    m.fixed.learn(st.featurebuf_scale, plan, post, weight);
     admission_.set_model(m);
-    if (!scene.empty()) {
-      auto [it, fresh] = scene_cost_.emplace(scene, SceneCost{fixed, 0.0, 0.0});
-      if (!fresh) it->second.fixed_ns_per_pixel = 0.8 * it->second.fixed_ns_per_pixel + 0.2 * fixed;
-    }
+    if (!scene.empty()) scene_cost_[scene].fixed.learn(st.featurebuf_scale, plan, post, 0.2);
   }
 
   AdmissionControl admission_;
@@ -275,10 +292,11 @@ class DeadlineFrameRenderer final : public FrameRenderer {
   std::atomic<uint64_t> next_id_{1};
   std::mutex learn_mutex_;
   size_t frames_learnt_ = 0;
-  // Per scene: its fixed cost (calibrated, then learnt from its frames), and its least frame's
-  // fixed and per-ray costs (calibrated; 0: the model's).
+  // Per scene: its fixed costs by plan scale (calibrated, then learnt from its frames), and
+  // its least frame's fixed and per-ray costs (calibrated; 0: the model's).
   struct SceneCost {
-    double fixed_ns_per_pixel = 0, coarsest_fixed_ns_per_pixel = 0, coarse_ns_per_ray = 0;
+    FixedCosts fixed;
+    double coarsest_fixed_ns_per_pixel = 0, coarse_ns_per_ray = 0;
   };
   std::map<std::string, SceneCost> scene_cost_;
 };

@@ -8,7 +8,31 @@
 
 #include <tbb/global_control.h>
 
+#include "schedule/plan_scale_book.h"
+
 namespace hardline {
+
+std::map<int, double> FixedCosts::plan_ns(int width, int height) const {
+  std::map<int, double> out;
+  for (const auto& [scale, ns] : plan_ns_per_pixel) out[scale] = ns * double(width) * double(height);
+  return out;
+}
+
+double FixedCosts::ns_per_pixel(int width, int height, double deadline_ms, int requested) const {
+  if (plan_ns_per_pixel.empty()) return 0.0;
+  const double pixels = double(width) * double(height);
+  const PlanScaleBook book(plan_ns(width, height));  // as a session's reads once it planned at each scale
+  // From the coarsest: where sessions settle, their first (cold) plans having sent them
+  // coarser, and the rule going finer again only for a scale under its fine share.
+  const int scale = choose_plan_scale(book, kCoarsestPlanScale, requested, deadline_ms * 1e6);
+  return book.estimate(scale) / pixels + post_ns_per_pixel;
+}
+
+void FixedCosts::learn(int scale, double plan, double post, double weight) {
+  auto [it, fresh] = plan_ns_per_pixel.emplace(scale, plan);
+  if (!fresh) it->second += weight * (plan - it->second);
+  post_ns_per_pixel = post_ns_per_pixel > 0.0 ? post_ns_per_pixel + weight * (post - post_ns_per_pixel) : post;
+}
 
 double CostModel::min_rays(const SessionDemand& d) const {
   return d.min_ray_fraction > 0.0 ? d.min_ray_fraction : base_ray_fraction;
@@ -21,7 +45,10 @@ static double frame_ns_at(const CostModel& m, const SessionDemand& d, double fix
 }
 
 double CostModel::frame_ns(const SessionDemand& d) const {
-  return frame_ns_at(*this, d, d.fixed_ns_per_pixel > 0.0 ? d.fixed_ns_per_pixel : fixed_ns_per_pixel, ns_per_ray);
+  double fixed_ns = d.fixed_ns_per_pixel;
+  if (!(fixed_ns > 0.0)) fixed_ns = fixed.ns_per_pixel(d.width, d.height, d.deadline_ms);
+  if (!(fixed_ns > 0.0)) fixed_ns = fixed_ns_per_pixel;
+  return frame_ns_at(*this, d, fixed_ns, ns_per_ray);
 }
 
 double CostModel::least_frame_ns(const SessionDemand& d) const {
@@ -41,6 +68,7 @@ CostModel measure_cost_model(std::shared_ptr<const Scene> scene, std::shared_ptr
   // moment (a scene loading beside it) must not make the machine look slower than it is.
   struct Probe {
     double fixed_ns_per_pixel = std::numeric_limits<double>::infinity(), ns_per_ray = 0, base_ray_fraction = 0;
+    double plan_ns_per_pixel = 0, post_ns_per_pixel = 0;  // the least frame's fixed cost, split
     bool traced = false;  // some least frame traced rays (else the two above say nothing)
   };
   auto fixed_at = [&](FrameSession& probe, int plan_scale, SamplingMode probe_mode) {
@@ -49,7 +77,7 @@ CostModel measure_cost_model(std::shared_ptr<const Scene> scene, std::shared_ptr
     req.width = width;
     req.height = height;
     req.mode = probe_mode;
-    req.settings.featurebuf.scale = plan_scale;
+    req.settings.featurebuf.scale = plan_scale;  // the finest allowed: a 1 s deadline affords it
     req.deadline_ms = 1000.0;
     req.max_rays = std::max<size_t>(256, size_t(pixels / 50.0));  // 2 % of the pixels: time enough per ray
     Probe least;
@@ -58,9 +86,12 @@ CostModel measure_cost_model(std::shared_ptr<const Scene> scene, std::shared_ptr
       req.arrival_ns = steady_now_ns();
       const FrameStats st = scheduler.submit_frame(probe, req).get().stats;
       if (i < 2) continue;
-      const double fixed = (st.plan_ms + st.reconstruct_ms + st.display_ms + st.encode_ms) * 1e6 / pixels;
-      if (fixed < least.fixed_ns_per_pixel) {
-        least.fixed_ns_per_pixel = fixed;
+      const double plan = st.plan_ms * 1e6 / pixels;
+      const double post = (st.reconstruct_ms + st.display_ms + st.encode_ms) * 1e6 / pixels;
+      if (plan + post < least.fixed_ns_per_pixel) {
+        least.fixed_ns_per_pixel = plan + post;
+        least.plan_ns_per_pixel = plan;
+        least.post_ns_per_pixel = post;
         if (st.rays_this_frame) {
           least.ns_per_ray = st.trace_ms * 1e6 / double(st.rays_this_frame);
           least.base_ray_fraction = double(st.base_rays) / pixels;
@@ -70,12 +101,22 @@ CostModel measure_cost_model(std::shared_ptr<const Scene> scene, std::shared_ptr
     }
     return least;
   };
+  const SamplingMode probe_mode = mode == SamplingMode::Subsample ? SamplingMode::Pattern : mode;
   FrameSession probe(scene, cache, shading);
-  const Probe requested =
-      fixed_at(probe, FeatureBufferOptions{}.scale, mode == SamplingMode::Subsample ? SamplingMode::Pattern : mode);
+  const int requested_scale = FeatureBufferOptions{}.scale;
+  const Probe requested = fixed_at(probe, requested_scale, probe_mode);
   model.fixed_ns_per_pixel = requested.fixed_ns_per_pixel;
   model.ns_per_ray = requested.ns_per_ray;
   if (requested.traced) model.base_ray_fraction = requested.base_ray_fraction;
+  // A session plans coarser when its deadline is short: each scale's own plan cost (a CT
+  // volume's do not halve with the scale), the post-trace stages the least seen.
+  model.fixed.plan_ns_per_pixel[requested_scale] = requested.plan_ns_per_pixel;
+  model.fixed.post_ns_per_pixel = requested.post_ns_per_pixel;
+  for (int scale = requested_scale * 2; scale <= kCoarsestPlanScale; scale *= 2) {
+    const Probe coarser = fixed_at(probe, scale, probe_mode);
+    model.fixed.plan_ns_per_pixel[scale] = coarser.plan_ns_per_pixel;
+    model.fixed.post_ns_per_pixel = std::min(model.fixed.post_ns_per_pixel, coarser.post_ns_per_pixel);
+  }
   FrameSession least(scene, cache, probe.coarse_shading());
   const Probe coarsest = fixed_at(least, kCoarsestPlanScale, SamplingMode::Pattern);
   model.coarsest_fixed_ns_per_pixel = coarsest.fixed_ns_per_pixel;

@@ -22,6 +22,23 @@
 
 namespace hardline {
 
+// What a new view costs outside tracing, per pixel, by the feature-buffer scale it plans at:
+// a session plans at the scale its deadline affords (choose_plan_scale), so what it costs the
+// machine depends on its deadline, not only on its size (640x480 bunny: 11.6 ms planned at
+// 1/2, 2.1 ms at 1/8).
+struct FixedCosts {
+  std::map<int, double> plan_ns_per_pixel;  // by plan scale (2, 4, 8); empty: not measured
+  double post_ns_per_pixel = 0.0;           // reconstruction, display transform, encoding
+
+  // Plan and post at the scale a width x height frame with `deadline_ms` plans at, from
+  // `requested` (the request's finest) on, by the rule FrameSession follows; 0 when empty.
+  double ns_per_pixel(int width, int height, double deadline_ms, int requested = 2) const;
+  // Whole plan times (ns) by scale for a width x height frame (SessionOptions::initial_plan_ns).
+  std::map<int, double> plan_ns(int width, int height) const;
+  // Blends one frame's measured costs in, planned at `scale` (`weight` of it).
+  void learn(int scale, double plan_ns_per_pixel, double post_ns_per_pixel, double weight);
+};
+
 // What one session asks of the machine.
 struct SessionDemand {
   int width = 1024, height = 768;
@@ -31,20 +48,21 @@ struct SessionDemand {
   // the base lattice of the scene's views (CostModel::base_ray_fraction), with which every
   // frame reconstructs.
   double min_ray_fraction = 0.0;
-  double fixed_ns_per_pixel = 0;   // this session's scene's, where measured (0: the model's)
+  double fixed_ns_per_pixel = 0;   // this session's scene's at its plan scale, where measured (0: the model's)
   double coarsest_fixed_ns_per_pixel = 0;  // the same at the coarsest plan (0: the model's)
   double coarse_ns_per_ray = 0;  // its base lattice in the coarse look (0: the model's)
 };
 
 // Per-frame cost of a session as the machine measures it: fixed per-pixel work (lines,
 // feature buffer, queue, reconstruction, display, encoding) plus the minimum rays.
-// Two fixed costs: a new view planned at the requested feature-buffer scale, what a session
-// costs while it has time (admission shares the machine by it), and planned at the coarsest
-// scale a session falls back to when planning eats its deadline (kCoarsestPlanScale) from
-// coverage alone, what its frames cost at the minimum quality (admission checks that this
-// fits the deadline).
+// Two fixed costs: a new view planned at the feature-buffer scale its deadline affords, what
+// a session costs while it has time (admission shares the machine by it), and planned at
+// the coarsest scale a session falls back to when planning eats its deadline
+// (kCoarsestPlanScale) from coverage alone, what its frames cost at the minimum quality
+// (admission checks that this fits the deadline).
 struct CostModel {
-  double fixed_ns_per_pixel = 20.0;
+  double fixed_ns_per_pixel = 20.0;  // where `fixed` is empty
+  FixedCosts fixed;                  // measured by plan scale: what frame_ns() reckons with
   double coarsest_fixed_ns_per_pixel = 0.0;  // 0: as fixed_ns_per_pixel
   double ns_per_ray = 150.0;       // a SciVis pixel (primary + shadow + AO) on all cores
   double base_ray_fraction = 1.0 / 64.0;  // the base lattice's rays per pixel (less where background)
@@ -58,7 +76,7 @@ struct CostModel {
   // their deadlines; at 0.75, three 640x480 bunny viewers (21% each) missed 17%.
   double utilization = 0.6;
 
-  double frame_ns(const SessionDemand& d) const;  // at the requested plan scale
+  double frame_ns(const SessionDemand& d) const;  // at the plan scale its deadline affords
   // The least a frame can be: planned at the coarsest scale from coverage alone (what a
   // session short of time falls back to), its base lattice in the coarse look.
   double least_frame_ns(const SessionDemand& d) const;
@@ -66,8 +84,8 @@ struct CostModel {
 };
 
 // The cost model measured on this machine: new views of `scene` at width x height through
-// a FrameScheduler as served frames are (its crew traces): in `mode` at the default plan
-// scale, and as the least frame (at the coarsest scale, in the pattern's order, in the
+// a FrameScheduler as served frames are (its crew traces): in `mode` at each plan scale
+// from the default down to the coarsest, and as the least frame (at the coarsest scale, in the pattern's order, in the
 // coarse look); the least of three after two warm-up views each, a ray cap keeping every
 // probe frame short.
 CostModel measure_cost_model(std::shared_ptr<const Scene> scene, std::shared_ptr<const FeatureCache> cache,

@@ -64,6 +64,10 @@ FrameSession::FrameSession(std::shared_ptr<const Scene> scene, std::shared_ptr<c
     : scene_(std::move(scene)), cache_(std::move(cache)), shading_(shading), clock_(std::move(clock)),
       options_(options), reserve_(options.initial_reserve_ns, options.reserve_margin, options.reserve_min_margin_ns) {
   if (!scene_) throw std::invalid_argument("frame session: no scene");
+  if (!options_.initial_plan_ns.empty()) {  // from the coarsest, as admission reckons (FixedCosts)
+    plan_costs_ = PlanScaleBook(options_.initial_plan_ns);
+    plan_scale_ = kCoarsestPlanScale;
+  }
   // The session's own look less AO, specular and glass bounces; its shadows stay: at 60 fps
   // on the Buddha and the dragon, the lattice without them cost SSIM 0.012-0.014 and FLIP
   // x1.27 for one ray more a pixel.

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <array>
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <optional>
 #include <vector>
@@ -107,6 +108,10 @@ struct SessionOptions {
   float reactive_step = 0.05f;
   // Plan at a coarser feature buffer when planning eats the deadline (see plan_scale()).
   bool plan_scale_follows_deadline = true;
+  // What a whole plan of this session's frames costs at each scale (ns), measured before it
+  // (the server's calibration of its scene); empty: learnt from its own views. Given, the
+  // first view plans at the scale admission reckoned with, not at the request's finest.
+  std::map<int, double> initial_plan_ns;
 };
 
 class FrameSession {

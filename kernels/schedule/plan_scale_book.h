@@ -7,6 +7,7 @@
 // the guess can be far off: a CT volume's 1/4 plan took 8 ms against 2.3 ms at 1/8, not 4.6.
 #include <cstdint>
 #include <map>
+#include <utility>
 
 namespace hardline {
 
@@ -18,6 +19,9 @@ constexpr double kPlanShareFine = 0.12;  // under this, a finer scale is worth i
 
 class PlanScaleBook {
  public:
+  PlanScaleBook() = default;
+  // A book that already holds these plan times (ns, by scale), unfaded.
+  explicit PlanScaleBook(std::map<int, double> ns) : ns_(std::move(ns)) {}
   // A whole plan at `scale` took `ns`. The other scales' costs fade by kFade, so that one
   // slow moment does not keep a scale away for good (it is tried again after ~30 views).
   void record(int scale, int64_t ns);

@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include "color/display_transform.h"
+#include "schedule/frame_scheduler.h"
 #include "features/view_independent.h"
 #include "reconstruct/sample_set.h"
 #include "schedule/deadline_trace.h"
@@ -386,6 +387,59 @@ TEST(FrameSession, APlanThatEatsTheDeadlinePlansTheNextViewsCoarser) {
   req.camera = orbit_camera(scene->bounds(), Orbit{80.0f, 25.0f, 1.6f});
   req.arrival_ns = slow.t.load();
   EXPECT_EQ(session.render(req).stats.featurebuf_scale, 2);
+}
+
+// Plan costs measured before the session (the server's calibration of its scene) make its
+// first view plan where admission reckoned it would: the finest scale under the fine share,
+// counted from the coarsest, not the request's finest.
+TEST(FrameSession, MeasuredPlanCostsChooseTheFirstViewsScale) {
+  EmbreeDevice device;
+  auto scene = Scene::build(device, load_scene("builtin:default"));
+  FrameRequest req;
+  req.width = 64;
+  req.height = 48;
+  req.mode = SamplingMode::Pattern;
+  req.encoding = ImageFormat::Png;
+  req.deadline_ms = 33.3;  // fine share: 4 ms
+  req.camera = orbit_camera(scene->bounds(), Orbit{30.0f, 25.0f, 1.6f});
+  ManualClock clock;
+  SessionOptions options;
+  options.initial_plan_ns = {{2, 20e6}, {4, 3e6}, {8, 1e6}};
+  FrameSession seeded(scene, nullptr, shading_preset(ShadingPreset::Primary), clock.source(), options);
+  EXPECT_EQ(seeded.render(req).stats.featurebuf_scale, 4);
+  FrameSession unseeded(scene, nullptr, shading_preset(ShadingPreset::Primary), clock.source());
+  EXPECT_EQ(unseeded.render(req).stats.featurebuf_scale, 2) << "without measurements: the request's scale";
+}
+
+TEST(FixedCosts, ReckonAFrameAtTheScaleItsDeadlineAffords) {
+  FixedCosts costs;  // 640x480: plans of 9.2, 4.9 and 1.8 ms
+  costs.plan_ns_per_pixel = {{2, 30.0}, {4, 16.0}, {8, 6.0}};
+  costs.post_ns_per_pixel = 5.0;
+  EXPECT_DOUBLE_EQ(costs.ns_per_pixel(640, 480, 33.3), 6.0 + 5.0);    // 4.9 ms > 12 % of 33.3: 1/8
+  EXPECT_DOUBLE_EQ(costs.ns_per_pixel(640, 480, 50.0), 16.0 + 5.0);   // 4.9 ms < 6 ms: 1/4
+  EXPECT_DOUBLE_EQ(costs.ns_per_pixel(640, 480, 100.0), 30.0 + 5.0);  // 9.2 ms < 12 ms: 1/2
+  EXPECT_DOUBLE_EQ(costs.ns_per_pixel(320, 240, 33.3), 30.0 + 5.0) << "a quarter of the pixels: 2.3 ms at 1/2";
+  EXPECT_DOUBLE_EQ(costs.ns_per_pixel(640, 480, 100.0, 4), 16.0 + 5.0) << "never finer than requested";
+  EXPECT_EQ(FixedCosts{}.ns_per_pixel(640, 480, 33.3), 0.0);
+  EXPECT_DOUBLE_EQ(costs.plan_ns(640, 480).at(8), 6.0 * 640 * 480);
+  // A frame blends into its own scale's cost; a scale not seen before takes it whole.
+  costs.learn(8, 10.0, 7.0, 0.25);
+  EXPECT_DOUBLE_EQ(costs.plan_ns_per_pixel.at(8), 7.0);
+  EXPECT_DOUBLE_EQ(costs.plan_ns_per_pixel.at(4), 16.0);
+  EXPECT_DOUBLE_EQ(costs.post_ns_per_pixel, 5.5);
+  costs.learn(16, 3.0, 5.5, 0.25);
+  EXPECT_DOUBLE_EQ(costs.plan_ns_per_pixel.at(16), 3.0);
+  // The cost model shares the machine by these when a demand brings no cost of its own.
+  CostModel model;
+  model.fixed = costs;
+  model.ns_per_ray = 0.0;
+  SessionDemand d;
+  d.width = 640;
+  d.height = 480;
+  d.deadline_ms = 100.0;
+  EXPECT_NEAR(model.frame_ns(d), 640.0 * 480.0 * (30.0 + 5.5), 1.0);
+  d.fixed_ns_per_pixel = 12.0;
+  EXPECT_NEAR(model.frame_ns(d), 640.0 * 480.0 * 12.0, 1.0);
 }
 
 TEST(FrameSession, TheBaseLatticeGoesCoarseOnlyWithoutTimeForAQuarterOfIt) {
