@@ -22,9 +22,14 @@ double FixedCosts::ns_per_pixel(int width, int height, double deadline_ms, int r
   if (plan_ns_per_pixel.empty()) return 0.0;
   const double pixels = double(width) * double(height);
   const PlanScaleBook book(plan_ns(width, height));  // as a session's reads once it planned at each scale
-  // From the coarsest: where sessions settle, their first (cold) plans having sent them
-  // coarser, and the rule going finer again only for a scale under its fine share.
-  const int scale = choose_plan_scale(book, kCoarsestPlanScale, requested, deadline_ms * 1e6);
+  // From the coarsest, view after view, to where the session settles (the rule goes finer
+  // one measured scale a view, and only to one under its fine share).
+  int scale = kCoarsestPlanScale;
+  for (int view = 0; view < 8; ++view) {
+    const int next = choose_plan_scale(book, scale, requested, deadline_ms * 1e6);
+    if (next == scale) break;
+    scale = next;
+  }
   return book.estimate(scale) / pixels + post_ns_per_pixel;
 }
 

@@ -26,7 +26,13 @@ int choose_plan_scale(const PlanScaleBook& book, int start, int requested, doubl
   if (book.empty()) return scale;
   const double max_ns = kPlanShareMax * deadline_ns, fine_ns = kPlanShareFine * deadline_ns;
   while (book.estimate(scale) > max_ns && scale < kCoarsestPlanScale) scale *= 2;
-  while (scale / 2 >= requested && book.estimate(scale / 2) < fine_ns) scale /= 2;
+  // Finer only from a scale under the fine share (a finer one costs more), and past a scale
+  // measured before only one view at a time: a faded cost is a retry, and two faded at once
+  // sent a 640x480 bunny at 30 fps from 1/8 (2 ms) straight to 1/2 (9 ms, 28 %).
+  while (scale / 2 >= requested && book.estimate(scale) < fine_ns && book.estimate(scale / 2) < fine_ns) {
+    scale /= 2;
+    if (book.measured(scale)) break;
+  }
   // A scale over the fine share gives way to a coarser one under it.
   while (scale < kCoarsestPlanScale && book.estimate(scale) > fine_ns && book.estimate(scale * 2) < fine_ns) scale *= 2;
   return scale;

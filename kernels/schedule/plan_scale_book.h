@@ -28,6 +28,7 @@ class PlanScaleBook {
   // The expected plan time at `scale`; 0 before any plan was measured.
   double estimate(int scale) const;
   bool empty() const { return ns_.empty(); }
+  bool measured(int scale) const { return ns_.count(scale) > 0; }  // else estimate() guesses
 
   static constexpr double kFade = 0.99;
 

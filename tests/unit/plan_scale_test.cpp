@@ -1,4 +1,6 @@
 // Which scale a new view plans at, from what planning at each scale cost.
+#include <map>
+
 #include <gtest/gtest.h>
 
 #include "schedule/plan_scale_book.h"
@@ -47,6 +49,20 @@ TEST(PlanScaleBook, AMeasuredCostIsBelievedOverTheGuessAndFadesUntilTriedAgain) 
   }
   EXPECT_GT(views, 20);
   EXPECT_LT(views, 40);
+}
+
+// A retry goes one measured scale at a time, and never finer from a scale over the fine
+// share: 640x480 at 30 fps (fine share 4 ms), 1/2 measured at 9.2 ms, 1/4 at 4.9, 1/8 at 1.8.
+TEST(PlanScaleBook, ARetryGoesOneMeasuredScaleAtATime) {
+  PlanScaleBook book(std::map<int, double>{{2, 9.2 * kMs}, {4, 4.9 * kMs}, {8, 1.8 * kMs}});
+  EXPECT_TRUE(book.measured(4));
+  EXPECT_FALSE(book.measured(16));
+  EXPECT_EQ(choose_plan_scale(book, 8, 2, 33.3 * kMs), 8);
+  EXPECT_EQ(choose_plan_scale(book, 2, 2, 33.3 * kMs), 2) << "under 35 %, and 1/4 is not under 12 %";
+  PlanScaleBook faded(std::map<int, double>{{2, 3.9 * kMs}, {4, 3.9 * kMs}, {8, 1.8 * kMs}});
+  EXPECT_EQ(choose_plan_scale(faded, 8, 2, 33.3 * kMs), 4) << "both faded under 12 %: 1/4 first";
+  faded.record(4, int64_t(4.9 * kMs));
+  EXPECT_EQ(choose_plan_scale(faded, 4, 2, 33.3 * kMs), 8) << "1/4 over 12 %: not on to 1/2, back to 1/8";
 }
 
 }  // namespace
