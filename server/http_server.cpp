@@ -24,6 +24,7 @@
 #include "static_files.h"
 #include "protocol/errors.h"
 #include "protocol/messages.h"
+#include "common/threads.h"
 
 namespace hardline {
 
@@ -658,7 +659,11 @@ int ServerCore::run() {
   });
   do_accept();
   std::vector<std::thread> threads;
-  for (int i = 1; i < std::max(1, options_.io_threads); ++i) threads.emplace_back([this] { ioc_.run(); });
+  for (int i = 1; i < std::max(1, options_.io_threads); ++i)
+    threads.emplace_back([this, i] {
+      name_this_thread("hl-io-" + std::to_string(i));
+      ioc_.run();
+    });
   ioc_.run();
   for (auto& t : threads) t.join();
   jobs_.stop();

@@ -16,6 +16,7 @@
 #include "protocol/errors.h"
 #include "protocol/messages.h"
 #include "scene/load_scene.h"
+#include "common/threads.h"
 
 namespace hardline {
 
@@ -208,6 +209,7 @@ SceneListing SceneRegistry::upload(const std::string& name, const std::string& e
 }
 
 void SceneRegistry::worker() {
+  name_this_thread("hl-scenes");
   for (;;) {
     Job job;
     {

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "auth.h"
+#include "common/threads.h"
 
 namespace hardline {
 
@@ -210,6 +211,7 @@ ServiceRequest Session::current_request() const {
 }
 
 void Session::render_loop() {
+  name_this_thread("hl-session");
   Clock::time_point next_due = Clock::now();
   interval_start_ = next_due;
   std::unique_lock lock(mutex_);

@@ -9,6 +9,7 @@
 #include <tbb/global_control.h>
 
 #include "schedule/plan_scale_book.h"
+#include "common/threads.h"
 
 namespace hardline {
 
@@ -246,6 +247,7 @@ void FrameScheduler::stop() {
 }
 
 void FrameScheduler::loop() {
+  name_this_thread("hl-frames");
   for (;;) {
     Job job;
     {

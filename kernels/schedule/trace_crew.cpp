@@ -6,6 +6,8 @@
 #include <sys/syscall.h>
 #include <unistd.h>
 
+#include "common/threads.h"
+
 namespace hardline {
 
 TraceCrew::TraceCrew(int helpers) {
@@ -42,6 +44,7 @@ void TraceCrew::loop(int slot) {
   // core back at once when the budget is spent (with all cores tracing at the same priority,
   // Linux let it wait up to 4 ms). Raising one's own nice value needs no privilege.
   setpriority(PRIO_PROCESS, id_t(syscall(SYS_gettid)), kHelperNice);
+  name_this_thread("hl-trace-" + std::to_string(slot));
   uint64_t seen = 0;
   for (;;) {
     std::shared_ptr<const Work> work;
