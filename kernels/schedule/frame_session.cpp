@@ -292,7 +292,12 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   st.plan_ms = ns_to_ms(clock_() - t_plan);
   if (!refined && !st.features_skipped) {  // a plan cut short says nothing of what a whole one costs
     last_plan_ns_ = std::max<int64_t>(1, clock_() - t_plan);
-    plan_costs_.record(state_->plan.featurebuf.scale, last_plan_ns_);
+    // A seeded book's costs are warm measurements; a session's first plan at a scale is cold
+    // (its buffers' first touches: a Buddha's 1/4 plan at 10 fps read over its fine share
+    // and sent the views after it to 1/8), so it keeps the seed until the second.
+    const int scale = state_->plan.featurebuf.scale;
+    const bool cold = !options_.initial_plan_ns.empty() && planned_scales_.insert(scale).second;
+    if (!cold) plan_costs_.record(scale, last_plan_ns_);
   }
 
   // Once the queue is exhausted: first what the feature buffer called background (so the

@@ -11,6 +11,7 @@
 #include <map>
 #include <memory>
 #include <optional>
+#include <set>
 #include <vector>
 
 #include "color/display_transform.h"
@@ -180,6 +181,7 @@ class FrameSession {
   int64_t last_queue_ns_ = 0;   // the last new view's queue and samples
   int plan_scale_ = 0;         // 0: the request's until a plan is measured
   PlanScaleBook plan_costs_;    // what a whole plan cost at each scale
+  std::set<int> planned_scales_;  // scales this session has planned at (cold the first time)
   int64_t last_plan_ns_ = 0;   // the last new view's planning time (0: none yet)
 };
 

@@ -409,6 +409,17 @@ TEST(FrameSession, MeasuredPlanCostsChooseTheFirstViewsScale) {
   EXPECT_EQ(seeded.render(req).stats.featurebuf_scale, 4);
   FrameSession unseeded(scene, nullptr, shading_preset(ShadingPreset::Primary), clock.source());
   EXPECT_EQ(unseeded.render(req).stats.featurebuf_scale, 2) << "without measurements: the request's scale";
+  // The first plan at a scale is cold: however long it takes, the seed stands until the second.
+  SteppingClock cold(2'000'000);  // 2 ms a reading: a plan of well over the 4 ms fine share
+  FrameSession first(scene, nullptr, shading_preset(ShadingPreset::Primary), cold.source(), options);
+  req.arrival_ns = cold.t.load();
+  EXPECT_EQ(first.render(req).stats.featurebuf_scale, 4);
+  req.camera = orbit_camera(scene->bounds(), Orbit{40.0f, 25.0f, 1.6f});
+  req.arrival_ns = cold.t.load();
+  EXPECT_EQ(first.render(req).stats.featurebuf_scale, 4) << "the cold plan did not count";
+  req.camera = orbit_camera(scene->bounds(), Orbit{50.0f, 25.0f, 1.6f});
+  req.arrival_ns = cold.t.load();
+  EXPECT_EQ(first.render(req).stats.featurebuf_scale, 8) << "the second, as slow, did";
 }
 
 TEST(FixedCosts, ReckonAFrameAtTheScaleItsDeadlineAffords) {
