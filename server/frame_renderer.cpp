@@ -56,6 +56,11 @@ bool is_default_tf(const std::optional<protocol::TransferFunctionSpec>& spec) {
 
 class DeadlineFrameRenderer final : public FrameRenderer {
  public:
+  explicit DeadlineFrameRenderer(double max_load) {
+    CostModel m = admission_.model();
+    m.utilization = max_load;
+    admission_.set_model(m);
+  }
   std::unique_ptr<SessionState> new_session_state() override {
     auto s = std::make_unique<DeadlineSessionState>();
     s->id = next_id_++;
@@ -303,7 +308,9 @@ class DeadlineFrameRenderer final : public FrameRenderer {
 
 }  // namespace
 
-std::unique_ptr<FrameRenderer> make_default_renderer() { return std::make_unique<DeadlineFrameRenderer>(); }
+std::unique_ptr<FrameRenderer> make_default_renderer(double max_load) {
+  return std::make_unique<DeadlineFrameRenderer>(max_load);
+}
 
 Camera to_engine_camera(const protocol::CameraSpec& spec, const Scene& scene) {
   Camera camera;

@@ -94,7 +94,9 @@ class FrameRenderer {
 // budget, progressive refinement of a still camera), all frames through one
 // earliest-due-first scheduler, sessions admitted against a cost model measured on this
 // machine at start-up and kept current from the frames rendered.
-std::unique_ptr<FrameRenderer> make_default_renderer();
+// `max_load`: the share of the machine admission hands out to sessions sharing it
+// (CostModel::utilization).
+std::unique_ptr<FrameRenderer> make_default_renderer(double max_load);
 
 // The engine camera for a protocol camera (orbit around the scene's bounds). Throws
 // CameraError for a camera the engine refuses.

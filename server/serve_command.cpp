@@ -35,6 +35,8 @@ const char* kServeUsage =
     "                         loopback\n"
     "  --threads N            render threads (default: all cores)\n"
     "  --max-sessions N       streaming sessions at once (default 16)\n"
+    "  --max-load P           percent of the machine admission control hands out to sessions\n"
+    "                         sharing it, by their measured least cost (default 40)\n"
     "  --max-upload-mb N      scene upload size limit (default 256)\n"
     "  --max-scenes N         resident scenes (default 64)\n"
     "  --max-triangles N      refuse scenes with more triangles (default 50000000)\n"
@@ -82,7 +84,7 @@ int run(const CliArgs& args) {
   so.quiet = quiet;
   SceneRegistry scenes(device, so);
   scenes.start();
-  std::unique_ptr<FrameRenderer> renderer = make_default_renderer();
+  std::unique_ptr<FrameRenderer> renderer = make_default_renderer(args.get_int("max-load", 40, 5, 100) / 100.0);
   Metrics metrics;
   ServiceContext ctx(scenes, *renderer, metrics);
   ctx.token = token;
@@ -149,7 +151,7 @@ int run(const CliArgs& args) {
 int serve_command(int argc, char** argv) {
   return run_subcommand("serve", argc, argv, kServeUsage,
                        {"listen", "scenes", "token-file", "threads", "max-sessions", "max-upload-mb", "max-scenes",
-                        "max-triangles", "io-threads"},
+                        "max-triangles", "io-threads", "max-load"},
                        {"quiet", "no-feature-cache"}, run);
 }
 

@@ -73,8 +73,11 @@ struct CostModel {
   // median fixed costs: the rest absorbs the tracing every frame needs, the slow frames
   // (1.5x the median at the 99.9th percentile here), network threads, the OS, and frames of
   // sessions whose phases collide. At 0.85, four 320x240 viewers on 2 cores missed 1.3% of
-  // their deadlines; at 0.75, three 640x480 bunny viewers (21% each) missed 17%.
-  double utilization = 0.6;
+  // their deadlines; at 0.75, three 640x480 bunny viewers (21% each) missed 17%. Those shares
+  // came from a plan at 1/2, three times what the viewers' 1/8 plans cost; reckoned at the
+  // plan scale a deadline affords, 0.6 admitted two such viewers (20.6% each, the load client
+  // on the same 2 cores), which left 0.11-0.17% of frames over deadline + 1 ms in 3 of 4 runs.
+  double utilization = 0.4;
 
   double frame_ns(const SessionDemand& d) const;  // at the plan scale its deadline affords
   // The least a frame can be: planned at the coarsest scale from coverage alone (what a
