@@ -179,10 +179,13 @@ DepthBuffer volume_depth_buffer(const Scene& scene, const ShadingSettings& shadi
   if (!volume) return buf;
   const VolumeOccupancy& occ = volume_style_of(shading).occupancy(volume);
   if (!occ.any) return buf;
-  // Coverage: the screen rectangles of the occupied bricks (conservative: a brick's
-  // projection lies inside the rectangle of its projected corners), so rays through the
-  // transparent parts of the box stay background. Falls back to the box when a brick is
-  // behind the eye.
+  // Coverage: inside the screen rectangles of the occupied bricks (conservative: a brick's
+  // projection lies inside the rectangle of its projected corners), the pixels whose ray
+  // meets an occupied brick, so rays through the transparent parts of the box stay
+  // background. The rectangles alone covered a third more than the CT head's visible
+  // pixels; walking the bricks instead, at equal rays, raised SSIM on all six CT views
+  // (+0.0001 to +0.0009) for 0.1 ms of plan at 1/8. Falls back to the box when a brick
+  // is behind the eye.
   const VolumeData& v = *volume;
   const ScreenProjection proj(camera, width, height);
   std::vector<uint8_t> covered(size_t(width) * size_t(height), 0);
@@ -219,7 +222,8 @@ DepthBuffer volume_depth_buffer(const Scene& scene, const ShadingSettings& shadi
       float& d = buf.depth[i];
       if (d != kInf || (!behind && !covered[i])) continue;
       float t0 = 0.0f, t1 = kInf;
-      if (volume_ray_box(v, occ, rays.origin, rays.direction(float(x) + 0.5f, float(y) + 0.5f), t0, t1))
+      const glm::vec3 dir = rays.direction(float(x) + 0.5f, float(y) + 0.5f);
+      if (volume_ray_box(v, occ, rays.origin, dir, t0, t1) && volume_ray_occupied(v, occ, rays.origin, dir))
         d = t1;  // covered, nothing to hide lines behind: the box exit
     }
   });

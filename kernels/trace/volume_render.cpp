@@ -182,6 +182,29 @@ bool volume_ray_box(const VolumeData& v, const VolumeOccupancy& occ, const glm::
   return slab(o, d, occ.box_lo, occ.box_hi, t0, t1);
 }
 
+bool volume_ray_occupied(const VolumeData& v, const VolumeOccupancy& occ, const glm::vec3& origin,
+                         const glm::vec3& dir) {
+  if (!occ.any) return false;
+  const glm::vec3 o = v.inverse * (origin - v.translation) - glm::vec3(v.origin);
+  const glm::vec3 d = v.inverse * dir;
+  float t0 = 0.0f, t1 = kInf;
+  if (!slab(o, d, occ.box_lo, occ.box_hi, t0, t1)) return false;
+  // Brick to brick: from each brick's exit a hair on, so a ray along a face still advances.
+  const float eps = 1e-4f * kBrickSize / std::max(1e-20f, std::max({std::abs(d.x), std::abs(d.y), std::abs(d.z)}));
+  for (float t = t0; t <= t1;) {
+    const glm::vec3 p = o + d * t;
+    const int bx = std::clamp(int(std::floor(p.x)) / kBrickSize, 0, v.bricks.x - 1);
+    const int by = std::clamp(int(std::floor(p.y)) / kBrickSize, 0, v.bricks.y - 1);
+    const int bz = std::clamp(int(std::floor(p.z)) / kBrickSize, 0, v.bricks.z - 1);
+    if (occ.occupied[brick_index(v, bx, by, bz)]) return true;
+    const glm::vec3 blo(float(bx * kBrickSize), float(by * kBrickSize), float(bz * kBrickSize));
+    float e0 = -kInf, e1 = kInf;
+    slab(o, d, blo, blo + glm::vec3(float(kBrickSize)), e0, e1);
+    t = std::max(t, e1) + eps;
+  }
+  return false;
+}
+
 glm::vec4 march_volume(const VolumeData& v, const VolumeStyle& style, const VolumeOccupancy& occ,
                        const glm::vec3& origin, const glm::vec3& dir, float t_near, float t_far,
                        const glm::vec3& light, const ShadingSettings& shading, uint64_t* samples) {

@@ -126,9 +126,14 @@ glm::vec4 march_volume(const VolumeData& volume, const VolumeStyle& style, const
 // (and leaves vol alone) for scenes without a volume.
 bool volume_lanes(const TraceContext& ctx, const int* valid, const RTCRayHit16& rh, glm::vec4* vol);
 
-// Ray/box test of a world ray against the occupied part of the volume (what the feature
-// buffer counts as object coverage); t range of the overlap, false on a miss.
+// Ray/box test of a world ray against the box around the volume's occupied bricks; t range
+// of the overlap, false on a miss.
 bool volume_ray_box(const VolumeData& volume, const VolumeOccupancy& occ, const glm::vec3& origin,
                     const glm::vec3& dir, float& t0, float& t1);
+// Whether a world ray passes through an occupied brick (not only the occupied box): what
+// the feature buffer counts as covered, so that rays through the empty corners of the box
+// between a CT head's bricks stay background.
+bool volume_ray_occupied(const VolumeData& volume, const VolumeOccupancy& occ, const glm::vec3& origin,
+                         const glm::vec3& dir);
 
 }  // namespace hardline

@@ -114,6 +114,25 @@ TEST(VolumeIso, FeatureCacheFromTheHistogramPeak) {
   EXPECT_THROW(build_volume_feature_cache(*ball, none), FeatureError);
 }
 
+// Coverage walks the bricks: two dense corners make the occupied box the whole volume, but
+// a ray between them through empty bricks meets none.
+TEST(VolumeMarch, ARayCoversOnlyWhereItMeetsAnOccupiedBrick) {
+  const auto corners = make_volume(33, [](float x, float y, float z) {
+    return (x < 8 && y < 8 && z < 8) || (x >= 24 && y >= 24 && z >= 24) ? 1.0f : 0.0f;
+  });
+  const VolumeStyle style(step_tf(0.5f));
+  const auto& occ = style.occupancy(corners);
+  const glm::vec3 up(0.0f, 0.0f, 1.0f);
+  float t0 = 0.0f, t1 = 0.0f;
+  EXPECT_TRUE(volume_ray_box(*corners, occ, glm::vec3(20.0f, 4.0f, -5.0f), up, t0, t1)) << "inside the occupied box";
+  EXPECT_FALSE(volume_ray_occupied(*corners, occ, glm::vec3(20.0f, 4.0f, -5.0f), up));
+  EXPECT_TRUE(volume_ray_occupied(*corners, occ, glm::vec3(4.0f, 4.0f, -5.0f), up));
+  EXPECT_TRUE(volume_ray_occupied(*corners, occ, glm::vec3(28.0f, 28.0f, 50.0f), -up)) << "from the far side";
+  EXPECT_TRUE(volume_ray_occupied(*corners, occ, glm::vec3(-10.0f), glm::vec3(1.0f))) << "the diagonal, both corners";
+  EXPECT_FALSE(volume_ray_occupied(*corners, occ, glm::vec3(60.0f, 4.0f, -5.0f), up)) << "outside the box";
+  EXPECT_FALSE(volume_ray_occupied(*corners, occ, glm::vec3(4.0f, 4.0f, -5.0f), -up)) << "pointing away";
+}
+
 TEST(VolumeMarch, ConstantSlabFollowsBeerLambert) {
   const auto slab = make_volume(48, [](float, float, float) { return 0.6f; });
   for (float a : {0.02f, 0.1f}) {
