@@ -8,8 +8,8 @@
 
 #include <tbb/global_control.h>
 
-#include "schedule/plan_scale_book.h"
 #include "common/threads.h"
+#include "schedule/plan_scale_book.h"
 
 namespace hardline {
 
