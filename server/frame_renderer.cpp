@@ -111,8 +111,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     scene_cost_[scene.name] = {measured.fixed, measured.coarsest_fixed_ns_per_pixel, measured.coarse_ns_per_ray};
     if (frames_learnt_ > 0) return line;  // real frames already taught the model
     CostModel m = admission_.model();
-    m.fixed_ns_per_pixel = measured.fixed_ns_per_pixel;
-    m.fixed = measured.fixed;
+    m.fixed = measured.fixed;  // what frame_ns() reckons with from now on
     m.coarsest_fixed_ns_per_pixel = measured.coarsest_fixed_ns_per_pixel;
     m.ns_per_ray = measured.ns_per_ray;
     m.coarse_ns_per_ray = measured.coarse_ns_per_ray;
@@ -283,7 +282,6 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     const double per_ray = st.trace_ms * 1e6 / double(st.rays_this_frame);
     std::lock_guard<std::mutex> lock(learn_mutex_);
     const double weight = frames_learnt_++ == 0 ? 1.0 : 0.2;
-    m.fixed_ns_per_pixel += weight * (plan + post - m.fixed_ns_per_pixel);
     m.ns_per_ray += weight * (per_ray - m.ns_per_ray);
     // Costs by the scale the frame planned at: a session's next admission reckons with the
     // scale its own deadline affords.

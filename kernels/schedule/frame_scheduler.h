@@ -61,7 +61,7 @@ struct SessionDemand {
 // (kCoarsestPlanScale) from coverage alone, what its frames cost at the minimum quality
 // (admission checks that this fits the deadline).
 struct CostModel {
-  double fixed_ns_per_pixel = 20.0;  // where `fixed` is empty
+  double fixed_ns_per_pixel = 20.0;  // where `fixed` is empty (nothing measured yet)
   FixedCosts fixed;                  // measured by plan scale: what frame_ns() reckons with
   double coarsest_fixed_ns_per_pixel = 0.0;  // 0: as fixed_ns_per_pixel
   double ns_per_ray = 150.0;       // a SciVis pixel (primary + shadow + AO) on all cores

@@ -1,8 +1,8 @@
 #pragma once
 // Which feature-buffer scale a new view plans at (FrameSession), from what planning at each
 // scale last cost: the finest from the request's down to kCoarsestPlanScale whose plan stays
-// under kPlanShareFine of the deadline, and never one over kPlanShareMax while a coarser
-// one is left. A scale not planned at yet is reckoned from the nearest one that was (half
+// under kPlanShareFine of the deadline (reached one measured scale a view), and never one
+// over kPlanShareMax while a coarser one is left. A scale not planned at yet is reckoned from the nearest one that was (half
 // the pixels a side, half the time); a measured one is believed over that guess, because
 // the guess can be far off: a CT volume's 1/4 plan took 8 ms against 2.3 ms at 1/8, not 4.6.
 #include <cstdint>

@@ -227,6 +227,17 @@ struct SteppingClock {
   }
 };
 
+// A small pattern-mode request (PNG, so nothing lossy) for the session tests.
+FrameRequest pattern_request(int width, int height, double deadline_ms) {
+  FrameRequest req;
+  req.width = width;
+  req.height = height;
+  req.mode = SamplingMode::Pattern;
+  req.encoding = ImageFormat::Png;
+  req.deadline_ms = deadline_ms;
+  return req;
+}
+
 void still_camera_converges_to_the_full_render(TraceCrew* crew) {
   EmbreeDevice device;
   auto scene = Scene::build(device, load_scene("builtin:default"));
@@ -357,12 +368,7 @@ TEST(FrameSession, LowPriorityRaysTraceAtReducedQualityAndAreRedoneBeforeConverg
 TEST(FrameSession, APlanThatEatsTheDeadlinePlansTheNextViewsCoarser) {
   EmbreeDevice device;
   auto scene = Scene::build(device, load_scene("builtin:default"));
-  FrameRequest req;
-  req.width = 64;
-  req.height = 48;
-  req.mode = SamplingMode::Pattern;
-  req.encoding = ImageFormat::Png;
-  req.deadline_ms = 20.0;
+  FrameRequest req = pattern_request(64, 48, 20.0);
   // Every clock reading costs 10 ms, so a plan (bracketed by a few readings) takes well over
   // 35 % of a 20 ms deadline at any scale: the first view plans at the requested scale, the
   // next ones as coarse as allowed.
@@ -395,12 +401,7 @@ TEST(FrameSession, APlanThatEatsTheDeadlinePlansTheNextViewsCoarser) {
 TEST(FrameSession, MeasuredPlanCostsChooseTheFirstViewsScale) {
   EmbreeDevice device;
   auto scene = Scene::build(device, load_scene("builtin:default"));
-  FrameRequest req;
-  req.width = 64;
-  req.height = 48;
-  req.mode = SamplingMode::Pattern;
-  req.encoding = ImageFormat::Png;
-  req.deadline_ms = 33.3;  // fine share: 4 ms
+  FrameRequest req = pattern_request(64, 48, 33.3);  // fine share: 4 ms
   req.camera = orbit_camera(scene->bounds(), Orbit{30.0f, 25.0f, 1.6f});
   ManualClock clock;
   SessionOptions options;
@@ -468,12 +469,7 @@ TEST(FrameSession, NoTimeLeftStillSendsTheBaseLatticeCoarselyNotAnEmptyFrame) {
   auto scene = Scene::build(device, test::single_sphere_scene(1.0f, 32));
   SteppingClock clock(1'000'000);  // every reading costs 1 ms: the 1 ms deadline is gone at once
   FrameSession session(scene, nullptr, shading_preset(ShadingPreset::SciVis), clock.source());
-  FrameRequest req;
-  req.width = 64;
-  req.height = 64;
-  req.mode = SamplingMode::Pattern;
-  req.deadline_ms = 1.0;
-  req.encoding = ImageFormat::Png;
+  FrameRequest req = pattern_request(64, 64, 1.0);
   req.camera = orbit_camera(scene->bounds(), Orbit{0.0f, 0.0f, 2.0f});
   req.arrival_ns = clock.t.load();
   const RenderedFrame f = session.render(req);
