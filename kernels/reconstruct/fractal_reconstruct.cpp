@@ -6,6 +6,7 @@
 #include <array>
 #include <cstring>
 #include <functional>
+#include <stdexcept>
 #include <vector>
 
 #include <tbb/blocked_range.h>
@@ -164,7 +165,7 @@ struct FractalReconstructor::Impl {
   // The frame in progress.
   const SampleState* state = nullptr;
   const float* svals = nullptr;
-  float* outp = nullptr;
+  float* outp = nullptr;  // the frame (null: rows only go to on_row)
 
   static int padded(int n) {
     return std::max(kPatternBase + 1, ((n - 1 + kPatternBase - 1) / kPatternBase) * kPatternBase + 1);
@@ -607,8 +608,8 @@ struct FractalReconstructor::Impl {
     for (; i < n; ++i) dst[i] = src[i];
   }
 
-  // Step 3 for frame rows [y0, y1) (y0 a multiple of 8), written to the output and shown
-  // to `on_row` (null: none) from the ring.
+  // Step 3 for frame rows [y0, y1) (y0 a multiple of 8), written to the output (where there
+  // is one) and shown to `on_row` (null: none) from the ring.
   void sweep(int y0, int y1, float* ring, const FinishedRow* on_row) const {
     const int ys = y0 >= kWarmRows ? y0 - kWarmRows : 0;
     const bool cold = ys == 0;  // nothing above: every row is valid from the start
@@ -630,7 +631,7 @@ struct FractalReconstructor::Impl {
       const int e = Y - kMaxLag;
       if (e >= y0 && e < y1) {
         const float* row = ring + size_t(e & (kRingRows - 1)) * ring_stride;
-        emit(outp + size_t(e) * row_floats, row, row_floats);
+        if (outp) emit(outp + size_t(e) * row_floats, row, row_floats);
         if (on_row) (*on_row)(e, row);
       }
     }
@@ -647,15 +648,25 @@ void FractalReconstructor::set_max_chunks(int n) { impl_->max_chunks = std::max(
 
 ReconstructStats FractalReconstructor::reconstruct(const SampleSet& samples, ImageRGBf& out,
                                                    const FinishedRow& on_row) {
-  ReconstructStats stats;
   const int w = samples.width(), h = samples.height();
   if (out.width != w || out.height != h) out = ImageRGBf(w, h);
+  return run(samples, out.rgb.data(), on_row);
+}
+
+ReconstructStats FractalReconstructor::reconstruct_rows(const SampleSet& samples, const FinishedRow& on_row) {
+  if (!on_row) throw std::invalid_argument("reconstruct_rows: needs a row callback");
+  return run(samples, nullptr, on_row);
+}
+
+ReconstructStats FractalReconstructor::run(const SampleSet& samples, float* out, const FinishedRow& on_row) {
+  ReconstructStats stats;
+  const int w = samples.width(), h = samples.height();
   if (w <= 0 || h <= 0) return stats;
   Impl& m = *impl_;
   m.resize(w, h);
   m.state = samples.state.data();
   m.svals = samples.values.rgb.data();
-  m.outp = out.rgb.data();
+  m.outp = out;
 
   const size_t samples_total = m.build_cells();
   m.mark();
@@ -680,20 +691,33 @@ ReconstructStats FractalReconstructor::reconstruct(const SampleSet& samples, Ima
   return stats;
 }
 
-ReconstructStats reconstruct_fractal(const SampleSet& samples, ImageRGBf& out, const FinishedRow& on_row) {
-  // One workspace per thread; a nested call on the same thread (a task stolen while this
-  // one waits inside parallel_for) gets a workspace of its own.
+namespace {
+
+// One workspace per thread; a nested call on the same thread (a task stolen while this one
+// waits inside parallel_for) gets a workspace of its own.
+template <class Run>
+ReconstructStats with_workspace(const Run& run) {
   thread_local FractalReconstructor workspace;
   thread_local bool busy = false;
   if (busy) {
     FractalReconstructor local;
-    return local.reconstruct(samples, out, on_row);
+    return run(local);
   }
   busy = true;
   struct Release {
     ~Release() { busy = false; }
   } release;
-  return workspace.reconstruct(samples, out, on_row);
+  return run(workspace);
+}
+
+}  // namespace
+
+ReconstructStats reconstruct_fractal(const SampleSet& samples, ImageRGBf& out, const FinishedRow& on_row) {
+  return with_workspace([&](FractalReconstructor& r) { return r.reconstruct(samples, out, on_row); });
+}
+
+ReconstructStats reconstruct_fractal_rows(const SampleSet& samples, const FinishedRow& on_row) {
+  return with_workspace([&](FractalReconstructor& r) { return r.reconstruct_rows(samples, on_row); });
 }
 
 }  // namespace hardline

@@ -33,6 +33,9 @@ class FractalReconstructor {
   // Writes the full frame to `out` (resized if needed). Traced and background pixels are
   // copied unchanged. `on_row`, if set, sees each finished row (common/image.h).
   ReconstructStats reconstruct(const SampleSet& samples, ImageRGBf& out, const FinishedRow& on_row = {});
+  // Only hands each finished row to `on_row`: no frame is written. A view that only shows
+  // its display codes saves the float frame's 12 bytes a pixel of memory traffic.
+  ReconstructStats reconstruct_rows(const SampleSet& samples, const FinishedRow& on_row);
 
   // At most this many row strips reconstructed in parallel (0: chosen from the thread
   // count). The result does not depend on it; for tests and benchmarks.
@@ -41,11 +44,14 @@ class FractalReconstructor {
   struct Impl;
 
  private:
+  ReconstructStats run(const SampleSet& samples, float* out, const FinishedRow& on_row);
   std::unique_ptr<Impl> impl_;
 };
 
 // Writes the full frame to `out` (resized if needed). Traced and background pixels are
 // copied unchanged. Uses a per-thread FractalReconstructor.
 ReconstructStats reconstruct_fractal(const SampleSet& samples, ImageRGBf& out, const FinishedRow& on_row = {});
+// The same rows, each only handed to `on_row` (FractalReconstructor::reconstruct_rows).
+ReconstructStats reconstruct_fractal_rows(const SampleSet& samples, const FinishedRow& on_row);
 
 }  // namespace hardline

@@ -11,6 +11,9 @@ ImageRGBf upscale_bilinear(const ImageRGBf& low, int width, int height);
 // as it is finished: what a stream's baseline frame does, as the adaptive one does with
 // its reconstruction, so both pay the display transform the same way.
 void upscale_bilinear(const ImageRGBf& low, int width, int height, ImageRGBf& out, const FinishedRow& on_row = {});
+// The same rows, each only handed to `on_row`: no frame is written, as a colour view's
+// adaptive reconstruction writes none (reconstruct_fractal_rows).
+void upscale_bilinear_rows(const ImageRGBf& low, int width, int height, const FinishedRow& on_row);
 
 struct SubsampleSize {
   int width, height;

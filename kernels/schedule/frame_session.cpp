@@ -20,7 +20,7 @@ struct FrameSession::Progressive {
   FramePlan plan;
   SampleSet samples;
   size_t cursor = 0;
-  ImageRGBf image;
+  ImageRGBf image;  // the scene-linear frame of a view that is not colour (colour frames write none)
   bool background_queued = false;
   // Queue ranges traced at reduced quality: traced again at full quality once the queue
   // is exhausted, so a still view still converges to the full render.
@@ -100,15 +100,19 @@ const ShadingSettings& FrameSession::reduced_shading() {
   return *reduced_shading_;
 }
 
-const ImageRGBf* FrameSession::progressive_image() const { return state_ ? &state_->image : nullptr; }
+std::optional<ImageRGBf> FrameSession::progressive_image() const {
+  if (!state_) return std::nullopt;
+  ImageRGBf image;
+  reconstruct_fractal(state_->samples, image);
+  return image;
+}
 
 void FrameSession::calibrate(int width, int height, ImageFormat encoding) {
   SampleSet empty(width, height);
-  ImageRGBf image;
   int64_t worst = 0;
   for (int round = 0; round < 2; ++round) {  // the first round also pays for first touches
     const int64_t t0 = clock_();
-    const ImageRGB8 shown = reconstruct_shown(empty, image);
+    const ImageRGB8 shown = reconstruct_shown(empty);
     if (encoding == ImageFormat::Png) encode_png(shown); else encode_jpeg(shown, 85);
     worst = std::max(worst, clock_() - t0);
   }
@@ -121,9 +125,9 @@ FinishedRow FrameSession::display_rows_into(ImageRGB8& shown) const {
   };
 }
 
-ImageRGB8 FrameSession::reconstruct_shown(const SampleSet& samples, ImageRGBf& image) const {
+ImageRGB8 FrameSession::reconstruct_shown(const SampleSet& samples) const {
   ImageRGB8 shown(samples.width(), samples.height());
-  reconstruct_fractal(samples, image, display_rows_into(shown));
+  reconstruct_fractal_rows(samples, display_rows_into(shown));
   return shown;
 }
 
@@ -212,9 +216,9 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     st.plan_ms = ns_to_ms(t0 - t_start);
     const int64_t post = clock_();
     ImageRGB8 shown(req.width, req.height);  // the display transform row by row, as adaptive frames do
-    upscale_bilinear(small, req.width, req.height, subsample_frame_, display_rows_into(shown));
+    upscale_bilinear_rows(small, req.width, req.height, display_rows_into(shown));
     st.reconstruct_ms = ns_to_ms(clock_() - post);
-    return finish(req, subsample_frame_, st, due, post, post, &shown);
+    return finish(req, small, st, due, post, post, &shown);
   }
 
   // Adaptive / Pattern: plan once per view, then trace until the budget, frame after frame.
@@ -427,7 +431,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   const int64_t post = clock_();
   ImageRGB8 view;
   if (req.view == FrameView::Color) {
-    view = reconstruct_shown(s.samples, s.image);
+    view = reconstruct_shown(s.samples);
   } else {
     reconstruct_fractal(s.samples, s.image);
   }

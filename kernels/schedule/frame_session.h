@@ -138,9 +138,10 @@ class FrameSession {
   int plan_scale() const { return plan_scale_; }
   // Forget the progressive state (scene or settings changed outside the request).
   void reset() { state_.reset(); }
-  // The scene-linear image of the last adaptive frame (null before one, or after Full and
-  // Subsample frames).
-  const ImageRGBf* progressive_image() const;
+  // The scene-linear image of the last adaptive frame, reconstructed from its samples now
+  // (frames write none: they show display codes); empty before one, or after Full and
+  // Subsample frames.
+  std::optional<ImageRGBf> progressive_image() const;
   float reactive_a00() const { return reactive_a00_.value_or(0.0f); }
 
  private:
@@ -151,8 +152,9 @@ class FrameSession {
   std::shared_ptr<const VolumeStyle> coarser_volume(float step_factor) const;  // the session's, step x factor
   const ShadingSettings& reduced_shading();
   // The reconstruction with the display transform applied to each row as it is finished,
-  // while it is in cache (a separate pass read the whole float frame back from memory).
-  ImageRGB8 reconstruct_shown(const SampleSet& samples, ImageRGBf& image) const;
+  // while it is in cache, and no float frame written (12 bytes a pixel of memory traffic;
+  // a separate pass read the whole float frame back from memory too).
+  ImageRGB8 reconstruct_shown(const SampleSet& samples) const;
   FinishedRow display_rows_into(ImageRGB8& shown) const;  // each finished row's display codes into `shown`
   // `shown`: the displayed image, moved into the frame (null: the display transform of `image`).
   RenderedFrame finish(const FrameRequest& request, const ImageRGBf& image, FrameStats stats, int64_t due_ns,
@@ -174,7 +176,6 @@ class FrameSession {
   std::optional<float> reactive_a00_;
   double subsample_ns_per_pixel_ = 0;  // measured cost of a full-quality pixel (subsample mode) ...
   std::array<double, 8> subsample_recent_{};  // ... and of the last frames'
-  ImageRGBf subsample_frame_;  // the upscaled frame, its storage kept between frames
   size_t subsample_next_ = 0;
   double ns_per_pixel_ = 0;            // the same for adaptive frames, traced by priority
   FeatureCostBook feature_ns_;  // per plan scale: what the lines cost last time

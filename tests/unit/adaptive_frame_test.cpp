@@ -221,6 +221,16 @@ TEST(Subsample, UpscaleIntoABufferShowsEachRowOnce) {
   EXPECT_TRUE(copy == want.rgb);
   EXPECT_EQ(std::count(seen.begin(), seen.end(), 1), 61);
   EXPECT_THROW(upscale_bilinear(low, 0, 10, out), std::invalid_argument);
+  // Rows only, no frame written (a colour frame's baseline): the same rows, each once.
+  std::fill(seen.begin(), seen.end(), 0);
+  std::fill(copy.begin(), copy.end(), -1.0f);
+  upscale_bilinear_rows(low, 100, 61, [&](int y, const float* row) {
+    ++seen[size_t(y)];
+    std::copy(row, row + 300, copy.begin() + std::ptrdiff_t(y) * 300);
+  });
+  EXPECT_TRUE(copy == want.rgb);
+  EXPECT_EQ(std::count(seen.begin(), seen.end(), 1), 61);
+  EXPECT_THROW(upscale_bilinear_rows(low, 100, 61, {}), std::invalid_argument);
 }
 
 TEST(Subsample, BilinearUpscaleOfAConstantAndOfARamp) {

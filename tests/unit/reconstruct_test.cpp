@@ -526,5 +526,32 @@ TEST(FractalReconstruct, EachFinishedRowIsShownOnceWithTheFramesValues) {
   }
 }
 
+// Rows only (a colour view writes no float frame): the same rows, each once.
+TEST(FractalReconstruct, RowsOnlyShowTheSameRowsAsTheFrame) {
+  std::mt19937 rng(11);
+  FractalReconstructor rec;
+  for (auto [w, h] : {std::pair{1024, 768}, std::pair{333, 517}, std::pair{5, 3}}) {
+    const SampleSet s = random_sample_set(rng, w, h);
+    ImageRGBf want;
+    const ReconstructStats a = rec.reconstruct(s, want);
+    for (int chunks : {1, 3, 0}) {
+      rec.set_max_chunks(chunks);
+      std::vector<std::atomic<int>> seen(static_cast<size_t>(h));
+      std::vector<float> copy(size_t(w) * size_t(h) * 3, -1.0f);
+      const ReconstructStats b = rec.reconstruct_rows(s, [&](int y, const float* rgb) {
+        if (y < 0 || y >= h) return;
+        seen[size_t(y)].fetch_add(1);
+        std::memcpy(&copy[size_t(y) * size_t(w) * 3], rgb, size_t(w) * 3 * sizeof(float));
+      });
+      for (int y = 0; y < h; ++y) ASSERT_EQ(seen[size_t(y)].load(), 1) << w << "x" << h << " row " << y;
+      EXPECT_TRUE(copy == want.rgb) << w << "x" << h << " chunks " << chunks;
+      EXPECT_EQ(b.interpolated, a.interpolated);
+      EXPECT_EQ(b.anchors_filled, a.anchors_filled);
+    }
+    rec.set_max_chunks(0);
+  }
+  EXPECT_THROW(rec.reconstruct_rows(random_sample_set(rng, 8, 8), {}), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace hardline

@@ -280,8 +280,8 @@ void still_camera_converges_to_the_full_render(TraceCrew* crew) {
   EXPECT_TRUE(refined_seen);
   ImageRGBf full;
   render_full(TraceContext(*scene, req.camera, shading, req.width, req.height), full);
-  ASSERT_NE(session.progressive_image(), nullptr);
-  EXPECT_TRUE(session.progressive_image()->rgb == full.rgb);
+  ASSERT_TRUE(session.progressive_image().has_value());
+  EXPECT_TRUE(session.progressive_image().value().rgb == full.rgb);
   // What is shown was converted row by row inside the reconstruction: the same bytes as the
   // display transform of the whole frame.
   EXPECT_TRUE(f.display.rgb == DisplayTransform().to_display(full).rgb);
@@ -303,7 +303,7 @@ void still_camera_converges_to_the_full_render(TraceCrew* crew) {
     EXPECT_TRUE(completed) << "the new view's queue was planned in part";
   }
   render_full(TraceContext(*scene, req.camera, shading, req.width, req.height), full);
-  EXPECT_TRUE(session.progressive_image()->rgb == full.rgb);
+  EXPECT_TRUE(session.progressive_image().value().rgb == full.rgb);
 }
 
 TEST(FrameSession, StillCameraConvergesToTheFullRenderBitForBit) { still_camera_converges_to_the_full_render(nullptr); }
@@ -337,7 +337,7 @@ TEST(FrameSession, LowPriorityRaysTraceAtReducedQualityAndAreRedoneBeforeConverg
     const RenderedFrame f = session.render(req);
     EXPECT_GT(f.stats.reduced_rays, 0u);
     EXPECT_TRUE(f.stats.converged);
-    EXPECT_TRUE(session.progressive_image()->rgb == full.rgb);
+    EXPECT_TRUE(session.progressive_image().value().rgb == full.rgb);
   }
   // A budget that runs out: the first frame keeps reduced samples, the still view's passes
   // trace at full quality and redo them before converging.
@@ -362,7 +362,7 @@ TEST(FrameSession, LowPriorityRaysTraceAtReducedQualityAndAreRedoneBeforeConverg
     ++frames;
   }
   ASSERT_TRUE(f.stats.converged);
-  EXPECT_TRUE(session.progressive_image()->rgb == full.rgb);
+  EXPECT_TRUE(session.progressive_image().value().rgb == full.rgb);
 }
 
 TEST(FrameSession, APlanThatEatsTheDeadlinePlansTheNextViewsCoarser) {
