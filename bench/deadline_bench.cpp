@@ -27,7 +27,7 @@ namespace {
 struct FrameRecord {
   double frame_ms, overshoot_ms, traced_fraction;
   bool within_1ms;
-  double plan_ms, trace_ms, reconstruct_ms, display_ms, encode_ms;
+  double plan_ms, budget_ms, trace_ms, reconstruct_ms, display_ms, encode_ms;
   double depth_ms, lines_ms, visibility_ms, featurebuf_ms, queue_ms, samples_ms;
   double plan_scale;  // the feature-buffer scale the frame's view was planned at
   bool features_skipped;  // planned from coverage alone: the plan ran late
@@ -77,6 +77,12 @@ nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline
     for (const FrameRecord& f : frames) post.push_back(f.reconstruct_ms + f.display_ms + f.encode_ms);
     j["post_trace_ms"] = {{"p50", percentile(post, 0.5)}, {"p99", percentile(post, 0.99)},
                           {"p999", percentile(post, 0.999)}, {"max", percentile(post, 1.0)}};
+  }
+  {  // how far tracing ran past its stop: the last claims in flight (frames that reached it)
+    std::vector<double> past;
+    for (const FrameRecord& f : frames)
+      if (f.trace_ms >= f.budget_ms && f.budget_ms > 0.0) past.push_back(f.trace_ms - f.budget_ms);
+    j["trace_past_stop_ms"] = {{"frames", past.size()}, {"p50", percentile(past, 0.5)}, {"p99", percentile(past, 0.99)}};
   }
   j["plan_scale_p50"] = median_of(&FrameRecord::plan_scale);  // what the session chose (featurebuf_scale: asked)
   auto count_of = [&](bool FrameRecord::*flag) {
@@ -197,7 +203,7 @@ int deadline_bench(int argc, char** argv) {
         req.arrival_ns = steady_now_ns();
         const RenderedFrame f = scheduler.submit_frame(session, req).get();
         records[v].push_back({f.stats.frame_ms, f.stats.overshoot_ms, f.stats.traced_fraction,
-                              f.stats.frame_ms <= deadline_ms + 1.0, f.stats.plan_ms, f.stats.trace_ms,
+                              f.stats.frame_ms <= deadline_ms + 1.0, f.stats.plan_ms, f.stats.budget_ms, f.stats.trace_ms,
                               f.stats.reconstruct_ms, f.stats.display_ms, f.stats.encode_ms, f.stats.depth_ms,
                               f.stats.lines_ms, f.stats.visibility_ms, f.stats.featurebuf_ms, f.stats.queue_ms,
                               f.stats.samples_ms, double(f.stats.featurebuf_scale), f.stats.features_skipped,

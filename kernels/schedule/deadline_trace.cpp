@@ -4,6 +4,7 @@
 #include <limits>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <mutex>
 #include <optional>
 #include <thread>
@@ -38,9 +39,10 @@ struct CrewTrace {
   Clock clock;
   int64_t stop_ns;
   const std::atomic<int64_t>* yield_ns;
+  DeadlineTraceOptions claims;  // what sizes the claims: chunk, ns_per_ray, min_chunk
   std::function<void(int, size_t)> on_claim;
   const uint32_t* pixels;
-  size_t count, chunk;
+  size_t count;
   SampleSet* samples;
   std::atomic<size_t> cursor;
   std::atomic<bool> closed{false};
@@ -52,14 +54,18 @@ struct CrewTrace {
   CrewTrace(const TraceContext& c, const DeadlineTraceOptions& o, const Clock& clk, int64_t stop,
             const uint32_t* px, size_t begin, size_t n, size_t ch, SampleSet& s, int helpers)
       : ctx(c), reduced_from(o.reduced_from), keep_alive(o.keep_alive), clock(clk), stop_ns(stop),
-        yield_ns(o.yield_ns), on_claim(o.on_claim), pixels(px), count(n), chunk(ch), samples(&s), cursor(begin),
+        yield_ns(o.yield_ns), on_claim(o.on_claim), pixels(px), count(n), samples(&s), cursor(begin),
         slots(size_t(helpers) + 1) {
     if (o.reduced) reduced.emplace(*o.reduced);
+    claims.chunk = ch;
+    claims.ns_per_ray = o.ns_per_ray;
+    claims.min_chunk = o.min_chunk;
   }
-  bool time_up() const {
-    const int64_t now = clock();
-    return now >= stop_ns || (yield_ns && now >= yield_ns->load(std::memory_order_relaxed));
+  // The earlier of the stop and the yield to another frame.
+  int64_t until() const {
+    return yield_ns ? std::min(stop_ns, yield_ns->load(std::memory_order_relaxed)) : stop_ns;
   }
+  bool time_up() const { return clock() >= until(); }
   const TraceContext& context_for(size_t start) const {
     return reduced && start >= reduced_from ? *reduced : ctx;
   }
@@ -71,10 +77,13 @@ struct CrewTrace {
       // Announce the claim before looking at `closed`: the frame sets `closed` before it
       // looks at the slots, so one of the two sees the other (both sequentially consistent).
       slot.state.store(kClaiming);
-      if (closed.load() || time_up()) break;
-      const size_t start = cursor.fetch_add(chunk);
+      if (closed.load()) break;
+      const int64_t to_stop = until() - clock();
+      if (to_stop <= 0) break;
+      const size_t want = claim_size(claims, to_stop);
+      const size_t start = cursor.fetch_add(want);
       if (start >= count) break;
-      const size_t n = std::min(chunk, count - start);
+      const size_t n = std::min(want, count - start);
       gather_chunk(pixels + start, n, ctx.width, local);
       slot.start = start;
       slot.n = n;
@@ -142,6 +151,15 @@ DeadlineTraceResult trace_with_crew(const TraceContext& ctx, const uint32_t* pix
 
 }  // namespace
 
+size_t claim_size(const DeadlineTraceOptions& options, int64_t to_stop_ns) {
+  const size_t chunk = std::max<size_t>(1, options.chunk);
+  if (!(options.ns_per_ray > 0.0)) return chunk;
+  const double fits = double(std::max<int64_t>(0, to_stop_ns)) / options.ns_per_ray;
+  if (fits >= double(chunk)) return chunk;
+  const size_t step = std::clamp<size_t>(options.min_chunk, 1, chunk);
+  return std::min(chunk, std::max<size_t>(1, size_t(std::ceil(fits / double(step)))) * step);
+}
+
 DeadlineTraceResult trace_until(const TraceContext& ctx, const uint32_t* pixels, size_t begin, size_t count,
                                 SampleSet& samples, const Clock& clock, int64_t stop_ns,
                                 const DeadlineTraceOptions& options) {
@@ -158,10 +176,12 @@ DeadlineTraceResult trace_until(const TraceContext& ctx, const uint32_t* pixels,
     for (;;) {
       const int64_t now = clock();
       if (now >= stop_ns) break;  // the only exit before the queue ends: never late to get better
-      if (options.yield_ns && now >= options.yield_ns->load(std::memory_order_relaxed)) break;
-      const size_t start = cursor.fetch_add(chunk, std::memory_order_relaxed);
+      const int64_t yield = options.yield_ns ? options.yield_ns->load(std::memory_order_relaxed) : stop_ns;
+      if (now >= yield) break;
+      const size_t want = claim_size(options, std::min(stop_ns, yield) - now);
+      const size_t start = cursor.fetch_add(want, std::memory_order_relaxed);
       if (start >= count) break;
-      const size_t n = std::min(chunk, count - start);
+      const size_t n = std::min(want, count - start);
       const bool reduced = options.reduced && start >= options.reduced_from;
       trace_chunk(reduced ? *options.reduced : ctx, pixels + start, n, samples, local);
       chunks.fetch_add(1, std::memory_order_relaxed);

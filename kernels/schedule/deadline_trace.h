@@ -21,6 +21,12 @@ namespace hardline {
 
 struct DeadlineTraceOptions {
   size_t chunk = 128;  // rays per claim; 128 rays of the SciVis look are ~0.3-0.6 ms on a core here
+  // Claims that end at the stop: with a worker's recent time per ray, a claim near the stop
+  // takes only what that worker can trace by then, in steps of `min_chunk` (16: one packet),
+  // so the last chunks end about at the stop, not up to a whole chunk past it. 0: whole
+  // chunks to the end.
+  double ns_per_ray = 0.0;
+  size_t min_chunk = 16;
   int workers = 0;     // 0: one per TBB thread of the current arena
   // Another frame's latest start (FrameScheduler): stop claiming then too, so the frame
   // waiting behind this one keeps the time its own deadline needs. Null: no one waits.
@@ -48,6 +54,9 @@ struct DeadlineTraceResult {
   // Queue ranges [first, second) inside [begin, end) that were claimed but dropped: not traced.
   std::vector<std::pair<size_t, size_t>> abandoned;
 };
+
+// How many rays a worker claims with `to_stop_ns` left (DeadlineTraceOptions::ns_per_ray).
+size_t claim_size(const DeadlineTraceOptions& options, int64_t to_stop_ns);
 
 // Traces pixels[begin, count) in order until the clock passes `stop_ns` or the queue ends.
 DeadlineTraceResult trace_until(const TraceContext& ctx, const uint32_t* pixels, size_t begin, size_t count,

@@ -146,11 +146,14 @@ RenderedFrame FrameSession::finish(const FrameRequest& request, const ImageRGBf&
   const int64_t done = clock_();
   // What the reserve must cover: from the planned stop to done. A frame whose trace ended
   // before its stop (queue done, ray cap, warm-up) had no chunk in flight then, which a
-  // stopped frame has: one chunk on one worker is added for it.
+  // stopped frame has: one chunk on one worker is added for it, the last claim's size
+  // where claims end at the stop (DeadlineTraceOptions::ns_per_ray).
   int64_t after_stop = done - planned_stop_ns;
   if (post_start_ns < planned_stop_ns) {
     const int workers = options_.trace.workers > 0 ? options_.trace.workers : tbb::this_task_arena::max_concurrency();
-    after_stop = done - post_start_ns + int64_t(ns_per_pixel_ * double(options_.trace.chunk) * double(workers));
+    const size_t last_claim = ns_per_pixel_ > 0.0 ? std::min(options_.trace.min_chunk, options_.trace.chunk)
+                                                  : options_.trace.chunk;
+    after_stop = done - post_start_ns + int64_t(ns_per_pixel_ * double(last_claim) * double(workers));
   }
   reserve_.record(after_stop);
   st.frame_ms = ns_to_ms(done - request.arrival_ns);
@@ -336,6 +339,11 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   trace_options.yield_ns = req.yield_ns;
   trace_options.crew = req.crew;
   trace_options.keep_alive = scene_;
+  // Claims that end at the stop, by a worker's share of the recent cost per pixel.
+  const int tracers = req.crew && req.crew->helpers() > 0 ? req.crew->helpers()
+                      : options_.trace.workers > 0       ? options_.trace.workers
+                                                         : tbb::this_task_arena::max_concurrency();
+  trace_options.ns_per_ray = ns_per_pixel_ * double(tracers);
   // Too little time for the base lattice at full quality: trace it with the cheap look first
   // (primary + Lambert + shadow), so the frame is coarse rather than empty. The cursor does
   // not move for these, so later frames of the view trace them again at full quality. A
@@ -350,6 +358,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     const TraceContext cheap(*scene_, req.camera, coarse_shading_, req.width, req.height);
     DeadlineTraceOptions coarse_options = trace_options;
     coarse_options.reduced = nullptr;
+    coarse_options.ns_per_ray = 0.0;  // the cheap look costs a fraction of a full pixel: whole chunks
     coarse_options.yield_ns = nullptr;  // the least a frame sends is not given up for another frame
     const size_t least = (base + 3) / 4;
     const DeadlineTraceResult first = trace_until(cheap, s.plan.order.data(), 0, least, s.samples, clock_,

@@ -58,6 +58,37 @@ TEST_F(SphereFixture, TracingStopsClaimingOnceTheBudgetIsSpent) {
   }
 }
 
+// Claims that end at the stop: near it a worker claims only what it traces by then, in
+// packet steps, so the trace ends within one small claim of the stop, not a whole chunk.
+TEST_F(SphereFixture, ClaimsNearTheStopTakeOnlyWhatFitsBeforeIt) {
+  DeadlineTraceOptions o;
+  o.chunk = 128;
+  EXPECT_EQ(claim_size(o, 10), 128u) << "no cost per ray known: whole chunks";
+  o.ns_per_ray = 10.0;
+  EXPECT_EQ(claim_size(o, 1'000'000), 128u);
+  EXPECT_EQ(claim_size(o, 1280), 128u);
+  EXPECT_EQ(claim_size(o, 1000), 112u) << "100 rays fit: seven packets";
+  EXPECT_EQ(claim_size(o, 160), 16u);
+  EXPECT_EQ(claim_size(o, 0), 16u) << "a claim is never under one packet";
+  EXPECT_EQ(claim_size(o, -50), 16u);
+  o.min_chunk = 500;
+  EXPECT_EQ(claim_size(o, 0), 128u) << "the step never exceeds the chunk";
+
+  const TraceContext ctx(*scene, camera, shading_preset(ShadingPreset::Primary), 64, 64);
+  std::vector<uint32_t> order(64 * 64);
+  for (uint32_t i = 0; i < order.size(); ++i) order[i] = i;
+  SampleSet samples(64, 64);
+  const Clock clock = [&] { return int64_t(traced_count(samples)); };  // 1 ns per ray, one worker
+  DeadlineTraceOptions opt;
+  opt.chunk = 128;
+  opt.workers = 1;
+  opt.ns_per_ray = 1.0;
+  const DeadlineTraceResult r = trace_until(ctx, order.data(), 0, order.size(), samples, clock, 1000, opt);
+  EXPECT_GE(r.end, 1000u);
+  EXPECT_LE(r.end, 1000u + opt.min_chunk) << "whole chunks would have ended at 1024";
+  EXPECT_EQ(traced_count(samples), r.end);
+}
+
 // Stall tolerance: a crew helper held inside its chunk (as if the OS had descheduled it)
 // does not hold the frame: the other helper traces the rest, and the held chunk is dropped
 // once abandon_after_ns has passed since the stop, reported for requeueing, and never
