@@ -10,4 +10,11 @@ FeatureStageNs& FeatureCostBook::at(int scale) {
   return it->second;
 }
 
+bool lines_worth_their_time(int64_t lines_ns, int64_t to_stop_ns, size_t base_rays, double ns_per_ray,
+                            double share_max) {
+  if (!(share_max > 0.0) || !(ns_per_ray > 0.0) || lines_ns <= 0) return true;
+  const double past_lattice = double(to_stop_ns) - double(base_rays) * ns_per_ray;
+  return double(lines_ns) <= share_max * past_lattice;
+}
+
 }  // namespace hardline

@@ -2,6 +2,7 @@
 // What the lines, their visibility and their splats cost a new view at each plan scale, as
 // the last whole plan measured them: the plan clock's estimate of whether a view has time
 // for its lines (FrameSession).
+#include <cstddef>
 #include <cstdint>
 #include <map>
 
@@ -22,5 +23,13 @@ class FeatureCostBook {
  private:
   std::map<int, FeatureStageNs> by_scale_;
 };
+
+// Whether a new view's lines are worth their time. They only order the rays past the base
+// lattice (which goes first either way), so they are not when their cost `lines_ns` is
+// more than `share_max` of the time left to the stop past the lattice (`base_rays` at
+// `ns_per_ray`). Always worth it with share_max <= 0, no cost per ray known yet, or no
+// cost of the lines known yet (they must run once to be weighed).
+bool lines_worth_their_time(int64_t lines_ns, int64_t to_stop_ns, size_t base_rays, double ns_per_ray,
+                            double share_max);
 
 }  // namespace hardline

@@ -249,6 +249,9 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     // goes without. Each view that goes without lowers that estimate by a tenth, so that a
     // slow moment does not keep the lines away for good. (Going without at half the time to
     // the stop cost SSIM at 45 fps: the lines are worth more than the rays they cost.)
+    // They also go when they would take more than SessionOptions::lines_share_max of the
+    // time the frame has past its base lattice, the only rays whose order they decide; that
+    // estimate fades by 2 % a view, so the lines are weighed again now and then.
     const int64_t plan_stop = due - reserve_.reserve_ns() - last_queue_ns_;
     FeatureStageNs& cost = feature_ns_.at(settings.featurebuf.scale);
     // Background pixels join the queue only once it is exhausted (a still camera
@@ -259,13 +262,19 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     const size_t eager = reactive || !(ns_per_pixel_ > 0.0)
                              ? SIZE_MAX
                              : size_t(4.0 * std::max(0.0, to_stop_ns) / ns_per_pixel_) + 1;
+    bool not_worth = false;
     p->plan = plan_frame(ctx, req.camera, cache_.get(), settings, false, &queue_scratch_, [&](PlanStage next) {
       const int64_t rest = (next == PlanStage::Lines ? cost.lines : 0) + cost.visibility + cost.splats;
-      return clock_() + rest > plan_stop;
+      const int64_t now = clock_();
+      if (now + rest > plan_stop) return true;
+      if (next != PlanStage::Lines || reactive) return false;
+      return not_worth = !lines_worth_their_time(rest, plan_stop - now, last_base_rays_, ns_per_pixel_,
+                                                 options_.lines_share_max);
     }, eager);
     st.features_skipped = p->plan.features_skipped;
     if (p->plan.features_skipped) {
-      cost = {cost.lines * 9 / 10, cost.visibility * 9 / 10, cost.splats * 9 / 10};
+      const int64_t keep = not_worth ? 98 : 90;  // percent of the estimate kept
+      cost = {cost.lines * keep / 100, cost.visibility * keep / 100, cost.splats * keep / 100};
       // No time for the lines at this scale: the next view tries them at a coarser one.
       if (options_.plan_scale_follows_deadline && plan_scale_ < kCoarsestPlanScale) plan_scale_ *= 2;
     } else if (p->plan.visible_segments > 0) {
@@ -352,6 +361,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   // plan ran late it may eat into the reserve's margin, never into the bound itself: a
   // lattice cut short reconstructs from the part that was traced.
   st.base_rays = s.plan.bucket_begin.size() > 1 ? s.plan.bucket_begin[1] : 0;
+  if (!refined) last_base_rays_ = st.base_rays;
   const size_t base = std::min(cap, st.base_rays);
   int64_t t_full = t_trace;  // when the full-quality tracing began, for the cost of its pixels
   if (!reactive && s.cursor == 0 && base_lattice_needs_coarse_look(double(stop - t_trace), base, ns_per_pixel_)) {

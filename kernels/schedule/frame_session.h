@@ -75,7 +75,7 @@ struct FrameStats {
   bool refined = false;                   // continued the previous frame's queue
   bool converged = false;                 // the queue is exhausted: the frame is the full render
   bool coarse_base = false;               // the base lattice went out in the coarse look first (no time)
-  bool features_skipped = false;          // the plan ran late: this view was ordered from coverage alone
+  bool features_skipped = false;          // ordered from coverage alone: the plan ran late, or lines not worth it
   bool queue_completed = false;           // wrote the rest of a queue its view planned only in part
   float reactive_a00 = 0;
   double subsample_scale = 0;             // Subsample mode: low-resolution width / frame width
@@ -107,6 +107,12 @@ struct SessionOptions {
   double reserve_margin = 0.5;
   int64_t reserve_min_margin_ns = 1'500'000;
   float reactive_step = 0.05f;
+  // The lines only order the rays past the base lattice (which goes first either way): a new
+  // view goes without them when, by their last cost, they would take more than this share of
+  // the time it has past its lattice. The Buddha at 60 fps spent 1.6 ms on lines to order
+  // ~550 rays past a 2650-ray lattice; ordered by the pattern alone it scored SSIM +0.003.
+  // 0: only when they would run past the stop.
+  double lines_share_max = 0.5;
   // Plan at a coarser feature buffer when planning eats the deadline (see plan_scale()).
   bool plan_scale_follows_deadline = true;
   // What a whole plan of this session's frames costs at each scale (ns), measured before it
@@ -180,6 +186,7 @@ class FrameSession {
   double ns_per_pixel_ = 0;            // the same for adaptive frames, traced by priority
   FeatureCostBook feature_ns_;  // per plan scale: what the lines cost last time
   int64_t last_queue_ns_ = 0;   // the last new view's queue and samples
+  size_t last_base_rays_ = 0;   // the last new view's base lattice (its first bucket)
   int plan_scale_ = 0;         // 0: the request's until a plan is measured
   PlanScaleBook plan_costs_;    // what a whole plan cost at each scale
   std::set<int> planned_scales_;  // scales this session has planned at (cold the first time)

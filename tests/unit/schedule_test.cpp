@@ -248,6 +248,23 @@ TEST(FeatureCostBook, ANewScaleStartsFromTheNearestFinerOne) {
   EXPECT_EQ(book.at(1).splats, 0);          // none finer than 1
 }
 
+// The lines order only the rays past the base lattice: at 60 fps on a dense mesh the
+// lattice takes most of the trace, and lines that cost more than half of what is left past
+// it are not worth their time; at 30 fps the same lines are.
+TEST(FeatureCostBook, LinesAreWorthTheirTimeOnlyAgainstTheRaysTheyOrder) {
+  const int64_t lines = 1'600'000;             // lines, visibility and splats: 1.6 ms
+  const size_t base = 2650;                    // a Buddha's base lattice at 1024x768
+  const double ns_per_ray = 2200.0;            // 5.83 ms for the lattice
+  EXPECT_FALSE(lines_worth_their_time(lines, 8'000'000, base, ns_per_ray, 0.5)) << "2.2 ms past the lattice";
+  EXPECT_TRUE(lines_worth_their_time(lines, 24'000'000, base, ns_per_ray, 0.5)) << "18 ms past it";
+  EXPECT_TRUE(lines_worth_their_time(lines, 9'100'000, base, ns_per_ray, 0.5)) << "3.27 ms past it: just";
+  EXPECT_FALSE(lines_worth_their_time(lines, 9'000'000, base, ns_per_ray, 0.5));
+  EXPECT_FALSE(lines_worth_their_time(lines, 4'000'000, base, ns_per_ray, 0.5)) << "the lattice alone overruns";
+  EXPECT_TRUE(lines_worth_their_time(lines, 8'000'000, base, ns_per_ray, 0.0)) << "off";
+  EXPECT_TRUE(lines_worth_their_time(lines, 8'000'000, base, 0.0, 0.5)) << "no cost per ray known yet";
+  EXPECT_TRUE(lines_worth_their_time(0, 4'000'000, base, ns_per_ray, 0.5)) << "lines never weighed: run them once";
+}
+
 // A session clock that moves by `step` every time anything reads it.
 struct SteppingClock {
   std::atomic<int64_t> t{0};
