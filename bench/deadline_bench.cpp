@@ -30,12 +30,13 @@ struct FrameRecord {
   double plan_ms, budget_ms, trace_ms, reconstruct_ms, display_ms, encode_ms;
   double depth_ms, lines_ms, visibility_ms, featurebuf_ms, queue_ms, samples_ms;
   double plan_scale;  // the feature-buffer scale the frame's view was planned at
-  bool features_skipped;  // planned from coverage alone: the plan ran late
+  bool features_skipped;  // planned from coverage alone: the plan ran late, or ...
+  bool lines_not_worth;   // ... its lines were not worth their time
   bool coarse_base;       // its base lattice went out in the coarse look: no time for a quarter of it
   bool queue_completed;   // it wrote the rest of a queue its view planned in part
 };
 
-nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline_ms) {
+nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline_ms, SamplingMode mode) {
   std::vector<double> ms, over, frac;
   size_t ok = 0;
   for (const FrameRecord& f : frames) {
@@ -78,10 +79,12 @@ nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline
     j["post_trace_ms"] = {{"p50", percentile(post, 0.5)}, {"p99", percentile(post, 0.99)},
                           {"p999", percentile(post, 0.999)}, {"max", percentile(post, 1.0)}};
   }
-  {  // how far tracing ran past its stop: the last claims in flight (frames that reached it)
+  if (mode != SamplingMode::Subsample) {  // its trace cannot stop: a subsampled frame is traced whole
+    // How far tracing ran past its stop: the last claims in flight, in frames that reached
+    // the stop (not those whose coarse lattice ran to its own later stop on purpose).
     std::vector<double> past;
     for (const FrameRecord& f : frames)
-      if (f.trace_ms >= f.budget_ms && f.budget_ms > 0.0) past.push_back(f.trace_ms - f.budget_ms);
+      if (f.trace_ms >= f.budget_ms && f.budget_ms > 0.0 && !f.coarse_base) past.push_back(f.trace_ms - f.budget_ms);
     j["trace_past_stop_ms"] = {{"frames", past.size()}, {"p50", percentile(past, 0.5)}, {"p99", percentile(past, 0.99)}};
   }
   j["plan_scale_p50"] = median_of(&FrameRecord::plan_scale);  // what the session chose (featurebuf_scale: asked)
@@ -89,6 +92,7 @@ nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline
     return size_t(std::count_if(frames.begin(), frames.end(), [&](const FrameRecord& f) { return f.*flag; }));
   };
   j["features_skipped"] = count_of(&FrameRecord::features_skipped);
+  j["lines_not_worth"] = count_of(&FrameRecord::lines_not_worth);
   j["coarse_base"] = count_of(&FrameRecord::coarse_base);
   j["queue_completed"] = count_of(&FrameRecord::queue_completed);
   const double fixed = median_of(&FrameRecord::plan_ms) + median_of(&FrameRecord::reconstruct_ms) +
@@ -206,7 +210,7 @@ int deadline_bench(int argc, char** argv) {
                               f.stats.frame_ms <= deadline_ms + 1.0, f.stats.plan_ms, f.stats.budget_ms, f.stats.trace_ms,
                               f.stats.reconstruct_ms, f.stats.display_ms, f.stats.encode_ms, f.stats.depth_ms,
                               f.stats.lines_ms, f.stats.visibility_ms, f.stats.featurebuf_ms, f.stats.queue_ms,
-                              f.stats.samples_ms, double(f.stats.featurebuf_scale), f.stats.features_skipped,
+                              f.stats.samples_ms, double(f.stats.featurebuf_scale), f.stats.features_skipped, f.stats.lines_not_worth,
                               f.stats.coarse_base, f.stats.queue_completed});
         if (f.stats.frame_ms > deadline_ms + 1.0)  // say why a frame was late, on stderr
           std::fprintf(stderr,
@@ -244,10 +248,10 @@ int deadline_bench(int argc, char** argv) {
   std::vector<FrameRecord> all;
   nlohmann::json per_session = nlohmann::json::array();
   for (size_t v = 0; v < records.size(); ++v) {
-    per_session.push_back(summarize(records[v], deadline_ms));
+    per_session.push_back(summarize(records[v], deadline_ms, mode));
     all.insert(all.end(), records[v].begin(), records[v].end());
   }
-  nlohmann::json out = summarize(all, deadline_ms);
+  nlohmann::json out = summarize(all, deadline_ms, mode);
   out["benchmark"] = "deadline";
   out["scene"] = source;
   out["mode"] = to_string(mode);

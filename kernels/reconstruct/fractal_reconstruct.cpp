@@ -650,15 +650,16 @@ ReconstructStats FractalReconstructor::reconstruct(const SampleSet& samples, Ima
                                                    const FinishedRow& on_row) {
   const int w = samples.width(), h = samples.height();
   if (out.width != w || out.height != h) out = ImageRGBf(w, h);
-  return run(samples, out.rgb.data(), on_row);
+  return reconstruct_into(samples, out.rgb.data(), on_row);
 }
 
 ReconstructStats FractalReconstructor::reconstruct_rows(const SampleSet& samples, const FinishedRow& on_row) {
   if (!on_row) throw std::invalid_argument("reconstruct_rows: needs a row callback");
-  return run(samples, nullptr, on_row);
+  return reconstruct_into(samples, nullptr, on_row);
 }
 
-ReconstructStats FractalReconstructor::run(const SampleSet& samples, float* out, const FinishedRow& on_row) {
+ReconstructStats FractalReconstructor::reconstruct_into(const SampleSet& samples, float* out,
+                                                        const FinishedRow& on_row) {
   ReconstructStats stats;
   const int w = samples.width(), h = samples.height();
   if (w <= 0 || h <= 0) return stats;
@@ -693,10 +694,9 @@ ReconstructStats FractalReconstructor::run(const SampleSet& samples, float* out,
 
 namespace {
 
-// One workspace per thread; a nested call on the same thread (a task stolen while this one
-// waits inside parallel_for) gets a workspace of its own.
-template <class Run>
-ReconstructStats with_workspace(const Run& run) {
+// One workspace per thread, shared by both entry points; a nested call on the same thread (a
+// task stolen while this one waits inside parallel_for) gets a workspace of its own.
+ReconstructStats with_workspace(const std::function<ReconstructStats(FractalReconstructor&)>& run) {
   thread_local FractalReconstructor workspace;
   thread_local bool busy = false;
   if (busy) {

@@ -44,7 +44,7 @@ class FractalReconstructor {
   struct Impl;
 
  private:
-  ReconstructStats run(const SampleSet& samples, float* out, const FinishedRow& on_row);
+  ReconstructStats reconstruct_into(const SampleSet& samples, float* out, const FinishedRow& on_row);  // out: null for rows only
   std::unique_ptr<Impl> impl_;
 };
 

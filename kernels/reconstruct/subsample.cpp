@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <stdexcept>
 #include <vector>
 
@@ -36,13 +37,13 @@ void upscale_into(const ImageRGBf& low, int width, int height, float* out, const
   }
   const size_t row_floats = size_t(width) * 3;
   tbb::parallel_for(tbb::blocked_range<int>(0, height, 8), [&](const tbb::blocked_range<int>& rows) {
-    std::vector<float> own(out ? 0 : row_floats);
+    const std::unique_ptr<float[]> own(out ? nullptr : new float[row_floats]);  // every float is written below
     for (int y = rows.begin(); y < rows.end(); ++y) {
       const float fy = std::clamp((float(y) + 0.5f) * sy - 0.5f, 0.0f, float(low.height - 1));
       const int y0 = int(fy), y1 = std::min(y0 + 1, low.height - 1);
       const float ty = fy - float(y0);
       const float *r0 = low.pixel(0, y0), *r1 = low.pixel(0, y1);
-      float* const row = out ? out + size_t(y) * row_floats : own.data();
+      float* const row = out ? out + size_t(y) * row_floats : own.get();
       float* o = row;
       for (int x = 0; x < width; ++x, o += 3) {
         const Tap t = taps[size_t(x)];
@@ -58,7 +59,9 @@ void upscale_into(const ImageRGBf& low, int width, int height, float* out, const
 }  // namespace
 
 void upscale_bilinear(const ImageRGBf& low, int width, int height, ImageRGBf& out, const FinishedRow& on_row) {
-  if (width > 0 && height > 0 && (out.width != width || out.height != height)) out = ImageRGBf(width, height);
+  if (low.width <= 0 || low.height <= 0) throw std::invalid_argument("upscale: empty source image");
+  if (width <= 0 || height <= 0) throw std::invalid_argument("upscale: empty target size");
+  if (out.width != width || out.height != height) out = ImageRGBf(width, height);
   upscale_into(low, width, height, out.rgb.data(), on_row);
 }
 

@@ -16,7 +16,32 @@
 
 namespace hardline {
 
+size_t claim_size(const DeadlineTraceOptions& options, int64_t to_stop_ns) {
+  const size_t chunk = std::max<size_t>(1, options.chunk);
+  if (!(options.worker_ns_per_ray > 0.0)) return chunk;
+  const double fits = double(std::max<int64_t>(0, to_stop_ns)) / options.worker_ns_per_ray;
+  if (!(fits < double(chunk))) return chunk;
+  const size_t step = std::clamp<size_t>(options.claim_step, 1, chunk);
+  return std::min(chunk, std::max<size_t>(1, size_t(std::ceil(fits / double(step)))) * step);
+}
+
 namespace {
+
+// The next claim from the front of the queue: [start, start + n), n = 0 once it is all
+// claimed. Sized by the time to the stop (claim_size); one that would straddle the start
+// of the reduced-quality part (`split`) ends there, so each claim is wholly one quality.
+std::pair<size_t, size_t> claim(std::atomic<size_t>& cursor, size_t count, const DeadlineTraceOptions& options,
+                                int64_t to_stop_ns, size_t split) {
+  const size_t want = claim_size(options, to_stop_ns);
+  size_t start = cursor.load();
+  size_t n = 0;
+  do {
+    if (start >= count) return {start, 0};
+    n = std::min(want, count - start);
+    if (start < split && start + n > split) n = split - start;
+  } while (!cursor.compare_exchange_weak(start, start + n));
+  return {start, n};
+}
 
 // A crew helper's progress through its current chunk. The frame's thread and the helper
 // hand the chunk over with compare-and-swap, so exactly one of "commit" and "drop" happens.
@@ -39,7 +64,7 @@ struct CrewTrace {
   Clock clock;
   int64_t stop_ns;
   const std::atomic<int64_t>* yield_ns;
-  DeadlineTraceOptions claims;  // what sizes the claims: chunk, ns_per_ray, min_chunk
+  DeadlineTraceOptions claims;  // only what sizes the claims: chunk, worker_ns_per_ray, claim_step
   std::function<void(int, size_t)> on_claim;
   const uint32_t* pixels;
   size_t count;
@@ -52,14 +77,14 @@ struct CrewTrace {
   size_t chunks = 0;
 
   CrewTrace(const TraceContext& c, const DeadlineTraceOptions& o, const Clock& clk, int64_t stop,
-            const uint32_t* px, size_t begin, size_t n, size_t ch, SampleSet& s, int helpers)
+            const uint32_t* px, size_t begin, size_t n, SampleSet& s, int helpers)
       : ctx(c), reduced_from(o.reduced_from), keep_alive(o.keep_alive), clock(clk), stop_ns(stop),
         yield_ns(o.yield_ns), on_claim(o.on_claim), pixels(px), count(n), samples(&s), cursor(begin),
         slots(size_t(helpers) + 1) {
     if (o.reduced) reduced.emplace(*o.reduced);
-    claims.chunk = ch;
-    claims.ns_per_ray = o.ns_per_ray;
-    claims.min_chunk = o.min_chunk;
+    claims.chunk = o.chunk;
+    claims.worker_ns_per_ray = o.worker_ns_per_ray;
+    claims.claim_step = o.claim_step;
   }
   // The earlier of the stop and the yield to another frame.
   int64_t until() const {
@@ -80,10 +105,8 @@ struct CrewTrace {
       if (closed.load()) break;
       const int64_t to_stop = until() - clock();
       if (to_stop <= 0) break;
-      const size_t want = claim_size(claims, to_stop);
-      const size_t start = cursor.fetch_add(want);
-      if (start >= count) break;
-      const size_t n = std::min(want, count - start);
+      const auto [start, n] = claim(cursor, count, claims, to_stop, reduced ? reduced_from : SIZE_MAX);
+      if (n == 0) break;
       gather_chunk(pixels + start, n, ctx.width, local);
       slot.start = start;
       slot.n = n;
@@ -104,10 +127,9 @@ struct CrewTrace {
 
 DeadlineTraceResult trace_with_crew(const TraceContext& ctx, const uint32_t* pixels, size_t begin, size_t count,
                                     SampleSet& samples, const Clock& clock, int64_t stop_ns,
-                                    const DeadlineTraceOptions& options, size_t chunk) {
+                                    const DeadlineTraceOptions& options) {
   TraceCrew& crew = *options.crew;
-  auto job = std::make_shared<CrewTrace>(ctx, options, clock, stop_ns, pixels, begin, count, chunk, samples,
-                                         crew.helpers());
+  auto job = std::make_shared<CrewTrace>(ctx, options, clock, stop_ns, pixels, begin, count, samples, crew.helpers());
   crew.start(std::make_shared<const TraceCrew::Work>([job](int slot) { job->help(slot); }));
   // The frame's thread only keeps time: were it to trace, its own descheduled chunk would
   // hold the frame as surely as a helper's. It looks every 100 us whether the budget is spent
@@ -151,21 +173,12 @@ DeadlineTraceResult trace_with_crew(const TraceContext& ctx, const uint32_t* pix
 
 }  // namespace
 
-size_t claim_size(const DeadlineTraceOptions& options, int64_t to_stop_ns) {
-  const size_t chunk = std::max<size_t>(1, options.chunk);
-  if (!(options.ns_per_ray > 0.0)) return chunk;
-  const double fits = double(std::max<int64_t>(0, to_stop_ns)) / options.ns_per_ray;
-  if (fits >= double(chunk)) return chunk;
-  const size_t step = std::clamp<size_t>(options.min_chunk, 1, chunk);
-  return std::min(chunk, std::max<size_t>(1, size_t(std::ceil(fits / double(step)))) * step);
-}
 
 DeadlineTraceResult trace_until(const TraceContext& ctx, const uint32_t* pixels, size_t begin, size_t count,
                                 SampleSet& samples, const Clock& clock, int64_t stop_ns,
                                 const DeadlineTraceOptions& options) {
-  const size_t chunk = std::max<size_t>(1, options.chunk);
   if (options.crew && options.crew->helpers() > 0)
-    return trace_with_crew(ctx, pixels, begin, count, samples, clock, stop_ns, options, chunk);
+    return trace_with_crew(ctx, pixels, begin, count, samples, clock, stop_ns, options);
   const int workers = options.workers > 0 ? options.workers : tbb::this_task_arena::max_concurrency();
   std::atomic<size_t> cursor{begin};
   std::atomic<size_t> chunks{0};
@@ -178,10 +191,9 @@ DeadlineTraceResult trace_until(const TraceContext& ctx, const uint32_t* pixels,
       if (now >= stop_ns) break;  // the only exit before the queue ends: never late to get better
       const int64_t yield = options.yield_ns ? options.yield_ns->load(std::memory_order_relaxed) : stop_ns;
       if (now >= yield) break;
-      const size_t want = claim_size(options, std::min(stop_ns, yield) - now);
-      const size_t start = cursor.fetch_add(want, std::memory_order_relaxed);
-      if (start >= count) break;
-      const size_t n = std::min(want, count - start);
+      const auto [start, n] =
+          claim(cursor, count, options, std::min(stop_ns, yield) - now, options.reduced ? options.reduced_from : SIZE_MAX);
+      if (n == 0) break;
       const bool reduced = options.reduced && start >= options.reduced_from;
       trace_chunk(reduced ? *options.reduced : ctx, pixels + start, n, samples, local);
       chunks.fetch_add(1, std::memory_order_relaxed);

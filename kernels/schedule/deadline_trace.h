@@ -20,19 +20,20 @@
 namespace hardline {
 
 struct DeadlineTraceOptions {
-  size_t chunk = 128;  // rays per claim; 128 rays of the SciVis look are ~0.3-0.6 ms on a core here
-  // Claims that end at the stop: with a worker's recent time per ray, a claim near the stop
-  // takes only what that worker can trace by then, in steps of `min_chunk` (16: one packet),
-  // so the last chunks end about at the stop, not up to a whole chunk past it. 0: whole
-  // chunks to the end.
-  double ns_per_ray = 0.0;
-  size_t min_chunk = 16;
+  size_t chunk = 128;  // rays per claim away from the stop; 128 SciVis rays are ~0.3-0.6 ms on a core here
+  // Claims that end at the stop: with the time one worker takes per ray, a claim near the
+  // stop takes what that worker traces by then by this estimate, rounded up to whole steps of
+  // `claim_step` (16: one packet), so the last claims end about at the stop, not up to a
+  // whole chunk past it. 0: whole chunks to the end. (FrameSession sets it from its frames.)
+  double worker_ns_per_ray = 0.0;
+  size_t claim_step = 16;
   int workers = 0;     // 0: one per TBB thread of the current arena
   // Another frame's latest start (FrameScheduler): stop claiming then too, so the frame
   // waiting behind this one keeps the time its own deadline needs. Null: no one waits.
   const std::atomic<int64_t>* yield_ns = nullptr;
   // Per-ray quality lowered by priority (paper §3): chunks that start at queue position
-  // `reduced_from` or later trace with `reduced` (a coarser volume step, fewer AO samples).
+  // `reduced_from` or later trace with `reduced` (a coarser volume step, fewer AO samples);
+  // no claim straddles it.
   const TraceContext* reduced = nullptr;
   size_t reduced_from = SIZE_MAX;
   // Stall tolerance: with a crew, the crew's threads trace and the calling thread only keeps
@@ -55,7 +56,8 @@ struct DeadlineTraceResult {
   std::vector<std::pair<size_t, size_t>> abandoned;
 };
 
-// How many rays a worker claims with `to_stop_ns` left (DeadlineTraceOptions::ns_per_ray).
+// How many rays a worker claims with `to_stop_ns` left (DeadlineTraceOptions::worker_ns_per_ray):
+// from claim_step to chunk.
 size_t claim_size(const DeadlineTraceOptions& options, int64_t to_stop_ns);
 
 // Traces pixels[begin, count) in order until the clock passes `stop_ns` or the queue ends.

@@ -20,7 +20,6 @@ struct FrameSession::Progressive {
   FramePlan plan;
   SampleSet samples;
   size_t cursor = 0;
-  ImageRGBf image;  // the scene-linear frame of a view that is not colour (colour frames write none)
   bool background_queued = false;
   // Queue ranges traced at reduced quality: traced again at full quality once the queue
   // is exhausted, so a still view still converges to the full render.
@@ -131,12 +130,13 @@ ImageRGB8 FrameSession::reconstruct_shown(const SampleSet& samples) const {
   return shown;
 }
 
-RenderedFrame FrameSession::finish(const FrameRequest& request, const ImageRGBf& image, FrameStats st,
+RenderedFrame FrameSession::finish(const FrameRequest& request, const ImageRGBf* image, FrameStats st,
                                    int64_t due_ns, int64_t post_start_ns, int64_t planned_stop_ns,
                                    ImageRGB8* shown) {
   RenderedFrame out;
   int64_t t = clock_();
-  out.display = shown ? std::move(*shown) : display_.to_display(image);
+  if (!shown && !image) throw std::logic_error("FrameSession::finish: a frame needs its image or its display codes");
+  out.display = shown ? std::move(*shown) : display_.to_display(*image);
   st.display_ms = ns_to_ms(clock_() - t);
   t = clock_();
   out.encoding = request.encoding;
@@ -145,16 +145,10 @@ RenderedFrame FrameSession::finish(const FrameRequest& request, const ImageRGBf&
   st.encode_ms = ns_to_ms(clock_() - t);
   const int64_t done = clock_();
   // What the reserve must cover: from the planned stop to done. A frame whose trace ended
-  // before its stop (queue done, ray cap, warm-up) had no chunk in flight then, which a
-  // stopped frame has: one chunk on one worker is added for it, the last claim's size
-  // where claims end at the stop (DeadlineTraceOptions::ns_per_ray).
+  // before its stop (queue done, ray cap, warm-up) had no claim in flight then, which a
+  // stopped frame has: one worker's last claim is added for it.
   int64_t after_stop = done - planned_stop_ns;
-  if (post_start_ns < planned_stop_ns) {
-    const int workers = options_.trace.workers > 0 ? options_.trace.workers : tbb::this_task_arena::max_concurrency();
-    const size_t last_claim = ns_per_pixel_ > 0.0 ? std::min(options_.trace.min_chunk, options_.trace.chunk)
-                                                  : options_.trace.chunk;
-    after_stop = done - post_start_ns + int64_t(ns_per_pixel_ * double(last_claim) * double(workers));
-  }
+  if (post_start_ns < planned_stop_ns) after_stop = done - post_start_ns + last_claim_ns_;
   reserve_.record(after_stop);
   st.frame_ms = ns_to_ms(done - request.arrival_ns);
   st.missed = done > due_ns;
@@ -181,7 +175,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     st.traced_fraction = 1.0;
     st.converged = true;
     const int64_t post = clock_();
-    return finish(req, image, st, due, post, post);
+    return finish(req, &image, st, due, post, post);
   }
 
   if (req.mode == SamplingMode::Subsample) {  // the paper's baseline: the largest k that fits
@@ -221,7 +215,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     ImageRGB8 shown(req.width, req.height);  // the display transform row by row, as adaptive frames do
     upscale_bilinear_rows(small, req.width, req.height, display_rows_into(shown));
     st.reconstruct_ms = ns_to_ms(clock_() - post);
-    return finish(req, small, st, due, post, post, &shown);
+    return finish(req, nullptr, st, due, post, post, &shown);
   }
 
   // Adaptive / Pattern: plan once per view, then trace until the budget, frame after frame.
@@ -247,8 +241,8 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     // whole plan's times at this scale, they and the queue after them would end past the
     // trace's stop (a slow machine this frame, or a deadline too short for them), the view
     // goes without. Each view that goes without lowers that estimate by a tenth, so that a
-    // slow moment does not keep the lines away for good. (Going without at half the time to
-    // the stop cost SSIM at 45 fps: the lines are worth more than the rays they cost.)
+    // slow moment does not keep the lines away for good. (Going without whenever they would
+    // take half the time to the stop cost SSIM at 45 fps: that time includes the lattice.)
     // They also go when they would take more than SessionOptions::lines_share_max of the
     // time the frame has past its base lattice, the only rays whose order they decide; that
     // estimate fades by 2 % a view, so the lines are weighed again now and then.
@@ -268,13 +262,16 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
       const int64_t now = clock_();
       if (now + rest > plan_stop) return true;
       if (next != PlanStage::Lines || reactive) return false;
-      return not_worth = !lines_worth_their_time(rest, plan_stop - now, last_base_rays_, ns_per_pixel_,
-                                                 options_.lines_share_max);
+      const size_t base = last_base_size_ == std::pair{req.width, req.height} ? last_base_rays_ : 0;
+      not_worth = !lines_worth_their_time(rest, plan_stop - now, base, ns_per_pixel_, options_.lines_share_max);
+      return not_worth;
     }, eager);
     st.features_skipped = p->plan.features_skipped;
-    if (p->plan.features_skipped) {
-      const int64_t keep = not_worth ? 98 : 90;  // percent of the estimate kept
-      cost = {cost.lines * keep / 100, cost.visibility * keep / 100, cost.splats * keep / 100};
+    st.lines_not_worth = not_worth;
+    if (not_worth) {  // weighed again once the estimate has faded; the plan's scale stays
+      cost = {cost.lines * 98 / 100, cost.visibility * 98 / 100, cost.splats * 98 / 100};
+    } else if (p->plan.features_skipped) {
+      cost = {cost.lines * 9 / 10, cost.visibility * 9 / 10, cost.splats * 9 / 10};
       // No time for the lines at this scale: the next view tries them at a coarser one.
       if (options_.plan_scale_follows_deadline && plan_scale_ < kCoarsestPlanScale) plan_scale_ *= 2;
     } else if (p->plan.visible_segments > 0) {
@@ -282,14 +279,12 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     }
     if (refined) {  // reactive, still view: keep every sample, trace only what the new threshold adds
       p->samples = std::move(state_->samples);
-      p->image = std::move(state_->image);
       std::erase_if(p->plan.order, [&](uint32_t px) { return p->samples.state[px] == SampleState::Traced; });
       p->plan.bucket_begin.clear();
     } else {
       const int64_t t_samples = clock_();
       if (state_) {  // reuse the last view's buffers: no new pages to fault in every frame
         p->samples = std::move(state_->samples);
-        p->image = std::move(state_->image);
       }
       reset_samples(p->samples, p->plan, ctx);
       st.samples_ms = ns_to_ms(clock_() - t_samples);
@@ -348,11 +343,12 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   trace_options.yield_ns = req.yield_ns;
   trace_options.crew = req.crew;
   trace_options.keep_alive = scene_;
-  // Claims that end at the stop, by a worker's share of the recent cost per pixel.
+  // Claims that end at the stop, by one worker's time per ray: the frames' recent cost per
+  // pixel with all workers tracing, times their number.
   const int tracers = req.crew && req.crew->helpers() > 0 ? req.crew->helpers()
                       : options_.trace.workers > 0       ? options_.trace.workers
                                                          : tbb::this_task_arena::max_concurrency();
-  trace_options.ns_per_ray = ns_per_pixel_ * double(tracers);
+  trace_options.worker_ns_per_ray = ns_per_pixel_ * double(tracers);
   // Too little time for the base lattice at full quality: trace it with the cheap look first
   // (primary + Lambert + shadow), so the frame is coarse rather than empty. The cursor does
   // not move for these, so later frames of the view trace them again at full quality. A
@@ -361,14 +357,17 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   // plan ran late it may eat into the reserve's margin, never into the bound itself: a
   // lattice cut short reconstructs from the part that was traced.
   st.base_rays = s.plan.bucket_begin.size() > 1 ? s.plan.bucket_begin[1] : 0;
-  if (!refined) last_base_rays_ = st.base_rays;
+  if (!refined && !reactive) {
+    last_base_rays_ = st.base_rays;
+    last_base_size_ = {req.width, req.height};
+  }
   const size_t base = std::min(cap, st.base_rays);
   int64_t t_full = t_trace;  // when the full-quality tracing began, for the cost of its pixels
   if (!reactive && s.cursor == 0 && base_lattice_needs_coarse_look(double(stop - t_trace), base, ns_per_pixel_)) {
     const TraceContext cheap(*scene_, req.camera, coarse_shading_, req.width, req.height);
     DeadlineTraceOptions coarse_options = trace_options;
     coarse_options.reduced = nullptr;
-    coarse_options.ns_per_ray = 0.0;  // the cheap look costs a fraction of a full pixel: whole chunks
+    coarse_options.worker_ns_per_ray = 0.0;  // the cheap look costs a fraction of a full pixel: whole chunks
     coarse_options.yield_ns = nullptr;  // the least a frame sends is not given up for another frame
     const size_t least = (base + 3) / 4;
     const DeadlineTraceResult first = trace_until(cheap, s.plan.order.data(), 0, least, s.samples, clock_,
@@ -436,6 +435,11 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     const double ns = double(stopped - t_full - completing_ns) / double(s.cursor - before);
     ns_per_pixel_ = ns_per_pixel_ > 0.0 ? 0.8 * ns_per_pixel_ + 0.2 * ns : ns;
   }
+  {  // one worker's last claim at the stop, for the reserve of a frame that ends before it
+    const double worker_ns = trace_options.worker_ns_per_ray > 0.0 ? trace_options.worker_ns_per_ray
+                                                                   : ns_per_pixel_ * double(tracers);
+    last_claim_ns_ = int64_t(worker_ns * double(claim_size(trace_options, 0)));
+  }
   st.rays_this_frame = s.cursor - before - st.abandoned_rays;
   st.pixels_traced = size_t(std::count(s.samples.state.begin(), s.samples.state.end(), SampleState::Traced));
   st.traced_fraction = double(st.pixels_traced) / frame_pixels;
@@ -448,12 +452,9 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   }
 
   const int64_t post = clock_();
-  ImageRGB8 view;
-  if (req.view == FrameView::Color) {
-    view = reconstruct_shown(s.samples);
-  } else {
-    reconstruct_fractal(s.samples, s.image);
-  }
+  // Every view reconstructs (the mask and the feature buffer show something else), so the
+  // reserve learns the same post-trace time whatever a viewer looks at.
+  ImageRGB8 view = reconstruct_shown(s.samples);
   st.reconstruct_ms = ns_to_ms(clock_() - post);
   if (req.view == FrameView::Mask) {
     view = traced_mask_image(s.samples);
@@ -468,7 +469,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
         dst[0] = src[0]; dst[1] = src[1]; dst[2] = src[2];
       }
   }
-  RenderedFrame out = finish(req, s.image, st, due, post, planned_stop, &view);
+  RenderedFrame out = finish(req, nullptr, st, due, post, planned_stop, &view);
 
   if (req.control == ControlMode::Reactive) {  // paper §5: fewer rays when late, more with headroom
     float lo, hi;

@@ -11,6 +11,7 @@
 #include <map>
 #include <memory>
 #include <optional>
+#include <utility>
 #include <set>
 #include <vector>
 
@@ -75,7 +76,8 @@ struct FrameStats {
   bool refined = false;                   // continued the previous frame's queue
   bool converged = false;                 // the queue is exhausted: the frame is the full render
   bool coarse_base = false;               // the base lattice went out in the coarse look first (no time)
-  bool features_skipped = false;          // ordered from coverage alone: the plan ran late, or lines not worth it
+  bool features_skipped = false;          // ordered from coverage alone: the plan ran late, or ...
+  bool lines_not_worth = false;           // ... its lines were not worth their time (lines_share_max)
   bool queue_completed = false;           // wrote the rest of a queue its view planned only in part
   float reactive_a00 = 0;
   double subsample_scale = 0;             // Subsample mode: low-resolution width / frame width
@@ -100,7 +102,7 @@ inline bool base_lattice_needs_coarse_look(double time_to_stop_ns, size_t base_r
 }
 
 struct SessionOptions {
-  DeadlineTraceOptions trace;
+  DeadlineTraceOptions trace;  // its worker_ns_per_ray the session sets, frame by frame, from its own
   int64_t initial_reserve_ns = 8'000'000;  // until frames measure it
   // Over the 99.9th percentile: a share of the median post-trace time, at least the floor
   // (PostTraceReserve). At 640x480 on 2 cores a margin under 1.5 ms left 1 frame in 900 late.
@@ -110,7 +112,7 @@ struct SessionOptions {
   // The lines only order the rays past the base lattice (which goes first either way): a new
   // view goes without them when, by their last cost, they would take more than this share of
   // the time it has past its lattice. The Buddha at 60 fps spent 1.6 ms on lines to order
-  // ~550 rays past a 2650-ray lattice; ordered by the pattern alone it scored SSIM +0.003.
+  // ~550 rays past a 2650-ray lattice; without them it scored SSIM 0.9368 against 0.9324.
   // 0: only when they would run past the stop.
   double lines_share_max = 0.5;
   // Plan at a coarser feature buffer when planning eats the deadline (see plan_scale()).
@@ -162,8 +164,9 @@ class FrameSession {
   // a separate pass read the whole float frame back from memory too).
   ImageRGB8 reconstruct_shown(const SampleSet& samples) const;
   FinishedRow display_rows_into(ImageRGB8& shown) const;  // each finished row's display codes into `shown`
-  // `shown`: the displayed image, moved into the frame (null: the display transform of `image`).
-  RenderedFrame finish(const FrameRequest& request, const ImageRGBf& image, FrameStats stats, int64_t due_ns,
+  // `shown`: the displayed image, moved into the frame (null: the display transform of
+  // `image`, which then must be there).
+  RenderedFrame finish(const FrameRequest& request, const ImageRGBf* image, FrameStats stats, int64_t due_ns,
                        int64_t post_start_ns, int64_t planned_stop_ns, ImageRGB8* shown = nullptr);
 
   std::shared_ptr<const Scene> scene_;
@@ -186,7 +189,9 @@ class FrameSession {
   double ns_per_pixel_ = 0;            // the same for adaptive frames, traced by priority
   FeatureCostBook feature_ns_;  // per plan scale: what the lines cost last time
   int64_t last_queue_ns_ = 0;   // the last new view's queue and samples
-  size_t last_base_rays_ = 0;   // the last new view's base lattice (its first bucket)
+  size_t last_base_rays_ = 0;   // the last new view's base lattice (its first bucket) ...
+  std::pair<int, int> last_base_size_{0, 0};  // ... at this frame size
+  int64_t last_claim_ns_ = 0;   // one worker's last claim at the stop, as the last frame sized it
   int plan_scale_ = 0;         // 0: the request's until a plan is measured
   PlanScaleBook plan_costs_;    // what a whole plan cost at each scale
   std::set<int> planned_scales_;  // scales this session has planned at (cold the first time)

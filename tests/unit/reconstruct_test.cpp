@@ -516,7 +516,10 @@ TEST(FractalReconstruct, EachFinishedRowIsShownOnceWithTheFramesValues) {
       std::vector<float> copy(size_t(w) * size_t(h) * 3);
       ImageRGBf got;
       rec.reconstruct(s, got, [&](int y, const float* rgb) {
-        if (y < 0 || y >= h) return;  // counted below as a row never seen
+        if (y < 0 || y >= h) {
+          ADD_FAILURE() << "row " << y << " outside the frame";
+          return;
+        }
         seen[size_t(y)].fetch_add(1);
         std::memcpy(&copy[size_t(y) * size_t(w) * 3], rgb, size_t(w) * 3 * sizeof(float));
       });
@@ -539,7 +542,10 @@ TEST(FractalReconstruct, RowsOnlyShowTheSameRowsAsTheFrame) {
       std::vector<std::atomic<int>> seen(static_cast<size_t>(h));
       std::vector<float> copy(size_t(w) * size_t(h) * 3, -1.0f);
       const ReconstructStats b = rec.reconstruct_rows(s, [&](int y, const float* rgb) {
-        if (y < 0 || y >= h) return;
+        if (y < 0 || y >= h) {
+          ADD_FAILURE() << "row " << y << " outside the frame";
+          return;
+        }
         seen[size_t(y)].fetch_add(1);
         std::memcpy(&copy[size_t(y) * size_t(w) * 3], rgb, size_t(w) * 3 * sizeof(float));
       });

@@ -2,11 +2,13 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
-
+#include <cstring>
 #include <future>
 #include <limits>
 #include <mutex>
+#include <optional>
 #include <thread>
+
 #include <gtest/gtest.h>
 
 #include "color/display_transform.h"
@@ -19,6 +21,7 @@
 #include "schedule/post_trace_reserve.h"
 #include "scene/load_scene.h"
 #include "trace/render_full.h"
+#include "trace/trace_pixels.h"
 #include "trace_scenes.h"
 
 namespace hardline {
@@ -64,14 +67,14 @@ TEST_F(SphereFixture, ClaimsNearTheStopTakeOnlyWhatFitsBeforeIt) {
   DeadlineTraceOptions o;
   o.chunk = 128;
   EXPECT_EQ(claim_size(o, 10), 128u) << "no cost per ray known: whole chunks";
-  o.ns_per_ray = 10.0;
+  o.worker_ns_per_ray = 10.0;
   EXPECT_EQ(claim_size(o, 1'000'000), 128u);
   EXPECT_EQ(claim_size(o, 1280), 128u);
   EXPECT_EQ(claim_size(o, 1000), 112u) << "100 rays fit: seven packets";
   EXPECT_EQ(claim_size(o, 160), 16u);
   EXPECT_EQ(claim_size(o, 0), 16u) << "a claim is never under one packet";
   EXPECT_EQ(claim_size(o, -50), 16u);
-  o.min_chunk = 500;
+  o.claim_step = 500;
   EXPECT_EQ(claim_size(o, 0), 128u) << "the step never exceeds the chunk";
 
   const TraceContext ctx(*scene, camera, shading_preset(ShadingPreset::Primary), 64, 64);
@@ -82,11 +85,50 @@ TEST_F(SphereFixture, ClaimsNearTheStopTakeOnlyWhatFitsBeforeIt) {
   DeadlineTraceOptions opt;
   opt.chunk = 128;
   opt.workers = 1;
-  opt.ns_per_ray = 1.0;
+  opt.worker_ns_per_ray = 1.0;
   const DeadlineTraceResult r = trace_until(ctx, order.data(), 0, order.size(), samples, clock, 1000, opt);
   EXPECT_GE(r.end, 1000u);
-  EXPECT_LE(r.end, 1000u + opt.min_chunk) << "whole chunks would have ended at 1024";
+  EXPECT_LE(r.end, 1000u + opt.claim_step) << "whole chunks would have ended at 1024";
   EXPECT_EQ(traced_count(samples), r.end);
+  // The same on a crew of one helper (the served path).
+  SampleSet crew_samples(64, 64);
+  const Clock crew_clock = [&] { return int64_t(traced_count(crew_samples)); };
+  TraceCrew crew(1);
+  opt.crew = &crew;
+  const DeadlineTraceResult c = trace_until(ctx, order.data(), 0, order.size(), crew_samples, crew_clock, 1000, opt);
+  EXPECT_GE(c.end, 1000u);
+  EXPECT_LE(c.end, 1000u + opt.claim_step);
+  EXPECT_TRUE(c.abandoned.empty());
+  EXPECT_EQ(traced_count(crew_samples), c.end);
+}
+
+// No claim straddles the start of the reduced-quality part: a claim shrunk near the stop
+// ends there, so [reduced_from, end) is exactly what traced at reduced quality.
+TEST_F(SphereFixture, NoClaimStraddlesTheReducedPart) {
+  const TraceContext ctx(*scene, camera, shading_preset(ShadingPreset::Primary), 64, 64);
+  ShadingSettings off = shading_preset(ShadingPreset::Primary);
+  off.background = {1.0f, 0.0f, 1.0f};
+  const TraceContext reduced(*scene, camera, off, 64, 64);
+  std::vector<uint32_t> order(64 * 64);
+  for (uint32_t i = 0; i < order.size(); ++i) order[i] = i;
+  SampleSet samples(64, 64);
+  const Clock clock = [&] { return int64_t(traced_count(samples)); };
+  DeadlineTraceOptions opt;
+  opt.chunk = 128;
+  opt.workers = 1;
+  opt.worker_ns_per_ray = 1.0;
+  opt.reduced = &reduced;
+  opt.reduced_from = 1000;  // inside the claim of 112 that starts at 896
+  const DeadlineTraceResult r = trace_until(ctx, order.data(), 0, order.size(), samples, clock, 1100, opt);
+  ASSERT_GT(r.end, 1000u);
+  for (uint32_t px = 0; px < 1100; ++px) {  // the top rows: background everywhere but the sphere
+    if (samples.state[px] != SampleState::Traced) continue;
+    SampleSet one(64, 64);
+    trace_pixels(px < 1000 ? ctx : reduced, &px, 1, one);
+    ASSERT_EQ(std::memcmp(samples.values.rgb.data() + size_t(px) * 3, one.values.rgb.data() + size_t(px) * 3,
+                          3 * sizeof(float)), 0)
+        << "pixel " << px << " traced at the wrong quality";
+  }
 }
 
 // Stall tolerance: a crew helper held inside its chunk (as if the OS had descheduled it)
@@ -328,8 +370,9 @@ void still_camera_converges_to_the_full_render(TraceCrew* crew) {
   EXPECT_TRUE(refined_seen);
   ImageRGBf full;
   render_full(TraceContext(*scene, req.camera, shading, req.width, req.height), full);
-  ASSERT_TRUE(session.progressive_image().has_value());
-  EXPECT_TRUE(session.progressive_image().value().rgb == full.rgb);
+  const std::optional<ImageRGBf> converged = session.progressive_image();
+  ASSERT_TRUE(converged.has_value());
+  EXPECT_TRUE(converged->rgb == full.rgb);
   // What is shown was converted row by row inside the reconstruction: the same bytes as the
   // display transform of the whole frame.
   EXPECT_TRUE(f.display.rgb == DisplayTransform().to_display(full).rgb);
