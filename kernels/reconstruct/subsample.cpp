@@ -19,10 +19,14 @@ ImageRGBf upscale_bilinear(const ImageRGBf& low, int width, int height) {
 
 namespace {
 
-// Rows into `out` (null: into a row buffer of each task's own, for `on_row` alone).
-void upscale_into(const ImageRGBf& low, int width, int height, float* out, const FinishedRow& on_row) {
+void check_upscale(const ImageRGBf& low, int width, int height) {
   if (low.width <= 0 || low.height <= 0) throw std::invalid_argument("upscale: empty source image");
   if (width <= 0 || height <= 0) throw std::invalid_argument("upscale: empty target size");
+}
+
+// Rows into `out` (null: into a row buffer of each task's own, for `on_row` alone), of a
+// checked source and size.
+void upscale_into(const ImageRGBf& low, int width, int height, float* out, const FinishedRow& on_row) {
   const float sx = float(low.width) / float(width), sy = float(low.height) / float(height);
   // The taps of every column, once (they are the same on every row).
   struct Tap {
@@ -59,13 +63,13 @@ void upscale_into(const ImageRGBf& low, int width, int height, float* out, const
 }  // namespace
 
 void upscale_bilinear(const ImageRGBf& low, int width, int height, ImageRGBf& out, const FinishedRow& on_row) {
-  if (low.width <= 0 || low.height <= 0) throw std::invalid_argument("upscale: empty source image");
-  if (width <= 0 || height <= 0) throw std::invalid_argument("upscale: empty target size");
+  check_upscale(low, width, height);  // before `out` is touched
   if (out.width != width || out.height != height) out = ImageRGBf(width, height);
   upscale_into(low, width, height, out.rgb.data(), on_row);
 }
 
 void upscale_bilinear_rows(const ImageRGBf& low, int width, int height, const FinishedRow& on_row) {
+  check_upscale(low, width, height);
   if (!on_row) throw std::invalid_argument("upscale: rows only, but no row callback");
   upscale_into(low, width, height, nullptr, on_row);
 }

@@ -173,7 +173,6 @@ DeadlineTraceResult trace_with_crew(const TraceContext& ctx, const uint32_t* pix
 
 }  // namespace
 
-
 DeadlineTraceResult trace_until(const TraceContext& ctx, const uint32_t* pixels, size_t begin, size_t count,
                                 SampleSet& samples, const Clock& clock, int64_t stop_ns,
                                 const DeadlineTraceOptions& options) {

@@ -11,8 +11,8 @@
 #include <map>
 #include <memory>
 #include <optional>
-#include <utility>
 #include <set>
+#include <utility>
 #include <vector>
 
 #include "color/display_transform.h"

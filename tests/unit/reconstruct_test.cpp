@@ -503,6 +503,29 @@ TEST(FractalReconstruct, BitForBitTheSameAsTheReferenceOnLargeFramesAndReusedWor
   }
 }
 
+// What a finished-row hook was shown: how often each row (from several threads at a time),
+// and a copy of its values; a row outside the frame fails the test. Rows never shown stay -1.
+struct RowRecorder {
+  int w, h;
+  std::vector<std::atomic<int>> seen;
+  std::vector<float> copy;
+  RowRecorder(int width, int height)
+      : w(width), h(height), seen(static_cast<size_t>(height)), copy(size_t(width) * size_t(height) * 3, -1.0f) {}
+  FinishedRow hook() {
+    return [this](int y, const float* rgb) {
+      if (y < 0 || y >= h) {
+        ADD_FAILURE() << "row " << y << " outside the frame";
+        return;
+      }
+      seen[size_t(y)].fetch_add(1);
+      std::memcpy(&copy[size_t(y) * size_t(w) * 3], rgb, size_t(w) * 3 * sizeof(float));
+    };
+  }
+  void expect_each_row_once() const {
+    for (int y = 0; y < h; ++y) ASSERT_EQ(seen[size_t(y)].load(), 1) << w << "x" << h << " row " << y;
+  }
+};
+
 // The finished-row hook sees every row once, with the values the frame gets, whatever the
 // split into strips (the display transform runs on it while the row is in cache).
 TEST(FractalReconstruct, EachFinishedRowIsShownOnceWithTheFramesValues) {
@@ -512,19 +535,11 @@ TEST(FractalReconstruct, EachFinishedRowIsShownOnceWithTheFramesValues) {
     const SampleSet s = random_sample_set(rng, w, h);
     for (int chunks : {1, 3, 0}) {
       rec.set_max_chunks(chunks);
-      std::vector<std::atomic<int>> seen(static_cast<size_t>(h));
-      std::vector<float> copy(size_t(w) * size_t(h) * 3);
+      RowRecorder rows(w, h);
       ImageRGBf got;
-      rec.reconstruct(s, got, [&](int y, const float* rgb) {
-        if (y < 0 || y >= h) {
-          ADD_FAILURE() << "row " << y << " outside the frame";
-          return;
-        }
-        seen[size_t(y)].fetch_add(1);
-        std::memcpy(&copy[size_t(y) * size_t(w) * 3], rgb, size_t(w) * 3 * sizeof(float));
-      });
-      for (int y = 0; y < h; ++y) ASSERT_EQ(seen[size_t(y)].load(), 1) << w << "x" << h << " row " << y;
-      EXPECT_TRUE(copy == got.rgb) << w << "x" << h << " chunks " << chunks;
+      rec.reconstruct(s, got, rows.hook());
+      rows.expect_each_row_once();
+      EXPECT_TRUE(rows.copy == got.rgb) << w << "x" << h << " chunks " << chunks;
     }
   }
 }
@@ -539,18 +554,10 @@ TEST(FractalReconstruct, RowsOnlyShowTheSameRowsAsTheFrame) {
     const ReconstructStats a = rec.reconstruct(s, want);
     for (int chunks : {1, 3, 0}) {
       rec.set_max_chunks(chunks);
-      std::vector<std::atomic<int>> seen(static_cast<size_t>(h));
-      std::vector<float> copy(size_t(w) * size_t(h) * 3, -1.0f);
-      const ReconstructStats b = rec.reconstruct_rows(s, [&](int y, const float* rgb) {
-        if (y < 0 || y >= h) {
-          ADD_FAILURE() << "row " << y << " outside the frame";
-          return;
-        }
-        seen[size_t(y)].fetch_add(1);
-        std::memcpy(&copy[size_t(y) * size_t(w) * 3], rgb, size_t(w) * 3 * sizeof(float));
-      });
-      for (int y = 0; y < h; ++y) ASSERT_EQ(seen[size_t(y)].load(), 1) << w << "x" << h << " row " << y;
-      EXPECT_TRUE(copy == want.rgb) << w << "x" << h << " chunks " << chunks;
+      RowRecorder rows(w, h);
+      const ReconstructStats b = rec.reconstruct_rows(s, rows.hook());
+      rows.expect_each_row_once();
+      EXPECT_TRUE(rows.copy == want.rgb) << w << "x" << h << " chunks " << chunks;
       EXPECT_EQ(b.interpolated, a.interpolated);
       EXPECT_EQ(b.anchors_filled, a.anchors_filled);
     }
