@@ -5,6 +5,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <mutex>
 #include <optional>
 #include <thread>
@@ -75,6 +76,10 @@ struct CrewTrace {
   std::mutex merge;
   RayCounters rays;
   size_t chunks = 0;
+  // A helper that stops (time up, queue claimed to the end) wakes the frame's thread, which
+  // otherwise sleeps to the stop.
+  std::mutex stopped_mutex;
+  std::condition_variable stopped;
 
   CrewTrace(const TraceContext& c, const DeadlineTraceOptions& o, const Clock& clk, int64_t stop,
             const uint32_t* px, size_t begin, size_t n, SampleSet& s, int helpers)
@@ -107,6 +112,7 @@ struct CrewTrace {
       if (to_stop <= 0) break;
       const auto [start, n] = claim(cursor, count, claims, to_stop, reduced ? reduced_from : SIZE_MAX);
       if (n == 0) break;
+      if (start + n >= count) wake_frame();  // the queue is claimed to the end
       gather_chunk(pixels + start, n, ctx.width, local);
       slot.start = start;
       slot.n = n;
@@ -122,6 +128,12 @@ struct CrewTrace {
       ++chunks;
     }
     slot.state.store(kIdle);
+    wake_frame();
+  }
+
+  void wake_frame() {
+    { std::lock_guard<std::mutex> lock(stopped_mutex); }  // not between the frame's check and its wait
+    stopped.notify_all();
   }
 };
 
@@ -132,9 +144,17 @@ DeadlineTraceResult trace_with_crew(const TraceContext& ctx, const uint32_t* pix
   auto job = std::make_shared<CrewTrace>(ctx, options, clock, stop_ns, pixels, begin, count, samples, crew.helpers());
   crew.start(std::make_shared<const TraceCrew::Work>([job](int slot) { job->help(slot); }));
   // The frame's thread only keeps time: were it to trace, its own descheduled chunk would
-  // hold the frame as surely as a helper's. It looks every 100 us whether the budget is spent
-  // or the queue is claimed to the end.
-  while (!job->time_up() && job->cursor.load() < count) std::this_thread::sleep_for(std::chrono::microseconds(100));
+  // hold the frame as surely as a helper's. The helpers stop claiming at the clock on their
+  // own, so it sleeps to the stop, woken early when a helper stops, and at most 1 ms at a
+  // time, to see a yield moved earlier. (Looking every 100 us woke it 10,000 times a second,
+  // each time taking a core from a helper.)
+  {
+    std::unique_lock<std::mutex> lock(job->stopped_mutex);
+    while (!job->time_up() && job->cursor.load() < count) {
+      const int64_t left = std::clamp<int64_t>(job->until() - clock(), 20'000, 1'000'000);
+      job->stopped.wait_for(lock, std::chrono::nanoseconds(left));
+    }
+  }
   job->closed.store(true);
   crew.finish();
   // Wait for the helpers' chunks in flight, up to abandon_after_ns past the stop.
