@@ -34,6 +34,7 @@ struct FrameRecord {
   bool lines_not_worth;   // ... its lines were not worth their time
   bool coarse_base;       // its base lattice went out in the coarse look: no time for a quarter of it
   bool queue_completed;   // it wrote the rest of a queue its view planned in part
+  bool reduced;           // it traced rays at reduced quality (the per-ray quality knob)
 };
 
 nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline_ms, SamplingMode mode) {
@@ -95,6 +96,7 @@ nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline
   j["lines_not_worth"] = count_of(&FrameRecord::lines_not_worth);
   j["coarse_base"] = count_of(&FrameRecord::coarse_base);
   j["queue_completed"] = count_of(&FrameRecord::queue_completed);
+  j["reduced_quality_frames"] = count_of(&FrameRecord::reduced);
   const double fixed = median_of(&FrameRecord::plan_ms) + median_of(&FrameRecord::reconstruct_ms) +
                        median_of(&FrameRecord::display_ms) + median_of(&FrameRecord::encode_ms);
   j["fixed_share_of_deadline"] = fixed / deadline_ms;
@@ -156,7 +158,8 @@ int deadline_bench(int argc, char** argv) {
     else refusals.push_back({{"session", s}, {"reason", d.reason}});
   }
 
-  // The per-ray quality knob: buckets from this one on trace at reduced quality (0: off).
+  // The per-ray quality knob: buckets from this one on trace at reduced quality (-1: never,
+  // 0: the session decides, by how short of time a view is).
   const int reduced_bucket = args.get_int("reduced-bucket", FrameRequest{}.reduced_quality_bucket);
   const int featurebuf_scale = args.get_int("featurebuf-scale", FeatureBufferOptions{}.scale);
   const std::string save_dir = args.get("save-frames", "");
@@ -211,7 +214,7 @@ int deadline_bench(int argc, char** argv) {
                               f.stats.reconstruct_ms, f.stats.display_ms, f.stats.encode_ms, f.stats.depth_ms,
                               f.stats.lines_ms, f.stats.visibility_ms, f.stats.featurebuf_ms, f.stats.queue_ms,
                               f.stats.samples_ms, double(f.stats.featurebuf_scale), f.stats.features_skipped, f.stats.lines_not_worth,
-                              f.stats.coarse_base, f.stats.queue_completed});
+                              f.stats.coarse_base, f.stats.queue_completed, f.stats.reduced_rays > 0});
         if (f.stats.frame_ms > deadline_ms + 1.0)  // say why a frame was late, on stderr
           std::fprintf(stderr,
                        "late: session %zu frame %d: %.2f ms (plan %.2f, budget %.2f, trace %.2f, reconstruct %.2f, "

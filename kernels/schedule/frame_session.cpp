@@ -76,6 +76,10 @@ FrameSession::FrameSession(std::shared_ptr<const Scene> scene, std::shared_ptr<c
   coarse_shading_.specular = false;
   coarse_shading_.bounces = 0;
   has_reduced_ = shading_.ao_samples > 1 || scene_->data().volume;
+  if (!scene_->data().volume && shading_.ao_samples > 1) {  // rays per covered pixel: primary, shadow, AO
+    const double fixed = 1.0 + (shading_.shadows ? 1.0 : 0.0);
+    reduced_cost_share_ = (fixed + double(shading_.ao_samples / 2)) / (fixed + double(shading_.ao_samples));
+  }
   // Marching is a volume's whole cost: "primary rays" alone would be no cheaper.
   if (scene_->data().volume) coarse_shading_.volume = coarser_volume(4.0f);
 }
@@ -386,7 +390,10 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   }
   // The quality knob: only while a view is new (a still view's passes are all full quality),
   // from a chunk boundary so that exactly [reduced_from, end) is known to be reduced.
-  const size_t reduced_bucket = size_t(std::max(0, req.reduced_quality_bucket));
+  size_t reduced_bucket = size_t(std::max(0, req.reduced_quality_bucket));
+  if (req.reduced_quality_bucket == 0 && !refined && !reactive && !scene_->data().volume &&
+      view_short_of_time(double(stop - t_full), st.base_rays, ns_per_pixel_, options_.reduce_below_lattices))
+    reduced_bucket = 1;  // every ray past the lattice at reduced quality
   std::optional<TraceContext> reduced_ctx;
   size_t reduced_from = SIZE_MAX;
   if (has_reduced_ && !refined && !reactive && reduced_bucket > 0 && reduced_bucket < s.plan.bucket_begin.size()) {
@@ -431,8 +438,10 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   st.trace_ms = ns_to_ms(stopped - t_trace);
   if (s.cursor > before) {  // the cost of a full-quality pixel, for the test above
     // Not counting the coarse pass: its time over the few full pixels after it made the
-    // next views coarse too (the dragon at 60 fps went coarse in 58 frames of 60).
-    const double ns = double(stopped - t_full - completing_ns) / double(s.cursor - before);
+    // next views coarse too (the dragon at 60 fps went coarse in 58 frames of 60). Reduced
+    // pixels count at their share of a full one's rays.
+    const double full_pixels = double(s.cursor - before - st.reduced_rays) + double(st.reduced_rays) * reduced_cost_share_;
+    const double ns = double(stopped - t_full - completing_ns) / std::max(1.0, full_pixels);
     ns_per_pixel_ = ns_per_pixel_ > 0.0 ? 0.8 * ns_per_pixel_ + 0.2 * ns : ns;
   }
   {  // one worker's last claim at the stop, for the reserve of a frame that ends before it

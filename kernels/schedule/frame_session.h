@@ -50,9 +50,11 @@ struct FrameRequest {
   TraceCrew* crew = nullptr;                        // see DeadlineTraceOptions::crew (FrameScheduler's)
   // Paper §3's per-ray quality knob: in a new view's frames, buckets from this one on
   // (of 64, by falling priority) trace at reduced quality (volume step x2, AO samples / 2);
-  // a still view re-traces them at full quality before it converges. 0: always full, the
-  // default: on the CT volumes the doubled step shows slicing bands that cost more SSIM
-  // than the extra rays win (bench/quality/run_fig8.py).
+  // a still view re-traces them at full quality before it converges. -1: always full.
+  // 0, the default: the session decides (SessionOptions::reduce_below_lattices): on a mesh
+  // with AO, a view short of time traces past its base lattice with half the AO samples; a
+  // volume always at full quality, since on the CT volumes the doubled step shows slicing
+  // bands that cost more SSIM than the extra rays win (bench/quality/run_fig8.py).
   int reduced_quality_bucket = 0;
 };
 
@@ -101,6 +103,14 @@ inline bool base_lattice_needs_coarse_look(double time_to_stop_ns, size_t base_r
   return base_rays > 0 && time_to_stop_ns < double((base_rays + 3) / 4) * std::max(ns_per_pixel, 1.0);
 }
 
+// Whether a new view is short of time enough for the automatic quality knob: its time to
+// the stop covers fewer than `below_lattices` base lattices at full quality (`ns_per_pixel`).
+// Never before a cost per pixel is known, or with below_lattices <= 0.
+inline bool view_short_of_time(double time_to_stop_ns, size_t base_rays, double ns_per_pixel, double below_lattices) {
+  return below_lattices > 0.0 && ns_per_pixel > 0.0 && base_rays > 0 &&
+         time_to_stop_ns < below_lattices * double(base_rays) * ns_per_pixel;
+}
+
 struct SessionOptions {
   DeadlineTraceOptions trace;  // its worker_ns_per_ray the session sets, frame by frame, from its own
   int64_t initial_reserve_ns = 8'000'000;  // until frames measure it
@@ -115,6 +125,11 @@ struct SessionOptions {
   // ~550 rays past a 2650-ray lattice; without them it scored SSIM 0.9368 against 0.9324.
   // 0: only when they would run past the stop.
   double lines_share_max = 0.5;
+  // The automatic quality knob (FrameRequest::reduced_quality_bucket 0): a new view of a
+  // mesh with AO whose time to the stop, at full quality, covers fewer base lattices than
+  // this traces every ray past its lattice with half the AO samples. Short of time, more
+  // samples matter more than less noise in each; with time, the noise shows. 0: never.
+  double reduce_below_lattices = 3.0;
   // Plan at a coarser feature buffer when planning eats the deadline (see plan_scale()).
   bool plan_scale_follows_deadline = true;
   // What a whole plan of this session's frames costs at each scale (ns), measured before it
@@ -187,6 +202,8 @@ class FrameSession {
   std::array<double, 8> subsample_recent_{};  // ... and of the last frames'
   size_t subsample_next_ = 0;
   double ns_per_pixel_ = 0;            // the same for adaptive frames, traced by priority
+  // What a reduced-quality pixel costs against a full one, by their rays (AO halved).
+  double reduced_cost_share_ = 1.0;
   FeatureCostBook feature_ns_;  // per plan scale: what the lines cost last time
   int64_t last_queue_ns_ = 0;   // the last new view's queue and samples
   size_t last_base_rays_ = 0;   // the last new view's base lattice (its first bucket) ...

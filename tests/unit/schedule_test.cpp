@@ -456,6 +456,52 @@ TEST(FrameSession, LowPriorityRaysTraceAtReducedQualityAndAreRedoneBeforeConverg
   EXPECT_TRUE(session.progressive_image().value().rgb == full.rgb);
 }
 
+TEST(FrameSession, AViewShortOfTimeIsOneThatCoversFewBaseLattices) {
+  // The Buddha at 1024x768: a 2650-ray lattice at 1.6 us a pixel is 4.2 ms; three are 12.7 ms.
+  EXPECT_TRUE(view_short_of_time(8.5e6, 2650, 1600.0, 3.0)) << "60 fps: 8.5 ms to the stop";
+  EXPECT_FALSE(view_short_of_time(20e6, 2650, 1600.0, 3.0)) << "30 fps: 20 ms";
+  EXPECT_FALSE(view_short_of_time(8.5e6, 2650, 1600.0, 0.0)) << "off";
+  EXPECT_FALSE(view_short_of_time(8.5e6, 2650, 0.0, 3.0)) << "no cost per pixel known yet";
+  EXPECT_FALSE(view_short_of_time(8.5e6, 0, 1600.0, 3.0)) << "no lattice";
+}
+
+// The automatic quality knob: a new view short of time traces past its base lattice with
+// half the AO samples; a session's first view (no cost known), a request that says -1, and
+// a session with the knob off trace at full quality.
+TEST(FrameSession, ANewViewShortOfTimeTracesPastItsLatticeAtReducedQuality) {
+  EmbreeDevice device;
+  auto scene = Scene::build(device, load_scene("builtin:default"));
+  ShadingSettings shading = shading_preset(ShadingPreset::SciVis);
+  shading.ao_samples = 4;
+  auto two_views = [&](double below_lattices, int bucket) {
+    SteppingClock clock(200'000);
+    SessionOptions opt;
+    opt.initial_reserve_ns = 1'000'000;
+    opt.reserve_margin = 0.25;
+    opt.reserve_min_margin_ns = 0;
+    opt.trace.chunk = 64;
+    opt.reduce_below_lattices = below_lattices;
+    FrameSession session(scene, nullptr, shading, clock.source(), opt);
+    FrameRequest req = pattern_request(48, 40, 12.0);  // room for the reserve the first view teaches
+    req.reduced_quality_bucket = bucket;
+    std::vector<FrameStats> stats;
+    for (float az : {30.0f, 40.0f}) {
+      req.camera = orbit_camera(scene->bounds(), Orbit{az, 25.0f, 1.6f});
+      req.arrival_ns = clock.t.load();
+      stats.push_back(session.render(req).stats);
+    }
+    return stats;
+  };
+  const std::vector<FrameStats> always = two_views(1e9, 0);
+  EXPECT_EQ(always[0].reduced_rays, 0u) << "no cost per pixel known in the first view";
+  EXPECT_GT(always[1].reduced_rays, 0u);
+  EXPECT_GT(always[1].base_rays, 0u);
+  EXPECT_LE(always[1].reduced_rays, always[1].rays_this_frame - always[1].base_rays)
+      << "the base lattice stays at full quality";
+  EXPECT_EQ(two_views(1e9, -1)[1].reduced_rays, 0u) << "the request says never";
+  EXPECT_EQ(two_views(0.0, 0)[1].reduced_rays, 0u) << "the session's knob is off";
+}
+
 TEST(FrameSession, APlanThatEatsTheDeadlinePlansTheNextViewsCoarser) {
   EmbreeDevice device;
   auto scene = Scene::build(device, load_scene("builtin:default"));
