@@ -367,15 +367,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   }
   const size_t base = std::min(cap, st.base_rays);
   int64_t t_full = t_trace;  // when the full-quality tracing began, for the cost of its pixels
-  // On a mesh with AO (the automatic knob), a lattice with time for a quarter of itself at
-  // reduced quality (AO halved) goes out that way rather than in the coarse look, whose
-  // missing AO is most of what it gets wrong; that quarter too whatever the clock says.
-  const bool new_view = !refined && !reactive && s.cursor == 0;
-  const bool auto_knob = req.reduced_quality_bucket == 0 && !scene_->data().volume && has_reduced_;
-  const bool needs_coarse = !reactive && s.cursor == 0 && base_lattice_needs_coarse_look(double(stop - t_trace), base, ns_per_pixel_);
-  const bool lattice_reduced = needs_coarse && new_view && auto_knob &&
-                               base_lattice_fits_reduced(double(stop - t_trace), base, ns_per_pixel_, reduced_cost_share_);
-  if (needs_coarse && !lattice_reduced) {
+  if (!reactive && s.cursor == 0 && base_lattice_needs_coarse_look(double(stop - t_trace), base, ns_per_pixel_)) {
     const TraceContext cheap(*scene_, req.camera, coarse_shading_, req.width, req.height);
     DeadlineTraceOptions coarse_options = trace_options;
     coarse_options.reduced = nullptr;
@@ -396,36 +388,18 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     if (rest.stopped_ns > stop) planned_stop = std::max(planned_stop, coarse_stop);
     t_full = clock_();
   }
-  if (lattice_reduced) {  // its first quarter at reduced quality, then on with the clock below
-    const TraceContext lower(*scene_, req.camera, reduced_shading(), req.width, req.height);
-    DeadlineTraceOptions first_options = trace_options;
-    first_options.reduced = nullptr;
-    first_options.worker_ns_per_ray = 0.0;
-    first_options.yield_ns = nullptr;
-    const size_t least = (base + 3) / 4;
-    const DeadlineTraceResult first = trace_until(lower, s.plan.order.data(), 0, least, s.samples, clock_,
-                                                  std::numeric_limits<int64_t>::max(), first_options);
-    s.cursor = first.end;
-    s.reduced.emplace_back(0, first.end);
-    st.reduced_rays += first.end;
-    st.rays += first.rays;
-  }
   // The quality knob: only while a view is new (a still view's passes are all full quality),
   // from a chunk boundary so that exactly [reduced_from, end) is known to be reduced.
-  // The automatic knob: a view short of time traces every ray past its lattice at reduced
-  // quality, and one that is even shorter its lattice too (above).
-  std::optional<size_t> reduced_bucket;
-  if (req.reduced_quality_bucket > 0) reduced_bucket = size_t(req.reduced_quality_bucket);
-  if (auto_knob && !refined && !reactive &&
+  size_t reduced_bucket = size_t(std::max(0, req.reduced_quality_bucket));
+  if (req.reduced_quality_bucket == 0 && !refined && !reactive && !scene_->data().volume &&
       view_short_of_time(double(stop - t_full), st.base_rays, ns_per_pixel_, options_.reduce_below_lattices))
-    reduced_bucket = 1;
-  if (lattice_reduced) reduced_bucket = 0;
+    reduced_bucket = 1;  // every ray past the lattice at reduced quality
   std::optional<TraceContext> reduced_ctx;
   size_t reduced_from = SIZE_MAX;
-  if (has_reduced_ && !refined && !reactive && reduced_bucket && *reduced_bucket < s.plan.bucket_begin.size()) {
+  if (has_reduced_ && !refined && !reactive && reduced_bucket > 0 && reduced_bucket < s.plan.bucket_begin.size()) {
     reduced_ctx.emplace(*scene_, req.camera, reduced_shading(), req.width, req.height);
     const size_t chunk = std::max<size_t>(1, trace_options.chunk);
-    const size_t from = std::max<size_t>(s.plan.bucket_begin[*reduced_bucket], s.cursor);
+    const size_t from = std::max<size_t>(s.plan.bucket_begin[reduced_bucket], s.cursor);
     reduced_from = s.cursor + (from - s.cursor + chunk - 1) / chunk * chunk;
     trace_options.reduced = &*reduced_ctx;
     trace_options.reduced_from = reduced_from;

@@ -103,13 +103,6 @@ inline bool base_lattice_needs_coarse_look(double time_to_stop_ns, size_t base_r
   return base_rays > 0 && time_to_stop_ns < double((base_rays + 3) / 4) * std::max(ns_per_pixel, 1.0);
 }
 
-// The same at reduced quality (`reduced_share` of a full pixel's cost): whether a lattice
-// that needs the coarse look at full quality has time for a quarter of itself with AO halved.
-inline bool base_lattice_fits_reduced(double time_to_stop_ns, size_t base_rays, double ns_per_pixel,
-                                      double reduced_share) {
-  return reduced_share < 1.0 && !base_lattice_needs_coarse_look(time_to_stop_ns, base_rays, ns_per_pixel * reduced_share);
-}
-
 // Whether a new view is short of time enough for the automatic quality knob: its time to
 // the stop covers fewer than `below_lattices` base lattices at full quality (`ns_per_pixel`).
 // Never before a cost per pixel is known, or with below_lattices <= 0.

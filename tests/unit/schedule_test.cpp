@@ -599,11 +599,6 @@ TEST(FrameSession, TheBaseLatticeGoesCoarseOnlyWithoutTimeForAQuarterOfIt) {
   EXPECT_TRUE(base_lattice_needs_coarse_look(-5e6, 400, 1000.0)) << "the plan ran past the stop";
   EXPECT_FALSE(base_lattice_needs_coarse_look(0.0, 0, 1000.0)) << "no lattice (all background)";
   EXPECT_TRUE(base_lattice_needs_coarse_look(100.0, 401, 0.0)) << "no cost learnt yet counts 1 ns a pixel";
-  // At 10/18 of the cost (16 AO + shadow, AO halved) a quarter needs 55.6 us.
-  EXPECT_TRUE(base_lattice_fits_reduced(99e3, 400, 1000.0, 10.0 / 18.0)) << "reduced rather than coarse";
-  EXPECT_TRUE(base_lattice_fits_reduced(55.6e3, 400, 1000.0, 10.0 / 18.0));
-  EXPECT_FALSE(base_lattice_fits_reduced(55e3, 400, 1000.0, 10.0 / 18.0)) << "coarse after all";
-  EXPECT_FALSE(base_lattice_fits_reduced(99e3, 400, 1000.0, 1.0)) << "nothing to reduce (no AO)";
 }
 
 TEST(FrameSession, NoTimeLeftStillSendsTheBaseLatticeCoarselyNotAnEmptyFrame) {
