@@ -41,6 +41,12 @@ bool same_settings(const AdaptiveSettings& a, const AdaptiveSettings& b) {
          a.threshold == b.threshold;
 }
 
+// The per-ray quality knob's AO samples: half of the session's.
+int reduced_ao_samples(int ao_samples) { return ao_samples > 1 ? ao_samples / 2 : ao_samples; }
+
+// The rays a covered mesh pixel casts: its primary ray, the shadow ray, the AO rays.
+double covered_pixel_rays(bool shadows, int ao_samples) { return 1.0 + (shadows ? 1.0 : 0.0) + double(ao_samples); }
+
 // Continue the previous frame's queue only for exactly the same view of the same frame.
 bool same_view(const FrameRequest& a, const FrameRequest& b) {
   return same_camera(a.camera, b.camera) && a.width == b.width && a.height == b.height && a.mode == b.mode &&
@@ -76,10 +82,9 @@ FrameSession::FrameSession(std::shared_ptr<const Scene> scene, std::shared_ptr<c
   coarse_shading_.specular = false;
   coarse_shading_.bounces = 0;
   has_reduced_ = shading_.ao_samples > 1 || scene_->data().volume;
-  if (!scene_->data().volume && shading_.ao_samples > 1) {  // rays per covered pixel: primary, shadow, AO
-    const double fixed = 1.0 + (shading_.shadows ? 1.0 : 0.0);
-    reduced_cost_share_ = (fixed + double(shading_.ao_samples / 2)) / (fixed + double(shading_.ao_samples));
-  }
+  if (!scene_->data().volume)
+    reduced_cost_share_ = covered_pixel_rays(shading_.shadows, reduced_ao_samples(shading_.ao_samples)) /
+                          covered_pixel_rays(shading_.shadows, shading_.ao_samples);
   // Marching is a volume's whole cost: "primary rays" alone would be no cheaper.
   if (scene_->data().volume) coarse_shading_.volume = coarser_volume(4.0f);
 }
@@ -94,9 +99,9 @@ std::shared_ptr<const VolumeStyle> FrameSession::coarser_volume(float step_facto
 }
 
 const ShadingSettings& FrameSession::reduced_shading() {
-  if (!reduced_shading_) {  // made on first use: the knob is off by default
+  if (!reduced_shading_) {  // made on first use: a session never short of time needs none
     ShadingSettings s = shading_;
-    if (shading_.ao_samples > 1) s.ao_samples = shading_.ao_samples / 2;
+    s.ao_samples = reduced_ao_samples(shading_.ao_samples);
     if (scene_->data().volume) s.volume = coarser_volume(2.0f);
     reduced_shading_ = s;
   }
@@ -391,7 +396,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   // The quality knob: only while a view is new (a still view's passes are all full quality),
   // from a chunk boundary so that exactly [reduced_from, end) is known to be reduced.
   size_t reduced_bucket = size_t(std::max(0, req.reduced_quality_bucket));
-  if (req.reduced_quality_bucket == 0 && !refined && !reactive && !scene_->data().volume &&
+  if (req.reduced_quality_bucket == 0 && !scene_->data().volume &&
       view_short_of_time(double(stop - t_full), st.base_rays, ns_per_pixel_, options_.reduce_below_lattices))
     reduced_bucket = 1;  // every ray past the lattice at reduced quality
   std::optional<TraceContext> reduced_ctx;
