@@ -27,8 +27,14 @@ int BenchArgs::get_int(const std::string& name, int fallback) const {
   auto it = values_.find(name);
   if (it == values_.end()) return fallback;
   size_t used = 0;
-  const int v = std::stoi(it->second, &used);
-  if (used != it->second.size()) throw std::invalid_argument("--" + name + " expects a whole number");
+  int v = 0;
+  try {
+    v = std::stoi(it->second, &used);
+  } catch (const std::exception&) {  // no digits, or out of int's range: std::stoi's own message is "stoi"
+    used = 0;
+  }
+  if (used == 0 || used != it->second.size())
+    throw std::invalid_argument("--" + name + " expects a whole number, got '" + it->second + "'");
   return v;
 }
 
