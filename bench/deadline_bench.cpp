@@ -35,7 +35,19 @@ struct FrameRecord {
   bool coarse_base;       // its base lattice went out in the coarse look: no time for a quarter of it
   bool queue_completed;   // it wrote the rest of a queue its view planned in part
   bool reduced;           // it traced rays at reduced quality (the per-ray quality knob)
+  size_t pixels_traced;   // traced pixels in the frame's sample set (all of a progressive view's)
+  size_t rays_this_frame; // primary rays this frame traced
 };
+
+// One frame's record for --per-frame: what a bad run's frames did, one by one.
+nlohmann::json frame_json(size_t session, size_t index, const FrameRecord& f) {
+  return {{"session", session}, {"frame", index}, {"frame_ms", f.frame_ms}, {"within_1ms", f.within_1ms},
+          {"budget_ms", f.budget_ms}, {"plan_ms", f.plan_ms}, {"trace_ms", f.trace_ms},
+          {"reconstruct_ms", f.reconstruct_ms}, {"display_ms", f.display_ms}, {"encode_ms", f.encode_ms},
+          {"plan_scale", f.plan_scale}, {"traced_fraction", f.traced_fraction}, {"pixels_traced", f.pixels_traced},
+          {"rays_this_frame", f.rays_this_frame}, {"features_skipped", f.features_skipped},
+          {"lines_not_worth", f.lines_not_worth}, {"coarse_base", f.coarse_base}, {"reduced", f.reduced}};
+}
 
 nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline_ms, SamplingMode mode) {
   std::vector<double> ms, over, frac;
@@ -109,7 +121,7 @@ int deadline_bench(int argc, char** argv) {
   const BenchArgs args(argc, argv, 2,
                        {"scene", "width", "height", "deadline-ms", "frames", "sessions", "mode", "save-frames",
                         "threads", "fps", "ao-samples", "save-every", "tf", "admission", "reduced-bucket",
-                        "featurebuf-scale"});
+                        "featurebuf-scale", "per-frame"});
   const std::string source = args.get("scene", "builtin:default");
   const int width = args.get_int("width", 1024), height = args.get_int("height", 768);
   const double deadline_ms = std::stod(args.get("deadline-ms", "33.3"));
@@ -163,6 +175,8 @@ int deadline_bench(int argc, char** argv) {
   const int reduced_bucket = args.get_int("reduced-bucket", FrameRequest{}.reduced_quality_bucket);
   const int featurebuf_scale = args.get_int("featurebuf-scale", FeatureBufferOptions{}.scale);
   const std::string save_dir = args.get("save-frames", "");
+  const std::string per_frame_path = args.get("per-frame", "");
+  if (!per_frame_path.empty()) write_file(per_frame_path, {});  // a path it cannot write fails now, not after the run
   const int save_every = std::max(1, args.get_int("save-every", 10));
   if (!save_dir.empty()) std::filesystem::create_directories(save_dir);
   std::vector<std::vector<FrameRecord>> records(admitted.size());
@@ -214,7 +228,8 @@ int deadline_bench(int argc, char** argv) {
                               f.stats.reconstruct_ms, f.stats.display_ms, f.stats.encode_ms, f.stats.depth_ms,
                               f.stats.lines_ms, f.stats.visibility_ms, f.stats.featurebuf_ms, f.stats.queue_ms,
                               f.stats.samples_ms, double(f.stats.featurebuf_scale), f.stats.features_skipped, f.stats.lines_not_worth,
-                              f.stats.coarse_base, f.stats.queue_completed, f.stats.reduced_rays > 0});
+                              f.stats.coarse_base, f.stats.queue_completed, f.stats.reduced_rays > 0,
+                              f.stats.pixels_traced, f.stats.rays_this_frame});
         if (f.stats.frame_ms > deadline_ms + 1.0)  // say why a frame was late, on stderr
           std::fprintf(stderr,
                        "late: session %zu frame %d: %.2f ms (plan %.2f, budget %.2f, trace %.2f, reconstruct %.2f, "
@@ -246,6 +261,14 @@ int deadline_bench(int argc, char** argv) {
         std::snprintf(name, sizeof name, "/s%zu_f%04d_full.png", v, i);
         write_image(save_dir + name, display.to_display(full));
       }
+  }
+
+  if (!per_frame_path.empty()) {
+    nlohmann::json list = nlohmann::json::array();
+    for (size_t v = 0; v < records.size(); ++v)
+      for (size_t i = 0; i < records[v].size(); ++i) list.push_back(frame_json(v, i, records[v][i]));
+    const std::string text = list.dump(1) + "\n";
+    write_file(per_frame_path, std::vector<uint8_t>(text.begin(), text.end()));
   }
 
   std::vector<FrameRecord> all;
