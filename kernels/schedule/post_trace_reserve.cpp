@@ -17,8 +17,8 @@ PostTraceReserve::PostTraceReserve(int64_t initial_ns, double margin, int64_t mi
 void PostTraceReserve::update() {
   const Spread s = compute_spread();
   bound_ns_ = s.bound;
-  reserve_ns_ = s.bound + std::max(int64_t(margin_ * double(s.median)), min_margin_ns_);
-  if (count_ < kSettled) reserve_ns_ = std::max(reserve_ns_, int64_t(double(s.bound) * kStartMargin));
+  const double share = count_ < kSettled ? std::max(margin_, kStartMargin) : margin_;
+  reserve_ns_ = s.bound + std::max(int64_t(share * double(s.median)), min_margin_ns_);
 }
 
 PostTraceReserve::Spread PostTraceReserve::compute_spread() const {

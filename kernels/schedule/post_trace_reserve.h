@@ -15,7 +15,7 @@ class PostTraceReserve {
   // any), taken outside the worst one's hiccup: its neighbours, and the run of frames around
   // it above kHiccup times the median, since a slow patch of the machine spans many frames.
   // The reserve is the bound plus `margin` times the window's median, or `min_margin_ns`
-  // where that is more (the bound times kStartMargin, where larger, for the first kSettled
+  // where that is more (at least kStartMargin times the median for the first kSettled
   // frames). The margin is a share of the median, not of the bound: on a VM whose slow
   // frames take twice the median, a margin on the bound would double the hiccup itself,
   // which the bound already covers. The floor is absolute time since a hiccup is (a
@@ -34,9 +34,12 @@ class PostTraceReserve {
   // VM, from 3 ms hiccups in reconstruction or display.)
   static constexpr size_t kWindow = 1024;
   // Until this many frames are in, the bound is an estimate from a handful and the first
-  // frames after a warm-up run colder: the margin is at least kStartMargin.
+  // frames after a warm-up run colder: the margin is at least kStartMargin of the median.
+  // Of the median, not of the bound, for the reason above: a hiccup among the first frames
+  // is in the bound already, and 1.75 x that bound took a third of the trace time from the
+  // rest of a 30 fps volume stream's first second.
   static constexpr size_t kSettled = 32;
-  static constexpr double kStartMargin = 1.75;
+  static constexpr double kStartMargin = 0.75;
   static constexpr double kHiccup = 1.5;
 
  private:

@@ -214,7 +214,7 @@ TEST_F(SphereFixture, NoBudgetTracesNothingAndAWholeBudgetTracesAll) {
 }
 
 TEST(PostTraceReserve, StartsAtTheCalibrationThenFollowsTheSecondWorstRecentFrame) {
-  PostTraceReserve r(10'000'000, 1.0);  // bound + 1 x median: above kStartMargin throughout
+  PostTraceReserve r(10'000'000, 1.0);  // bound + 1 x median: above the start margin throughout
   EXPECT_EQ(r.reserve_ns(), 20'000'000);  // the calibration is bound and median
   r.record(4'000'000);
   EXPECT_EQ(r.bound_ns(), 4'000'000);  // one measurement: that one
@@ -271,6 +271,15 @@ TEST(PostTraceReserve, TheFirstFramesGetAWiderMargin) {
   EXPECT_EQ(r.reserve_ns(), 3'500'000);
   r.record(2'000'000);
   EXPECT_EQ(r.reserve_ns(), 2'500'000);  // settled: the bound plus a quarter of the median
+}
+
+// A hiccup among the first frames raises the bound, not the start margin: the margin stays
+// a share of the median (1.75 x the bound would add the hiccup again).
+TEST(PostTraceReserve, AnEarlyHiccupRaisesTheBoundNotTheStartMargin) {
+  PostTraceReserve r(4'000'000, 0.25);
+  for (int i = 0; i < 10; ++i) r.record(i == 3 || i == 7 ? 8'000'000 : 4'000'000);  // two slow frames
+  EXPECT_EQ(r.bound_ns(), 8'000'000);
+  EXPECT_EQ(r.reserve_ns(), 11'000'000);  // 8 + 0.75 x 4, where 1.75 x 8 was 14
 }
 
 // The plan clock's line costs: a scale not planned at yet starts from the nearest finer
