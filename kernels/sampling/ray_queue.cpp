@@ -50,14 +50,23 @@ namespace {
 // bucketing pass keeps per part do not depend on the machine; the queue does not either.
 constexpr int kFillParts = 8;
 
-// Seeded shuffle of the blocks, and each block's part of it: made once per size and seed.
-void prepare_block_order(RayQueueScratch& s, int blocks_x, int blocks_y, uint32_t seed) {
-  if (s.blocks_x == blocks_x && s.blocks_y == blocks_y && s.seed == seed && !s.block_order.empty()) return;
+// Seeded shuffle of the blocks in square groups of `group` a side (the blocks of a group in
+// scan order), and each block's part of it: made once per size, seed and grouping.
+void prepare_block_order(RayQueueScratch& s, int blocks_x, int blocks_y, uint32_t seed, int group) {
+  if (s.blocks_x == blocks_x && s.blocks_y == blocks_y && s.seed == seed && s.group == group && !s.block_order.empty()) return;
   const size_t n = size_t(blocks_x) * size_t(blocks_y);
   s.block_order.resize(n);
-  for (uint32_t k = 0; k < n; ++k) s.block_order[k] = k;
   Pcg32 rng(uint64_t(seed) * 1000003ull + 7ull);
-  for (uint32_t k = uint32_t(n); k > 1; --k) std::swap(s.block_order[k - 1], s.block_order[rng.below(k)]);
+  const int gx = (blocks_x + group - 1) / group, gy = (blocks_y + group - 1) / group;
+  std::vector<uint32_t> groups(size_t(gx) * size_t(gy));
+  for (uint32_t k = 0; k < groups.size(); ++k) groups[k] = k;
+  for (uint32_t k = uint32_t(groups.size()); k > 1; --k) std::swap(groups[k - 1], groups[rng.below(k)]);
+  size_t at = 0;
+  for (const uint32_t g : groups) {
+    const int x0 = int(g % uint32_t(gx)) * group, y0 = int(g / uint32_t(gx)) * group;
+    for (int y = y0; y < std::min(blocks_y, y0 + group); ++y)
+      for (int x = x0; x < std::min(blocks_x, x0 + group); ++x) s.block_order[at++] = uint32_t(y) * uint32_t(blocks_x) + uint32_t(x);
+  }
   s.part.resize(n);
   for (int p = 0; p < kFillParts; ++p)
     for (size_t i = n * size_t(p) / kFillParts; i < n * size_t(p + 1) / kFillParts; ++i)
@@ -65,6 +74,7 @@ void prepare_block_order(RayQueueScratch& s, int blocks_x, int blocks_y, uint32_
   s.blocks_x = blocks_x;
   s.blocks_y = blocks_y;
   s.seed = seed;
+  s.group = group;
 }
 
 // A pixel's bucket from its p_feat and pattern level, for a row at a time. Plain values
@@ -124,7 +134,7 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
   const int unit = 1 << shift, unit_pixels = unit * unit;
   const int blocks_x = (in.width + unit - 1) >> shift;
   const int blocks_y = (in.height + unit - 1) >> shift;
-  prepare_block_order(scratch, blocks_x, blocks_y, in.seed);
+  prepare_block_order(scratch, blocks_x, blocks_y, in.seed, std::max(1, in.group_px / unit));
   const size_t part_stride = size_t(total_buckets) + 1;
   const size_t row_stride = kFillParts * part_stride;
   std::vector<uint32_t> row_counts(size_t(blocks_y) * row_stride, 0);

@@ -4,8 +4,11 @@
 // off by the deadline leaves no hole, highest priority first. The order is random per 4x4
 // block (8x8 on a 1/8 feature buffer), not per pixel: a bucket's pixels of one block stay
 // together, so they trace as one coherent packet, and a cut-off still spreads over the
-// frame. The base lattice (level 0 of the pattern) always goes first, in its own bucket:
-// with it every frame reconstructs.
+// frame. Optionally blocks go in groups (a square of `group_px` pixels a side, shuffled as
+// one unit): a volume ray reads a long run of voxels, and its neighbours' runs are in the
+// cache only if they trace soon after it. A cut-off then spreads over the frame by groups.
+// The base lattice (level 0 of the pattern) always goes first, in its own bucket: with it
+// every frame reconstructs.
 #include <cstddef>
 #include <cstdint>
 #include <vector>
@@ -18,6 +21,12 @@ namespace hardline {
 constexpr int kDefaultBuckets = 64;
 constexpr int kQueueBlock = 4;        // pixels a side of the blocks shuffled as units ...
 constexpr int kQueueBlockCoarse = 8;  // ... on a p_feat grid whose cells are 8k pixels a side
+// Blocks shuffled in groups this many pixels a side on volume scenes (AdaptiveSettings):
+// CT head at 30 fps, 1024x768, 60-frame streams, 9 interleaved runs in a slow phase of
+// this 2-core VM: traced share 0.0101 -> 0.0147, SSIM 0.9487 -> 0.9571 (better in 9 of 9;
+// 128 px scored the same; engine and bonsai +0.0008 and +0.0014, head at 10 fps +0.0023).
+// Meshes gain nothing: their rays cost about the same scattered.
+constexpr int kVolumeQueueGroup = 64;
 
 struct RayQueue {
   int width = 0;
@@ -44,6 +53,9 @@ struct RayQueueInput {
   PriorityMap map;
   int buckets = kDefaultBuckets;   // priority buckets after the base-lattice bucket
   uint32_t seed = 1;
+  // Blocks are shuffled in square groups this many pixels a side (rounded down to whole
+  // blocks); at most one block: each block on its own.
+  int group_px = 0;
   // Background pixels in one last bucket instead of no ray at all: a progressive session
   // that exhausts the queue then equals the full render even where the (lower-resolution)
   // feature buffer called an object pixel background.
@@ -54,11 +66,13 @@ struct RayQueueInput {
   size_t eager_rays = SIZE_MAX;
 };
 
-// What one frame size and seed share from frame to frame: the shuffled block order, and
-// the per-pixel bucket store. A session keeps one so a new view pays for neither again.
+// What one frame size, seed and grouping share from frame to frame: the shuffled block
+// order, and the per-pixel bucket store. A session keeps one so a new view pays for neither
+// again.
 struct RayQueueScratch {
   int blocks_x = 0, blocks_y = 0;
   uint32_t seed = 0;
+  int group = 0;                      // blocks a side of a shuffled group
   std::vector<uint32_t> block_order;  // blocks in fill order
   std::vector<uint8_t> part;          // per block: which of the fill's parts holds it
   std::vector<uint16_t> bucket;       // per pixel, block-major (where codes are stored)

@@ -141,6 +141,8 @@ FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const Featur
   in.level = nullptr;  // the paper's pattern: the queue buckets whole blocks where the buffer allows
   in.map = settings.alpha;
   in.seed = settings.seed;
+  in.group_px = settings.queue_group_px >= 0 ? settings.queue_group_px
+                                             : (ctx.scene.data().volume ? kVolumeQueueGroup : 0);
   in.background_last = background_last;
   if (settings.threshold) {
     in.map.a00 = -*settings.threshold;

@@ -35,6 +35,9 @@ struct AdaptiveSettings {
   FeaturePriorities features;
   FeatureBufferOptions featurebuf;
   uint32_t seed = 1;                // in-bucket order of the ray queue
+  // The queue's shuffled groups (RayQueueInput::group_px); -1: kVolumeQueueGroup on a volume
+  // scene, single blocks on a mesh.
+  int queue_group_px = -1;
 };
 
 struct AdaptiveFrame {

@@ -222,6 +222,45 @@ TEST(RayQueue, ABucketsPixelsOfOneBlockAreOneRun) {
   }
 }
 
+// Blocks shuffled in groups (a volume's queue): the same buckets holding the same pixels,
+// reproducible from the seed, a bucket's pixels of one group one run, and the groups not in
+// scan order; ragged frame sizes too.
+TEST(RayQueue, GroupedBlocksKeepTheBucketsAndRunByGroup) {
+  for (const auto& [scale, group] : {std::pair{1, 16}, {4, 32}, {8, 64}, {8, 20}}) {
+    const int w = 150, h = 101;
+    const int gw = (w + scale - 1) / scale, gh = (h + scale - 1) / scale;
+    const Frame coarse = make_frame(gw, gh, uint32_t(scale + group));
+    RayQueueInput in = scale == 1 ? input(coarse, 5) : grid_input(coarse, w, h, scale, 5);
+    const RayQueue single = build_ray_queue(in);
+    in.group_px = group;
+    const RayQueue grouped = build_ray_queue(in), again = build_ray_queue(in);
+    EXPECT_EQ(grouped.pixels, again.pixels);
+    ASSERT_EQ(grouped.bucket_begin, single.bucket_begin);
+    const int unit = scale % 8 == 0 ? 8 : 4, side = std::max(1, group / unit) * unit;  // whole blocks
+    for (int b = 0; b < grouped.buckets(); ++b) {
+      const auto b0 = grouped.pixels.begin() + grouped.bucket_begin[size_t(b)];
+      const auto b1 = grouped.pixels.begin() + grouped.bucket_begin[size_t(b) + 1];
+      EXPECT_EQ(std::set<uint32_t>(b0, b1), std::set<uint32_t>(single.pixels.begin() + grouped.bucket_begin[size_t(b)],
+                                                               single.pixels.begin() + grouped.bucket_begin[size_t(b) + 1]))
+          << "bucket " << b;
+      std::set<uint32_t> done;
+      uint32_t current = UINT32_MAX;
+      std::vector<uint32_t> order;
+      for (auto it = b0; it != b1; ++it) {
+        const uint32_t g = (*it / uint32_t(w)) / uint32_t(side) * 1000u + (*it % uint32_t(w)) / uint32_t(side);
+        if (g == current) continue;
+        ASSERT_EQ(done.count(g), 0u) << "scale " << scale << " group " << group << " bucket " << b << ": group " << g << " split";
+        if (current != UINT32_MAX) done.insert(current);
+        current = g;
+        order.push_back(g);
+      }
+      if (b == 0) {
+        EXPECT_FALSE(std::is_sorted(order.begin(), order.end())) << "the lattice's groups in scan order";
+      }
+    }
+  }
+}
+
 // Built with eager_rays, a queue writes the buckets holding that many rays (the base
 // lattice's at least) and leaves the rest to complete_ray_queue, which makes it the queue
 // built whole, without touching rays queued again after its end.
