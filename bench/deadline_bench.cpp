@@ -121,7 +121,7 @@ int deadline_bench(int argc, char** argv) {
   const BenchArgs args(argc, argv, 2,
                        {"scene", "width", "height", "deadline-ms", "frames", "sessions", "mode", "save-frames",
                         "threads", "fps", "ao-samples", "save-every", "tf", "admission", "reduced-bucket",
-                        "featurebuf-scale", "per-frame"});
+                        "featurebuf-scale", "per-frame", "queue-group"});
   const std::string source = args.get("scene", "builtin:default");
   const int width = args.get_int("width", 1024), height = args.get_int("height", 768);
   const double deadline_ms = std::stod(args.get("deadline-ms", "33.3"));
@@ -174,6 +174,7 @@ int deadline_bench(int argc, char** argv) {
   // 0: the session decides, by how short of time a view is).
   const int reduced_bucket = args.get_int("reduced-bucket", FrameRequest{}.reduced_quality_bucket);
   const int featurebuf_scale = args.get_int("featurebuf-scale", FeatureBufferOptions{}.scale);
+  const int queue_group = args.get_int("queue-group", AdaptiveSettings{}.queue_group_px);
   const std::string save_dir = args.get("save-frames", "");
   const std::string per_frame_path = args.get("per-frame", "");
   if (!per_frame_path.empty()) write_file(per_frame_path, {});  // a path it cannot write fails now, not after the run
@@ -196,6 +197,7 @@ int deadline_bench(int argc, char** argv) {
     warm.mode = mode;
     warm.deadline_ms = deadline_ms;  // planned at the scale the stream's frames will be
     warm.settings.featurebuf.scale = featurebuf_scale;
+    warm.settings.queue_group_px = queue_group;
     warm.max_rays = size_t(width) * size_t(height) / 100;
     // The first frame's camera, as the server warms a session with its first request's.
     warm.camera = orbit_camera(scene->bounds(), Orbit{float(v) * 90.0f, 20.0f, 2.5f});
@@ -219,6 +221,7 @@ int deadline_bench(int argc, char** argv) {
         req.deadline_ms = deadline_ms;
         req.reduced_quality_bucket = reduced_bucket;
         req.settings.featurebuf.scale = featurebuf_scale;
+        req.settings.queue_group_px = queue_group;
         req.settings.alpha = default_priority_map(scene->data().volume != nullptr);
         req.camera = orbit_camera(scene->bounds(), Orbit{float(v) * 90.0f + 360.0f * float(i) / float(frames), 20.0f, 2.5f});
         req.arrival_ns = steady_now_ns();
@@ -287,6 +290,7 @@ int deadline_bench(int argc, char** argv) {
   out["fps"] = fps;
   out["reduced_bucket"] = reduced_bucket;
   out["featurebuf_scale"] = featurebuf_scale;
+  out["queue_group"] = queue_group;
   out["threads"] = threads > 0 ? threads : tbb::info::default_concurrency();
   out["sessions_requested"] = sessions;
   out["sessions_admitted"] = admitted.size();
