@@ -37,6 +37,8 @@ struct FrameRecord {
   bool reduced;           // it traced rays at reduced quality (the per-ray quality knob)
   size_t pixels_traced;   // traced pixels in the frame's sample set (all of a progressive view's)
   size_t rays_this_frame; // primary rays this frame traced
+  size_t reduced_rays;    // of which at reduced quality
+  size_t base_rays;       // its view's base lattice
 };
 
 // One frame's record for --per-frame: what a bad run's frames did, one by one.
@@ -46,7 +48,8 @@ nlohmann::json frame_json(size_t session, size_t index, const FrameRecord& f) {
           {"reconstruct_ms", f.reconstruct_ms}, {"display_ms", f.display_ms}, {"encode_ms", f.encode_ms},
           {"plan_scale", f.plan_scale}, {"traced_fraction", f.traced_fraction}, {"pixels_traced", f.pixels_traced},
           {"rays_this_frame", f.rays_this_frame}, {"features_skipped", f.features_skipped},
-          {"lines_not_worth", f.lines_not_worth}, {"coarse_base", f.coarse_base}, {"reduced", f.reduced}};
+          {"lines_not_worth", f.lines_not_worth}, {"coarse_base", f.coarse_base}, {"reduced", f.reduced},
+          {"reduced_rays", f.reduced_rays}, {"base_rays", f.base_rays}};
 }
 
 nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline_ms, SamplingMode mode) {
@@ -232,7 +235,7 @@ int deadline_bench(int argc, char** argv) {
                               f.stats.lines_ms, f.stats.visibility_ms, f.stats.featurebuf_ms, f.stats.queue_ms,
                               f.stats.samples_ms, double(f.stats.featurebuf_scale), f.stats.features_skipped, f.stats.lines_not_worth,
                               f.stats.coarse_base, f.stats.queue_completed, f.stats.reduced_rays > 0,
-                              f.stats.pixels_traced, f.stats.rays_this_frame});
+                              f.stats.pixels_traced, f.stats.rays_this_frame, f.stats.reduced_rays, f.stats.base_rays});
         if (f.stats.frame_ms > deadline_ms + 1.0)  // say why a frame was late, on stderr
           std::fprintf(stderr,
                        "late: session %zu frame %d: %.2f ms (plan %.2f, budget %.2f, trace %.2f, reconstruct %.2f, "
