@@ -395,24 +395,16 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   }
   // The quality knob: only while a view is new (a still view's passes are all full quality),
   // from a chunk boundary so that exactly [reduced_from, end) is known to be reduced.
-  // The queue position from which rays trace at reduced quality (SIZE_MAX: none).
-  size_t reduced_start = req.reduced_quality_bucket > 0 && size_t(req.reduced_quality_bucket) < s.plan.bucket_begin.size()
-                             ? s.plan.bucket_begin[size_t(req.reduced_quality_bucket)]
-                             : SIZE_MAX;
-  if (req.reduced_quality_bucket == 0 && !scene_->data().volume) {
-    const double to_stop = double(stop - t_full);
-    if (view_short_of_time(to_stop, st.base_rays, ns_per_pixel_, options_.reduce_lattice_below))
-      reduced_start = 0;  // not even the lattice fits at full quality: all of it reduced
-    else if (view_short_of_time(to_stop, st.base_rays, ns_per_pixel_, options_.reduce_below_lattices) &&
-             s.plan.bucket_begin.size() > 1)
-      reduced_start = s.plan.bucket_begin[1];  // every ray past the lattice
-  }
+  size_t reduced_bucket = size_t(std::max(0, req.reduced_quality_bucket));
+  if (req.reduced_quality_bucket == 0 && !scene_->data().volume &&
+      view_short_of_time(double(stop - t_full), st.base_rays, ns_per_pixel_, options_.reduce_below_lattices))
+    reduced_bucket = 1;  // every ray past the lattice at reduced quality
   std::optional<TraceContext> reduced_ctx;
   size_t reduced_from = SIZE_MAX;
-  if (has_reduced_ && !refined && !reactive && reduced_start != SIZE_MAX) {
+  if (has_reduced_ && !refined && !reactive && reduced_bucket > 0 && reduced_bucket < s.plan.bucket_begin.size()) {
     reduced_ctx.emplace(*scene_, req.camera, reduced_shading(), req.width, req.height);
     const size_t chunk = std::max<size_t>(1, trace_options.chunk);
-    const size_t from = std::max(reduced_start, s.cursor);
+    const size_t from = std::max<size_t>(s.plan.bucket_begin[reduced_bucket], s.cursor);
     reduced_from = s.cursor + (from - s.cursor + chunk - 1) / chunk * chunk;
     trace_options.reduced = &*reduced_ctx;
     trace_options.reduced_from = reduced_from;

@@ -51,11 +51,10 @@ struct FrameRequest {
   // Paper §3's per-ray quality knob: in a new view's frames, buckets from this one on
   // (of 64, by falling priority) trace at reduced quality (volume step x2, AO samples / 2);
   // a still view re-traces them at full quality before it converges. -1: always full.
-  // 0, the default: the session decides (SessionOptions::reduce_below_lattices and
-  // reduce_lattice_below): on a mesh with AO, a view short of time traces past its base
-  // lattice with half the AO samples, and the lattice too when it has no time for that at
-  // full quality; a volume always at full quality, since on the CT volumes the doubled step
-  // shows slicing bands that cost more SSIM than the extra rays win (bench/quality/run_fig8.py).
+  // 0, the default: the session decides (SessionOptions::reduce_below_lattices): on a mesh
+  // with AO, a view short of time traces past its base lattice with half the AO samples; a
+  // volume always at full quality, since on the CT volumes the doubled step shows slicing
+  // bands that cost more SSIM than the extra rays win (bench/quality/run_fig8.py).
   int reduced_quality_bucket = 0;
 };
 
@@ -131,12 +130,6 @@ struct SessionOptions {
   // this traces every ray past its lattice with half the AO samples. Short of time, more
   // samples matter more than less noise in each; with time, the noise shows. 0: never.
   double reduce_below_lattices = 3.0;
-  // And when that time does not cover even one base lattice at full quality, the lattice
-  // too: at 45 fps the dragon (1024x768, 16 AO samples) traced half its lattice at full
-  // quality; all of it with 8 AO samples scored SSIM 0.9263 -> 0.9366 (4 interleaved runs,
-  // better in 4, FLIP x0.82), above regular subsampling; the bunny +0.0062, the Buddha,
-  // whose lattice nearly fits there, -0.0021. 0: never.
-  double reduce_lattice_below = 1.0;
   // Plan at a coarser feature buffer when planning eats the deadline (see plan_scale()).
   bool plan_scale_follows_deadline = true;
   // What a whole plan of this session's frames costs at each scale (ns), measured before it

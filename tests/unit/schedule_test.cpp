@@ -475,24 +475,21 @@ TEST(FrameSession, AViewShortOfTimeIsOneThatCoversFewBaseLattices) {
 }
 
 // The automatic quality knob: a new view short of time traces past its base lattice with
-// half the AO samples, and one without time for the lattice itself traces that too; a
-// session's first view (no cost known), a request that says -1, and a session with the
-// knob off trace at full quality.
+// half the AO samples; a session's first view (no cost known), a request that says -1, and
+// a session with the knob off trace at full quality.
 TEST(FrameSession, ANewViewShortOfTimeTracesPastItsLatticeAtReducedQuality) {
   EmbreeDevice device;
   auto scene = Scene::build(device, load_scene("builtin:default"));
   ShadingSettings shading = shading_preset(ShadingPreset::SciVis);
   shading.ao_samples = 4;
-  auto two_views = [&](double below_lattices, int bucket, double lattice_below = 0.0) {
+  auto two_views = [&](double below_lattices, int bucket) {
     SteppingClock clock(200'000);
     SessionOptions opt;
     opt.initial_reserve_ns = 1'000'000;
     opt.reserve_margin = 0.25;
     opt.reserve_min_margin_ns = 0;
     opt.trace.chunk = 64;
-    opt.trace.workers = 1;
     opt.reduce_below_lattices = below_lattices;
-    opt.reduce_lattice_below = lattice_below;
     FrameSession session(scene, nullptr, shading, clock.source(), opt);
     FrameRequest req = pattern_request(48, 40, 12.0);  // room for the reserve the first view teaches
     req.reduced_quality_bucket = bucket;
@@ -512,17 +509,6 @@ TEST(FrameSession, ANewViewShortOfTimeTracesPastItsLatticeAtReducedQuality) {
       << "the base lattice stays at full quality";
   EXPECT_EQ(two_views(1e9, -1)[1].reduced_rays, 0u) << "the request says never";
   EXPECT_EQ(two_views(0.0, 0)[1].reduced_rays, 0u) << "the session's knob is off";
-  // Without time for even one lattice at full quality, the lattice is reduced too. One
-  // worker, so the stepping clock is read in the same order and both views trace the same
-  // rays: the same reduced rays, and the ones before the first whole chunk (64) past the
-  // lattice, where reduction began.
-  const std::vector<FrameStats> lattice = two_views(1e9, 0, 1e9);
-  EXPECT_EQ(lattice[0].reduced_rays, 0u) << "no cost per pixel known in the first view";
-  ASSERT_EQ(lattice[1].rays_this_frame, always[1].rays_this_frame);
-  EXPECT_EQ(lattice[1].reduced_rays, always[1].reduced_rays + (always[1].base_rays + 63) / 64 * 64)
-      << "the lattice is reduced";
-  EXPECT_EQ(two_views(0.0, 0, 1e9)[1].reduced_rays, lattice[1].reduced_rays) << "on its own";
-  EXPECT_EQ(two_views(1e9, -1, 1e9)[1].reduced_rays, 0u) << "the request says never";
 }
 
 TEST(FrameSession, APlanThatEatsTheDeadlinePlansTheNextViewsCoarser) {
