@@ -34,10 +34,9 @@ struct FrameRecord {
   bool lines_not_worth;   // ... its lines were not worth their time
   bool coarse_base;       // its base lattice went out in the coarse look: no time for a quarter of it
   bool queue_completed;   // it wrote the rest of a queue its view planned in part
-  bool reduced;           // it traced rays at reduced quality (the per-ray quality knob)
   size_t pixels_traced;   // traced pixels in the frame's sample set (all of a progressive view's)
   size_t rays_this_frame; // primary rays this frame traced
-  size_t reduced_rays;    // of which at reduced quality
+  size_t reduced_rays;    // of which at reduced quality (the per-ray quality knob)
   size_t base_rays;       // its view's base lattice
 };
 
@@ -48,7 +47,7 @@ nlohmann::json frame_json(size_t session, size_t index, const FrameRecord& f) {
           {"reconstruct_ms", f.reconstruct_ms}, {"display_ms", f.display_ms}, {"encode_ms", f.encode_ms},
           {"plan_scale", f.plan_scale}, {"traced_fraction", f.traced_fraction}, {"pixels_traced", f.pixels_traced},
           {"rays_this_frame", f.rays_this_frame}, {"features_skipped", f.features_skipped},
-          {"lines_not_worth", f.lines_not_worth}, {"coarse_base", f.coarse_base}, {"reduced", f.reduced},
+          {"lines_not_worth", f.lines_not_worth}, {"coarse_base", f.coarse_base}, {"reduced", f.reduced_rays > 0},
           {"reduced_rays", f.reduced_rays}, {"base_rays", f.base_rays}};
 }
 
@@ -111,7 +110,8 @@ nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline
   j["lines_not_worth"] = count_of(&FrameRecord::lines_not_worth);
   j["coarse_base"] = count_of(&FrameRecord::coarse_base);
   j["queue_completed"] = count_of(&FrameRecord::queue_completed);
-  j["reduced_quality_frames"] = count_of(&FrameRecord::reduced);
+  j["reduced_quality_frames"] =
+      size_t(std::count_if(frames.begin(), frames.end(), [](const FrameRecord& f) { return f.reduced_rays > 0; }));
   const double fixed = median_of(&FrameRecord::plan_ms) + median_of(&FrameRecord::reconstruct_ms) +
                        median_of(&FrameRecord::display_ms) + median_of(&FrameRecord::encode_ms);
   j["fixed_share_of_deadline"] = fixed / deadline_ms;
@@ -234,7 +234,7 @@ int deadline_bench(int argc, char** argv) {
                               f.stats.reconstruct_ms, f.stats.display_ms, f.stats.encode_ms, f.stats.depth_ms,
                               f.stats.lines_ms, f.stats.visibility_ms, f.stats.featurebuf_ms, f.stats.queue_ms,
                               f.stats.samples_ms, double(f.stats.featurebuf_scale), f.stats.features_skipped, f.stats.lines_not_worth,
-                              f.stats.coarse_base, f.stats.queue_completed, f.stats.reduced_rays > 0,
+                              f.stats.coarse_base, f.stats.queue_completed,
                               f.stats.pixels_traced, f.stats.rays_this_frame, f.stats.reduced_rays, f.stats.base_rays});
         if (f.stats.frame_ms > deadline_ms + 1.0)  // say why a frame was late, on stderr
           std::fprintf(stderr,
