@@ -349,9 +349,13 @@ struct FractalReconstructor::Impl {
     for (int k = 0; k < strips; ++k) needed_in_frame += mark_strips[size_t(k)].in_frame;
   }
 
-  // Level 0 on its own lattice: copy; a missing in-frame anchor (an invalid set) takes its
-  // known neighbours' mean; virtual anchors are extrapolated linearly (exact for affine).
-  // Returns {missing, samples} on the in-frame lattice.
+  // Level 0 on its own lattice: copy; missing in-frame anchors (a frame that traced only part
+  // of its lattice) are filled by the pattern's rule one period up, coarse to fine, as the
+  // queue traces them (sampling/ray_queue.h): a missing point takes the mean of its four
+  // anchors on the lattice when its centre pair are samples, of its edge pair otherwise
+  // (bilinear inside the coarser shapes that were traced); what that leaves (no anchors)
+  // takes its known neighbours' mean. Virtual anchors are extrapolated linearly (exact for
+  // affine). Returns {missing, samples} on the in-frame lattice.
   std::array<size_t, 2> fill_base() {
     size_t missing = 0, samples = 0;
     const int fx = (w - 1) / kPatternBase + 1, fy = (h - 1) / kPatternBase + 1;  // in-frame lattice
@@ -367,7 +371,8 @@ struct FractalReconstructor::Impl {
           ++samples;
         }
       }
-    for (int pass = 0; pass < 64 && samples < size_t(fx) * size_t(fy); ++pass) {
+    if (samples < size_t(fx) * size_t(fy)) missing += fill_base_by_pattern(fx, fy);
+    for (int pass = 0; pass < 64 && samples + missing < size_t(fx) * size_t(fy); ++pass) {
       bool left = false, changed = false;
       for (int j = 0; j < fy; ++j)
         for (int i = 0; i < fx; ++i) {
@@ -413,6 +418,41 @@ struct FractalReconstructor::Impl {
     if (hp - 1 >= h)
       for (int i = 0; i < nbx; ++i) extrapolate(i, nby - 1, 0, 1);
     return {missing, samples};
+  }
+
+  // The pattern's rule on the in-frame base lattice (fill_base), levels 1..6 of the lattice's
+  // own coordinates; returns the points filled.
+  size_t fill_base_by_pattern(int fx, int fy) {
+    auto at = [&](int i, int j) { return size_t(j) * size_t(nbx) + size_t(i); };
+    auto sample = [&](int i, int j) { return state[size_t(j) * kPatternBase * size_t(w) + size_t(i) * kPatternBase] != SampleState::Missing; };
+    size_t filled = 0;
+    for (int level = 1; level < kPatternLevels; ++level) {
+      const int k = spacing_shift(level), sp = 1 << k;
+      for (int j = (level & 1) ? sp : 0; j < fy; j += (level & 1) ? 2 * sp : sp)  // the level's rows ...
+        for (int i = ((level & 1) || !((j >> k) & 1)) ? sp : 0; i < fx; i += 2 * sp) {  // ... and points
+          if (base_known[at(i, j)]) continue;
+          int ax[4], ay[4];
+          anchors_of(i, j, level, ax, ay);
+          bool in[4];
+          for (int q = 0; q < 4; ++q)
+            in[q] = ax[q] >= 0 && ay[q] >= 0 && ax[q] < fx && ay[q] < fy && base_known[at(ax[q], ay[q])];
+          const int c = centre_pair(i, j, level), e = c ^ 1;
+          const bool centre = in[c] && in[c + 2], edge = in[e] && in[e + 2];
+          float* d = &base[at(i, j) * 3];
+          auto v = [&](int q) { return &base[at(ax[q], ay[q]) * 3]; };
+          if (centre && edge && sample(ax[c], ay[c]) && sample(ax[c + 2], ay[c + 2])) {
+            for (int k = 0; k < 3; ++k) d[k] = 0.25f * ((v(0)[k] + v(2)[k]) + (v(1)[k] + v(3)[k]));
+          } else if (edge || centre) {
+            const int p = edge ? e : c;
+            for (int k = 0; k < 3; ++k) d[k] = 0.5f * (v(p)[k] + v(p + 2)[k]);
+          } else {
+            continue;  // left to the neighbours' mean
+          }
+          base_known[at(i, j)] = 1;
+          ++filled;
+        }
+    }
+    return filled;
   }
 
   // The points of level L in row r of the ring.

@@ -16,8 +16,9 @@ namespace hardline {
 struct ReconstructStats {
   size_t interpolated = 0;     // pixels that got an interpolated value
   size_t anchors_filled = 0;   // untraced anchors filled from coarser levels
-  size_t base_missing = 0;     // level-0 pixels that were missing (an invalid set): filled
-                               // from their level-0 neighbours, not exact
+  size_t base_missing = 0;     // level-0 pixels that were missing (a lattice cut short):
+                               // filled from the lattice's coarser points (bilinear), else
+                               // from their level-0 neighbours
 };
 
 // A reusable workspace: keeps its flag grid and row buffers between frames, so a session

@@ -34,6 +34,9 @@ void check(const RayQueueInput& in) {
     throw std::invalid_argument("ray queue: buckets must be in [1, 4096], got " + std::to_string(in.buckets));
   if (in.p_feat_scale < 1 || in.p_feat_width < 0 || in.p_feat_height < 0)
     throw std::invalid_argument("ray queue: the p_feat grid needs a scale >= 1 and a non-negative size");
+  if (in.base_steps < 1 || in.base_steps > kPatternLevels)
+    throw std::invalid_argument("ray queue: base_steps must be in [1, " + std::to_string(kPatternLevels) + "], got " +
+                                std::to_string(in.base_steps));
 }
 
 }  // namespace
@@ -78,19 +81,28 @@ void prepare_block_order(RayQueueScratch& s, int blocks_x, int blocks_y, uint32_
 }
 
 // A pixel's bucket from its p_feat and pattern level, for a row at a time. Plain values
-// and a loop without branches, so that the compiler vectorises it.
+// and a loop without branches, so that the compiler vectorises it. Codes [0, base_steps)
+// are the base lattice's steps, coarse to fine; code() gives a level-0 pixel the last one,
+// and the points on the 8-pixel lattice get theirs from base_code().
 struct BucketCoder {
   PriorityMap map;
   float hi, scale;  // the map's top, and buckets per unit of priority
   int buckets;
   int background;   // the code of a background pixel
+  int base_steps;
   uint16_t code(float f, int l) const {
     const float p = map(f, pattern_priority(l));
-    // Highest priority first: bucket 1 holds the top of the range. Not std::clamp: its
-    // references keep the loop below scalar.
+    // Highest priority first: the first bucket after the lattice holds the top of the range.
+    // Not std::clamp: its references keep the loop below scalar.
     const int q = std::min(std::max(int((hi - p) * scale), 0), buckets - 1);
-    const int b = l == 0 ? 0 : 1 + q;
+    const int b = l == 0 ? base_steps - 1 : base_steps + q;
     return uint16_t(f < 0.0f ? background : b);
+  }
+  // The step of an object pixel of level 0 at (x, y): its level in the pattern one period up,
+  // the coarser levels merged into the first step.
+  uint16_t base_code(int x, int y) const {
+    if (((x | y) & (kPatternBase - 1)) != 0) return uint16_t(base_steps - 1);
+    return uint16_t(std::max(0, pattern_level(x / kPatternBase, y / kPatternBase) - (kPatternLevels - base_steps)));
   }
   void codes(const float* __restrict p_feat, const uint8_t* __restrict level, uint16_t* __restrict out, int n) const {
     const BucketCoder c = *this;  // a local copy: read through `this`, the loop stayed scalar
@@ -119,13 +131,6 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
   check(in);
   RayQueueScratch own;
   RayQueueScratch& scratch = given ? *given : own;
-  // Bucket 0: the base lattice; then the priority buckets; then, optionally, background.
-  const int total_buckets = in.buckets + 1 + (in.background_last ? 1 : 0);
-  const uint16_t none = uint16_t(total_buckets);  // background without a bucket, or outside the frame
-  float lo, hi;
-  in.map.range(lo, hi);
-  const float scale = hi > lo ? float(in.buckets) / (hi - lo) : 0.0f;
-  const uint16_t background = in.background_last ? uint16_t(total_buckets - 1) : none;
   const PFeatGrid grid(in);
   // The block shuffled as a unit: 4x4, or 8x8 (one period of the pattern) on a buffer whose
   // cells are a multiple of 8 pixels a side, the 1/8 a session plans at when short of time:
@@ -134,11 +139,21 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
   const int unit = 1 << shift, unit_pixels = unit * unit;
   const int blocks_x = (in.width + unit - 1) >> shift;
   const int blocks_y = (in.height + unit - 1) >> shift;
-  prepare_block_order(scratch, blocks_x, blocks_y, in.seed, std::max(1, in.group_px / unit));
+  const int group = std::max(1, in.group_px / unit);
+  prepare_block_order(scratch, blocks_x, blocks_y, in.seed, group);
+  // The base lattice's steps (one for grouped blocks); then the priority buckets; then,
+  // optionally, background. The steps are merged into one bucket at the end.
+  const int base_steps = group > 1 ? 1 : in.base_steps;
+  const int total_buckets = in.buckets + base_steps + (in.background_last ? 1 : 0);
+  const uint16_t none = uint16_t(total_buckets);  // background without a bucket, or outside the frame
+  float lo, hi;
+  in.map.range(lo, hi);
+  const float scale = hi > lo ? float(in.buckets) / (hi - lo) : 0.0f;
+  const uint16_t background = in.background_last ? uint16_t(total_buckets - 1) : none;
   const size_t part_stride = size_t(total_buckets) + 1;
   const size_t row_stride = kFillParts * part_stride;
   std::vector<uint32_t> row_counts(size_t(blocks_y) * row_stride, 0);
-  const BucketCoder coder{in.map, hi, scale, in.buckets, background};
+  const BucketCoder coder{in.map, hi, scale, in.buckets, background, base_steps};
   const int width = in.width, height = in.height;
   // Two ways to each block's codes, the same codes either way:
   //  - the paper's pattern (level null) on a buffer whose cells cover whole blocks (a scale
@@ -177,7 +192,7 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
     const uint8_t* lay = layout[(bx & 1) | ((by & 1) << 1)];
     for (int k = 0; k < unit_pixels; ++k) {
       const int x = (bx << shift) + (k & (unit - 1)), y = (by << shift) + (k >> shift);
-      out[k] = x < width && y < height ? by_level[lay[k]] : none;
+      out[k] = x < width && y < height ? (lay[k] == 0 && f >= 0.0f ? coder.base_code(x, y) : by_level[lay[k]]) : none;
     }
   };
   std::vector<uint16_t>& bucket = scratch.bucket;
@@ -205,7 +220,8 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
           continue;
         }
         const uint8_t* n = per_level[(bx & 1) | ((block_y & 1) << 1)];
-        for (int l = 0; l < kPatternLevels; ++l) c[coder.code(f, l)] += n[l];
+        if (n[0] > 0) c[coder.base_code(bx << shift, block_y << shift)] += n[0];  // at the block's corner
+        for (int l = 1; l < kPatternLevels; ++l) c[coder.code(f, l)] += n[l];
       }
       return;
     }
@@ -223,8 +239,12 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
         expanded_from = p_feat;
         p_feat = expanded.data();
       }
-      // The codes of one row, branch-free (vectorised) ...
-      coder.codes(p_feat, level + size_t(y) * size_t(width), code.data(), width);
+      // The codes of one row, branch-free (vectorised), the lattice's steps on its rows ...
+      const uint8_t* level_row = level + size_t(y) * size_t(width);
+      coder.codes(p_feat, level_row, code.data(), width);
+      if (base_steps > 1 && (y & (kPatternBase - 1)) == 0)
+        for (int x = 0; x < width; x += kPatternBase)
+          if (level_row[x] == 0 && code[size_t(x)] == base_steps - 1) code[size_t(x)] = coder.base_code(x, y);
       // ... then stored block-major and counted (the width in a local: the counts' stores
       // may alias `in`, and reloading it after each one stalled this loop).
       uint16_t* out_row = out + ((y & (unit - 1)) << shift);
@@ -256,7 +276,7 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
   // Only the buckets holding the first eager_rays positions, when asked (the base lattice's always).
   int written = total_buckets;
   if (in.eager_rays < q.pixels.size()) {
-    written = 1;
+    written = base_steps;
     while (written < total_buckets && q.bucket_begin[size_t(written)] < in.eager_rays) ++written;
   }
   q.filled = q.bucket_begin[size_t(written)];
@@ -292,6 +312,7 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
       }
     }
   });
+  q.bucket_begin.erase(q.bucket_begin.begin() + 1, q.bucket_begin.begin() + base_steps);  // one base bucket
   return q;
 }
 

@@ -8,7 +8,11 @@
 // one unit): a volume ray reads a long run of voxels, and its neighbours' runs are in the
 // cache only if they trace soon after it. A cut-off then spreads over the frame by groups.
 // The base lattice (level 0 of the pattern) always goes first, in its own bucket: with it
-// every frame reconstructs.
+// every frame reconstructs. Inside that bucket its points go coarse to fine, in the
+// pattern's own order one period up (the 64-pixel lattice, its square centres, ... the
+// 16-pixel lattice, its centres, the rest), each step in the seeded order: a frame that
+// traces only part of the lattice has an even part, with no clumps and holes for
+// reconstruction to bridge.
 #include <cstddef>
 #include <cstdint>
 #include <vector>
@@ -56,6 +60,11 @@ struct RayQueueInput {
   // Blocks are shuffled in square groups this many pixels a side (rounded down to whole
   // blocks); at most one block: each block on its own.
   int group_px = 0;
+  // The base lattice coarse to fine (above), in this many steps: the last ones of the
+  // coarser pattern's levels, the coarser ones merged into the first step; 1: the whole
+  // lattice in the seeded order. Grouped blocks take it in one step, so that their groups
+  // stay whole runs (a volume traces its whole lattice at the rates it is served at).
+  int base_steps = kPatternLevels;
   // Background pixels in one last bucket instead of no ray at all: a progressive session
   // that exhausts the queue then equals the full render even where the (lower-resolution)
   // feature buffer called an object pixel background.

@@ -142,6 +142,32 @@ TEST(FractalReconstruct, TracedFinePixelSteersItsNeighbours) {
   EXPECT_EQ(out.pixel(28, 28)[0], 0.0f);
 }
 
+// A frame that traced only the coarse part of its lattice (the queue traces it coarse to
+// fine): the missing lattice points are bilinear inside the coarser squares, so x * y, which
+// is bilinear, comes back exactly on the lattice from its 16-pixel part alone, and an affine
+// image everywhere from the 16- and the 32-pixel parts.
+TEST(FractalReconstruct, APartLatticeIsFilledBilinearlyFromItsCoarserPoints) {
+  const int w = 65, h = 49;  // 16k + 1: the coarse lattices reach the last row and column
+  SampleSet s(w, h);
+  for (int y = 0; y < h; y += 16)
+    for (int x = 0; x < w; x += 16) {
+      const float v[3] = {float(x * y), float(x), float(y)};
+      s.set(x, y, v, SampleState::Traced);
+    }
+  ImageRGBf out;
+  const ReconstructStats st = reconstruct_fractal(s, out);
+  EXPECT_EQ(st.base_missing, size_t(9 * 7 - 5 * 4));
+  for (int y = 0; y < h; y += kPatternBase)
+    for (int x = 0; x < w; x += kPatternBase) EXPECT_EQ(out.pixel(x, y)[0], float(x * y)) << x << "," << y;
+  for (const auto& [size, spacing] : {std::pair{std::pair{65, 49}, 16}, {{65, 65}, 32}}) {
+    const SampleSet part = sample_affine(size.first, size.second, [spacing](int x, int y) {
+      return x % spacing == 0 && y % spacing == 0;
+    });
+    reconstruct_fractal(part, out);
+    EXPECT_LT(max_error(out), kExact) << "from the " << spacing << "-pixel lattice";
+  }
+}
+
 TEST(FractalReconstruct, InvalidSetMissingBaseSamplesStillGivesAFrame) {
   SampleSet s = sample_affine(40, 30, [](int x, int y) { return pattern_level(x, y) == 0 && !(x == 16 && y == 8); });
   ImageRGBf out;
@@ -158,7 +184,7 @@ TEST(FractalReconstruct, InvalidSetMissingBaseSamplesStillGivesAFrame) {
 }  // namespace hardline
 
 // ---------------------------------------------------------------------------------------
-// The straightforward implementation the optimised one replaced, kept verbatim as the
+// The straightforward implementation the optimised one replaced, kept as the
 // reference: the optimised reconstruction must give the same bits and the same counts.
 namespace hardline {
 namespace reference {
@@ -303,7 +329,10 @@ ReconstructStats reference_reconstruct(const SampleSet& samples, ImageRGBf& out)
       for (int i = 0; i < 4; ++i) g.require(a.x[i], a.y[i]);
     });
 
-  // 3a. Level 0: copy; a missing in-frame anchor (an invalid set) takes its known
+  // 3a. Level 0: copy; missing in-frame anchors are filled coarse to fine by the pattern's
+  //     rule on the lattice's own coordinates (i, j) = (x / 8, y / 8): the mean of the four
+  //     anchors when the centre pair are samples, of the edge pair otherwise (or of the
+  //     centre pair when the edge pair is not there); what has no anchors takes its known
   //     neighbours' mean; virtual anchors are extrapolated linearly (exact for affine).
   for (int y = 0; y < h; y += kPatternBase)
     for (int x = 0; x < w; x += kPatternBase) {
@@ -313,6 +342,29 @@ ReconstructStats reference_reconstruct(const SampleSet& samples, ImageRGBf& out)
         d[0] = s[0]; d[1] = s[1]; d[2] = s[2];
       }
     }
+  for (int level = 1; level < kPatternLevels; ++level)
+    for (int y = 0; y < h; y += kPatternBase)
+      for (int x = 0; x < w; x += kPatternBase) {
+        const int i = x / kPatternBase, j = y / kPatternBase;
+        if (pattern_level(i, j) != level || g.known(x, y)) continue;
+        const Anchors a = anchors_of(i, j, level);
+        bool in[4];
+        for (int q = 0; q < 4; ++q)
+          in[q] = a.x[q] >= 0 && a.y[q] >= 0 && a.x[q] * kPatternBase < w && a.y[q] * kPatternBase < h &&
+                  g.known(a.x[q] * kPatternBase, a.y[q] * kPatternBase);
+        auto v = [&](int q) { return g.value(a.x[q] * kPatternBase, a.y[q] * kPatternBase); };
+        auto sample = [&](int q) {
+          return samples.at(a.x[q] * kPatternBase, a.y[q] * kPatternBase) != SampleState::Missing;
+        };
+        const int c = centre_pair(i, j, level), e = c ^ 1;
+        const bool centre = in[c] && in[c + 2], edge = in[e] && in[e + 2];
+        if (centre && edge && sample(c) && sample(c + 2)) mean4(g.value(x, y), v(0), v(1), v(2), v(3));
+        else if (edge) mean2(g.value(x, y), v(e), v(e + 2));
+        else if (centre) mean2(g.value(x, y), v(c), v(c + 2));
+        else continue;
+        g.flag(x, y) |= kKnown;
+        ++stats.base_missing;
+      }
   for (int pass = 0; pass < 64; ++pass) {
     bool left = false, changed = false;
     for (int y = 0; y < h; y += kPatternBase)
@@ -443,8 +495,11 @@ namespace {
 SampleSet random_sample_set(std::mt19937& rng, int w, int h) {
   SampleSet s(w, h);
   std::uniform_real_distribution<float> u(0.0f, 1.0f);
-  const int mode = int(rng() % 4);
+  const int mode = int(rng() % 5);
   const double base_keep = mode == 3 ? 0.9 : 1.0;  // mode 3: an invalid set, some level-0 pixels missing
+  // Mode 4: the lattice traced coarse to fine, as the queue does, up to a step and part of it.
+  const int base_upto = int(rng() % kPatternLevels);
+  const double base_part = u(rng);
   const int upto = int(rng() % kPatternLevels);
   const double keep = u(rng), fine = 0.2 * u(rng), bg = mode == 2 ? 0.3 : 0.0;
   // Bands of fine samples, like features.
@@ -453,6 +508,10 @@ SampleSet random_sample_set(std::mt19937& rng, int w, int h) {
     for (int x = 0; x < w; ++x) {
       const int l = pattern_level(x, y);
       bool on = l == 0 ? u(rng) < base_keep : (l < upto || (l == upto && u(rng) < keep) || u(rng) < fine);
+      if (mode == 4 && l == 0) {
+        const int step = pattern_level(x / kPatternBase, y / kPatternBase);
+        on = step < base_upto || (step == base_upto && u(rng) < base_part);
+      }
       if (mode == 1) on = on || (std::abs((x - bx) + (y - by)) < 3 && std::abs(x - bx) < w / 3);
       if (!on) continue;
       const float v[3] = {u(rng), u(rng), u(rng)};

@@ -120,6 +120,57 @@ TEST(RayQueue, BaseLatticeFirstThenBucketsInPriorityOrder) {
   }
 }
 
+// The base lattice goes coarse to fine: its point (8i, 8j) in the step of (i, j)'s level in
+// the pattern, so that the first quarter of an object's lattice is the 16-pixel lattice and
+// the first half that and its square centres; each step in the seeded order. The same
+// queue from the level array and from the pattern itself, per pixel and per 8x8 block.
+TEST(RayQueue, TheBaseLatticeGoesCoarseToFine) {
+  const int w = 200, h = 130;
+  std::vector<float> object(size_t(w) * size_t(h), 0.0f);  // every pixel an object pixel
+  const FractalPattern pattern = make_fractal_pattern(w, h);
+  RayQueueInput in;
+  in.width = w;
+  in.height = h;
+  in.p_feat = object.data();
+  in.level = pattern.level.data();
+  in.seed = 8;
+  const RayQueue q = build_ray_queue(in);
+  in.level = nullptr;
+  EXPECT_EQ(build_ray_queue(in).pixels, q.pixels);
+  std::vector<float> cells(size_t((w + 7) / 8) * size_t((h + 7) / 8), 0.0f);
+  RayQueueInput blocks = in;
+  blocks.p_feat = cells.data();
+  blocks.p_feat_scale = 8;
+  const RayQueue qb = build_ray_queue(blocks);
+  for (const RayQueue* queue : {&q, &qb}) {
+    const size_t n = queue->bucket_begin[1];
+    ASSERT_EQ(n, size_t((w + 7) / 8) * size_t((h + 7) / 8));
+    std::vector<int> step(n);
+    for (size_t k = 0; k < n; ++k) {
+      const uint32_t x = queue->pixels[k] % uint32_t(w), y = queue->pixels[k] / uint32_t(w);
+      ASSERT_EQ(x % 8 + y % 8, 0u);
+      step[k] = pattern_level(int(x / 8), int(y / 8));
+    }
+    EXPECT_TRUE(std::is_sorted(step.begin(), step.end()));
+    const size_t sixteen = size_t((w + 15) / 16) * size_t((h + 15) / 16);
+    for (size_t k = 0; k < n; ++k) {
+      const uint32_t x = queue->pixels[k] % uint32_t(w), y = queue->pixels[k] / uint32_t(w);
+      EXPECT_EQ(k < sixteen, x % 16 == 0 && y % 16 == 0) << k;
+    }
+    // The last step (half the lattice) is not in scan order.
+    EXPECT_FALSE(std::is_sorted(queue->pixels.begin() + std::ptrdiff_t(n / 2), queue->pixels.begin() + std::ptrdiff_t(n)));
+  }
+  // In one step: the same lattice, the steps' order gone.
+  in.base_steps = 1;
+  const RayQueue flat = build_ray_queue(in);
+  EXPECT_EQ(flat.bucket_begin, q.bucket_begin);
+  EXPECT_EQ(std::set<uint32_t>(flat.pixels.begin(), flat.pixels.begin() + flat.bucket_begin[1]),
+            std::set<uint32_t>(q.pixels.begin(), q.pixels.begin() + q.bucket_begin[1]));
+  EXPECT_NE(flat.pixels, q.pixels);
+  in.base_steps = 0;
+  EXPECT_THROW(build_ray_queue(in), std::invalid_argument);
+}
+
 TEST(RayQueue, OrderIsReproducibleFromTheSeedAndRandomWithinBuckets) {
   const Frame f = make_frame(64, 48, 11);
   const RayQueue a = build_ray_queue(input(f, 42)), b = build_ray_queue(input(f, 42)), c = build_ray_queue(input(f, 43));
