@@ -179,6 +179,19 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
       layout[l][k] = uint8_t(pattern_level(lx, ly));
       ++per_level[l][layout[l][k]];
     }
+  // Per layout, each level's pixels in scan order: a block whose written buckets hold one
+  // level each emits just those (at 45-60 fps the lattice and a level or two, of 64 pixels).
+  uint8_t by_level_k[4][kMaxUnitPixels];
+  uint8_t level_begin[4][kPatternLevels + 1];
+  for (int l = 0; l < 4; ++l) {
+    int at = 0;
+    for (int level = 0; level < kPatternLevels; ++level) {
+      level_begin[l][level] = uint8_t(at);
+      for (int k = 0; k < unit_pixels; ++k)
+        if (layout[l][k] == level) by_level_k[l][at++] = uint8_t(k);
+    }
+    level_begin[l][kPatternLevels] = uint8_t(at);
+  }
   auto block_f = [&](int bx, int by) {  // the one p_feat of a block (per_block only)
     const int cx = std::min((bx << shift) / grid.scale, grid.width - 1);
     const int cy = std::min((by << shift) / grid.scale, grid.height - 1);
@@ -296,7 +309,31 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
       const uint32_t bx = block % uint32_t(blocks_x), by = block / uint32_t(blocks_x);
       const uint16_t* bb;
       if (per_block) {
-        if (block_f(int(bx), int(by)) < 0.0f && background == none) continue;  // nothing to queue
+        const float f = block_f(int(bx), int(by));
+        if (f < 0.0f && background == none) continue;  // nothing to queue
+        const uint32_t x0 = bx << shift, y0 = by << shift;
+        if (f >= 0.0f && x0 + uint32_t(unit) <= uint32_t(width) && y0 + uint32_t(unit) <= uint32_t(height)) {
+          const int lay = int((bx & 1) | ((by & 1) << 1));
+          uint16_t code[kPatternLevels];
+          code[0] = per_level[lay][0] > 0 ? coder.base_code(int(x0), int(y0)) : uint16_t(none);  // at the corner
+          bool shared = false;  // two written levels in one bucket: their pixels interleave
+          for (int l = 0; l < kPatternLevels; ++l) {
+            if (l > 0) code[l] = coder.code(f, l);
+            if (code[l] >= written) continue;
+            for (int m = 0; m < l; ++m) shared |= code[m] == code[l];
+          }
+          if (!shared) {
+            for (int l = 0; l < kPatternLevels; ++l) {
+              if (code[l] >= written) continue;
+              uint32_t& slot = at[code[l]];
+              for (int j = level_begin[lay][l]; j < level_begin[lay][l + 1]; ++j) {
+                const int k = by_level_k[lay][j];
+                q.pixels[slot++] = (y0 + uint32_t(k >> shift)) * uint32_t(width) + x0 + uint32_t(k & (unit - 1));
+              }
+            }
+            continue;
+          }
+        }
         block_codes(int(bx), int(by), computed);
         bb = computed;
       } else {

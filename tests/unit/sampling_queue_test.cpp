@@ -226,23 +226,33 @@ TEST(RayQueue, ReusedScratchGivesTheSameQueueAsAFreshOne) {
 // Without a level array the queue uses the paper's pattern itself; on a buffer whose cells
 // cover whole 4x4 blocks it then buckets a block at a time: the same queue, edge blocks,
 // background in the last bucket or not, and other scales included.
+// Also with 3 buckets, where several levels of a block share one (its pixels then go in
+// scan order, not level by level), and with a prefix of the buckets written.
 TEST(RayQueue, ThePatternItselfGivesTheQueueOfItsLevelArray) {
   for (const auto& [w, h] : {std::pair{64, 48}, {70, 43}, {33, 17}})
     for (const int scale : {1, 2, 4, 8, 12})
-      for (const bool background_last : {false, true}) {
+      for (const auto& [background_last, buckets, eager] :
+           {std::tuple{false, kDefaultBuckets, SIZE_MAX}, {true, kDefaultBuckets, SIZE_MAX}, {false, 3, SIZE_MAX},
+            {true, 3, SIZE_MAX}, {false, kDefaultBuckets, size_t(300)}, {false, 3, size_t(300)}}) {
         const int gw = (w + scale - 1) / scale, gh = (h + scale - 1) / scale;
         const Frame coarse = make_frame(gw, gh, uint32_t(w * scale));
         const FractalPattern pattern = make_fractal_pattern(w, h);
         RayQueueInput in = grid_input(coarse, w, h, scale, 3);
         in.background_last = background_last;
+        in.buckets = buckets;
+        in.eager_rays = eager;
         in.level = pattern.level.data();
         const RayQueue given = build_ray_queue(in);
         in.level = nullptr;
         RayQueueScratch scratch;
         const RayQueue itself = build_ray_queue(in, &scratch);
         const std::string what = std::to_string(w) + "x" + std::to_string(h) + " scale " + std::to_string(scale) +
-                                 (background_last ? " background last" : "");
-        EXPECT_EQ(given.pixels, itself.pixels) << what;
+                                 (background_last ? " background last" : "") + " buckets " + std::to_string(buckets) +
+                                 (eager < SIZE_MAX ? " eager" : "");
+        ASSERT_EQ(given.filled, itself.filled) << what;
+        EXPECT_TRUE(std::equal(given.pixels.begin(), given.pixels.begin() + std::ptrdiff_t(given.filled),
+                               itself.pixels.begin()))
+            << what;
         EXPECT_EQ(given.bucket_begin, itself.bucket_begin) << what;
         const std::vector<uint32_t> selected_itself = threshold_selection(in);
         in.level = pattern.level.data();
