@@ -32,6 +32,7 @@ struct FrameRecord {
   double plan_scale;  // the feature-buffer scale the frame's view was planned at
   bool features_skipped;  // planned from coverage alone: the plan ran late, or ...
   bool lines_not_worth;   // ... its lines were not worth their time
+  bool coverage_only;     // went without lines from the start: coverage alone, no depth pass
   bool coarse_base;       // its base lattice went out in the coarse look: no time for a quarter of it
   bool queue_completed;   // it wrote the rest of a queue its view planned in part
   size_t pixels_traced;   // traced pixels in the frame's sample set (all of a progressive view's)
@@ -47,7 +48,7 @@ nlohmann::json frame_json(size_t session, size_t index, const FrameRecord& f) {
           {"reconstruct_ms", f.reconstruct_ms}, {"display_ms", f.display_ms}, {"encode_ms", f.encode_ms},
           {"plan_scale", f.plan_scale}, {"traced_fraction", f.traced_fraction}, {"pixels_traced", f.pixels_traced},
           {"rays_this_frame", f.rays_this_frame}, {"features_skipped", f.features_skipped},
-          {"lines_not_worth", f.lines_not_worth}, {"coarse_base", f.coarse_base}, {"reduced", f.reduced_rays > 0},
+          {"lines_not_worth", f.lines_not_worth}, {"coverage_only", f.coverage_only}, {"coarse_base", f.coarse_base}, {"reduced", f.reduced_rays > 0},
           {"reduced_rays", f.reduced_rays}, {"base_rays", f.base_rays}};
 }
 
@@ -108,6 +109,7 @@ nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline
   };
   j["features_skipped"] = count_of(&FrameRecord::features_skipped);
   j["lines_not_worth"] = count_of(&FrameRecord::lines_not_worth);
+  j["coverage_only"] = count_of(&FrameRecord::coverage_only);
   j["coarse_base"] = count_of(&FrameRecord::coarse_base);
   j["queue_completed"] = count_of(&FrameRecord::queue_completed);
   j["reduced_quality_frames"] =
@@ -234,7 +236,7 @@ int deadline_bench(int argc, char** argv) {
                               f.stats.reconstruct_ms, f.stats.display_ms, f.stats.encode_ms, f.stats.depth_ms,
                               f.stats.lines_ms, f.stats.visibility_ms, f.stats.featurebuf_ms, f.stats.queue_ms,
                               f.stats.samples_ms, double(f.stats.featurebuf_scale), f.stats.features_skipped, f.stats.lines_not_worth,
-                              f.stats.coarse_base, f.stats.queue_completed,
+                              f.stats.coverage_only, f.stats.coarse_base, f.stats.queue_completed,
                               f.stats.pixels_traced, f.stats.rays_this_frame, f.stats.reduced_rays, f.stats.base_rays});
         if (f.stats.frame_ms > deadline_ms + 1.0)  // say why a frame was late, on stderr
           std::fprintf(stderr,

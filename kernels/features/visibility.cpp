@@ -28,11 +28,15 @@ struct Sample {
   bool visible = false, background_side = false;
 };
 
+void init_ray16(RTCRay16& r, int i, const glm::vec3& o, const glm::vec3& d) {
+  r.org_x[i] = o.x; r.org_y[i] = o.y; r.org_z[i] = o.z;
+  r.dir_x[i] = d.x; r.dir_y[i] = d.y; r.dir_z[i] = d.z;
+  r.tnear[i] = 0.0f; r.tfar[i] = kInf; r.time[i] = 0.0f; r.mask[i] = ~0u;
+  r.id[i] = unsigned(i); r.flags[i] = 0;
+}
+
 void init_ray16(RTCRayHit16& rh, int i, const glm::vec3& o, const glm::vec3& d) {
-  rh.ray.org_x[i] = o.x; rh.ray.org_y[i] = o.y; rh.ray.org_z[i] = o.z;
-  rh.ray.dir_x[i] = d.x; rh.ray.dir_y[i] = d.y; rh.ray.dir_z[i] = d.z;
-  rh.ray.tnear[i] = 0.0f; rh.ray.tfar[i] = kInf; rh.ray.time[i] = 0.0f; rh.ray.mask[i] = ~0u;
-  rh.ray.id[i] = unsigned(i); rh.ray.flags[i] = 0;
+  init_ray16(rh.ray, i, o, d);
   rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID; rh.hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;
 }
 
@@ -355,7 +359,12 @@ bool DepthBuffer::background(int x, int y) const {
   return x < 0 || y < 0 || x >= width || y >= height || at(x, y) == kInf;
 }
 
-DepthBuffer cast_depth_buffer(const Scene& scene, const Camera& camera, int width, int height) {
+namespace {
+
+// Primary rays over 4x4 blocks, 16x16 tiles in parallel: `trace(valid, context, packet)`
+// traces one packet and `hit(i, packet)` says what lane i found (the depth or kInf).
+template <class Packet, class Trace, class Hit>
+DepthBuffer cast_primary(const Camera& camera, int width, int height, Trace&& trace, Hit&& hit) {
   const PinholeRays rays(camera, width, height);
   DepthBuffer buf;
   buf.width = width;
@@ -369,25 +378,41 @@ DepthBuffer cast_depth_buffer(const Scene& scene, const Camera& camera, int widt
     RTCIntersectContext ic;
     rtcInitIntersectContext(&ic);
     ic.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-    alignas(64) RTCRayHit16 rh;
+    alignas(64) Packet packet;
     alignas(64) int valid[16];
     for (int by = y0; by < y1; by += 4)
       for (int bx = x0; bx < x1; bx += 4) {
         for (int i = 0; i < 16; ++i) {
           const int x = bx + (i & 3), y = by + (i >> 2);
           valid[i] = x < x1 && y < y1 ? -1 : 0;
-          if (valid[i]) init_ray16(rh, i, rays.origin, rays.direction(float(x) + 0.5f, float(y) + 0.5f));
-          else disable_lane(rh, i);
+          if (valid[i]) init_ray16(packet, i, rays.origin, rays.direction(float(x) + 0.5f, float(y) + 0.5f));
+          else disable_lane(packet, i);
         }
-        intersect16(scene, valid, &ic, rh);
+        trace(valid, &ic, packet);
         for (int i = 0; i < 16; ++i) {
-          if (!valid[i] || rh.hit.geomID[i] == RTC_INVALID_GEOMETRY_ID) continue;
+          if (!valid[i]) continue;
           const int x = bx + (i & 3), y = by + (i >> 2);
-          buf.depth[size_t(y) * size_t(width) + size_t(x)] = rh.ray.tfar[i];
+          buf.depth[size_t(y) * size_t(width) + size_t(x)] = hit(i, packet);
         }
       }
   });
   return buf;
+}
+
+}  // namespace
+
+DepthBuffer cast_coverage_buffer(const Scene& scene, const Camera& camera, int width, int height) {
+  return cast_primary<RTCRay16>(
+      camera, width, height,
+      [&](const int* valid, RTCIntersectContext* ic, RTCRay16& r) { occluded16(scene, valid, ic, r); },
+      [](int i, const RTCRay16& r) { return r.tfar[i] < 0.0f ? 0.0f : kInf; });  // tfar -inf: occluded
+}
+
+DepthBuffer cast_depth_buffer(const Scene& scene, const Camera& camera, int width, int height) {
+  return cast_primary<RTCRayHit16>(
+      camera, width, height,
+      [&](const int* valid, RTCIntersectContext* ic, RTCRayHit16& rh) { intersect16(scene, valid, ic, rh); },
+      [](int i, const RTCRayHit16& rh) { return rh.hit.geomID[i] == RTC_INVALID_GEOMETRY_ID ? kInf : rh.ray.tfar[i]; });
 }
 
 FeatureLines visible_lines(const Scene& scene, const Camera& camera, int width, int height, const FeatureLines& lines,

@@ -38,6 +38,10 @@ struct DepthBuffer {
 
 // Casts the depth buffer with 16-wide packets (trace/ray_packet.h) over 4x4 blocks, 16x16 tiles in parallel.
 DepthBuffer cast_depth_buffer(const Scene& scene, const Camera& camera, int width, int height);
+// The same coverage with occlusion rays, which stop at the first hit: what a plan without
+// lines needs (hits get depth 0, not their distance). At 1/8 of 1024x768, warm, 240 views:
+// 19 % less than the depth pass on the Buddha, 13-15 % on the dragons, 5 % on the bunny.
+DepthBuffer cast_coverage_buffer(const Scene& scene, const Camera& camera, int width, int height);
 
 struct VisibilityOptions {
   float sample_spacing_px = 2.0f;  // screen distance between depth tests along a segment

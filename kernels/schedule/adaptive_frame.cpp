@@ -100,16 +100,21 @@ FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const Featur
   const int scale = settings.featurebuf.scale;
   if (scale < 1) throw std::invalid_argument("feature buffer scale must be >= 1");
   const int bw = (w + scale - 1) / scale, bh = (h + scale - 1) / scale;
-  // Volume scenes: coverage from the volume's occupied box, depth from its iso-surfaces.
-  const DepthBuffer depth = ctx.scene.data().volume ? volume_depth_buffer(ctx.scene, ctx.shading, cache, camera, bw, bh)
-                                                    : cast_depth_buffer(ctx.scene, camera, bw, bh);
-  plan.depth_ms = ms_since(t0);
-  FeatureLines visible;
   const FeatureTypeMask types = settings.features.enabled();
   auto late = [&](PlanStage next) {
     return out_of_time && (plan.features_skipped = plan.features_skipped || out_of_time(next));
   };
-  if (settings.mode == SamplingMode::Adaptive && types != 0 && !late(PlanStage::Lines)) {
+  const bool volume = ctx.scene.data().volume != nullptr;
+  const bool lines_wanted = settings.mode == SamplingMode::Adaptive && types != 0;
+  // Volume scenes: coverage from the volume's occupied box, depth from its iso-surfaces.
+  // Meshes without lines need coverage alone.
+  plan.coverage_only = !volume && (!lines_wanted || late(PlanStage::Coverage));
+  const DepthBuffer depth = volume               ? volume_depth_buffer(ctx.scene, ctx.shading, cache, camera, bw, bh)
+                            : plan.coverage_only ? cast_coverage_buffer(ctx.scene, camera, bw, bh)
+                                                 : cast_depth_buffer(ctx.scene, camera, bw, bh);
+  plan.depth_ms = ms_since(t0);
+  FeatureLines visible;
+  if (lines_wanted && !plan.coverage_only && !late(PlanStage::Lines)) {
     if (!cache) throw std::invalid_argument("adaptive mode needs the scene's feature cache");
     FeatureLines lines;
     ViewScratch scratch;

@@ -61,6 +61,7 @@ struct FramePlan {
   RayQueueInput queue_input;      // what the queue was built from (p_feat: featurebuf's, set at use)
   size_t visible_segments = 0;
   bool features_skipped = false;  // out of time: planned from coverage alone
+  bool coverage_only = false;     // cast by occlusion rays (no lines were to be drawn): no depth
   double features_ms = 0, featurebuf_ms = 0, queue_ms = 0;
   double depth_ms = 0, lines_ms = 0, visibility_ms = 0;  // the parts of features_ms
 };
@@ -70,8 +71,10 @@ struct FramePlan {
 // `out_of_time`, if set, is asked before the lines and before their visibility, with the
 // stage about to start: once it says so, the view is planned from coverage alone (the
 // pattern's order on the object, as SamplingMode::Pattern), since those stages only refine
-// the order and the frame has no time for them.
-enum class PlanStage { Lines, Visibility };
+// the order and the frame has no time for them. On a mesh it is asked first before the
+// depth pass (Coverage, the lines' and the depth's time still ahead): a view that goes
+// without lines from the start casts its coverage with occlusion rays, which cost less.
+enum class PlanStage { Coverage, Lines, Visibility };
 // `eager_rays`: write only the queue's buckets that hold that many rays (RayQueueInput).
 FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const FeatureCache* cache,
                      const AdaptiveSettings& settings, bool background_last = false,

@@ -10,6 +10,13 @@ namespace hardline {
 
 struct FeatureStageNs {
   int64_t lines = 0, visibility = 0, splats = 0;
+  int64_t depth = 0;  // the depth pass the lines need; a plan without them casts coverage alone
+  // Each stage's estimate times num / den (faded, so a slow moment is weighed again later).
+  void fade(int64_t num, int64_t den) {
+    lines = lines * num / den;
+    visibility = visibility * num / den;
+    splats = splats * num / den;
+  }
 };
 
 class FeatureCostBook {

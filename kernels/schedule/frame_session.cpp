@@ -266,25 +266,31 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
                              ? SIZE_MAX
                              : size_t(4.0 * std::max(0.0, to_stop_ns) / ns_per_pixel_) + 1;
     bool not_worth = false;
+    // Asked before the depth pass too (PlanStage::Coverage), with its last time counted: a
+    // view that goes without from the start casts coverage alone, for less.
     p->plan = plan_frame(ctx, req.camera, cache_.get(), settings, false, &queue_scratch_, [&](PlanStage next) {
-      const int64_t rest = (next == PlanStage::Lines ? cost.lines : 0) + cost.visibility + cost.splats;
+      const int64_t depth = next == PlanStage::Coverage ? cost.depth : 0;
+      const int64_t lines = next != PlanStage::Visibility ? cost.lines : 0;
+      const int64_t rest = lines + cost.visibility + cost.splats;
       const int64_t now = clock_();
-      if (now + rest > plan_stop) return true;
-      if (next != PlanStage::Lines || reactive) return false;
+      if (now + depth + rest > plan_stop) return true;
+      if (next == PlanStage::Visibility || reactive) return false;
       const size_t base = last_base_size_ == std::pair{req.width, req.height} ? last_base_rays_ : 0;
-      not_worth = !lines_worth_their_time(rest, plan_stop - now, base, ns_per_pixel_, options_.lines_share_max);
+      not_worth = !lines_worth_their_time(rest, plan_stop - now - depth, base, ns_per_pixel_, options_.lines_share_max);
       return not_worth;
     }, eager);
+    if (!p->plan.coverage_only && !scene_->data().volume) cost.depth = ms_to_ns(p->plan.depth_ms);
     st.features_skipped = p->plan.features_skipped;
     st.lines_not_worth = not_worth;
+    st.coverage_only = p->plan.coverage_only;
     if (not_worth) {  // weighed again once the estimate has faded; the plan's scale stays
-      cost = {cost.lines * 98 / 100, cost.visibility * 98 / 100, cost.splats * 98 / 100};
+      cost.fade(98, 100);
     } else if (p->plan.features_skipped) {
-      cost = {cost.lines * 9 / 10, cost.visibility * 9 / 10, cost.splats * 9 / 10};
+      cost.fade(9, 10);
       // No time for the lines at this scale: the next view tries them at a coarser one.
       if (options_.plan_scale_follows_deadline && plan_scale_ < kCoarsestPlanScale) plan_scale_ *= 2;
     } else if (p->plan.visible_segments > 0) {
-      cost = {ms_to_ns(p->plan.lines_ms), ms_to_ns(p->plan.visibility_ms), ms_to_ns(p->plan.featurebuf_ms)};
+      cost = {ms_to_ns(p->plan.lines_ms), ms_to_ns(p->plan.visibility_ms), ms_to_ns(p->plan.featurebuf_ms), cost.depth};
     }
     if (refined) {  // reactive, still view: keep every sample, trace only what the new threshold adds
       p->samples = std::move(state_->samples);

@@ -80,6 +80,7 @@ struct FrameStats {
   bool coarse_base = false;               // the base lattice went out in the coarse look first (no time)
   bool features_skipped = false;          // ordered from coverage alone: the plan ran late, or ...
   bool lines_not_worth = false;           // ... its lines were not worth their time (lines_share_max)
+  bool coverage_only = false;             // went without lines from the start: coverage alone, no depth
   bool queue_completed = false;           // wrote the rest of a queue its view planned only in part
   float reactive_a00 = 0;
   double subsample_scale = 0;             // Subsample mode: low-resolution width / frame width

@@ -73,7 +73,9 @@ TEST_F(AdaptiveFixture, AdaptiveSpendsRaysOnTheContourFirst) {
 }
 
 // A plan out of time skips the lines (or, after them, their visibility) and orders the view
-// from coverage alone: the pattern mode's queue. With time, the lines shape the order.
+// from coverage alone: the pattern mode's queue. With time, the lines shape the order. Out
+// of time before the depth pass, it casts coverage alone (occlusion rays), the same
+// coverage as the depth pass gives: the same queue whichever stage it stopped at.
 TEST_F(AdaptiveFixture, APlanOutOfTimeOrdersTheViewFromCoverageAlone) {
   const int w = 160, h = 120;
   const TraceContext ctx(*scene, camera, shading, w, h);
@@ -81,9 +83,11 @@ TEST_F(AdaptiveFixture, APlanOutOfTimeOrdersTheViewFromCoverageAlone) {
   AdaptiveSettings s;
   s.mode = SamplingMode::Pattern;
   const FramePlan pattern = plan_frame(ctx, camera, &cache, s);
+  EXPECT_TRUE(pattern.coverage_only) << "the pattern alone needs no depth";
   s.mode = SamplingMode::Adaptive;
   const FramePlan on_time = plan_frame(ctx, camera, &cache, s, false, nullptr, [](PlanStage) { return false; });
   EXPECT_FALSE(on_time.features_skipped);
+  EXPECT_FALSE(on_time.coverage_only);
   EXPECT_GT(on_time.visible_segments, 0u);
   EXPECT_NE(on_time.order, pattern.order);
   std::vector<PlanStage> asked;
@@ -92,17 +96,28 @@ TEST_F(AdaptiveFixture, APlanOutOfTimeOrdersTheViewFromCoverageAlone) {
     return true;
   });
   EXPECT_TRUE(late.features_skipped);
-  EXPECT_EQ(asked, std::vector<PlanStage>{PlanStage::Lines}) << "out of time before the lines: asked once";
+  EXPECT_TRUE(late.coverage_only);
+  EXPECT_EQ(asked, std::vector<PlanStage>{PlanStage::Coverage}) << "out of time before the depth pass: asked once";
   EXPECT_EQ(late.visible_segments, 0u);
   EXPECT_EQ(late.order, pattern.order);
   EXPECT_EQ(late.bucket_begin, pattern.bucket_begin);
+  asked.clear();
+  const FramePlan after_depth = plan_frame(ctx, camera, &cache, s, false, nullptr, [&](PlanStage next) {
+    asked.push_back(next);
+    return next == PlanStage::Lines;
+  });
+  EXPECT_TRUE(after_depth.features_skipped);
+  EXPECT_FALSE(after_depth.coverage_only);
+  EXPECT_EQ(asked, (std::vector<PlanStage>{PlanStage::Coverage, PlanStage::Lines}));
+  EXPECT_EQ(after_depth.order, pattern.order) << "the depth pass's coverage is the occlusion rays'";
+  EXPECT_EQ(after_depth.featurebuf.p_feat, pattern.featurebuf.p_feat);
   asked.clear();
   const FramePlan after_lines = plan_frame(ctx, camera, &cache, s, false, nullptr, [&](PlanStage next) {
     asked.push_back(next);
     return next == PlanStage::Visibility;
   });
   EXPECT_TRUE(after_lines.features_skipped);
-  EXPECT_EQ(asked, (std::vector<PlanStage>{PlanStage::Lines, PlanStage::Visibility}))
+  EXPECT_EQ(asked, (std::vector<PlanStage>{PlanStage::Coverage, PlanStage::Lines, PlanStage::Visibility}))
       << "in time for the lines, not for their visibility";
   EXPECT_EQ(after_lines.order, pattern.order);
 }

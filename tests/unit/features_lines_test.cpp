@@ -220,6 +220,28 @@ TEST(FeaturesVisibility, SphereAloneIsAllSilhouette) {
   }
 }
 
+// Coverage by occlusion rays is the depth pass's, pixel for pixel, ragged tiles included.
+TEST(FeaturesVisibility, TheCoverageBufferCoversWhatTheDepthBufferHits) {
+  EmbreeDevice device;
+  SceneData data = scene_from_feature_mesh(icosphere({0, 0, 0}, 1.0f, 4), "ball");
+  data.meshes.push_back(scene_from_feature_mesh(icosphere({1.2f, 0.3f, 0.5f}, 0.5f, 3), "small").meshes[0]);
+  auto scene = Scene::build(device, std::move(data));
+  for (const float distance : {3.0f, 6.0f})
+    for (const auto& [w, h] : {std::pair{128, 96}, {67, 41}}) {
+      const Camera cam = front_camera(distance);
+      const DepthBuffer depth = cast_depth_buffer(*scene, cam, w, h), coverage = cast_coverage_buffer(*scene, cam, w, h);
+      ASSERT_EQ(coverage.depth.size(), depth.depth.size());
+      size_t hits = 0;
+      for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+          ASSERT_EQ(coverage.background(x, y), depth.background(x, y)) << x << "," << y;
+          hits += depth.background(x, y) ? 0 : 1;
+        }
+      EXPECT_GT(hits, 0u);
+      EXPECT_LT(hits, size_t(w) * size_t(h));
+    }
+}
+
 TEST(FeaturesVisibility, HiddenLinesAreRemovedAndBackgroundMakesSilhouettes) {
   EmbreeDevice device;
   const FeatureMesh ball = icosphere({0, 0, 0}, 1.0f, 5);
