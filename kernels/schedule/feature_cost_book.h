@@ -11,11 +11,13 @@ namespace hardline {
 struct FeatureStageNs {
   int64_t lines = 0, visibility = 0, splats = 0;
   int64_t depth = 0;  // the depth pass the lines need; a plan without them casts coverage alone
-  // Each stage's estimate times num / den (faded, so a slow moment is weighed again later).
+  // Each stage's estimate times num / den (faded, so that one slow moment, the depth pass's
+  // too, does not keep the lines away for good).
   void fade(int64_t num, int64_t den) {
     lines = lines * num / den;
     visibility = visibility * num / den;
     splats = splats * num / den;
+    depth = depth * num / den;
   }
 };
 

@@ -284,6 +284,17 @@ TEST(PostTraceReserve, AnEarlyHiccupRaisesTheBoundNotTheStartMargin) {
 
 // The plan clock's line costs: a scale not planned at yet starts from the nearest finer
 // scale's (a coarser plan costs no more), and each scale then keeps its own.
+// Fading lowers every stage's estimate, the depth pass's too: one slow depth pass must not
+// keep a view's lines away for good.
+TEST(FeatureCostBook, FadingLowersEveryStageTheDepthPassToo) {
+  FeatureStageNs cost{1'000'000, 2'000'000, 3'000'000, 4'000'000};
+  cost.fade(9, 10);
+  EXPECT_EQ(cost.lines, 900'000);
+  EXPECT_EQ(cost.visibility, 1'800'000);
+  EXPECT_EQ(cost.splats, 2'700'000);
+  EXPECT_EQ(cost.depth, 3'600'000);
+}
+
 TEST(FeatureCostBook, ANewScaleStartsFromTheNearestFinerOne) {
   FeatureCostBook book;
   EXPECT_EQ(book.at(2).lines, 0);  // nothing known: free
