@@ -461,7 +461,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     last_claim_ns_ = int64_t(worker_ns * double(claim_size(trace_options, 0)));
   }
   st.rays_this_frame = s.cursor - before - st.abandoned_rays;
-  st.pixels_traced = size_t(std::count(s.samples.state.begin(), s.samples.state.end(), SampleState::Traced));
+  st.pixels_traced = s.samples.traced_count();
   st.traced_fraction = double(st.pixels_traced) / frame_pixels;
   const bool queue_done = s.cursor == s.plan.order.size();
   st.converged = st.pixels_traced == size_t(frame_pixels) && s.reduced.empty() && queue_done;

@@ -168,6 +168,19 @@ TEST(FractalReconstruct, APartLatticeIsFilledBilinearlyFromItsCoarserPoints) {
   }
 }
 
+// The word-wise count of Traced states is std::count's, whatever the size and mix.
+TEST(SampleSet, TracedCountIsTheNumberOfTracedStates) {
+  std::mt19937 rng(5);
+  for (const auto& [w, h] : {std::pair{1, 1}, {7, 3}, {64, 33}, {1024, 768}, {333, 17}}) {
+    SampleSet s(w, h);
+    for (auto& st : s.state) st = SampleState(rng() % 3);
+    EXPECT_EQ(s.traced_count(), size_t(std::count(s.state.begin(), s.state.end(), SampleState::Traced))) << w << "x" << h;
+  }
+  SampleSet all(2049, 3);
+  std::fill(all.state.begin(), all.state.end(), SampleState::Traced);
+  EXPECT_EQ(all.traced_count(), all.state.size()) << "more than 255 ones in every byte lane";
+}
+
 TEST(FractalReconstruct, InvalidSetMissingBaseSamplesStillGivesAFrame) {
   SampleSet s = sample_affine(40, 30, [](int x, int y) { return pattern_level(x, y) == 0 && !(x == 16 && y == 8); });
   ImageRGBf out;
