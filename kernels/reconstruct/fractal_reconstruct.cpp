@@ -171,6 +171,8 @@ struct FractalReconstructor::Impl {
     return std::max(kPatternBase + 1, ((n - 1 + kPatternBase - 1) / kPatternBase) * kPatternBase + 1);
   }
   size_t fi(int x, int y) const { return size_t(y + kMargin) * size_t(fs) + size_t(x + kMargin); }
+  // The frame pixel of in-frame base-lattice point (i, j).
+  size_t lattice_pixel(int i, int j) const { return size_t(j) * kPatternBase * size_t(w) + size_t(i) * kPatternBase; }
 
   void resize(int width, int height) {
     if (width == w && height == h) return;
@@ -364,7 +366,7 @@ struct FractalReconstructor::Impl {
     std::fill(base_known.begin(), base_known.end(), 0);
     for (int j = 0; j < fy; ++j)
       for (int i = 0; i < fx; ++i) {
-        const size_t p = size_t(j) * kPatternBase * size_t(w) + size_t(i) * kPatternBase;
+        const size_t p = lattice_pixel(i, j);
         if (state[p] != SampleState::Missing) {
           copy3(val(i, j), svals + p * 3);
           known(i, j) = 1;
@@ -424,7 +426,7 @@ struct FractalReconstructor::Impl {
   // own coordinates; returns the points filled.
   size_t fill_base_by_pattern(int fx, int fy) {
     auto at = [&](int i, int j) { return size_t(j) * size_t(nbx) + size_t(i); };
-    auto sample = [&](int i, int j) { return state[size_t(j) * kPatternBase * size_t(w) + size_t(i) * kPatternBase] != SampleState::Missing; };
+    auto sample = [&](int i, int j) { return state[lattice_pixel(i, j)] != SampleState::Missing; };
     size_t filled = 0;
     for (int level = 1; level < kPatternLevels; ++level) {
       const int k = spacing_shift(level), sp = 1 << k;

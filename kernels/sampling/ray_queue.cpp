@@ -307,11 +307,12 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
     for (size_t i = i0; i < i1; ++i) {
       const uint32_t block = scratch.block_order[i];
       const uint32_t bx = block % uint32_t(blocks_x), by = block / uint32_t(blocks_x);
+      const uint32_t x0 = bx << shift, y0 = by << shift;
+      auto pixel = [&](int k) { return (y0 + uint32_t(k >> shift)) * uint32_t(width) + x0 + uint32_t(k & (unit - 1)); };
       const uint16_t* bb;
       if (per_block) {
         const float f = block_f(int(bx), int(by));
         if (f < 0.0f && background == none) continue;  // nothing to queue
-        const uint32_t x0 = bx << shift, y0 = by << shift;
         if (f >= 0.0f && x0 + uint32_t(unit) <= uint32_t(width) && y0 + uint32_t(unit) <= uint32_t(height)) {
           const int lay = int((bx & 1) | ((by & 1) << 1));
           uint16_t code[kPatternLevels];
@@ -326,10 +327,7 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
             for (int l = 0; l < kPatternLevels; ++l) {
               if (code[l] >= written) continue;
               uint32_t& slot = at[code[l]];
-              for (int j = level_begin[lay][l]; j < level_begin[lay][l + 1]; ++j) {
-                const int k = by_level_k[lay][j];
-                q.pixels[slot++] = (y0 + uint32_t(k >> shift)) * uint32_t(width) + x0 + uint32_t(k & (unit - 1));
-              }
+              for (int j = level_begin[lay][l]; j < level_begin[lay][l + 1]; ++j) q.pixels[slot++] = pixel(by_level_k[lay][j]);
             }
             continue;
           }
@@ -341,11 +339,9 @@ RayQueue build_ray_queue(const RayQueueInput& in, RayQueueScratch* given) {
           __builtin_prefetch(bucket.data() + size_t(scratch.block_order[i + kPrefetch]) * size_t(unit_pixels));
         bb = bucket.data() + size_t(block) * size_t(unit_pixels);
       }
-      const uint32_t x0 = bx << shift, y0 = by << shift;
       for (int k = 0; k < unit_pixels; ++k) {
         const uint16_t b = bb[k];
-        if (b < written)
-          q.pixels[at[b]++] = (y0 + uint32_t(k >> shift)) * uint32_t(width) + x0 + uint32_t(k & (unit - 1));
+        if (b < written) q.pixels[at[b]++] = pixel(k);
       }
     }
   });
