@@ -38,6 +38,7 @@ struct FrameRecord {
   size_t pixels_traced;   // traced pixels in the frame's sample set (all of a progressive view's)
   size_t rays_this_frame; // primary rays this frame traced
   size_t reduced_rays;    // of which at reduced quality (the per-ray quality knob)
+  size_t abandoned_rays;  // claimed by a stalled helper, dropped at the let-go, queued again
   size_t base_rays;       // its view's base lattice
 };
 
@@ -49,7 +50,8 @@ nlohmann::json frame_json(size_t session, size_t index, const FrameRecord& f) {
           {"plan_scale", f.plan_scale}, {"traced_fraction", f.traced_fraction}, {"pixels_traced", f.pixels_traced},
           {"rays_this_frame", f.rays_this_frame}, {"features_skipped", f.features_skipped},
           {"lines_not_worth", f.lines_not_worth}, {"coverage_only", f.coverage_only}, {"coarse_base", f.coarse_base}, {"reduced", f.reduced_rays > 0},
-          {"reduced_rays", f.reduced_rays}, {"base_rays", f.base_rays}};
+          {"reduced_rays", f.reduced_rays}, {"abandoned_rays", f.abandoned_rays}, {"base_rays", f.base_rays},
+          {"queue_ms", f.queue_ms}, {"samples_ms", f.samples_ms}, {"depth_ms", f.depth_ms}};
 }
 
 nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline_ms, SamplingMode mode) {
@@ -237,7 +239,8 @@ int deadline_bench(int argc, char** argv) {
                               f.stats.lines_ms, f.stats.visibility_ms, f.stats.featurebuf_ms, f.stats.queue_ms,
                               f.stats.samples_ms, double(f.stats.featurebuf_scale), f.stats.features_skipped, f.stats.lines_not_worth,
                               f.stats.coverage_only, f.stats.coarse_base, f.stats.queue_completed,
-                              f.stats.pixels_traced, f.stats.rays_this_frame, f.stats.reduced_rays, f.stats.base_rays});
+                              f.stats.pixels_traced, f.stats.rays_this_frame, f.stats.reduced_rays, f.stats.abandoned_rays,
+                              f.stats.base_rays});
         if (f.stats.frame_ms > deadline_ms + 1.0)  // say why a frame was late, on stderr
           std::fprintf(stderr,
                        "late: session %zu frame %d: %.2f ms (plan %.2f, budget %.2f, trace %.2f, reconstruct %.2f, "

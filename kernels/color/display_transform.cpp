@@ -243,6 +243,28 @@ void DisplayTransform::to_display_rows(const float* src, int width, int rows, ui
   for (size_t i = 0; i < block.size(); ++i) dst[i] = quantize(block[i]);
 }
 
+void DisplayTransform::to_display_row_known(const float* linear, int width, const uint8_t* mask, uint8_t value,
+                                            const float known[3], uint8_t* out) const {
+  if (width <= 0) return;
+  uint8_t code[3];
+  to_display_rows(known, 1, 1, code);
+  // 48 bytes: 16 pixels of the code, a whole number of 16-byte stores.
+  uint8_t pattern[48];
+  for (int i = 0; i < 48; ++i) pattern[i] = code[i % 3];
+  const uint64_t all = 0x0101010101010101ull * value;
+  int x = 0;
+  while (x < width) {
+    int end = x;  // the run of known pixels from x
+    for (uint64_t w; end + 8 <= width && (std::memcpy(&w, mask + end, 8), w == all);) end += 8;
+    while (end < width && mask[end] == value) ++end;
+    for (int p = x; p < end; p += 16) std::memcpy(out + size_t(p) * 3, pattern, size_t(std::min(16, end - p)) * 3);
+    x = end;
+    while (end < width && mask[end] != value) ++end;  // the run to transform
+    if (end > x) to_display_rows(linear + size_t(x) * 3, end - x, 1, out + size_t(x) * 3);
+    x = end;
+  }
+}
+
 void DisplayTransform::apply(float rgb[3]) const {
   for (int c = 0; c < 3; ++c) rgb[c] = sanitize(rgb[c]);
   try {

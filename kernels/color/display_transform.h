@@ -23,6 +23,11 @@ class DisplayTransform {
   // The same for `rows` rows of `width` RGB pixels, on the calling thread: for a stage that
   // has a row hot in cache (the reconstruction, as it finishes each one).
   void to_display_rows(const float* linear, int width, int rows, uint8_t* out) const;
+  // One row of which the pixels with `mask[x] == value` all hold `known` (a frame's
+  // background): those get its code by a pattern fill, not a lookup each, and the runs in
+  // between go through to_display_rows. Same codes; most of a mesh frame is background.
+  void to_display_row_known(const float* linear, int width, const uint8_t* mask, uint8_t value, const float known[3],
+                            uint8_t* out) const;
   // Applies the display view to one linear value per channel (for tests and palettes).
   void apply(float rgb[3]) const;
 

@@ -20,7 +20,9 @@ struct SampleSet {
   ImageRGBf values;                 // valid where state != Missing
   std::vector<SampleState> state;   // row-major, values.width x values.height
   // The colour every Background pixel's value holds, once a reset has written it (NaN
-  // before): the next reset with the same colour skips pixels that stay background.
+  // before): the next reset with the same colour skips pixels that stay background, and the
+  // display fills their code once for all. Whoever sets a pixel Background by hand (set())
+  // must give it this colour, or leave this NaN.
   float background[3] = {std::numeric_limits<float>::quiet_NaN(), 0.0f, 0.0f};
 
   SampleSet() = default;

@@ -119,7 +119,10 @@ struct CrewTrace {
       slot.state.store(kTracing);
       if (on_claim) on_claim(slot_index, start);
       RayCounters rays_here;
-      shade_chunk(context_for(start), local, rays_here);
+      // A chunk dropped while it traces stops at its next packet: its core goes back to the
+      // frame's reconstruction at once, not after the rest of a chunk nobody will commit.
+      shade_chunk(context_for(start), local, rays_here,
+                  [&slot] { return slot.state.load(std::memory_order_relaxed) == kTracing; });
       int expected = kTracing;
       if (!slot.state.compare_exchange_strong(expected, kCommitting)) return;  // dropped: touch nothing more
       commit_chunk(local, *samples);

@@ -38,11 +38,14 @@ struct DeadlineTraceOptions {
   size_t reduced_from = SIZE_MAX;
   // Stall tolerance: with a crew, the crew's threads trace and the calling thread only keeps
   // time; it does not join them. A chunk still in flight `abandon_after_ns` after the stop
-  // (the OS descheduled its helper) is dropped and reported in `abandoned`, to queue again.
-  // `keep_alive` owns what `ctx` refers to (the scene), for a helper that wakes up later.
+  // (the OS descheduled its helper) is dropped and reported in `abandoned`, to queue again;
+  // its helper stops at its next packet. `keep_alive` owns what `ctx` refers to (the scene),
+  // for a helper that wakes up later. The claims near the stop are sized to end at it, so a
+  // chunk 0.3 ms past it is a stalled one; every frame's reserve pays for this wait at its
+  // 99.9th percentile (1 ms: p99 0.82 ms past the stop on the Buddha at 60 fps).
   TraceCrew* crew = nullptr;
   std::shared_ptr<const void> keep_alive;
-  int64_t abandon_after_ns = 1'000'000;
+  int64_t abandon_after_ns = 300'000;
   // Tests: called on a crew helper after it claims [start, start + n), before tracing it.
   std::function<void(int slot, size_t start)> on_claim;
 };

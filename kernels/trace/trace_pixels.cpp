@@ -30,14 +30,17 @@ void gather_chunk(const uint32_t* pixels, size_t count, int width, TracedChunk& 
               });
 }
 
-void shade_chunk(const TraceContext& ctx, TracedChunk& chunk, RayCounters& counters) {
+size_t shade_chunk(const TraceContext& ctx, TracedChunk& chunk, RayCounters& counters,
+                   const std::function<bool()>& keep_going) {
   const size_t n = chunk.pixels.size();
   chunk.rgb.resize(n);
   for (size_t i = 0; i < n; i += 16) {
+    if (keep_going && !keep_going()) return i;
     // Packets stay inside one sorted kTraceChunk run (its blocks are what share a packet).
     const size_t run_end = std::min(n, (i / kTraceChunk + 1) * kTraceChunk);
     shade_packet(ctx, chunk.pixels.data() + i, int(std::min<size_t>(16, run_end - i)), chunk.rgb.data() + i, counters);
   }
+  return n;
 }
 
 void commit_chunk(const TracedChunk& chunk, SampleSet& samples) {

@@ -4,6 +4,7 @@
 // set allows.
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include <glm/vec3.hpp>
@@ -31,7 +32,11 @@ struct TracedChunk {
   std::vector<glm::vec3> rgb;
 };
 void gather_chunk(const uint32_t* pixels, size_t count, int width, TracedChunk& chunk);
-void shade_chunk(const TraceContext& ctx, TracedChunk& chunk, RayCounters& counters);
+// `keep_going`, if set, is asked before each packet: a chunk its owner no longer wants (a
+// dropped one) stops within one packet instead of taking a core from the frame's next work.
+// Returns the pixels shaded; a chunk stopped early is incomplete and must not be committed.
+size_t shade_chunk(const TraceContext& ctx, TracedChunk& chunk, RayCounters& counters,
+                   const std::function<bool()>& keep_going = {});
 void commit_chunk(const TracedChunk& chunk, SampleSet& samples);
 
 }  // namespace hardline

@@ -1,7 +1,9 @@
 // DisplayTransform: the shipped OCIO config must give the sRGB curve's code values exactly.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <vector>
 #include <limits>
 #include <string>
 
@@ -139,6 +141,38 @@ TEST(DisplayTransform, LargeImageMatchesPerPixelApply) {
         mismatches += int(out.pixel(x, y)[c]) != int(std::floor(rgb[c] * 255.0f + 0.5f));
     }
   EXPECT_EQ(mismatches, 0);
+}
+
+// A row whose masked pixels all hold one colour (a frame's background) gets the same codes
+// as the plain row transform, for every run length and phase of the 16-pixel pattern fill,
+// and writes nothing past the row.
+TEST(DisplayTransform, KnownColourRunsGetTheSameCodesAsTheRowTransform) {
+  DisplayTransform dt;
+  const float known[3] = {0.05f, 0.2f, 0.7f};
+  uint32_t seed = 7;
+  auto next = [&] { return seed = seed * 1664525u + 1013904223u; };
+  for (int width : {1, 7, 8, 15, 16, 17, 47, 48, 49, 333, 1024}) {
+    for (int trial = 0; trial < 20; ++trial) {
+      std::vector<float> row(static_cast<size_t>(width) * 3);
+      std::vector<uint8_t> mask(static_cast<size_t>(width));
+      int x = 0;
+      while (x < width) {  // alternating runs of random length, some starting either way
+        const bool on = (next() >> 8) & 1;
+        const int len = 1 + int((next() >> 8) % (trial < 10 ? 5 : 40));
+        for (int k = x; k < std::min(width, x + len); ++k) {
+          mask[size_t(k)] = on ? 2 : uint8_t((next() >> 8) % 2);  // 0 and 1 are "other"
+          for (int c = 0; c < 3; ++c)
+            row[size_t(k) * 3 + size_t(c)] = on ? known[c] : float((next() >> 8) % 1000) / 700.0f;
+        }
+        x += len;
+      }
+      std::vector<uint8_t> want(size_t(width) * 3), got(size_t(width) * 3 + 64, 0xAB);
+      dt.to_display_rows(row.data(), width, 1, want.data());
+      dt.to_display_row_known(row.data(), width, mask.data(), 2, known, got.data());
+      ASSERT_TRUE(std::equal(want.begin(), want.end(), got.begin())) << "width " << width << " trial " << trial;
+      for (size_t i = want.size(); i < got.size(); ++i) ASSERT_EQ(got[i], 0xAB) << "wrote past the row";
+    }
+  }
 }
 
 TEST(DisplayTransform, EmptyAndMismatchedImages) {

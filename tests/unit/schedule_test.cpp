@@ -383,6 +383,10 @@ void still_camera_converges_to_the_full_render(TraceCrew* crew) {
     EXPECT_GE(f.stats.pixels_traced, last_traced) << "samples are kept between frames";
     last_traced = f.stats.pixels_traced;
     refined_seen |= f.stats.refined;
+    // Every frame on the way shows the display codes of its reconstruction, the pixels still
+    // background (filled with one code, not looked up) included.
+    EXPECT_TRUE(f.display.rgb == DisplayTransform().to_display(session.progressive_image().value()).rgb)
+        << "frame " << frames;
     ++frames;
   } while (!f.stats.converged && frames < 500);
   ASSERT_TRUE(f.stats.converged);
