@@ -183,6 +183,24 @@ TEST_F(SphereFixture, ACrewHelperDescheduledMidChunkIsDroppedNotWaitedFor) {
   EXPECT_EQ(r.rays.primary, order.size() - 64);
 }
 
+// A dropped chunk's helper stops at its next packet: shade_chunk asks before each packet of
+// 16 and reports how far it got; the pixels it did shade are those of a whole run.
+TEST_F(SphereFixture, AChunkWhoseOwnerLetsGoStopsAtItsNextPacket) {
+  const TraceContext ctx(*scene, camera, shading_preset(ShadingPreset::Primary), 32, 32);
+  std::vector<uint32_t> order(100);
+  for (uint32_t i = 0; i < order.size(); ++i) order[i] = i * 7 % 1024;
+  TracedChunk all, part;
+  gather_chunk(order.data(), order.size(), 32, all);
+  gather_chunk(order.data(), order.size(), 32, part);
+  RayCounters rays_all, rays_part;
+  EXPECT_EQ(shade_chunk(ctx, all, rays_all), order.size());
+  int asked = 0;
+  EXPECT_EQ(shade_chunk(ctx, part, rays_part, [&] { return ++asked <= 3; }), 48u);
+  EXPECT_EQ(asked, 4) << "asked once per packet, and once more where it stopped";
+  EXPECT_EQ(rays_part.primary, 48u);
+  for (size_t i = 0; i < 48; ++i) EXPECT_EQ(part.rgb[i], all.rgb[i]) << i;
+}
+
 // A stop of "never" (what a frame's least base lattice is traced with) waits for every
 // chunk on the crew: nothing is dropped, whatever the clock reads (the let-go time saturates).
 TEST_F(SphereFixture, ACrewWithNoStopTracesEveryChunk) {
