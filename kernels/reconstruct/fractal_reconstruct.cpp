@@ -162,6 +162,18 @@ struct FractalReconstructor::Impl {
   size_t ring_stride = 0;  // floats per ring row
   std::vector<std::vector<float>> rings;
   int max_chunks = 0;
+  // Background left out (reconstruct_rows' skip_background): per in-frame row its first and
+  // last pixel that is not background, and per 8-row band the columns [first, last] to sweep
+  // (first > last: none), every point that a non-background point reads, directly or through
+  // the points it reads, with room to spare (kSkipReach).
+  bool skip_background = false;
+  std::vector<std::array<int, 2>> row_extent;
+  std::vector<std::array<int, 2>> band_columns;
+  // A non-background point reads points at most 4 pixels away; those that are not background
+  // are non-background points themselves, but for the virtual ones beyond the frame's right
+  // and bottom edges, through which reads run on along the padding: at most 4 + 2 + 1 pixels
+  // more. So 16 pixels (and rows) around every non-background pixel cover all it depends on.
+  static constexpr int kSkipReach = 16;
   // The frame in progress.
   const SampleState* state = nullptr;
   const float* svals = nullptr;
@@ -205,6 +217,7 @@ struct FractalReconstructor::Impl {
             uint8_t* row = &cell[fi(0, y)];
             if (y < h) {
               const uint8_t* src = st + size_t(y) * size_t(w);
+              if (skip_background) row_extent[size_t(y)] = non_background_extent(src);
               std::memcpy(row, src, size_t(w));
               std::memset(row + w, 0, size_t(wp - w));
               size_t k = 0;
@@ -219,6 +232,42 @@ struct FractalReconstructor::Impl {
           return n;
         },
         std::plus<size_t>());
+  }
+
+  // The first and last pixel of a row of states that is not Background ({w, -1}: none).
+  std::array<int, 2> non_background_extent(const uint8_t* src) const {
+    constexpr uint8_t kBg = uint8_t(SampleState::Background);
+    int first = 0, last = w - 1;
+    while (first + 8 <= w && load8(src + first) == rep8(kBg)) first += 8;
+    while (first < w && src[first] == kBg) ++first;
+    if (first == w) return {w, -1};
+    while (last - 7 > first && load8(src + last - 7) == rep8(kBg)) last -= 8;
+    while (src[last] == kBg) --last;
+    return {first, last};
+  }
+
+  // band_columns from row_extent: each band's rows and those of the two bands either side
+  // (kSkipReach rows), widened by kSkipReach pixels and out to multiples of 8.
+  void plan_background_skip() {
+    const int bands = (hp - 1) / kPatternBase + 1;
+    std::vector<std::array<int, 2>> core(size_t(bands), {w, -1});
+    for (int y = 0; y < h; ++y) {
+      std::array<int, 2>& c = core[size_t(y / kPatternBase)];
+      c[0] = std::min(c[0], row_extent[size_t(y)][0]);
+      c[1] = std::max(c[1], row_extent[size_t(y)][1]);
+    }
+    static_assert(kSkipReach <= 2 * kPatternBase);
+    band_columns.assign(size_t(bands), {1, 0});
+    for (int b = 0; b < bands; ++b) {
+      int first = w, last = -1;
+      for (int n = std::max(0, b - 2); n <= std::min(bands - 1, b + 2); ++n) {
+        first = std::min(first, core[size_t(n)][0]);
+        last = std::max(last, core[size_t(n)][1]);
+      }
+      if (first > last) continue;
+      band_columns[size_t(b)] = {std::max(0, first - kSkipReach) / kPatternBase * kPatternBase,
+                                 std::min(wp - 1, (last + kSkipReach + kPatternBase - 1) / kPatternBase * kPatternBase)};
+    }
   }
 
   void require(MarkStrip& m, int x, int y) {
@@ -457,9 +506,10 @@ struct FractalReconstructor::Impl {
     return filled;
   }
 
-  // The points of level L in row r of the ring.
+  // The points of level L in row r of the ring whose x lies in [xa, xb] (xa a multiple of 8
+  // or 0, xb a multiple of 8 or wp - 1; the whole row is [0, wp - 1]).
   template <int L>
-  void level_row(int r, float* ring) const {
+  void level_row(int r, float* ring, int xa, int xb) const {
     constexpr int k = 3 - (L + 1) / 2, s = 1 << k, step = 2 * s;
     constexpr ptrdiff_t S3 = 3 * s, STEP3 = 3 * step;
     const size_t rs = ring_stride;
@@ -471,6 +521,7 @@ struct FractalReconstructor::Impl {
     const uint8_t* const cu = &cell[fi(0, r - s)];  // margin rows when outside
     const uint8_t* const cd = &cell[fi(0, r + s)];
     const float* const vmid = svals + (r < h ? size_t(r) * size_t(w) * 3 : 0);  // read only for samples
+    const int xend = std::min(wp, xb + 1);  // one past the last x of the range
     if constexpr (L & 1) {
       // Square centres x = s, 3s, ...; the centre pair alternates along the row: pair 0
       // (anchors 0 and 2) where (x - s) / 2s + (r - s) / 2s is odd.
@@ -497,12 +548,12 @@ struct FractalReconstructor::Impl {
         else
           mean2(d, a0, a2);
       };
-      int x = s;
+      int x = xa + s;
       const bool pair0 = J & 1;  // at i = 0, and at every x = s + 8m
       if constexpr (L == 5) {
         // Eight pixels at a time: four points with no sample or needed bit, and no known
         // anchor in the row above (or below), all take their edge pair.
-        for (int x0 = 0; x0 + 8 < wp; x0 += 8, x = x0 + 1) {
+        for (int x0 = xa; x0 + 8 < xend; x0 += 8, x = x0 + 1) {
           const uint64_t a = load8(cm + x0), u = load8(cu + x0), v = load8(cd + x0);
           if ((a & kOddBytes & rep8(kStateBits | kNeededBit)) == 0 &&
               (((u & kEvenBytes & rep8(kKnownBits)) == 0 && !(cu[x0 + 8] & kKnownBits)) ||
@@ -521,20 +572,21 @@ struct FractalReconstructor::Impl {
           for (int j = 0; j < 4; ++j) point(x0 + 1 + 2 * j, pair0 == !(j & 1));
         }
       }
-      for (int i = (x - s) / step; x < wp; x += step, ++i) point(x, pair0 == !(i & 1));
+      for (int i = (x - s) / step; x < xend; x += step, ++i) point(x, pair0 == !(i & 1));
     } else if (((r >> k) & 1) == 0) {
       // On a row of the coarser lattice, x = s, 3s, ...: the centre pair is vertical, the
       // edge pair horizontal.
-      float* d = mid + S3;
-      const float* u = up + S3;
-      const float* v = dn + S3;
-      const float* src = vmid + S3;
+      const ptrdiff_t at = ptrdiff_t(xa) * 3 + S3;
+      float* d = mid + at;
+      const float* u = up + at;
+      const float* v = dn + at;
+      const float* src = vmid + at;
       if (has_up && has_dn) {
-        int x = s;
+        int x = xa + s;
         if constexpr (L == 6) {
           // Eight pixels at a time: four points with no sample or needed bit and no known
           // anchor above (or below) take their edge pair.
-          for (int x0 = 0; x0 + 8 < wp; x0 += 8) {
+          for (int x0 = xa; x0 + 8 < xend; x0 += 8) {
             const uint64_t a = load8(cm + x0), ku = load8(cu + x0), kd = load8(cd + x0);
             if ((a & kOddBytes & rep8(kStateBits | kNeededBit)) == 0 &&
                 ((ku & kOddBytes & rep8(kKnownBits)) == 0 || (kd & kOddBytes & rep8(kKnownBits)) == 0)) {
@@ -558,7 +610,7 @@ struct FractalReconstructor::Impl {
             d += 24, u += 24, v += 24, src += 24, x = x0 + 9;
           }
         }
-        for (; x < wp; x += step, d += STEP3, u += STEP3, v += STEP3, src += STEP3) {
+        for (; x < xend; x += step, d += STEP3, u += STEP3, v += STEP3, src += STEP3) {
           const uint8_t c = cm[x];
           if (c & kStateBits)
             copy3(d, src);
@@ -568,7 +620,7 @@ struct FractalReconstructor::Impl {
             mean2(d, d - S3, d + S3);
         }
       } else {  // the grid's top or bottom border: along it
-        for (int x = s; x < wp; x += step, d += STEP3, src += STEP3) {
+        for (int x = xa + s; x < xend; x += step, d += STEP3, src += STEP3) {
           if (cm[x] & kStateBits)
             copy3(d, src);
           else
@@ -585,11 +637,13 @@ struct FractalReconstructor::Impl {
         else
           mean2(d, up + size_t(x) * 3, dn + size_t(x) * 3);
       };
-      border(0);
-      float* d = mid + STEP3;
-      const float* u = up + STEP3;
-      const float* v = dn + STEP3;
-      const float* src = vmid + STEP3;
+      if (xa == 0) border(0);
+      int x = xa == 0 ? step : xa;
+      const ptrdiff_t at = ptrdiff_t(x) * 3;
+      float* d = mid + at;
+      const float* u = up + at;
+      const float* v = dn + at;
+      const float* src = vmid + at;
       auto inner = [&](int x, float* d, const float* u, const float* v, const float* src) {
         const uint8_t c = cm[x];
         if (c & kStateBits)
@@ -599,12 +653,12 @@ struct FractalReconstructor::Impl {
         else
           mean2(d, u, v);
       };
-      int x = step;
+      const int inner_end = std::min(wp - 1, xend);  // wp - 1 is the border's
       if constexpr (L == 6) {
-        for (; x < 8 && x < wp - 1; x += step, d += STEP3, u += STEP3, v += STEP3, src += STEP3) inner(x, d, u, v, src);
+        for (; x < 8 && x < inner_end; x += step, d += STEP3, u += STEP3, v += STEP3, src += STEP3) inner(x, d, u, v, src);
         // Eight pixels at a time: four points with no sample or needed bit and no known
         // neighbour on the row take their vertical pair.
-        for (; x + 8 < wp; x += 8, d += 24, u += 24, v += 24, src += 24) {
+        for (; x + 8 < xend && x + 8 < wp; x += 8, d += 24, u += 24, v += 24, src += 24) {
           const uint64_t a = load8(cm + x);
           if ((a & kEvenBytes & rep8(kStateBits | kNeededBit)) == 0 && (a & kOddBytes & rep8(kKnownBits)) == 0 &&
               !(cm[x - 1] & kKnownBits)) {
@@ -617,7 +671,7 @@ struct FractalReconstructor::Impl {
           }
         }
       }
-      for (; x < wp - 1; x += step, d += STEP3, u += STEP3, v += STEP3, src += STEP3) {
+      for (; x < inner_end; x += step, d += STEP3, u += STEP3, v += STEP3, src += STEP3) {
         const uint8_t c = cm[x];
         if (c & kStateBits)
           copy3(d, src);
@@ -626,18 +680,18 @@ struct FractalReconstructor::Impl {
         else
           mean2(d, u, v);
       }
-      border(wp - 1);
+      if (xend >= wp) border(wp - 1);
     }
   }
 
-  void level_row(int level, int r, float* ring) const {
+  void level_row(int level, int r, float* ring, int xa, int xb) const {
     switch (level) {
-      case 1: level_row<1>(r, ring); break;
-      case 2: level_row<2>(r, ring); break;
-      case 3: level_row<3>(r, ring); break;
-      case 4: level_row<4>(r, ring); break;
-      case 5: level_row<5>(r, ring); break;
-      default: level_row<6>(r, ring); break;
+      case 1: level_row<1>(r, ring, xa, xb); break;
+      case 2: level_row<2>(r, ring, xa, xb); break;
+      case 3: level_row<3>(r, ring, xa, xb); break;
+      case 4: level_row<4>(r, ring, xa, xb); break;
+      case 5: level_row<5>(r, ring, xa, xb); break;
+      default: level_row<6>(r, ring, xa, xb); break;
     }
   }
 
@@ -666,8 +720,10 @@ struct FractalReconstructor::Impl {
           float* row = ring + size_t(r & (kRingRows - 1)) * ring_stride;
           const float* b = &base[size_t(r / kPatternBase) * size_t(nbx) * 3];
           for (int i = 0; i < nbx; ++i) copy3(row + size_t(i) * kPatternBase * 3, b + size_t(i) * 3);
-        } else {
-          level_row(level, r, ring);
+        } else if (!skip_background) {
+          level_row(level, r, ring, 0, wp - 1);
+        } else if (const auto [xa, xb] = band_columns[size_t(r / kPatternBase)]; xa <= xb) {
+          level_row(level, r, ring, xa, xb);
         }
       }
       const int e = Y - kMaxLag;
@@ -692,16 +748,17 @@ ReconstructStats FractalReconstructor::reconstruct(const SampleSet& samples, Ima
                                                    const FinishedRow& on_row) {
   const int w = samples.width(), h = samples.height();
   if (out.width != w || out.height != h) out = ImageRGBf(w, h);
-  return reconstruct_into(samples, out.rgb.data(), on_row);
+  return reconstruct_into(samples, out.rgb.data(), on_row, false);
 }
 
-ReconstructStats FractalReconstructor::reconstruct_rows(const SampleSet& samples, const FinishedRow& on_row) {
+ReconstructStats FractalReconstructor::reconstruct_rows(const SampleSet& samples, const FinishedRow& on_row,
+                                                        bool skip_background) {
   if (!on_row) throw std::invalid_argument("reconstruct_rows: needs a row callback");
-  return reconstruct_into(samples, nullptr, on_row);
+  return reconstruct_into(samples, nullptr, on_row, skip_background);
 }
 
 ReconstructStats FractalReconstructor::reconstruct_into(const SampleSet& samples, float* out,
-                                                        const FinishedRow& on_row) {
+                                                        const FinishedRow& on_row, bool skip_background) {
   ReconstructStats stats;
   const int w = samples.width(), h = samples.height();
   if (w <= 0 || h <= 0) return stats;
@@ -710,8 +767,11 @@ ReconstructStats FractalReconstructor::reconstruct_into(const SampleSet& samples
   m.state = samples.state.data();
   m.svals = samples.values.rgb.data();
   m.outp = out;
+  m.skip_background = skip_background && !out;
+  if (m.skip_background) m.row_extent.resize(size_t(h));
 
   const size_t samples_total = m.build_cells();
+  if (m.skip_background) m.plan_background_skip();
   m.mark();
   const auto [missing, base_samples] = m.fill_base();
   stats.base_missing = missing;
@@ -758,8 +818,8 @@ ReconstructStats reconstruct_fractal(const SampleSet& samples, ImageRGBf& out, c
   return with_workspace([&](FractalReconstructor& r) { return r.reconstruct(samples, out, on_row); });
 }
 
-ReconstructStats reconstruct_fractal_rows(const SampleSet& samples, const FinishedRow& on_row) {
-  return with_workspace([&](FractalReconstructor& r) { return r.reconstruct_rows(samples, on_row); });
+ReconstructStats reconstruct_fractal_rows(const SampleSet& samples, const FinishedRow& on_row, bool skip_background) {
+  return with_workspace([&](FractalReconstructor& r) { return r.reconstruct_rows(samples, on_row, skip_background); });
 }
 
 }  // namespace hardline

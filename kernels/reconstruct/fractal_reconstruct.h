@@ -36,7 +36,11 @@ class FractalReconstructor {
   ReconstructStats reconstruct(const SampleSet& samples, ImageRGBf& out, const FinishedRow& on_row = {});
   // Only hands each finished row to `on_row`: no frame is written. A view that only shows
   // its display codes saves the float frame's 12 bytes a pixel of memory traffic.
-  ReconstructStats reconstruct_rows(const SampleSet& samples, const FinishedRow& on_row);
+  // `skip_background`: the sweep leaves out the background farther than 16 pixels from any
+  // other pixel (most of a mesh frame), so the rows `on_row` sees hold unspecified values at
+  // Background pixels; every other pixel is as without it. For a consumer that knows the
+  // background's colour (SampleSet::background) and reads only the other pixels.
+  ReconstructStats reconstruct_rows(const SampleSet& samples, const FinishedRow& on_row, bool skip_background = false);
 
   // At most this many row strips reconstructed in parallel (0: chosen from the thread
   // count). The result does not depend on it; for tests and benchmarks.
@@ -45,7 +49,8 @@ class FractalReconstructor {
   struct Impl;
 
  private:
-  ReconstructStats reconstruct_into(const SampleSet& samples, float* out, const FinishedRow& on_row);  // out: null for rows only
+  // out: null for rows only
+  ReconstructStats reconstruct_into(const SampleSet& samples, float* out, const FinishedRow& on_row, bool skip_background);
   std::unique_ptr<Impl> impl_;
 };
 
@@ -53,6 +58,7 @@ class FractalReconstructor {
 // copied unchanged. Uses a per-thread FractalReconstructor.
 ReconstructStats reconstruct_fractal(const SampleSet& samples, ImageRGBf& out, const FinishedRow& on_row = {});
 // The same rows, each only handed to `on_row` (FractalReconstructor::reconstruct_rows).
-ReconstructStats reconstruct_fractal_rows(const SampleSet& samples, const FinishedRow& on_row);
+ReconstructStats reconstruct_fractal_rows(const SampleSet& samples, const FinishedRow& on_row,
+                                          bool skip_background = false);
 
 }  // namespace hardline

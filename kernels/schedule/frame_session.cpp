@@ -139,13 +139,14 @@ ImageRGB8 FrameSession::reconstruct_shown(const SampleSet& samples) const {
     reconstruct_fractal_rows(samples, display_rows_into(shown));
     return shown;
   }
-  // Background pixels come out of the reconstruction as they went in (SampleSet::background):
-  // their code is filled, not looked up, which was most of a mesh frame's display time.
+  // Background pixels keep the colour they went in with (SampleSet::background): their code
+  // is filled, not looked up, and the reconstruction leaves out the background far from the
+  // rest; both were most of a mesh frame's post-trace time.
   const uint8_t* states = reinterpret_cast<const uint8_t*>(samples.state.data());
   reconstruct_fractal_rows(samples, [&](int y, const float* row) {
     display_.to_display_row_known(row, shown.width, states + size_t(y) * size_t(shown.width),
                                   uint8_t(SampleState::Background), samples.background, shown.pixel(0, y));
-  });
+  }, true);
   return shown;
 }
 

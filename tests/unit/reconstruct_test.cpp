@@ -638,5 +638,68 @@ TEST(FractalReconstruct, RowsOnlyShowTheSameRowsAsTheFrame) {
   EXPECT_THROW(rec.reconstruct_rows(random_sample_set(rng, 8, 8), {}), std::invalid_argument);
 }
 
+// A frame of background with objects here and there (touching the frame's edges too, where
+// the reads run on through the padding): inside them the lattice, random finer levels and
+// bands, the rest missing; a few lone pixels in the background.
+SampleSet objects_on_background(std::mt19937& rng, int w, int h, const float bg[3]) {
+  SampleSet s(w, h);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  struct Disc { float x, y, r; };
+  std::vector<Disc> discs;
+  const int n = 1 + int(rng() % 4);
+  for (int i = 0; i < n; ++i) {
+    const bool at_edge = rng() % 2;
+    discs.push_back({at_edge ? (rng() % 2 ? float(w - 1) : 0.0f) : u(rng) * float(w),
+                     at_edge ? u(rng) * float(h) : (rng() % 3 ? u(rng) * float(h) : float(h - 1)),
+                     2.0f + u(rng) * float(std::max(w, h)) / 5.0f});
+  }
+  const int upto = int(rng() % kPatternLevels);
+  const double keep = u(rng), fine = 0.1 * u(rng);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      bool inside = u(rng) < 0.0005f;
+      for (const Disc& d : discs) inside |= (float(x) - d.x) * (float(x) - d.x) + (float(y) - d.y) * (float(y) - d.y) < d.r * d.r;
+      if (!inside) {
+        s.set(x, y, bg, SampleState::Background);
+        continue;
+      }
+      const int l = pattern_level(x, y);
+      if (l == 0 || l < upto || (l == upto && u(rng) < keep) || u(rng) < fine) {
+        const float v[3] = {u(rng), u(rng), u(rng)};
+        s.set(x, y, v, SampleState::Traced);
+      }
+    }
+  std::copy(bg, bg + 3, s.background);
+  return s;
+}
+
+// Leaving the far background out of the sweep changes no pixel that is not background, for
+// every split into strips; the rows still come once each.
+TEST(FractalReconstruct, LeavingOutTheFarBackgroundChangesNoOtherPixel) {
+  std::mt19937 rng(23);
+  FractalReconstructor rec;
+  const float bg[3] = {0.1f, 0.2f, 0.3f};
+  for (auto [w, h] : {std::pair{1024, 768}, std::pair{333, 517}, std::pair{1002, 70}, std::pair{70, 1002},
+                      std::pair{17, 9}, std::pair{5, 3}}) {
+    for (int trial = 0; trial < 6; ++trial) {
+      const SampleSet s = objects_on_background(rng, w, h, bg);
+      ImageRGBf want;
+      rec.set_max_chunks(0);
+      rec.reconstruct(s, want);
+      for (int chunks : {1, 3, 0}) {
+        rec.set_max_chunks(chunks);
+        RowRecorder rows(w, h);
+        rec.reconstruct_rows(s, rows.hook(), true);
+        rows.expect_each_row_once();
+        size_t wrong = 0;
+        for (size_t p = 0; p < s.state.size(); ++p)
+          if (s.state[p] != SampleState::Background)
+            wrong += std::memcmp(&rows.copy[p * 3], &want.rgb[p * 3], 3 * sizeof(float)) != 0;
+        EXPECT_EQ(wrong, 0u) << w << "x" << h << " trial " << trial << " chunks " << chunks;
+      }
+    }
+  }
+}
+
 }  // namespace
 }  // namespace hardline
