@@ -2,6 +2,7 @@
 // deadline, by one or several sessions sharing the machine through the EDF scheduler after
 // admission control. Every frame is timed from its request to its encoded bytes.
 #include <algorithm>
+#include <atomic>
 #include <cstdio>
 #include <filesystem>
 #include <thread>
@@ -188,6 +189,12 @@ int deadline_bench(int argc, char** argv) {
   const int save_every = std::max(1, args.get_int("save-every", 10));
   if (!save_dir.empty()) std::filesystem::create_directories(save_dir);
   std::vector<std::vector<FrameRecord>> records(admitted.size());
+  // Saved frames wait in memory and are written after the timed run, as the references are
+  // rendered then: a PNG encoded between two frames (~20 ms on one core) made the next frame
+  // of a 60 fps stream late now and then. Past kHeldBytes they are written at once.
+  constexpr size_t kHeldBytes = size_t(512) << 20;
+  std::vector<std::vector<std::pair<std::string, ImageRGB8>>> held(admitted.size());
+  std::atomic<size_t> held_bytes{0};
   std::vector<std::thread> viewers;
   // Every viewer's session calibrated and warmed up before the clock starts, as the server
   // does at a session's start: cold caches and first page touches are not the stream's.
@@ -251,11 +258,19 @@ int deadline_bench(int argc, char** argv) {
           char name[64];
           // The displayed image before the stream's JPEG: quality is the renderer's, not the codec's.
           std::snprintf(name, sizeof name, "/s%zu_f%04d.png", v, i);
-          write_file(save_dir + name, encode_png(f.display));
+          const size_t bytes = f.display.rgb.size();
+          if (held_bytes.fetch_add(bytes) + bytes <= kHeldBytes) {
+            held[v].emplace_back(save_dir + name, f.display);
+          } else {
+            held_bytes.fetch_sub(bytes);
+            write_file(save_dir + name, encode_png(f.display));
+          }
         }
       }
     });
   for (auto& t : viewers) t.join();
+  for (const auto& frames_of_viewer : held)
+    for (const auto& [path, image] : frames_of_viewer) write_file(path, encode_png(image));
 
   // References for bench/quality, rendered after the timed run so they disturb nothing.
   std::vector<double> full_ms;  // the full-quality frame time, for comparison (paper Fig. 8)
