@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <thread>
+#include <utility>
 
 #include <nlohmann/json.hpp>
 #include <tbb/global_control.h>
@@ -239,7 +240,7 @@ int deadline_bench(int argc, char** argv) {
         req.settings.alpha = default_priority_map(scene->data().volume != nullptr);
         req.camera = orbit_camera(scene->bounds(), Orbit{float(v) * 90.0f + 360.0f * float(i) / float(frames), 20.0f, 2.5f});
         req.arrival_ns = steady_now_ns();
-        const RenderedFrame f = scheduler.submit_frame(session, req).get();
+        RenderedFrame f = scheduler.submit_frame(session, req).get();
         records[v].push_back({f.stats.frame_ms, f.stats.overshoot_ms, f.stats.traced_fraction,
                               f.stats.frame_ms <= deadline_ms + 1.0, f.stats.plan_ms, f.stats.budget_ms, f.stats.trace_ms,
                               f.stats.reconstruct_ms, f.stats.display_ms, f.stats.encode_ms, f.stats.depth_ms,
@@ -260,7 +261,7 @@ int deadline_bench(int argc, char** argv) {
           std::snprintf(name, sizeof name, "/s%zu_f%04d.png", v, i);
           const size_t bytes = f.display.rgb.size();
           if (held_bytes.fetch_add(bytes) + bytes <= kHeldBytes) {
-            held[v].emplace_back(save_dir + name, f.display);
+            held[v].emplace_back(save_dir + name, std::move(f.display));  // its last use
           } else {
             held_bytes.fetch_sub(bytes);
             write_file(save_dir + name, encode_png(f.display));
