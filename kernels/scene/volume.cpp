@@ -105,8 +105,8 @@ void finish_volume(VolumeData& v, bool values_are_active_only) {
     if (!values_are_active_only || x != v.background)
       ++v.histogram[size_t(std::clamp(int((x - v.tf_lo) * scale), 0, kVolumeHistogramBins - 1))];
 
-  // Bricks over the sample positions [0, dims - 1]: brick b covers [8b, 8b + 8) and reads
-  // samples 8b .. 8b + 8 (the trilinear apron).
+  // Bricks over the sample positions [0, dims - 1]: brick b covers [8b, 8b + 8) and its
+  // range is over samples 8b - 1 .. 8b + 9 (the trilinear apron, and a step's front).
   const glm::ivec3 cells = glm::max(v.dims - glm::ivec3(1), glm::ivec3(1));
   v.bricks = (cells + glm::ivec3(kBrickSize - 1)) / kBrickSize;
   const size_t nb = size_t(v.bricks.x) * size_t(v.bricks.y) * size_t(v.bricks.z);
@@ -116,13 +116,13 @@ void finish_volume(VolumeData& v, bool values_are_active_only) {
     for (int by = 0; by < v.bricks.y; ++by)
       for (int bx = 0; bx < v.bricks.x; ++bx) {
         float mn = std::numeric_limits<float>::infinity(), mx = -mn;
-        const int k1 = std::min(bz * kBrickSize + kBrickSize, v.dims.z - 1);
-        const int j1 = std::min(by * kBrickSize + kBrickSize, v.dims.y - 1);
-        const int i1 = std::min(bx * kBrickSize + kBrickSize, v.dims.x - 1);
-        for (int k = bz * kBrickSize; k <= k1; ++k)
-          for (int j = by * kBrickSize; j <= j1; ++j) {
+        const int k1 = std::min(bz * kBrickSize + kBrickSize + 1, v.dims.z - 1);
+        const int j1 = std::min(by * kBrickSize + kBrickSize + 1, v.dims.y - 1);
+        const int i1 = std::min(bx * kBrickSize + kBrickSize + 1, v.dims.x - 1);
+        for (int k = std::max(0, bz * kBrickSize - 1); k <= k1; ++k)
+          for (int j = std::max(0, by * kBrickSize - 1); j <= j1; ++j) {
             const float* row = &v.values[v.index(0, j, k)];
-            for (int i = bx * kBrickSize; i <= i1; ++i) {
+            for (int i = std::max(0, bx * kBrickSize - 1); i <= i1; ++i) {
               mn = std::min(mn, row[i]);
               mx = std::max(mx, row[i]);
             }
@@ -131,6 +131,34 @@ void finish_volume(VolumeData& v, bool values_are_active_only) {
         v.brick_min[b] = mn;
         v.brick_max[b] = mx;
       }
+
+  // Step blocks: block c covers cells [2c, 2c + 2) and reads samples 2c - 1 .. 2c + 3.
+  v.step_blocks = (cells + glm::ivec3(kStepBlock - 1)) / kStepBlock;
+  const glm::ivec3 sb = v.step_blocks;
+  const size_t per_layer = size_t(sb.x) * size_t(sb.y);
+  v.step_block_min.assign(per_layer * size_t(sb.z), 0.0f);
+  v.step_block_max.assign(v.step_block_min.size(), 0.0f);
+  tbb::parallel_for(0, sb.z, [&](int cz) {
+    const int k0 = std::max(0, cz * kStepBlock - 1), k1 = std::min(v.dims.z - 1, cz * kStepBlock + kStepBlock + 1);
+    for (int cy = 0; cy < sb.y; ++cy) {
+      const int j0 = std::max(0, cy * kStepBlock - 1), j1 = std::min(v.dims.y - 1, cy * kStepBlock + kStepBlock + 1);
+      for (int cx = 0; cx < sb.x; ++cx) {
+        const int i0 = std::max(0, cx * kStepBlock - 1), i1 = std::min(v.dims.x - 1, cx * kStepBlock + kStepBlock + 1);
+        float mn = std::numeric_limits<float>::infinity(), mx = -mn;
+        for (int k = k0; k <= k1; ++k)
+          for (int j = j0; j <= j1; ++j) {
+            const float* row = &v.values[v.index(0, j, k)];
+            for (int i = i0; i <= i1; ++i) {
+              mn = std::min(mn, row[i]);
+              mx = std::max(mx, row[i]);
+            }
+          }
+        const size_t c = size_t(cz) * per_layer + size_t(cy) * size_t(sb.x) + size_t(cx);
+        v.step_block_min[c] = mn;
+        v.step_block_max[c] = mx;
+      }
+    }
+  });
 }
 
 std::shared_ptr<const VolumeData> load_vdb(const std::string& path, const VolumeLoadOptions& options) {

@@ -19,6 +19,7 @@ namespace hardline {
 
 constexpr int kVolumeHistogramBins = 256;
 constexpr int kBrickSize = 8;  // voxels per brick side for the min/max (skipping) grid
+constexpr int kStepBlock = 2;  // trilinear cells per side of a step block (finer skipping)
 
 struct VolumeData {
   std::string name;  // the grid's name ("density")
@@ -40,10 +41,17 @@ struct VolumeData {
   float tf_lo = 0.0f, tf_hi = 1.0f;
   size_t active_voxels = 0;
   std::vector<uint64_t> histogram;  // kVolumeHistogramBins bins over [tf_lo, tf_hi], active voxels
-  // Bricks of kBrickSize^3 samples; each holds min/max over its samples and the one-sample
-  // apron on the high side (everything a trilinear lookup inside the brick reads).
+  // Bricks of kBrickSize^3 cells; each holds min/max over the samples from its low corner - 1
+  // to + kBrickSize + 1: everything a trilinear lookup inside the brick reads, and what the
+  // front of a step of at most one voxel ending in it reads (so jumping a clear brick drops
+  // no opacity where a steep edge meets its face).
   glm::ivec3 bricks{0};
   std::vector<float> brick_min, brick_max;
+  // Blocks of kStepBlock^3 trilinear cells; each holds min/max over the 5^3 samples from its
+  // low corner - 1 to + 3: every sample a step of at most one voxel that ends in the block
+  // can read, its front included. A style marks the blocks where that range is clear.
+  glm::ivec3 step_blocks{0};
+  std::vector<float> step_block_min, step_block_max;
   // Opaque handle to the source OpenVDB grid (iso-surfaces read it); built from `values`
   // on demand when absent.
   std::shared_ptr<const void> native;

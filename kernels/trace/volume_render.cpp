@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 
 #include <glm/geometric.hpp>
@@ -21,8 +22,14 @@ float reference_length(const VolumeData& v) {
   return std::min({glm::length(v.linear[0]), glm::length(v.linear[1]), glm::length(v.linear[2])});
 }
 
-// Trilinear sample at local index-space point p (clamped into the sample box).
-inline float trilinear(const VolumeData& v, glm::vec3 p) {
+// The trilinear cell of local index-space point p (clamped into the sample box): its low
+// corner's sample index and p's weights in it.
+struct Cell {
+  size_t index;
+  int i, j, k;
+  float fx, fy, fz;
+};
+inline Cell cell_at(const VolumeData& v, glm::vec3 p) {
   const float mx = float(v.dims.x - 1), my = float(v.dims.y - 1), mz = float(v.dims.z - 1);
   p.x = p.x < 0.0f ? 0.0f : (p.x > mx ? mx : p.x);
   p.y = p.y < 0.0f ? 0.0f : (p.y > my ? my : p.y);
@@ -31,16 +38,48 @@ inline float trilinear(const VolumeData& v, glm::vec3 p) {
   i = i > v.dims.x - 2 ? v.dims.x - 2 : i;
   j = j > v.dims.y - 2 ? v.dims.y - 2 : j;
   k = k > v.dims.z - 2 ? v.dims.z - 2 : k;
-  const float fx = p.x - float(i), fy = p.y - float(j), fz = p.z - float(k);
+  return {v.index(i, j, k), i, j, k, p.x - float(i), p.y - float(j), p.z - float(k)};
+}
+
+inline float trilinear(const VolumeData& v, const Cell& cell) {
   const size_t sx = 1, sy = size_t(v.dims.x), sz = size_t(v.dims.x) * size_t(v.dims.y);
-  const float* c = &v.values[v.index(i, j, k)];
-  const float c00 = c[0] + (c[sx] - c[0]) * fx;
-  const float c10 = c[sy] + (c[sy + sx] - c[sy]) * fx;
-  const float c01 = c[sz] + (c[sz + sx] - c[sz]) * fx;
-  const float c11 = c[sz + sy] + (c[sz + sy + sx] - c[sz + sy]) * fx;
-  const float c0 = c00 + (c10 - c00) * fy;
-  const float c1 = c01 + (c11 - c01) * fy;
-  return c0 + (c1 - c0) * fz;
+  const float* c = &v.values[cell.index];
+  const float c00 = c[0] + (c[sx] - c[0]) * cell.fx;
+  const float c10 = c[sy] + (c[sy + sx] - c[sy]) * cell.fx;
+  const float c01 = c[sz] + (c[sz + sx] - c[sz]) * cell.fx;
+  const float c11 = c[sz + sy] + (c[sz + sy + sx] - c[sz + sy]) * cell.fx;
+  const float c0 = c00 + (c10 - c00) * cell.fy;
+  const float c1 = c01 + (c11 - c01) * cell.fy;
+  return c0 + (c1 - c0) * cell.fz;
+}
+
+inline float trilinear(const VolumeData& v, glm::vec3 p) { return trilinear(v, cell_at(v, p)); }
+
+// Central differences of the trilinear field one voxel apart, T(q + e) - T(q - e) per axis.
+// A whole-voxel shift keeps the weights, so away from the box's faces this is the trilinear
+// blend of the sample differences: 32 samples read once instead of six lookups of eight.
+inline glm::vec3 gradient(const VolumeData& v, const glm::vec3& q) {
+  if (!(q.x >= 1.0f && q.x < float(v.dims.x - 2) && q.y >= 1.0f && q.y < float(v.dims.y - 2) && q.z >= 1.0f &&
+        q.z < float(v.dims.z - 2)))
+    return glm::vec3(trilinear(v, q + glm::vec3(1, 0, 0)) - trilinear(v, q - glm::vec3(1, 0, 0)),
+                     trilinear(v, q + glm::vec3(0, 1, 0)) - trilinear(v, q - glm::vec3(0, 1, 0)),
+                     trilinear(v, q + glm::vec3(0, 0, 1)) - trilinear(v, q - glm::vec3(0, 0, 1)));
+  const Cell cell = cell_at(v, q);
+  const ptrdiff_t sy = v.dims.x, sz = ptrdiff_t(v.dims.x) * v.dims.y;
+  const float* c = &v.values[cell.index];
+  // The difference along stride s at corner offset o, blended along that axis by f.
+  const auto diff = [c](ptrdiff_t o, ptrdiff_t s, float f) {
+    const float d0 = c[o + s] - c[o - s], d1 = c[o + 2 * s] - c[o];
+    return d0 + (d1 - d0) * f;
+  };
+  const auto bilerp = [](float a00, float a10, float a01, float a11, float f, float g) {
+    const float a0 = a00 + (a10 - a00) * f, a1 = a01 + (a11 - a01) * f;
+    return a0 + (a1 - a0) * g;
+  };
+  const float fx = cell.fx, fy = cell.fy, fz = cell.fz;
+  return glm::vec3(bilerp(diff(0, 1, fx), diff(sy, 1, fx), diff(sz, 1, fx), diff(sy + sz, 1, fx), fy, fz),
+                   bilerp(diff(0, sy, fy), diff(1, sy, fy), diff(sz, sy, fy), diff(1 + sz, sy, fy), fx, fz),
+                   bilerp(diff(0, sz, fz), diff(1, sz, fz), diff(sy, sz, fz), diff(1 + sy, sz, fz), fx, fy));
 }
 
 // Slab test of p + t d against [lo, hi]; returns the overlap with [t0, t1].
@@ -64,9 +103,18 @@ inline size_t brick_index(const VolumeData& v, int bx, int by, int bz) {
   return (size_t(bz) * size_t(v.bricks.y) + size_t(by)) * size_t(v.bricks.x) + size_t(bx);
 }
 
+// The longest a step of `step` reference lengths can be along any index axis, in voxels:
+// the step's world vector w has index components row_a(inverse) . w.
+float longest_index_step(const VolumeData& v, float step) {
+  const glm::mat3 rows = glm::transpose(v.inverse);
+  const float row = std::max({glm::length(rows[0]), glm::length(rows[1]), glm::length(rows[2])});
+  return step * reference_length(v) * row;
+}
+
 }  // namespace
 
-VolumeOccupancy compute_occupancy(const VolumeData& v, const TransferFunction& tf) {
+VolumeOccupancy compute_occupancy(const VolumeData& v, const VolumeStyle& style) {
+  const TransferFunction& tf = style.tf();
   VolumeOccupancy occ;
   occ.occupied.assign(v.brick_min.size(), 0);
   glm::ivec3 lo(std::numeric_limits<int>::max()), hi(-1);
@@ -86,6 +134,13 @@ VolumeOccupancy compute_occupancy(const VolumeData& v, const TransferFunction& t
   if (occ.any) {
     occ.box_lo = glm::vec3(lo * kBrickSize);
     occ.box_hi = glm::min(glm::vec3((hi + glm::ivec3(1)) * kBrickSize), glm::vec3(v.dims - glm::ivec3(1)));
+    // The neighbourhood covers where a step's front can be only for steps up to a voxel.
+    if (longest_index_step(v, style.options().step) <= 1.0f + 1e-5f) {
+      occ.clear_blocks.assign((v.step_block_min.size() + 63) / 64, 0);
+      for (size_t c = 0; c < v.step_block_min.size(); ++c)
+        if (style.clear_segment(v.normalized(v.step_block_min[c]), v.normalized(v.step_block_max[c])))
+          occ.clear_blocks[c >> 6] |= uint64_t(1) << (c & 63);
+    }
   }
   return occ;
 }
@@ -157,7 +212,7 @@ const VolumeOccupancy& VolumeStyle::occupancy(const std::shared_ptr<const Volume
       cached_.store(entry.get(), std::memory_order_release);
       return entry->occupancy;
     }
-  entries_.push_back(std::make_unique<const CacheEntry>(CacheEntry{volume, compute_occupancy(*volume, tf_)}));
+  entries_.push_back(std::make_unique<const CacheEntry>(CacheEntry{volume, compute_occupancy(*volume, *this)}));
   cached_.store(entries_.back().get(), std::memory_order_release);
   return entries_.back()->occupancy;
 }
@@ -233,44 +288,34 @@ glm::vec4 march_volume(const VolumeData& v, const VolumeStyle& style, const Volu
 
   float kf = std::ceil((t0 - g0) / dt - 0.5f);  // first k with g0 + (k + 0.5) dt >= t0
   if (kf < 0.0f) kf = 0.0f;
+  const auto t_of = [&](float k) { return g0 + (k + 0.5f) * dt; };
   uint64_t taken = 0;
   // The value at the grid sample before this one, which the step from it integrates over;
   // read again after a skip (or at the first sample) so skipping changes nothing.
   float front = 0.0f;
   bool have_front = false;
-  for (float t = g0 + (kf + 0.5f) * dt; t <= t1; t = g0 + (kf + 0.5f) * dt) {
+  const bool skip_blocks = opt.skip_empty && !occ.clear_blocks.empty();
+  const size_t blocks_x = size_t(v.step_blocks.x), blocks_xy = blocks_x * size_t(v.step_blocks.y);
+  // The step from the grid sample before t to t; false once the ray is opaque.
+  const auto step = [&](float t) {
     const glm::vec3 p = o + d * t;
-    if (opt.skip_empty) {
-      const int bx = std::clamp(int(p.x) / kBrickSize, 0, v.bricks.x - 1);
-      const int by = std::clamp(int(p.y) / kBrickSize, 0, v.bricks.y - 1);
-      const int bz = std::clamp(int(p.z) / kBrickSize, 0, v.bricks.z - 1);
-      if (!occ.occupied[brick_index(v, bx, by, bz)]) {
-        // Jump to the first grid sample past this brick's box.
-        const glm::vec3 blo(float(bx * kBrickSize), float(by * kBrickSize), float(bz * kBrickSize));
-        float e0 = -kInf, e1 = kInf;
-        slab(o, d, blo, blo + glm::vec3(float(kBrickSize)), e0, e1);
-        const float next = std::ceil((e1 - g0) / dt - 0.5f);
-        kf = std::max(kf + 1.0f, next);
-        have_front = false;
-        continue;
-      }
+    const Cell cell = cell_at(v, p);
+    if (skip_blocks && occ.block_clear(size_t(cell.k / kStepBlock) * blocks_xy + size_t(cell.j / kStepBlock) * blocks_x +
+                                       size_t(cell.i / kStepBlock))) {  // transparent whatever its front
+      have_front = false;
+      return true;
     }
-    kf += 1.0f;
     ++taken;
-    const float value = trilinear(v, p);
+    const float value = trilinear(v, cell);
     if (!have_front) front = trilinear(v, p - d * dt);
     const float u_front = (front - v.tf_lo) * inv_range, u_back = (value - v.tf_lo) * inv_range;
     front = value;
     have_front = true;
-    if (style.clear_segment(u_front, u_back)) continue;
+    if (style.clear_segment(u_front, u_back)) return true;
     const glm::vec4 c = style.segment(u_front, u_back);
-    if (!(c.a > 0.0f)) continue;
+    if (!(c.a > 0.0f)) return true;
     const glm::vec3 q = p - d * (dt * (1.0f - style.segment_centre(u_front, u_back)));
-    // Central differences of the trilinear field, one voxel apart.
-    const glm::vec3 g((trilinear(v, q + glm::vec3(1, 0, 0)) - trilinear(v, q - glm::vec3(1, 0, 0))),
-                      (trilinear(v, q + glm::vec3(0, 1, 0)) - trilinear(v, q - glm::vec3(0, 1, 0))),
-                      (trilinear(v, q + glm::vec3(0, 0, 1)) - trilinear(v, q - glm::vec3(0, 0, 1))));
-    glm::vec3 n = -(normal_map * g);  // towards lower values: out of the material
+    glm::vec3 n = -(normal_map * gradient(v, q));  // towards lower values: out of the material
     const float len = glm::length(n);
     glm::vec3 rgb;
     if (len > 1e-12f) {
@@ -284,11 +329,49 @@ glm::vec4 march_volume(const VolumeData& v, const VolumeStyle& style, const Volu
       rgb = glm::vec3(c) * (ambient + diffuse);
     }
     acc += (1.0f - acc.a) * glm::vec4(rgb, c.a);
-    if (acc.a >= termination) break;
+    return acc.a < termination;
+  };
+  if (!opt.skip_empty) {
+    for (; t_of(kf) <= t1; kf += 1.0f)
+      if (!step(t_of(kf))) break;
+  } else if (t_of(kf) <= t1) {
+    // Brick to brick along the ray (Amanatides and Woo's DDA): each brick's samples are
+    // the grid samples between its entry and exit; an empty brick's are jumped over.
+    const glm::vec3 p = o + d * t_of(kf);
+    glm::ivec3 brick, dir_step;
+    glm::vec3 t_next, t_delta;
+    for (int a = 0; a < 3; ++a) {
+      brick[a] = std::clamp(int(std::floor(p[a])) / kBrickSize, 0, v.bricks[a] - 1);
+      dir_step[a] = d[a] > 0.0f ? 1 : (d[a] < 0.0f ? -1 : 0);
+      if (dir_step[a] == 0) {
+        t_next[a] = t_delta[a] = kInf;
+        continue;
+      }
+      const float face = float((brick[a] + (dir_step[a] > 0 ? 1 : 0)) * kBrickSize);
+      t_next[a] = (face - o[a]) / d[a];
+      t_delta[a] = float(kBrickSize) / std::abs(d[a]);
+    }
+    for (bool opaque = false; !opaque;) {
+      const float t_exit = std::min({t_next.x, t_next.y, t_next.z});
+      if (occ.occupied[brick_index(v, brick.x, brick.y, brick.z)]) {
+        for (float t = t_of(kf); t < t_exit && t <= t1 && !opaque; kf += 1.0f, t = t_of(kf)) opaque = !step(t);
+      } else {
+        kf = std::max(kf, std::ceil((t_exit - g0) / dt - 0.5f));
+        have_front = false;
+      }
+      if (t_of(kf) > t1) break;
+      const int a = t_next.x <= t_next.y ? (t_next.x <= t_next.z ? 0 : 2) : (t_next.y <= t_next.z ? 1 : 2);
+      brick[a] += dir_step[a];
+      if (brick[a] < 0 || brick[a] >= v.bricks[a]) break;
+      t_next[a] += t_delta[a];
+    }
   }
   if (samples) *samples += taken;
   return acc;
 }
+
+float sample_volume(const VolumeData& v, const glm::vec3& p) { return trilinear(v, p); }
+glm::vec3 volume_gradient(const VolumeData& v, const glm::vec3& p) { return gradient(v, p); }
 
 bool volume_lanes(const TraceContext& ctx, const int* valid, const RTCRayHit16& rh, glm::vec4* vol) {
   const std::shared_ptr<const VolumeData>& volume = ctx.scene.data().volume;

@@ -5,7 +5,10 @@
 // from the central-difference gradient and the scene's light, front-to-back compositing
 // and early termination. Empty-space skipping uses the volume's 8^3 min/max bricks: a brick
 // whose value range maps to zero opacity under the transfer function is jumped over, landing
-// on the same sample positions plain marching would use (so both give the same image).
+// on the same sample positions plain marching would use; the bricks are walked with a 3D
+// DDA, and inside an occupied brick a step that ends in a clear 2^3-cell block is not
+// sampled at all (VolumeOccupancy::clear_blocks). Both ranges include what a step's front
+// reads, so for steps of up to a voxel skipping gives the image plain marching gives.
 //
 // The box is not an Embree geometry: the tracer intersects it analytically per ray, and
 // composites the segment in front of the first surface hit (or to the box exit on a miss)
@@ -28,14 +31,22 @@ namespace hardline {
 struct TraceContext;
 struct ShadingSettings;
 
-// Which bricks can contribute under one transfer function, and the index-space box of
-// those bricks (local coordinates, 0 = VolumeData::origin).
+class VolumeStyle;
+
+// Which bricks can contribute under one style, the index-space box of those bricks (local
+// coordinates, 0 = VolumeData::origin), and the trilinear cells inside them that no step
+// can see.
 struct VolumeOccupancy {
   std::vector<uint8_t> occupied;  // per brick, VolumeData brick order
   bool any = false;
   glm::vec3 box_lo{0.0f}, box_hi{0.0f};  // local index space, tight around occupied bricks
+  // One bit per step block (VolumeData::step_blocks): set when the block's value range is
+  // clear under the style, so any step ending in the block is transparent wherever its
+  // front lies. Empty when the style's step can be longer than a voxel along an index axis.
+  std::vector<uint64_t> clear_blocks;
+  bool block_clear(size_t block) const { return (clear_blocks[block >> 6] >> (block & 63)) & 1u; }
 };
-VolumeOccupancy compute_occupancy(const VolumeData& volume, const TransferFunction& tf);
+VolumeOccupancy compute_occupancy(const VolumeData& volume, const VolumeStyle& style);
 
 struct VolumeStyleOptions {
   float step = 1.0f;                // sample spacing, in the volume's smallest voxel spacing
@@ -119,6 +130,12 @@ const VolumeStyle& volume_style_of(const ShadingSettings& shading);
 glm::vec4 march_volume(const VolumeData& volume, const VolumeStyle& style, const VolumeOccupancy& occ,
                        const glm::vec3& origin, const glm::vec3& dir, float t_near, float t_far,
                        const glm::vec3& light, const ShadingSettings& shading, uint64_t* samples = nullptr);
+
+// The trilinear value at a local index-space point (0 = VolumeData::origin; clamped into the
+// sample box), and its central differences one voxel apart along each index axis: the
+// march's samples and its shading gradient (before the index -> world map).
+float sample_volume(const VolumeData& volume, const glm::vec3& p);
+glm::vec3 volume_gradient(const VolumeData& volume, const glm::vec3& p);
 
 // The tracer's hook (shade_packet.cpp): after the primary packet `rh` is intersected, the
 // premultiplied volume colour and opacity of each valid lane, up to its surface hit (or the

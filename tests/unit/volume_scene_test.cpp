@@ -206,6 +206,10 @@ TEST(VolumeMarch, EmptyVolumeRendersBackgroundWithNoWork) {
   EXPECT_EQ(samples, 0u);
 }
 
+// Skipping jumps empty bricks and leaves out the steps that end in clear 2^3 blocks; both
+// must give the image plain marching gives, for a transfer function that rises with the
+// value and for a band (clear on both sides, where a step's two ends can be clear and the
+// values between them not), from views along every octant and along the index axes.
 TEST(VolumeMarch, SkippingMatchesPlainMarching) {
   const EmbreeDevice device;
   // Two small balls far apart in a big box: most bricks are empty.
@@ -215,35 +219,100 @@ TEST(VolumeMarch, SkippingMatchesPlainMarching) {
     return std::clamp(std::max(9.0f - d1, 13.0f - d2) * 0.3f, 0.0f, 1.0f);
   });
   const auto scene = volume_scene(device, v);
-  const TransferFunction tf({{0.0f, {0.2f, 0.4f, 0.9f}, 0.0f}, {0.2f, {0.2f, 0.4f, 0.9f}, 0.0f},
-                             {0.6f, {0.9f, 0.8f, 0.3f}, 0.3f}, {1.0f, {1, 1, 1}, 0.8f}},
-                            "test");
-  ShadingSettings sh = shading_preset(ShadingPreset::Fast);
-  const Camera cam = orbit_camera(scene->bounds(), Orbit{35.0f, 25.0f, 1.8f});
-  ImageRGBf img[2];
-  uint64_t samples[2] = {0, 0};
-  for (int s = 0; s < 2; ++s) {
-    VolumeStyleOptions o;
-    o.skip_empty = s == 0;
-    sh.volume = std::make_shared<const VolumeStyle>(tf, o);
-    const TraceContext ctx(*scene, cam, sh, 96, 72);
-    render_full(ctx, img[s]);
-    const auto& occ = sh.volume->occupancy(v);
-    for (int y = 0; y < 72; y += 3)
-      for (int x = 0; x < 96; x += 3)
-        march_volume(*v, *sh.volume, occ, ctx.rays.origin, ctx.rays.direction(x + 0.5f, y + 0.5f), 0.0f, 1e30f,
-                     ctx.light, sh, &samples[s]);
-  }
-  double max_diff = 0.0, covered = 0.0;
-  for (int y = 0; y < 72; ++y)
-    for (int x = 0; x < 96; ++x)
-      for (int ch = 0; ch < 3; ++ch) {
-        max_diff = std::max(max_diff, double(std::abs(img[0].pixel(x, y)[ch] - img[1].pixel(x, y)[ch])));
-        covered += std::abs(img[0].pixel(x, y)[ch] - (&sh.background.x)[ch]) > 1e-3f ? 1 : 0;
+  const TransferFunction rising({{0.0f, {0.2f, 0.4f, 0.9f}, 0.0f}, {0.2f, {0.2f, 0.4f, 0.9f}, 0.0f},
+                                 {0.6f, {0.9f, 0.8f, 0.3f}, 0.3f}, {1.0f, {1, 1, 1}, 0.8f}},
+                                "rising");
+  const TransferFunction band({{0.0f, {1, 1, 1}, 0.0f}, {0.35f, {1, 1, 1}, 0.0f}, {0.4f, {0.9f, 0.5f, 0.2f}, 0.6f},
+                               {0.45f, {1, 1, 1}, 0.0f}, {1.0f, {1, 1, 1}, 0.0f}},
+                              "band");
+  const Orbit views[] = {{35.0f, 25.0f, 1.8f}, {215.0f, -40.0f, 1.8f}, {0.0f, 0.0f, 1.8f}, {90.0f, 89.0f, 1.8f}};
+  for (const TransferFunction* tf : {&rising, &band})
+    for (const Orbit& view : views) {
+      ShadingSettings sh = shading_preset(ShadingPreset::Fast);
+      const Camera cam = orbit_camera(scene->bounds(), view);
+      ImageRGBf img[2];
+      uint64_t samples[2] = {0, 0};
+      for (int s = 0; s < 2; ++s) {
+        VolumeStyleOptions o;
+        o.skip_empty = s == 0;
+        sh.volume = std::make_shared<const VolumeStyle>(*tf, o);
+        const TraceContext ctx(*scene, cam, sh, 96, 72);
+        render_full(ctx, img[s]);
+        const auto& occ = sh.volume->occupancy(v);
+        if (s == 0) EXPECT_FALSE(occ.clear_blocks.empty()) << "a one-voxel step uses the clear blocks";
+        for (int y = 0; y < 72; y += 3)
+          for (int x = 0; x < 96; x += 3)
+            march_volume(*v, *sh.volume, occ, ctx.rays.origin, ctx.rays.direction(x + 0.5f, y + 0.5f), 0.0f, 1e30f,
+                         ctx.light, sh, &samples[s]);
       }
-  EXPECT_GT(covered, 100.0) << "the balls are in view";
-  EXPECT_LT(max_diff, 1e-5);
-  EXPECT_LT(double(samples[0]), 0.5 * double(samples[1])) << "skipping takes far fewer samples";
+      double max_diff = 0.0, covered = 0.0;
+      for (int y = 0; y < 72; ++y)
+        for (int x = 0; x < 96; ++x)
+          for (int ch = 0; ch < 3; ++ch) {
+            max_diff = std::max(max_diff, double(std::abs(img[0].pixel(x, y)[ch] - img[1].pixel(x, y)[ch])));
+            covered += std::abs(img[0].pixel(x, y)[ch] - (&sh.background.x)[ch]) > 1e-3f ? 1 : 0;
+          }
+      const std::string what = tf->name() + " from azimuth " + std::to_string(view.azimuth_deg);
+      EXPECT_GT(covered, 100.0) << "the balls are in view: " << what;
+      EXPECT_LT(max_diff, 1e-5) << what;
+      EXPECT_LT(double(samples[0]), 0.5 * double(samples[1])) << "skipping takes far fewer samples: " << what;
+    }
+}
+
+// Inside the clear blocks of a ball's band, not even the bricks are empty: the blocks alone
+// leave out most samples there, and a step longer than a voxel gets no blocks at all.
+TEST(VolumeMarch, ClearBlocksLeaveOutStepsInsideOccupiedBricks) {
+  const auto ball = make_ball(48, 18.0f);
+  const TransferFunction edge({{0.0f, {1, 1, 1}, 0.0f}, {0.4f, {1, 1, 1}, 0.0f}, {0.5f, {1, 1, 1}, 0.2f},
+                               {0.6f, {1, 1, 1}, 0.0f}, {1.0f, {1, 1, 1}, 0.0f}},
+                              "shell");
+  VolumeStyleOptions o;
+  o.termination = 1.0f;
+  const VolumeStyle style(edge, o);
+  const auto& occ = style.occupancy(ball);
+  ASSERT_FALSE(occ.clear_blocks.empty());
+  VolumeStyleOptions plain_options = o;
+  plain_options.skip_empty = false;
+  const VolumeStyle plain(edge, plain_options);
+  ShadingSettings sh;
+  // Through the centre: the inside of the shell is clear, its bricks are not all empty.
+  const glm::vec3 origin(23.2f, 23.7f, -5.0f), dir(0.0f, 0.0f, 1.0f);
+  uint64_t skipped = 0, marched = 0;
+  const glm::vec4 a = march_volume(*ball, style, occ, origin, dir, 0.0f, 1e30f, glm::vec3(0, 1, 0), sh, &skipped);
+  const glm::vec4 b = march_volume(*ball, plain, plain.occupancy(ball), origin, dir, 0.0f, 1e30f, glm::vec3(0, 1, 0),
+                                   sh, &marched);
+  EXPECT_GT(a.a, 0.05f) << "the ray crosses the shell twice";
+  for (int c = 0; c < 4; ++c) EXPECT_NEAR(a[c], b[c], 1e-6f);
+  EXPECT_LT(double(skipped), 0.5 * double(marched));
+  VolumeStyleOptions longer = o;
+  longer.step = 1.5f;
+  EXPECT_TRUE(VolumeStyle(edge, longer).occupancy(ball).clear_blocks.empty());
+}
+
+// The gradient reads 32 samples once where it can: it must equal the central differences of
+// the trilinear field everywhere, at the box's faces (where the field is clamped) too, and be
+// exact on a linear field.
+TEST(VolumeMarch, GradientIsTheCentralDifferenceOfTheSamples) {
+  uint32_t state = 12345u;
+  const auto rnd = [&state] {
+    state = state * 1664525u + 1013904223u;
+    return float(state >> 8) / float(1u << 24);
+  };
+  const auto noisy = make_volume(12, [&](float, float, float) { return rnd(); });
+  for (int n = 0; n < 2000; ++n) {
+    const glm::vec3 q(rnd() * 11.0f, rnd() * 11.0f, rnd() * 11.0f);
+    const glm::vec3 g = volume_gradient(*noisy, q);
+    for (int a = 0; a < 3; ++a) {
+      glm::vec3 e(0.0f);
+      e[a] = 1.0f;
+      EXPECT_NEAR(g[a], sample_volume(*noisy, q + e) - sample_volume(*noisy, q - e), 2e-6f) << "axis " << a;
+    }
+  }
+  const auto linear = make_volume(12, [](float x, float y, float z) { return 0.01f * x + 0.02f * y - 0.03f * z + 0.5f; });
+  const glm::vec3 g = volume_gradient(*linear, glm::vec3(5.3f, 4.6f, 6.1f));
+  EXPECT_NEAR(g.x, 0.02f, 1e-6f);
+  EXPECT_NEAR(g.y, 0.04f, 1e-6f);
+  EXPECT_NEAR(g.z, -0.06f, 1e-6f);
 }
 
 TEST(VolumeScene, MeshAndVolumeBoundsAndValidation) {
