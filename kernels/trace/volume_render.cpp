@@ -103,6 +103,39 @@ inline size_t brick_index(const VolumeData& v, int bx, int by, int bz) {
   return (size_t(bz) * size_t(v.bricks.y) + size_t(by)) * size_t(v.bricks.x) + size_t(bx);
 }
 
+inline size_t block_index(const VolumeData& v, const glm::ivec3& c) {
+  return (size_t(c.z) * size_t(v.step_blocks.y) + size_t(c.y)) * size_t(v.step_blocks.x) + size_t(c.x);
+}
+
+// Amanatides and Woo's 3D DDA over a grid of `side`-voxel cells, `count` per axis: from the
+// cell holding o + t_begin d, visit(cell, t_exit) for each cell the ray passes, in order,
+// until visit returns false or the ray leaves the grid.
+template <class Visit>
+void walk_grid(const glm::vec3& o, const glm::vec3& d, float t_begin, int side, const glm::ivec3& count,
+               Visit&& visit) {
+  const glm::vec3 p = o + d * t_begin;
+  glm::ivec3 cell, step;
+  glm::vec3 t_next, t_delta;
+  for (int a = 0; a < 3; ++a) {
+    cell[a] = std::clamp(int(std::floor(p[a] / float(side))), 0, count[a] - 1);
+    step[a] = d[a] > 0.0f ? 1 : (d[a] < 0.0f ? -1 : 0);
+    if (step[a] == 0) {
+      t_next[a] = t_delta[a] = kInf;
+      continue;
+    }
+    const float face = float((cell[a] + (step[a] > 0 ? 1 : 0)) * side);
+    t_next[a] = (face - o[a]) / d[a];
+    t_delta[a] = float(side) / std::abs(d[a]);
+  }
+  for (;;) {
+    if (!visit(cell, std::min({t_next.x, t_next.y, t_next.z}))) return;
+    const int a = t_next.x <= t_next.y ? (t_next.x <= t_next.z ? 0 : 2) : (t_next.y <= t_next.z ? 1 : 2);
+    cell[a] += step[a];
+    if (cell[a] < 0 || cell[a] >= count[a]) return;
+    t_next[a] += t_delta[a];
+  }
+}
+
 // The longest a step of `step` reference lengths can be along any index axis, in voxels:
 // the step's world vector w has index components row_a(inverse) . w.
 float longest_index_step(const VolumeData& v, float step) {
@@ -244,20 +277,24 @@ bool volume_ray_occupied(const VolumeData& v, const VolumeOccupancy& occ, const 
   const glm::vec3 d = v.inverse * dir;
   float t0 = 0.0f, t1 = kInf;
   if (!slab(o, d, occ.box_lo, occ.box_hi, t0, t1)) return false;
-  // Brick to brick: from each brick's exit a hair on, so a ray along a face still advances.
-  const float eps = 1e-4f * kBrickSize / std::max(1e-20f, std::max({std::abs(d.x), std::abs(d.y), std::abs(d.z)}));
-  for (float t = t0; t <= t1;) {
-    const glm::vec3 p = o + d * t;
-    const int bx = std::clamp(int(std::floor(p.x)) / kBrickSize, 0, v.bricks.x - 1);
-    const int by = std::clamp(int(std::floor(p.y)) / kBrickSize, 0, v.bricks.y - 1);
-    const int bz = std::clamp(int(std::floor(p.z)) / kBrickSize, 0, v.bricks.z - 1);
-    if (occ.occupied[brick_index(v, bx, by, bz)]) return true;
-    const glm::vec3 blo(float(bx * kBrickSize), float(by * kBrickSize), float(bz * kBrickSize));
-    float e0 = -kInf, e1 = kInf;
-    slab(o, d, blo, blo + glm::vec3(float(kBrickSize)), e0, e1);
-    t = std::max(t, e1) + eps;
-  }
-  return false;
+  // Brick to brick, and inside an occupied brick block to block: every sample the march
+  // takes lies in a block the ray passes, and one in a clear block adds nothing.
+  bool met = false;
+  float t_enter = t0;
+  walk_grid(o, d, t0, kBrickSize, v.bricks, [&](const glm::ivec3& b, float t_exit) {
+    if (occ.occupied[brick_index(v, b.x, b.y, b.z)]) {
+      if (occ.clear_blocks.empty()) return !(met = true);
+      const float t_end = std::min(t_exit, t1);
+      walk_grid(o, d, t_enter, kStepBlock, v.step_blocks, [&](const glm::ivec3& c, float t_block_exit) {
+        if (!occ.block_clear(block_index(v, c))) return !(met = true);
+        return t_block_exit < t_end;
+      });
+      if (met) return false;
+    }
+    t_enter = t_exit;
+    return t_exit <= t1;
+  });
+  return met;
 }
 
 glm::vec4 march_volume(const VolumeData& v, const VolumeStyle& style, const VolumeOccupancy& occ,
@@ -295,13 +332,12 @@ glm::vec4 march_volume(const VolumeData& v, const VolumeStyle& style, const Volu
   float front = 0.0f;
   bool have_front = false;
   const bool skip_blocks = opt.skip_empty && !occ.clear_blocks.empty();
-  const size_t blocks_x = size_t(v.step_blocks.x), blocks_xy = blocks_x * size_t(v.step_blocks.y);
   // The step from the grid sample before t to t; false once the ray is opaque.
   const auto step = [&](float t) {
     const glm::vec3 p = o + d * t;
     const Cell cell = cell_at(v, p);
-    if (skip_blocks && occ.block_clear(size_t(cell.k / kStepBlock) * blocks_xy + size_t(cell.j / kStepBlock) * blocks_x +
-                                       size_t(cell.i / kStepBlock))) {  // transparent whatever its front
+    if (skip_blocks && occ.block_clear(block_index(v, glm::ivec3(cell.i, cell.j, cell.k) / kStepBlock))) {
+      // Transparent whatever its front: the block's range covers it.
       have_front = false;
       return true;
     }
@@ -335,36 +371,18 @@ glm::vec4 march_volume(const VolumeData& v, const VolumeStyle& style, const Volu
     for (; t_of(kf) <= t1; kf += 1.0f)
       if (!step(t_of(kf))) break;
   } else if (t_of(kf) <= t1) {
-    // Brick to brick along the ray (Amanatides and Woo's DDA): each brick's samples are
-    // the grid samples between its entry and exit; an empty brick's are jumped over.
-    const glm::vec3 p = o + d * t_of(kf);
-    glm::ivec3 brick, dir_step;
-    glm::vec3 t_next, t_delta;
-    for (int a = 0; a < 3; ++a) {
-      brick[a] = std::clamp(int(std::floor(p[a])) / kBrickSize, 0, v.bricks[a] - 1);
-      dir_step[a] = d[a] > 0.0f ? 1 : (d[a] < 0.0f ? -1 : 0);
-      if (dir_step[a] == 0) {
-        t_next[a] = t_delta[a] = kInf;
-        continue;
-      }
-      const float face = float((brick[a] + (dir_step[a] > 0 ? 1 : 0)) * kBrickSize);
-      t_next[a] = (face - o[a]) / d[a];
-      t_delta[a] = float(kBrickSize) / std::abs(d[a]);
-    }
-    for (bool opaque = false; !opaque;) {
-      const float t_exit = std::min({t_next.x, t_next.y, t_next.z});
-      if (occ.occupied[brick_index(v, brick.x, brick.y, brick.z)]) {
-        for (float t = t_of(kf); t < t_exit && t <= t1 && !opaque; kf += 1.0f, t = t_of(kf)) opaque = !step(t);
+    // Brick to brick: each brick's samples are the grid samples between its entry and
+    // exit; an empty brick's are jumped over.
+    walk_grid(o, d, t_of(kf), kBrickSize, v.bricks, [&](const glm::ivec3& b, float t_exit) {
+      if (occ.occupied[brick_index(v, b.x, b.y, b.z)]) {
+        for (float t = t_of(kf); t < t_exit && t <= t1; kf += 1.0f, t = t_of(kf))
+          if (!step(t)) return false;
       } else {
         kf = std::max(kf, std::ceil((t_exit - g0) / dt - 0.5f));
         have_front = false;
       }
-      if (t_of(kf) > t1) break;
-      const int a = t_next.x <= t_next.y ? (t_next.x <= t_next.z ? 0 : 2) : (t_next.y <= t_next.z ? 1 : 2);
-      brick[a] += dir_step[a];
-      if (brick[a] < 0 || brick[a] >= v.bricks[a]) break;
-      t_next[a] += t_delta[a];
-    }
+      return t_of(kf) <= t1;
+    });
   }
   if (samples) *samples += taken;
   return acc;

@@ -147,9 +147,10 @@ bool volume_lanes(const TraceContext& ctx, const int* valid, const RTCRayHit16& 
 // of the overlap, false on a miss.
 bool volume_ray_box(const VolumeData& volume, const VolumeOccupancy& occ, const glm::vec3& origin,
                     const glm::vec3& dir, float& t0, float& t1);
-// Whether a world ray passes through an occupied brick (not only the occupied box): what
-// the feature buffer counts as covered, so that rays through the empty corners of the box
-// between a CT head's bricks stay background.
+// Whether a world ray can meet any opacity: whether it passes through an occupied brick and,
+// where the style has clear blocks, through a block in it that is not clear. What the
+// feature buffer counts as covered, so that rays through the empty corners of the box
+// between a CT head's bricks, and past its silhouette within a brick, stay background.
 bool volume_ray_occupied(const VolumeData& volume, const VolumeOccupancy& occ, const glm::vec3& origin,
                          const glm::vec3& dir);
 

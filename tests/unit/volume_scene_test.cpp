@@ -133,6 +133,39 @@ TEST(VolumeMarch, ARayCoversOnlyWhereItMeetsAnOccupiedBrick) {
   EXPECT_FALSE(volume_ray_occupied(*corners, occ, glm::vec3(4.0f, 4.0f, -5.0f), -up)) << "pointing away";
 }
 
+// Inside an occupied brick, a ray that passes only clear blocks meets nothing the march
+// could see: it stays background, where the brick alone would cover it.
+TEST(VolumeMarch, ARayPastASilhouetteWithinABrickIsNotCovered) {
+  // Radius 10 about 23.5: the surface crosses x = 33.5, mid-brick (bricks of 8 from 0).
+  const auto ball = make_ball(48, 10.0f);
+  const TransferFunction tf = step_tf(0.5f);
+  const VolumeStyle style(tf);
+  VolumeStyleOptions longer;
+  longer.step = 1.5f;  // no clear blocks: bricks alone
+  const VolumeStyle coarse(tf, longer);
+  const auto& occ = style.occupancy(ball);
+  const auto& brick_only = coarse.occupancy(ball);
+  ASSERT_FALSE(occ.clear_blocks.empty());
+  ASSERT_TRUE(brick_only.clear_blocks.empty());
+  const float c = 23.5f;
+  const glm::vec3 up(0.0f, 0.0f, 1.0f);
+  int seen = 0, covered_by_bricks_only = 0;
+  for (float off = 0.0f; off <= 16.0f; off += 0.5f) {
+    const glm::vec3 origin(c + off, c, -5.0f);
+    const bool met = volume_ray_occupied(*ball, occ, origin, up);
+    const glm::vec4 colour =
+        march_volume(*ball, style, occ, origin, up, 0.0f, 1e30f, glm::vec3(0, 1, 0), ShadingSettings{});
+    if (colour.a > 0.0f) {
+      ++seen;
+      EXPECT_TRUE(met) << "a ray that sees the ball is covered, offset " << off;
+    }
+    if (off >= 14.0f) EXPECT_FALSE(met) << "four voxels past the surface, offset " << off;
+    if (!met && volume_ray_occupied(*ball, brick_only, origin, up)) ++covered_by_bricks_only;
+  }
+  EXPECT_GE(seen, 20);
+  EXPECT_GE(covered_by_bricks_only, 4) << "the rays between 13 and 16 voxels out cross an occupied brick";
+}
+
 TEST(VolumeMarch, ConstantSlabFollowsBeerLambert) {
   const auto slab = make_volume(48, [](float, float, float) { return 0.6f; });
   for (float a : {0.02f, 0.1f}) {
