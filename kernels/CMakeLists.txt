@@ -38,6 +38,7 @@ add_subdirectory(features)
 target_sources(hardline_kernels PRIVATE
   trace/transfer_function.cpp
   trace/volume_render.cpp
+  trace/volume_scan.cpp
 )
 target_link_libraries(hardline_kernels PRIVATE OpenVDB::openvdb)
 target_sources(hardline_kernels PRIVATE

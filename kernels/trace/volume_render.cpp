@@ -10,6 +10,7 @@
 #include <tbb/parallel_for.h>
 
 #include "trace/trace_context.h"
+#include "trace/volume_scan.h"
 
 namespace hardline {
 
@@ -250,7 +251,7 @@ const VolumeOccupancy& VolumeStyle::occupancy(const std::shared_ptr<const Volume
   return entries_.back()->occupancy;
 }
 
-std::shared_ptr<const VolumeStyle> default_volume_style() {
+const std::shared_ptr<const VolumeStyle>& default_volume_style() {
   static const std::shared_ptr<const VolumeStyle> style =
       std::make_shared<const VolumeStyle>(transfer_function_preset(kDefaultTransferFunction));
   return style;
@@ -332,24 +333,14 @@ glm::vec4 march_volume(const VolumeData& v, const VolumeStyle& style, const Volu
   float front = 0.0f;
   bool have_front = false;
   const bool skip_blocks = opt.skip_empty && !occ.clear_blocks.empty();
-  // The step from the grid sample before t to t; false once the ray is opaque.
-  const auto step = [&](float t) {
-    const glm::vec3 p = o + d * t;
-    const Cell cell = cell_at(v, p);
-    if (skip_blocks && occ.block_clear(block_index(v, glm::ivec3(cell.i, cell.j, cell.k) / kStepBlock))) {
-      // Transparent whatever its front: the block's range covers it.
-      have_front = false;
-      return true;
-    }
-    ++taken;
-    const float value = trilinear(v, cell);
-    if (!have_front) front = trilinear(v, p - d * dt);
-    const float u_front = (front - v.tf_lo) * inv_range, u_back = (value - v.tf_lo) * inv_range;
-    front = value;
-    have_front = true;
+  // The step to grid sample t from the one before, whose values are front_value and value,
+  // composited; false once the ray is opaque.
+  const auto composite = [&](float t, float front_value, float value) {
+    const float u_front = (front_value - v.tf_lo) * inv_range, u_back = (value - v.tf_lo) * inv_range;
     if (style.clear_segment(u_front, u_back)) return true;
     const glm::vec4 c = style.segment(u_front, u_back);
     if (!(c.a > 0.0f)) return true;
+    const glm::vec3 p = o + d * t;
     const glm::vec3 q = p - d * (dt * (1.0f - style.segment_centre(u_front, u_back)));
     glm::vec3 n = -(normal_map * gradient(v, q));  // towards lower values: out of the material
     const float len = glm::length(n);
@@ -367,19 +358,85 @@ glm::vec4 march_volume(const VolumeData& v, const VolumeStyle& style, const Volu
     acc += (1.0f - acc.a) * glm::vec4(rgb, c.a);
     return acc.a < termination;
   };
+  // The step from the grid sample before t to t; false once the ray is opaque.
+  const auto step = [&](float t) {
+    const glm::vec3 p = o + d * t;
+    const Cell cell = cell_at(v, p);
+    if (skip_blocks && occ.block_clear(block_index(v, glm::ivec3(cell.i, cell.j, cell.k) / kStepBlock))) {
+      // Transparent whatever its front: the block's range covers it.
+      have_front = false;
+      return true;
+    }
+    ++taken;
+    const float value = trilinear(v, cell);
+    if (!have_front) front = trilinear(v, p - d * dt);
+    const float front_value = front;
+    front = value;
+    have_front = true;
+    return composite(t, front_value, value);
+  };
   if (!opt.skip_empty) {
     for (; t_of(kf) <= t1; kf += 1.0f)
       if (!step(t_of(kf))) break;
   } else if (t_of(kf) <= t1) {
+    StepScanInput scan;
+    const bool vector = step_scan_available();
+    // The scan takes over after this many clear steps in a row: right after a surface,
+    // steps with opacity come close together and a scan of eight would mostly be wasted.
+    constexpr int kScanAfter = 4;
+    if (vector) {
+      scan.values = v.values.data();
+      scan.dims = v.dims;
+      scan.clear_blocks = skip_blocks ? occ.clear_blocks.data() : nullptr;
+      scan.step_blocks = v.step_blocks;
+      scan.next_opaque_bin = style.next_opaque_bins();
+      scan.tf_lo = v.tf_lo;
+      scan.inv_range = inv_range;
+      scan.o = o;
+      scan.d = d;
+      scan.g0 = g0;
+      scan.dt = dt;
+    }
     // Brick to brick: each brick's samples are the grid samples between its entry and
-    // exit; an empty brick's are jumped over.
+    // exit; an empty brick's are jumped over. Inside an occupied brick the clear steps are
+    // passed over eight at a time, and after a step with opacity the march goes on one
+    // step at a time until the next clear one (surfaces come in runs of such steps).
+    int clear_run = kScanAfter;  // consecutive clear steps taken one at a time
+    const float t_last = std::nextafter(t1, kInf);
     walk_grid(o, d, t_of(kf), kBrickSize, v.bricks, [&](const glm::ivec3& b, float t_exit) {
-      if (occ.occupied[brick_index(v, b.x, b.y, b.z)]) {
-        for (float t = t_of(kf); t < t_exit && t <= t1; kf += 1.0f, t = t_of(kf))
-          if (!step(t)) return false;
-      } else {
+      const float t_end = std::min(t_exit, t_last);  // the brick's samples are at t < t_end
+      if (!occ.occupied[brick_index(v, b.x, b.y, b.z)]) {
         kf = std::max(kf, std::ceil((t_exit - g0) / dt - 0.5f));
         have_front = false;
+      } else if (!vector) {
+        for (float t = t_of(kf); t < t_end; kf += 1.0f, t = t_of(kf))
+          if (!step(t)) return false;
+      } else {
+        while (t_of(kf) < t_end) {
+          if (clear_run < kScanAfter) {
+            const float before = acc.a;
+            if (!step(t_of(kf))) return false;
+            kf += 1.0f;
+            clear_run = acc.a == before ? clear_run + 1 : 0;
+            continue;
+          }
+          int n = 1;
+          while (n < 8 && t_of(kf + float(n)) < t_end) ++n;
+          const StepScan r = scan_steps_avx2(scan, kf, n, front, have_front);
+          taken += uint64_t(r.taken);
+          if (r.lane == n) {
+            kf += float(n);
+            front = r.last;
+            have_front = r.last_known;
+            continue;
+          }
+          kf += float(r.lane);
+          front = r.back;
+          have_front = true;
+          if (!composite(t_of(kf), r.front, r.back)) return false;
+          kf += 1.0f;
+          clear_run = 0;
+        }
       }
       return t_of(kf) <= t1;
     });

@@ -101,6 +101,8 @@ class VolumeStyle {
     return centre_[size_t(i) * kPreintegrated + size_t(j)];
   }
   const VolumeOccupancy& occupancy(const std::shared_ptr<const VolumeData>& volume) const;
+  // clear_segment's table (kPreintegrated + 1 entries), for the vectorised scan.
+  const int* next_opaque_bins() const { return next_opaque_bin_.data(); }
 
  private:
   TransferFunction tf_;
@@ -121,7 +123,7 @@ class VolumeStyle {
 };
 
 // The style a volume scene gets when the settings name none: ct-bone, step 1.
-std::shared_ptr<const VolumeStyle> default_volume_style();
+const std::shared_ptr<const VolumeStyle>& default_volume_style();
 const VolumeStyle& volume_style_of(const ShadingSettings& shading);
 
 // Premultiplied colour and opacity of one ray segment [t_near, t_far] (world ray; t as in

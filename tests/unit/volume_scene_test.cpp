@@ -159,7 +159,9 @@ TEST(VolumeMarch, ARayPastASilhouetteWithinABrickIsNotCovered) {
       ++seen;
       EXPECT_TRUE(met) << "a ray that sees the ball is covered, offset " << off;
     }
-    if (off >= 14.0f) EXPECT_FALSE(met) << "four voxels past the surface, offset " << off;
+    if (off >= 14.0f) {
+      EXPECT_FALSE(met) << "four voxels past the surface, offset " << off;
+    }
     if (!met && volume_ray_occupied(*ball, brick_only, origin, up)) ++covered_by_bricks_only;
   }
   EXPECT_GE(seen, 20);
@@ -239,8 +241,9 @@ TEST(VolumeMarch, EmptyVolumeRendersBackgroundWithNoWork) {
   EXPECT_EQ(samples, 0u);
 }
 
-// Skipping jumps empty bricks and leaves out the steps that end in clear 2^3 blocks; both
-// must give the image plain marching gives, for a transfer function that rises with the
+// Skipping jumps empty bricks, leaves out the steps that end in clear 2^3 blocks and (on
+// AVX2 machines) passes over clear steps eight at a time; all of it must give the image
+// plain, one-step-at-a-time marching gives, for a transfer function that rises with the
 // value and for a band (clear on both sides, where a step's two ends can be clear and the
 // values between them not), from views along every octant and along the index axes.
 TEST(VolumeMarch, SkippingMatchesPlainMarching) {
@@ -272,7 +275,9 @@ TEST(VolumeMarch, SkippingMatchesPlainMarching) {
         const TraceContext ctx(*scene, cam, sh, 96, 72);
         render_full(ctx, img[s]);
         const auto& occ = sh.volume->occupancy(v);
-        if (s == 0) EXPECT_FALSE(occ.clear_blocks.empty()) << "a one-voxel step uses the clear blocks";
+        if (s == 0) {
+          EXPECT_FALSE(occ.clear_blocks.empty()) << "a one-voxel step uses the clear blocks";
+        }
         for (int y = 0; y < 72; y += 3)
           for (int x = 0; x < 96; x += 3)
             march_volume(*v, *sh.volume, occ, ctx.rays.origin, ctx.rays.direction(x + 0.5f, y + 0.5f), 0.0f, 1e30f,
