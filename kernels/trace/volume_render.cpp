@@ -59,12 +59,17 @@ inline float trilinear(const VolumeData& v, glm::vec3 p) { return trilinear(v, c
 // Central differences of the trilinear field one voxel apart, T(q + e) - T(q - e) per axis.
 // A whole-voxel shift keeps the weights, so away from the box's faces this is the trilinear
 // blend of the sample differences: 32 samples read once instead of six lookups of eight.
+// At the box's faces, where the shifted points are clamped: six lookups.
+[[gnu::noinline]] glm::vec3 gradient_at_faces(const VolumeData& v, const glm::vec3& q) {
+  return glm::vec3(trilinear(v, q + glm::vec3(1, 0, 0)) - trilinear(v, q - glm::vec3(1, 0, 0)),
+                   trilinear(v, q + glm::vec3(0, 1, 0)) - trilinear(v, q - glm::vec3(0, 1, 0)),
+                   trilinear(v, q + glm::vec3(0, 0, 1)) - trilinear(v, q - glm::vec3(0, 0, 1)));
+}
+
 inline glm::vec3 gradient(const VolumeData& v, const glm::vec3& q) {
   if (!(q.x >= 1.0f && q.x < float(v.dims.x - 2) && q.y >= 1.0f && q.y < float(v.dims.y - 2) && q.z >= 1.0f &&
         q.z < float(v.dims.z - 2)))
-    return glm::vec3(trilinear(v, q + glm::vec3(1, 0, 0)) - trilinear(v, q - glm::vec3(1, 0, 0)),
-                     trilinear(v, q + glm::vec3(0, 1, 0)) - trilinear(v, q - glm::vec3(0, 1, 0)),
-                     trilinear(v, q + glm::vec3(0, 0, 1)) - trilinear(v, q - glm::vec3(0, 0, 1)));
+    return gradient_at_faces(v, q);
   const Cell cell = cell_at(v, q);
   const ptrdiff_t sy = v.dims.x, sz = ptrdiff_t(v.dims.x) * v.dims.y;
   const float* c = &v.values[cell.index];
@@ -320,6 +325,17 @@ glm::vec4 march_volume(const VolumeData& v, const VolumeStyle& style, const Volu
   const glm::vec3 view = dir / dir_len;
   const glm::vec3 half = glm::normalize(light - view);
   const bool specular = shading.specular && opt.specular > 0.0f;
+  // x^shininess: by squaring for a whole exponent (the default 32: five products, where powf
+  // was a tenth of a shaded step), powf otherwise.
+  const float shininess = opt.shininess;
+  const int whole = shininess >= 1.0f && shininess <= 1024.0f && std::floor(shininess) == shininess ? int(shininess) : 0;
+  const auto specular_power = [whole, shininess](float x) {
+    if (whole == 0) return std::pow(x, shininess);
+    float result = 1.0f;
+    for (int e = whole; e > 0; e >>= 1, x *= x)
+      if (e & 1) result *= x;
+    return result;
+  };
   const float ambient = shading.ambient_intensity, diffuse = shading.light_intensity;
   const float inv_range = 1.0f / (v.tf_hi - v.tf_lo);
   const float termination = opt.termination;
@@ -351,7 +367,7 @@ glm::vec4 march_volume(const VolumeData& v, const VolumeStyle& style, const Volu
       const float ndl = std::max(0.0f, glm::dot(n, light));
       rgb = glm::vec3(c) * (ambient + diffuse * ndl);  // c is premultiplied: the step's colour
       if (specular && ndl > 0.0f)
-        rgb += glm::vec3(c.a * opt.specular * diffuse * std::pow(std::max(0.0f, glm::dot(n, half)), opt.shininess));
+        rgb += glm::vec3(c.a * opt.specular * diffuse * specular_power(std::max(0.0f, glm::dot(n, half))));
     } else {
       rgb = glm::vec3(c) * (ambient + diffuse);
     }
