@@ -1,6 +1,7 @@
 #include "trace/volume_render.h"
 
 #include <algorithm>
+#include <climits>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -17,6 +18,10 @@ namespace hardline {
 namespace {
 
 constexpr float kInf = std::numeric_limits<float>::infinity();
+// The march counts grid samples in a float: past 2^24 one more would not change it.
+constexpr float kMaxSamples = 16777216.0f - 16.0f;
+
+inline bool finite(const glm::vec3& a) { return std::isfinite(a.x) && std::isfinite(a.y) && std::isfinite(a.z); }
 
 // The smallest voxel spacing in world units: the reference length of TF opacities and steps.
 float reference_length(const VolumeData& v) {
@@ -132,6 +137,11 @@ void walk_grid(const glm::vec3& o, const glm::vec3& d, float t_begin, int side, 
     const float face = float((cell[a] + (step[a] > 0 ? 1 : 0)) * side);
     t_next[a] = (face - o[a]) / d[a];
     t_delta[a] = float(side) / std::abs(d[a]);
+    if (!(t_next[a] < kInf && t_delta[a] < kInf)) t_next[a] = kInf;  // too small to move along
+  }
+  if (!(std::min({t_next.x, t_next.y, t_next.z}) < kInf)) {  // a direction of ~0: never leaves
+    visit(cell, kInf);
+    return;
   }
   for (;;) {
     if (!visit(cell, std::min({t_next.x, t_next.y, t_next.z}))) return;
@@ -154,6 +164,10 @@ float longest_index_step(const VolumeData& v, float step) {
 
 VolumeOccupancy compute_occupancy(const VolumeData& v, const VolumeStyle& style) {
   const TransferFunction& tf = style.tf();
+  // The march's own normalisation (a multiply, not VolumeData::normalized's divide), so a
+  // range's ends classify as the march's samples of those values do.
+  const float inv_range = 1.0f / (v.tf_hi - v.tf_lo);
+  const auto normalized = [&](float x) { return (x - v.tf_lo) * inv_range; };
   VolumeOccupancy occ;
   occ.occupied.assign(v.brick_min.size(), 0);
   glm::ivec3 lo(std::numeric_limits<int>::max()), hi(-1);
@@ -164,7 +178,7 @@ VolumeOccupancy compute_occupancy(const VolumeData& v, const VolumeStyle& style)
         // Widened by a bin of the pre-integration table, whose bilinear lookup reads that far:
         // a step between skipped bricks is then exactly transparent, skipped or marched.
         constexpr float bin = 1.0f / float(VolumeStyle::kPreintegrated - 1);
-        if (!(tf.max_opacity(v.normalized(v.brick_min[b]) - bin, v.normalized(v.brick_max[b]) + bin) > 0.0f)) continue;
+        if (!(tf.max_opacity(normalized(v.brick_min[b]) - bin, normalized(v.brick_max[b]) + bin) > 0.0f)) continue;
         occ.occupied[b] = 1;
         lo = glm::min(lo, glm::ivec3(bx, by, bz));
         hi = glm::max(hi, glm::ivec3(bx, by, bz));
@@ -175,10 +189,15 @@ VolumeOccupancy compute_occupancy(const VolumeData& v, const VolumeStyle& style)
     occ.box_hi = glm::min(glm::vec3((hi + glm::ivec3(1)) * kBrickSize), glm::vec3(v.dims - glm::ivec3(1)));
     // The neighbourhood covers where a step's front can be only for steps up to a voxel.
     if (longest_index_step(v, style.options().step) <= 1.0f + 1e-5f) {
-      occ.clear_blocks.assign((v.step_block_min.size() + 63) / 64, 0);
-      for (size_t c = 0; c < v.step_block_min.size(); ++c)
-        if (style.clear_segment(v.normalized(v.step_block_min[c]), v.normalized(v.step_block_max[c])))
-          occ.clear_blocks[c >> 6] |= uint64_t(1) << (c & 63);
+      const size_t blocks = v.step_block_min.size();
+      occ.clear_blocks.assign((blocks + 63) / 64, 0);
+      tbb::parallel_for(size_t(0), occ.clear_blocks.size(), [&](size_t w) {  // a word per task: no races
+        uint64_t word = 0;
+        for (size_t c = w * 64; c < std::min(blocks, w * 64 + 64); ++c)
+          if (style.clear_segment(normalized(v.step_block_min[c]), normalized(v.step_block_max[c])))
+            word |= uint64_t(1) << (c & 63);
+        occ.clear_blocks[w] = word;
+      });
     }
   }
   return occ;
@@ -273,7 +292,7 @@ bool volume_ray_box(const VolumeData& v, const VolumeOccupancy& occ, const glm::
   const glm::vec3 d = v.inverse * dir;
   t0 = 0.0f;
   t1 = kInf;
-  return slab(o, d, occ.box_lo, occ.box_hi, t0, t1);
+  return finite(o) && finite(d) && slab(o, d, occ.box_lo, occ.box_hi, t0, t1);
 }
 
 bool volume_ray_occupied(const VolumeData& v, const VolumeOccupancy& occ, const glm::vec3& origin,
@@ -282,7 +301,7 @@ bool volume_ray_occupied(const VolumeData& v, const VolumeOccupancy& occ, const 
   const glm::vec3 o = v.inverse * (origin - v.translation) - glm::vec3(v.origin);
   const glm::vec3 d = v.inverse * dir;
   float t0 = 0.0f, t1 = kInf;
-  if (!slab(o, d, occ.box_lo, occ.box_hi, t0, t1)) return false;
+  if (!finite(o) || !finite(d) || !slab(o, d, occ.box_lo, occ.box_hi, t0, t1)) return false;
   // Brick to brick, and inside an occupied brick block to block: every sample the march
   // takes lies in a block the ray passes, and one in a clear block adds nothing.
   bool met = false;
@@ -312,6 +331,7 @@ glm::vec4 march_volume(const VolumeData& v, const VolumeStyle& style, const Volu
   // The ray in local index space: the affine map keeps t.
   const glm::vec3 o = v.inverse * (origin - v.translation) - glm::vec3(v.origin);
   const glm::vec3 d = v.inverse * dir;
+  if (!finite(o) || !finite(d)) return acc;
   // Sample positions sit on a grid anchored at the entry into the whole sample box, so
   // marching with and without skipping (and over the tight occupied box) samples the same t.
   float g0 = t_near, g1 = t_far;
@@ -343,6 +363,7 @@ glm::vec4 march_volume(const VolumeData& v, const VolumeStyle& style, const Volu
   float kf = std::ceil((t0 - g0) / dt - 0.5f);  // first k with g0 + (k + 0.5) dt >= t0
   if (kf < 0.0f) kf = 0.0f;
   const auto t_of = [&](float k) { return g0 + (k + 0.5f) * dt; };
+  t1 = std::min(t1, t_of(kMaxSamples));  // every loop below ends, whatever the step
   uint64_t taken = 0;
   // The value at the grid sample before this one, which the step from it integrates over;
   // read again after a skip (or at the first sample) so skipping changes nothing.
@@ -396,7 +417,9 @@ glm::vec4 march_volume(const VolumeData& v, const VolumeStyle& style, const Volu
       if (!step(t_of(kf))) break;
   } else if (t_of(kf) <= t1) {
     StepScanInput scan;
-    const bool vector = step_scan_available();
+    // The scan's gathers index in 32 bits.
+    const bool vector = step_scan_available() && v.values.size() + size_t(v.dims.x) * size_t(v.dims.y) +
+                                                         size_t(v.dims.x) + 2 < size_t(INT32_MAX);
     // The scan takes over after this many clear steps in a row: right after a surface,
     // steps with opacity come close together and a scan of eight would mostly be wasted.
     constexpr int kScanAfter = 4;
@@ -419,6 +442,7 @@ glm::vec4 march_volume(const VolumeData& v, const VolumeStyle& style, const Volu
     // step at a time until the next clear one (surfaces come in runs of such steps).
     int clear_run = kScanAfter;  // consecutive clear steps taken one at a time
     const float t_last = std::nextafter(t1, kInf);
+    bool opaque = false;
     walk_grid(o, d, t_of(kf), kBrickSize, v.bricks, [&](const glm::ivec3& b, float t_exit) {
       const float t_end = std::min(t_exit, t_last);  // the brick's samples are at t < t_end
       if (!occ.occupied[brick_index(v, b.x, b.y, b.z)]) {
@@ -426,12 +450,12 @@ glm::vec4 march_volume(const VolumeData& v, const VolumeStyle& style, const Volu
         have_front = false;
       } else if (!vector) {
         for (float t = t_of(kf); t < t_end; kf += 1.0f, t = t_of(kf))
-          if (!step(t)) return false;
+          if (!step(t)) return !(opaque = true);
       } else {
         while (t_of(kf) < t_end) {
           if (clear_run < kScanAfter) {
             const float before = acc.a;
-            if (!step(t_of(kf))) return false;
+            if (!step(t_of(kf))) return !(opaque = true);
             kf += 1.0f;
             clear_run = acc.a == before ? clear_run + 1 : 0;
             continue;
@@ -449,13 +473,18 @@ glm::vec4 march_volume(const VolumeData& v, const VolumeStyle& style, const Volu
           kf += float(r.lane);
           front = r.back;
           have_front = true;
-          if (!composite(t_of(kf), r.front, r.back)) return false;
+          if (!composite(t_of(kf), r.front, r.back)) return !(opaque = true);
           kf += 1.0f;
           clear_run = 0;
         }
       }
       return t_of(kf) <= t1;
     });
+    // Where the ray leaves the brick grid at the volume's face, its last sample can sit at
+    // t1 itself, past the last brick's exit (or inside the DDA's summed exits' rounding).
+    if (!opaque)
+      for (; t_of(kf) <= t1; kf += 1.0f)
+        if (!step(t_of(kf))) break;
   }
   if (samples) *samples += taken;
   return acc;

@@ -70,6 +70,7 @@ __attribute__((target("avx2"))) StepScan scan_steps_avx2(const StepScanInput& in
   const __m256 pz = _mm256_add_ps(_mm256_set1_ps(in.o.z), _mm256_mul_ps(_mm256_set1_ps(in.d.z), t));
   const CellsAvx2 c = cells_avx2(in, px, py, pz);
   const int active = (1 << n) - 1;
+  int clear = 0;  // lanes in clear blocks: never composited, as in the scalar march
   if (in.clear_blocks) {
     // All n in clear blocks: nothing to read (bit b of the 64-bit words is bit b & 31 of
     // 32-bit word b >> 5, little-endian).
@@ -81,7 +82,7 @@ __attribute__((target("avx2"))) StepScan scan_steps_avx2(const StepScanInput& in
     const __m256i words =
         _mm256_i32gather_epi32(reinterpret_cast<const int*>(in.clear_blocks), _mm256_srli_epi32(block, 5), 4);
     const __m256i bits = _mm256_and_si256(_mm256_srlv_epi32(words, _mm256_and_si256(block, _mm256_set1_epi32(31))), one);
-    const int clear = _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(bits, one)));
+    clear = _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(bits, one)));
     if ((clear & active) == active) {
       out.lane = n;
       return out;
@@ -114,7 +115,7 @@ __attribute__((target("avx2"))) StepScan scan_steps_avx2(const StepScanInput& in
   const int opaque = _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpgt_epi32(j, next))) |
                      _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(j, next)));
   out.taken = n;
-  const int hit = opaque & active;
+  const int hit = opaque & active & ~clear;
   if (!hit) {
     out.lane = n;
     out.last = values[n - 1];

@@ -297,6 +297,126 @@ TEST(VolumeMarch, SkippingMatchesPlainMarching) {
     }
 }
 
+// Skipping against plain marching on sparse random volumes whose values touch the faces:
+// sizes down to 2 samples a side, anisotropic and rotated voxels, steps of a voxel and
+// less, rays along the index axes through half-voxel points (ending exactly on a face) and
+// in every direction. Coverage must never drop a ray that sees something.
+TEST(VolumeMarch, SkippingMatchesPlainMarchingOnRandomVolumes) {
+  const TransferFunction band({{0.0f, {1, 1, 1}, 0.0f}, {0.55f, {1, 1, 1}, 0.0f}, {0.6f, {0.9f, 0.5f, 0.2f}, 0.6f},
+                               {0.65f, {1, 1, 1}, 0.0f}, {1.0f, {1, 1, 1}, 0.0f}},
+                              "band");
+  const float c = std::cos(0.5f), sn = std::sin(0.5f);
+  const glm::mat3 transforms[] = {
+      glm::mat3(1.0f), glm::mat3(glm::vec3(1, 0, 0), glm::vec3(0, 1, 0), glm::vec3(0, 0, 2.5f)),
+      glm::mat3(glm::vec3(c, sn, 0), glm::vec3(-sn, c, 0), glm::vec3(0, 0, 1)) *
+          glm::mat3(glm::vec3(1, 0, 0), glm::vec3(0, 1.3f, 0), glm::vec3(0, 0, 1))};
+  const glm::ivec3 sizes[] = {glm::ivec3(2), glm::ivec3(3), glm::ivec3(2, 9, 3), glm::ivec3(17), glm::ivec3(33, 17, 9),
+                              glm::ivec3(24)};
+  uint32_t state = 7u;
+  const auto rnd = [&state] {
+    state = state * 1664525u + 1013904223u;
+    return float(state >> 8) / float(1u << 24);
+  };
+  ShadingSettings sh;
+  int cases = 0;
+  for (const glm::mat3& linear : transforms)
+    for (const glm::ivec3& n : sizes)
+      for (float step : {1.0f, 0.7071f, 0.5f}) {
+        auto v = std::make_shared<VolumeData>();
+        v->dims = n;
+        v->values.resize(size_t(n.x) * size_t(n.y) * size_t(n.z));
+        // A few values in the tiny volumes, sparse ones in the others (whose bricks and
+        // blocks then have clear ones to skip).
+        const float empty = v->values.size() < 100 ? 0.5f : 0.99f;
+        for (float& x : v->values) x = rnd() < empty ? 0.0f : rnd();
+        v->linear = linear;
+        finish_volume(*v);
+        v->tf_lo = 0.0f;
+        v->tf_hi = 1.0f;
+        VolumeStyleOptions skip;
+        skip.termination = 1.0f;
+        skip.step = step;
+        VolumeStyleOptions plain = skip;
+        plain.skip_empty = false;
+        const VolumeStyle a(band, skip), b(band, plain);
+        const auto& occ_a = a.occupancy(v);
+        const auto& occ_b = b.occupancy(v);
+        const glm::vec3 extent(n - glm::ivec3(1));
+        double max_diff = 0.0;
+        int missed = 0;
+        for (int r = 0; r < 600; ++r) {
+          glm::vec3 dir(0.0f);
+          if (r % 3 == 0) {
+            dir[(r / 3) % 3] = (r & 8) ? 1.0f : -1.0f;
+          } else {
+            dir = glm::normalize(glm::vec3(rnd() - 0.5f, rnd() - 0.5f, rnd() - 0.5f));
+            if (r % 3 == 1) dir[r % 2] = 0.0f;
+          }
+          glm::vec3 target(rnd() * extent.x, rnd() * extent.y, rnd() * extent.z);
+          if (r % 3 == 0) target = glm::round(target * 2.0f) / 2.0f;
+          const glm::vec3 origin = linear * target - dir * 300.0f;
+          const glm::vec4 ca = march_volume(*v, a, occ_a, origin, dir, 0.0f, 1e30f, glm::vec3(0, 1, 0), sh);
+          const glm::vec4 cb = march_volume(*v, b, occ_b, origin, dir, 0.0f, 1e30f, glm::vec3(0, 1, 0), sh);
+          for (int ch = 0; ch < 4; ++ch) max_diff = std::max(max_diff, double(std::abs(ca[ch] - cb[ch])));
+          if (cb.a > 0.0f && !volume_ray_occupied(*v, occ_a, origin, dir)) ++missed;
+        }
+        const std::string what = "dims " + std::to_string(n.x) + "x" + std::to_string(n.y) + "x" + std::to_string(n.z) +
+                                 " step " + std::to_string(step) + " transform " + std::to_string(&linear - transforms);
+        EXPECT_LT(max_diff, 1e-5) << what;
+        EXPECT_EQ(missed, 0) << "rays that see opacity but count as background: " << what;
+        ++cases;
+      }
+  EXPECT_EQ(cases, 54);
+}
+
+// A ray's last sample can sit exactly on the face where it leaves the brick grid: voxels
+// 2.5 long along z put samples 0.4 apart there, and 23 / 0.4 - 0.5 is whole, so the last
+// one lands on z = 0, beyond the last brick's exit. Skipping must sample it as plain
+// marching does.
+TEST(VolumeMarch, TheLastSampleOnTheVolumesFaceIsMarched) {
+  for (int n : {2, 24}) {
+    auto v = std::make_shared<VolumeData>();
+    v->dims = glm::ivec3(n);
+    v->values.assign(size_t(n) * size_t(n) * size_t(n), 0.0f);
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) v->values[v->index(i, j, 0)] = 0.6f;  // the z = 0 layer only
+    v->linear = glm::mat3(glm::vec3(1, 0, 0), glm::vec3(0, 1, 0), glm::vec3(0, 0, 2.5f));
+    finish_volume(*v);
+    v->tf_lo = 0.0f;
+    v->tf_hi = 1.0f;
+    const TransferFunction band({{0.0f, {1, 1, 1}, 0.0f}, {0.55f, {1, 1, 1}, 0.0f}, {0.6f, {1, 1, 1}, 0.6f},
+                                 {0.65f, {1, 1, 1}, 0.0f}, {1.0f, {1, 1, 1}, 0.0f}},
+                                "band");
+    VolumeStyleOptions skip;
+    skip.termination = 1.0f;
+    VolumeStyleOptions plain = skip;
+    plain.skip_empty = false;
+    const VolumeStyle a(band, skip), b(band, plain);
+    ShadingSettings sh;
+    const float mid = 0.5f * float(n - 1) + 0.25f;
+    const glm::vec3 origin(mid, mid, 2.5f * float(n - 1) + 10.0f), down(0.0f, 0.0f, -1.0f);
+    const glm::vec4 ca = march_volume(*v, a, a.occupancy(v), origin, down, 0.0f, 1e30f, glm::vec3(0, 1, 0), sh);
+    const glm::vec4 cb = march_volume(*v, b, b.occupancy(v), origin, down, 0.0f, 1e30f, glm::vec3(0, 1, 0), sh);
+    EXPECT_GT(cb.a, 0.05f) << "plain marching sees the layer, " << n << "^3";
+    EXPECT_NEAR(ca.a, cb.a, 1e-6f) << n << "^3";
+  }
+}
+
+// A direction of zero, one too small to move in float, or NaN meets nothing and returns.
+TEST(VolumeMarch, DegenerateDirectionsReturnAtOnce) {
+  const auto v = make_volume(33, [](float x, float y, float) { return x > 28 || y > 28 ? 0.6f : 0.0f; });
+  const VolumeStyle style(step_tf(0.5f));
+  const auto& occ = style.occupancy(v);
+  ShadingSettings sh;
+  for (const glm::vec3 dir : {glm::vec3(0.0f), glm::vec3(std::nanf(""), 0.0f, 0.0f), glm::vec3(0.0f, 1e-39f, 0.0f)}) {
+    EXPECT_FALSE(volume_ray_occupied(*v, occ, glm::vec3(5.5f), dir));
+    const glm::vec4 c = march_volume(*v, style, occ, glm::vec3(5.5f), dir, 0.0f, 1e30f, glm::vec3(0, 1, 0), sh);
+    EXPECT_EQ(c.a, 0.0f);
+  }
+  EXPECT_EQ(march_volume(*v, style, occ, glm::vec3(std::nanf("")), glm::vec3(1, 0, 0), 0.0f, 1e30f, glm::vec3(0, 1, 0), sh).a,
+            0.0f);
+}
+
 // Inside the clear blocks of a ball's band, not even the bricks are empty: the blocks alone
 // leave out most samples there, and a step longer than a voxel gets no blocks at all.
 TEST(VolumeMarch, ClearBlocksLeaveOutStepsInsideOccupiedBricks) {
