@@ -21,7 +21,12 @@ constexpr float kInf = std::numeric_limits<float>::infinity();
 // The march counts grid samples in a float: past 2^24 one more would not change it.
 constexpr float kMaxSamples = 16777216.0f - 16.0f;
 
-inline bool finite(const glm::vec3& a) { return std::isfinite(a.x) && std::isfinite(a.y) && std::isfinite(a.z); }
+// No component infinite or NaN: their sum is finite (components near FLT_MAX, which no
+// real ray has, count as not). std::isfinite per component cost 200 instructions a ray.
+inline bool finite(const glm::vec3& a, const glm::vec3& b) {
+  const float sum = a.x + a.y + a.z + b.x + b.y + b.z;
+  return sum - sum == 0.0f;
+}
 
 // The smallest voxel spacing in world units: the reference length of TF opacities and steps.
 float reference_length(const VolumeData& v) {
@@ -139,15 +144,18 @@ void walk_grid(const glm::vec3& o, const glm::vec3& d, float t_begin, int side, 
     t_delta[a] = float(side) / std::abs(d[a]);
     if (!(t_next[a] < kInf && t_delta[a] < kInf)) t_next[a] = kInf;  // too small to move along
   }
-  if (!(std::min({t_next.x, t_next.y, t_next.z}) < kInf)) {  // a direction of ~0: never leaves
+  if (!(std::min(t_next.x, std::min(t_next.y, t_next.z)) < kInf)) {  // a direction of ~0: never leaves
     visit(cell, kInf);
     return;
   }
   for (;;) {
-    if (!visit(cell, std::min({t_next.x, t_next.y, t_next.z}))) return;
     const int a = t_next.x <= t_next.y ? (t_next.x <= t_next.z ? 0 : 2) : (t_next.y <= t_next.z ? 1 : 2);
-    cell[a] += step[a];
-    if (cell[a] < 0 || cell[a] >= count[a]) return;
+    const int next = cell[a] + step[a];
+    // The last cell's exit is open: what lies past the grid's last face (a sample on the
+    // face itself, or inside the rounding of the summed exits) belongs to it.
+    const bool last = next < 0 || next >= count[a];
+    if (!visit(cell, last ? kInf : t_next[a]) || last) return;
+    cell[a] = next;
     t_next[a] += t_delta[a];
   }
 }
@@ -292,7 +300,7 @@ bool volume_ray_box(const VolumeData& v, const VolumeOccupancy& occ, const glm::
   const glm::vec3 d = v.inverse * dir;
   t0 = 0.0f;
   t1 = kInf;
-  return finite(o) && finite(d) && slab(o, d, occ.box_lo, occ.box_hi, t0, t1);
+  return finite(o, d) && slab(o, d, occ.box_lo, occ.box_hi, t0, t1);
 }
 
 bool volume_ray_occupied(const VolumeData& v, const VolumeOccupancy& occ, const glm::vec3& origin,
@@ -301,7 +309,7 @@ bool volume_ray_occupied(const VolumeData& v, const VolumeOccupancy& occ, const 
   const glm::vec3 o = v.inverse * (origin - v.translation) - glm::vec3(v.origin);
   const glm::vec3 d = v.inverse * dir;
   float t0 = 0.0f, t1 = kInf;
-  if (!finite(o) || !finite(d) || !slab(o, d, occ.box_lo, occ.box_hi, t0, t1)) return false;
+  if (!finite(o, d) || !slab(o, d, occ.box_lo, occ.box_hi, t0, t1)) return false;
   // Brick to brick, and inside an occupied brick block to block: every sample the march
   // takes lies in a block the ray passes, and one in a clear block adds nothing.
   bool met = false;
@@ -331,7 +339,7 @@ glm::vec4 march_volume(const VolumeData& v, const VolumeStyle& style, const Volu
   // The ray in local index space: the affine map keeps t.
   const glm::vec3 o = v.inverse * (origin - v.translation) - glm::vec3(v.origin);
   const glm::vec3 d = v.inverse * dir;
-  if (!finite(o) || !finite(d)) return acc;
+  if (!finite(o, d)) return acc;
   // Sample positions sit on a grid anchored at the entry into the whole sample box, so
   // marching with and without skipping (and over the tight occupied box) samples the same t.
   float g0 = t_near, g1 = t_far;
@@ -442,7 +450,6 @@ glm::vec4 march_volume(const VolumeData& v, const VolumeStyle& style, const Volu
     // step at a time until the next clear one (surfaces come in runs of such steps).
     int clear_run = kScanAfter;  // consecutive clear steps taken one at a time
     const float t_last = std::nextafter(t1, kInf);
-    bool opaque = false;
     walk_grid(o, d, t_of(kf), kBrickSize, v.bricks, [&](const glm::ivec3& b, float t_exit) {
       const float t_end = std::min(t_exit, t_last);  // the brick's samples are at t < t_end
       if (!occ.occupied[brick_index(v, b.x, b.y, b.z)]) {
@@ -450,12 +457,12 @@ glm::vec4 march_volume(const VolumeData& v, const VolumeStyle& style, const Volu
         have_front = false;
       } else if (!vector) {
         for (float t = t_of(kf); t < t_end; kf += 1.0f, t = t_of(kf))
-          if (!step(t)) return !(opaque = true);
+          if (!step(t)) return false;
       } else {
         while (t_of(kf) < t_end) {
           if (clear_run < kScanAfter) {
             const float before = acc.a;
-            if (!step(t_of(kf))) return !(opaque = true);
+            if (!step(t_of(kf))) return false;
             kf += 1.0f;
             clear_run = acc.a == before ? clear_run + 1 : 0;
             continue;
@@ -473,18 +480,13 @@ glm::vec4 march_volume(const VolumeData& v, const VolumeStyle& style, const Volu
           kf += float(r.lane);
           front = r.back;
           have_front = true;
-          if (!composite(t_of(kf), r.front, r.back)) return !(opaque = true);
+          if (!composite(t_of(kf), r.front, r.back)) return false;
           kf += 1.0f;
           clear_run = 0;
         }
       }
       return t_of(kf) <= t1;
     });
-    // Where the ray leaves the brick grid at the volume's face, its last sample can sit at
-    // t1 itself, past the last brick's exit (or inside the DDA's summed exits' rounding).
-    if (!opaque)
-      for (; t_of(kf) <= t1; kf += 1.0f)
-        if (!step(t_of(kf))) break;
   }
   if (samples) *samples += taken;
   return acc;
