@@ -6,6 +6,8 @@
 #include <cmath>
 #include <limits>
 #include <mutex>
+#include <utility>
+#include <vector>
 
 #include <glm/geometric.hpp>
 #include <glm/matrix.hpp>
@@ -138,21 +140,38 @@ void finish_volume(VolumeData& v, bool values_are_active_only) {
   const size_t per_layer = size_t(sb.x) * size_t(sb.y);
   v.step_block_min.assign(per_layer * size_t(sb.z), 0.0f);
   v.step_block_max.assign(v.step_block_min.size(), 0.0f);
+  // Separably: per block layer, the x-window of every row of its sample layers, folded over
+  // those layers, then the y-window (6 reads a sample instead of 16).
+  const auto window = [](int c, int n) {
+    return std::pair{std::max(0, c * kStepBlock - 1), std::min(n - 1, c * kStepBlock + kStepBlock + 1)};
+  };
   tbb::parallel_for(0, sb.z, [&](int cz) {
-    const int k0 = std::max(0, cz * kStepBlock - 1), k1 = std::min(v.dims.z - 1, cz * kStepBlock + kStepBlock + 1);
-    for (int cy = 0; cy < sb.y; ++cy) {
-      const int j0 = std::max(0, cy * kStepBlock - 1), j1 = std::min(v.dims.y - 1, cy * kStepBlock + kStepBlock + 1);
-      for (int cx = 0; cx < sb.x; ++cx) {
-        const int i0 = std::max(0, cx * kStepBlock - 1), i1 = std::min(v.dims.x - 1, cx * kStepBlock + kStepBlock + 1);
-        float mn = std::numeric_limits<float>::infinity(), mx = -mn;
-        for (int k = k0; k <= k1; ++k)
-          for (int j = j0; j <= j1; ++j) {
-            const float* row = &v.values[v.index(0, j, k)];
-            for (int i = i0; i <= i1; ++i) {
-              mn = std::min(mn, row[i]);
-              mx = std::max(mx, row[i]);
-            }
+    const auto [k0, k1] = window(cz, v.dims.z);
+    std::vector<float> lo(size_t(sb.x) * size_t(v.dims.y), std::numeric_limits<float>::infinity());
+    std::vector<float> hi(lo.size(), -std::numeric_limits<float>::infinity());
+    for (int k = k0; k <= k1; ++k)
+      for (int j = 0; j < v.dims.y; ++j) {
+        const float* row = &v.values[v.index(0, j, k)];
+        for (int cx = 0; cx < sb.x; ++cx) {
+          const auto [i0, i1] = window(cx, v.dims.x);
+          float mn = row[i0], mx = row[i0];
+          for (int i = i0 + 1; i <= i1; ++i) {
+            mn = std::min(mn, row[i]);
+            mx = std::max(mx, row[i]);
           }
+          const size_t at = size_t(j) * size_t(sb.x) + size_t(cx);
+          lo[at] = std::min(lo[at], mn);
+          hi[at] = std::max(hi[at], mx);
+        }
+      }
+    for (int cy = 0; cy < sb.y; ++cy) {
+      const auto [j0, j1] = window(cy, v.dims.y);
+      for (int cx = 0; cx < sb.x; ++cx) {
+        float mn = std::numeric_limits<float>::infinity(), mx = -mn;
+        for (int j = j0; j <= j1; ++j) {
+          mn = std::min(mn, lo[size_t(j) * size_t(sb.x) + size_t(cx)]);
+          mx = std::max(mx, hi[size_t(j) * size_t(sb.x) + size_t(cx)]);
+        }
         const size_t c = size_t(cz) * per_layer + size_t(cy) * size_t(sb.x) + size_t(cx);
         v.step_block_min[c] = mn;
         v.step_block_max[c] = mx;
