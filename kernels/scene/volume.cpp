@@ -84,6 +84,57 @@ Bounds VolumeData::world_bounds() const {
   return b;
 }
 
+namespace {
+
+// Per cell of a grid of `side`-sample cells (`count` per axis), min and max over the samples
+// from side * c - 1 to side * c + side + 1 on each axis, clamped to the volume. Separably:
+// per layer of cells, the x-window of every row of its sample layers, folded over those
+// layers, then the y-window.
+void neighbourhood_ranges(const VolumeData& v, int side, const glm::ivec3& count, std::vector<float>& min_out,
+                          std::vector<float>& max_out) {
+  const size_t per_layer = size_t(count.x) * size_t(count.y);
+  min_out.assign(per_layer * size_t(count.z), 0.0f);
+  max_out.assign(min_out.size(), 0.0f);
+  const auto window = [side](int c, int n) {
+    return std::pair{std::max(0, c * side - 1), std::min(n - 1, c * side + side + 1)};
+  };
+  tbb::parallel_for(0, count.z, [&](int cz) {
+    const auto [k0, k1] = window(cz, v.dims.z);
+    std::vector<float> lo(size_t(count.x) * size_t(v.dims.y), std::numeric_limits<float>::infinity());
+    std::vector<float> hi(lo.size(), -std::numeric_limits<float>::infinity());
+    for (int k = k0; k <= k1; ++k)
+      for (int j = 0; j < v.dims.y; ++j) {
+        const float* row = &v.values[v.index(0, j, k)];
+        for (int cx = 0; cx < count.x; ++cx) {
+          const auto [i0, i1] = window(cx, v.dims.x);
+          float mn = row[i0], mx = row[i0];
+          for (int i = i0 + 1; i <= i1; ++i) {
+            mn = std::min(mn, row[i]);
+            mx = std::max(mx, row[i]);
+          }
+          const size_t at = size_t(j) * size_t(count.x) + size_t(cx);
+          lo[at] = std::min(lo[at], mn);
+          hi[at] = std::max(hi[at], mx);
+        }
+      }
+    for (int cy = 0; cy < count.y; ++cy) {
+      const auto [j0, j1] = window(cy, v.dims.y);
+      for (int cx = 0; cx < count.x; ++cx) {
+        float mn = std::numeric_limits<float>::infinity(), mx = -mn;
+        for (int j = j0; j <= j1; ++j) {
+          mn = std::min(mn, lo[size_t(j) * size_t(count.x) + size_t(cx)]);
+          mx = std::max(mx, hi[size_t(j) * size_t(count.x) + size_t(cx)]);
+        }
+        const size_t c = size_t(cz) * per_layer + size_t(cy) * size_t(count.x) + size_t(cx);
+        min_out[c] = mn;
+        max_out[c] = mx;
+      }
+    }
+  });
+}
+
+}  // namespace
+
 void finish_volume(VolumeData& v, bool values_are_active_only) {
   v.inverse = glm::inverse(v.linear);
   float lo = std::numeric_limits<float>::infinity(), hi = -lo;
@@ -107,77 +158,14 @@ void finish_volume(VolumeData& v, bool values_are_active_only) {
     if (!values_are_active_only || x != v.background)
       ++v.histogram[size_t(std::clamp(int((x - v.tf_lo) * scale), 0, kVolumeHistogramBins - 1))];
 
-  // Bricks over the sample positions [0, dims - 1]: brick b covers [8b, 8b + 8) and its
-  // range is over samples 8b - 1 .. 8b + 9 (the trilinear apron, and a step's front).
+  // Bricks and step blocks over the sample positions [0, dims - 1]: cell c of side n covers
+  // [nc, nc + n) and its range is over samples nc - 1 .. nc + n + 1 (the trilinear apron,
+  // and a step's front).
   const glm::ivec3 cells = glm::max(v.dims - glm::ivec3(1), glm::ivec3(1));
   v.bricks = (cells + glm::ivec3(kBrickSize - 1)) / kBrickSize;
-  const size_t nb = size_t(v.bricks.x) * size_t(v.bricks.y) * size_t(v.bricks.z);
-  v.brick_min.assign(nb, std::numeric_limits<float>::infinity());
-  v.brick_max.assign(nb, -std::numeric_limits<float>::infinity());
-  for (int bz = 0; bz < v.bricks.z; ++bz)
-    for (int by = 0; by < v.bricks.y; ++by)
-      for (int bx = 0; bx < v.bricks.x; ++bx) {
-        float mn = std::numeric_limits<float>::infinity(), mx = -mn;
-        const int k1 = std::min(bz * kBrickSize + kBrickSize + 1, v.dims.z - 1);
-        const int j1 = std::min(by * kBrickSize + kBrickSize + 1, v.dims.y - 1);
-        const int i1 = std::min(bx * kBrickSize + kBrickSize + 1, v.dims.x - 1);
-        for (int k = std::max(0, bz * kBrickSize - 1); k <= k1; ++k)
-          for (int j = std::max(0, by * kBrickSize - 1); j <= j1; ++j) {
-            const float* row = &v.values[v.index(0, j, k)];
-            for (int i = std::max(0, bx * kBrickSize - 1); i <= i1; ++i) {
-              mn = std::min(mn, row[i]);
-              mx = std::max(mx, row[i]);
-            }
-          }
-        const size_t b = (size_t(bz) * size_t(v.bricks.y) + size_t(by)) * size_t(v.bricks.x) + size_t(bx);
-        v.brick_min[b] = mn;
-        v.brick_max[b] = mx;
-      }
-
-  // Step blocks: block c covers cells [2c, 2c + 2) and reads samples 2c - 1 .. 2c + 3.
+  neighbourhood_ranges(v, kBrickSize, v.bricks, v.brick_min, v.brick_max);
   v.step_blocks = (cells + glm::ivec3(kStepBlock - 1)) / kStepBlock;
-  const glm::ivec3 sb = v.step_blocks;
-  const size_t per_layer = size_t(sb.x) * size_t(sb.y);
-  v.step_block_min.assign(per_layer * size_t(sb.z), 0.0f);
-  v.step_block_max.assign(v.step_block_min.size(), 0.0f);
-  // Separably: per block layer, the x-window of every row of its sample layers, folded over
-  // those layers, then the y-window (6 reads a sample instead of 16).
-  const auto window = [](int c, int n) {
-    return std::pair{std::max(0, c * kStepBlock - 1), std::min(n - 1, c * kStepBlock + kStepBlock + 1)};
-  };
-  tbb::parallel_for(0, sb.z, [&](int cz) {
-    const auto [k0, k1] = window(cz, v.dims.z);
-    std::vector<float> lo(size_t(sb.x) * size_t(v.dims.y), std::numeric_limits<float>::infinity());
-    std::vector<float> hi(lo.size(), -std::numeric_limits<float>::infinity());
-    for (int k = k0; k <= k1; ++k)
-      for (int j = 0; j < v.dims.y; ++j) {
-        const float* row = &v.values[v.index(0, j, k)];
-        for (int cx = 0; cx < sb.x; ++cx) {
-          const auto [i0, i1] = window(cx, v.dims.x);
-          float mn = row[i0], mx = row[i0];
-          for (int i = i0 + 1; i <= i1; ++i) {
-            mn = std::min(mn, row[i]);
-            mx = std::max(mx, row[i]);
-          }
-          const size_t at = size_t(j) * size_t(sb.x) + size_t(cx);
-          lo[at] = std::min(lo[at], mn);
-          hi[at] = std::max(hi[at], mx);
-        }
-      }
-    for (int cy = 0; cy < sb.y; ++cy) {
-      const auto [j0, j1] = window(cy, v.dims.y);
-      for (int cx = 0; cx < sb.x; ++cx) {
-        float mn = std::numeric_limits<float>::infinity(), mx = -mn;
-        for (int j = j0; j <= j1; ++j) {
-          mn = std::min(mn, lo[size_t(j) * size_t(sb.x) + size_t(cx)]);
-          mx = std::max(mx, hi[size_t(j) * size_t(sb.x) + size_t(cx)]);
-        }
-        const size_t c = size_t(cz) * per_layer + size_t(cy) * size_t(sb.x) + size_t(cx);
-        v.step_block_min[c] = mn;
-        v.step_block_max[c] = mx;
-      }
-    }
-  });
+  neighbourhood_ranges(v, kStepBlock, v.step_blocks, v.step_block_min, v.step_block_max);
 }
 
 std::shared_ptr<const VolumeData> load_vdb(const std::string& path, const VolumeLoadOptions& options) {

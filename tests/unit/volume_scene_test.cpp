@@ -402,36 +402,40 @@ TEST(VolumeMarch, TheLastSampleOnTheVolumesFaceIsMarched) {
   }
 }
 
-// The step blocks' ranges (computed separably at load) against the definition: min and max
-// over the samples from 2c - 1 to 2c + 3 on each axis, clamped to the volume.
-TEST(VolumeScene, StepBlockRangesCoverTheirNeighbourhood) {
+// The bricks' and step blocks' ranges (computed separably at load) against the definition:
+// min and max over the samples from n c - 1 to n c + n + 1 on each axis (n = 8 and 2),
+// clamped to the volume.
+TEST(VolumeScene, BrickAndStepBlockRangesCoverTheirNeighbourhood) {
   uint32_t state = 99u;
   const auto rnd = [&state] {
     state = state * 1664525u + 1013904223u;
     return float(state >> 8) / float(1u << 24);
   };
-  for (const glm::ivec3 n : {glm::ivec3(2), glm::ivec3(3, 5, 2), glm::ivec3(17, 10, 7)}) {
+  for (const glm::ivec3 n : {glm::ivec3(2), glm::ivec3(3, 5, 2), glm::ivec3(17, 10, 7), glm::ivec3(20, 26, 18)}) {
     auto v = std::make_shared<VolumeData>();
     v->dims = n;
     v->values.resize(size_t(n.x) * size_t(n.y) * size_t(n.z));
     for (float& x : v->values) x = rnd();
     finish_volume(*v, false);
-    const glm::ivec3 sb = v->step_blocks;
-    ASSERT_EQ(v->step_block_min.size(), size_t(sb.x) * size_t(sb.y) * size_t(sb.z));
-    for (int cz = 0; cz < sb.z; ++cz)
-      for (int cy = 0; cy < sb.y; ++cy)
-        for (int cx = 0; cx < sb.x; ++cx) {
-          float mn = 1e30f, mx = -1e30f;
-          for (int k = std::max(0, 2 * cz - 1); k <= std::min(n.z - 1, 2 * cz + 3); ++k)
-            for (int j = std::max(0, 2 * cy - 1); j <= std::min(n.y - 1, 2 * cy + 3); ++j)
-              for (int i = std::max(0, 2 * cx - 1); i <= std::min(n.x - 1, 2 * cx + 3); ++i) {
-                mn = std::min(mn, v->at(i, j, k));
-                mx = std::max(mx, v->at(i, j, k));
-              }
-          const size_t c = (size_t(cz) * size_t(sb.y) + size_t(cy)) * size_t(sb.x) + size_t(cx);
-          ASSERT_EQ(v->step_block_min[c], mn) << cx << " " << cy << " " << cz;
-          ASSERT_EQ(v->step_block_max[c], mx) << cx << " " << cy << " " << cz;
-        }
+    const auto check = [&](int side, const glm::ivec3& count, const std::vector<float>& lo, const std::vector<float>& hi) {
+      ASSERT_EQ(lo.size(), size_t(count.x) * size_t(count.y) * size_t(count.z));
+      for (int cz = 0; cz < count.z; ++cz)
+        for (int cy = 0; cy < count.y; ++cy)
+          for (int cx = 0; cx < count.x; ++cx) {
+            float mn = 1e30f, mx = -1e30f;
+            for (int k = std::max(0, side * cz - 1); k <= std::min(n.z - 1, side * cz + side + 1); ++k)
+              for (int j = std::max(0, side * cy - 1); j <= std::min(n.y - 1, side * cy + side + 1); ++j)
+                for (int i = std::max(0, side * cx - 1); i <= std::min(n.x - 1, side * cx + side + 1); ++i) {
+                  mn = std::min(mn, v->at(i, j, k));
+                  mx = std::max(mx, v->at(i, j, k));
+                }
+            const size_t c = (size_t(cz) * size_t(count.y) + size_t(cy)) * size_t(count.x) + size_t(cx);
+            ASSERT_EQ(lo[c], mn) << "side " << side << ": " << cx << " " << cy << " " << cz;
+            ASSERT_EQ(hi[c], mx) << "side " << side << ": " << cx << " " << cy << " " << cz;
+          }
+    };
+    check(kStepBlock, v->step_blocks, v->step_block_min, v->step_block_max);
+    check(kBrickSize, v->bricks, v->brick_min, v->brick_max);
   }
 }
 
