@@ -21,11 +21,19 @@ constexpr float kInf = std::numeric_limits<float>::infinity();
 // The march counts grid samples in a float: past 2^24 one more would not change it.
 constexpr float kMaxSamples = 16777216.0f - 16.0f;
 
-// No component infinite or NaN: their sum is finite (components near FLT_MAX, which no
-// real ray has, count as not). std::isfinite per component cost 200 instructions a ray.
-inline bool finite(const glm::vec3& a, const glm::vec3& b) {
-  const float sum = a.x + a.y + a.z + b.x + b.y + b.z;
-  return sum - sum == 0.0f;
+// A world ray in the volume's local index space (0 = VolumeData::origin; the affine map
+// keeps t). `finite` is false for a ray with a component infinite or NaN: the sum of the
+// components is then not finite (nor for components near FLT_MAX, which no real ray has);
+// std::isfinite per component cost 200 instructions a ray.
+struct LocalRay {
+  glm::vec3 o, d;
+  bool finite;
+};
+inline LocalRay local_ray(const VolumeData& v, const glm::vec3& origin, const glm::vec3& dir) {
+  const glm::vec3 o = v.inverse * (origin - v.translation) - glm::vec3(v.origin);
+  const glm::vec3 d = v.inverse * dir;
+  const float sum = o.x + o.y + o.z + d.x + d.y + d.z;
+  return {o, d, sum - sum == 0.0f};
 }
 
 // The smallest voxel spacing in world units: the reference length of TF opacities and steps.
@@ -125,7 +133,7 @@ inline size_t block_index(const VolumeData& v, const glm::ivec3& c) {
 
 // Amanatides and Woo's 3D DDA over a grid of `side`-voxel cells, `count` per axis: from the
 // cell holding o + t_begin d, visit(cell, t_exit) for each cell the ray passes, in order,
-// until visit returns false or the ray leaves the grid.
+// until visit returns false or the ray leaves the grid (the last cell's t_exit is +inf).
 template <class Visit>
 void walk_grid(const glm::vec3& o, const glm::vec3& d, float t_begin, int side, const glm::ivec3& count,
                Visit&& visit) {
@@ -295,21 +303,18 @@ const VolumeStyle& volume_style_of(const ShadingSettings& shading) {
 
 bool volume_ray_box(const VolumeData& v, const VolumeOccupancy& occ, const glm::vec3& origin, const glm::vec3& dir,
                     float& t0, float& t1) {
-  if (!occ.any) return false;
-  const glm::vec3 o = v.inverse * (origin - v.translation) - glm::vec3(v.origin);
-  const glm::vec3 d = v.inverse * dir;
+  const LocalRay ray = local_ray(v, origin, dir);
   t0 = 0.0f;
   t1 = kInf;
-  return finite(o, d) && slab(o, d, occ.box_lo, occ.box_hi, t0, t1);
+  return occ.any && ray.finite && slab(ray.o, ray.d, occ.box_lo, occ.box_hi, t0, t1);
 }
 
 bool volume_ray_occupied(const VolumeData& v, const VolumeOccupancy& occ, const glm::vec3& origin,
                          const glm::vec3& dir) {
-  if (!occ.any) return false;
-  const glm::vec3 o = v.inverse * (origin - v.translation) - glm::vec3(v.origin);
-  const glm::vec3 d = v.inverse * dir;
+  const LocalRay ray = local_ray(v, origin, dir);
+  const glm::vec3 o = ray.o, d = ray.d;
   float t0 = 0.0f, t1 = kInf;
-  if (!finite(o, d) || !slab(o, d, occ.box_lo, occ.box_hi, t0, t1)) return false;
+  if (!occ.any || !ray.finite || !slab(o, d, occ.box_lo, occ.box_hi, t0, t1)) return false;
   // Brick to brick, and inside an occupied brick block to block: every sample the march
   // takes lies in a block the ray passes, and one in a clear block adds nothing.
   bool met = false;
@@ -336,10 +341,9 @@ glm::vec4 march_volume(const VolumeData& v, const VolumeStyle& style, const Volu
   glm::vec4 acc(0.0f);
   if (!occ.any || !(t_far > t_near)) return acc;
   const VolumeStyleOptions& opt = style.options();
-  // The ray in local index space: the affine map keeps t.
-  const glm::vec3 o = v.inverse * (origin - v.translation) - glm::vec3(v.origin);
-  const glm::vec3 d = v.inverse * dir;
-  if (!finite(o, d)) return acc;
+  const LocalRay ray = local_ray(v, origin, dir);
+  if (!ray.finite) return acc;
+  const glm::vec3 o = ray.o, d = ray.d;
   // Sample positions sit on a grid anchored at the entry into the whole sample box, so
   // marching with and without skipping (and over the tight occupied box) samples the same t.
   float g0 = t_near, g1 = t_far;
