@@ -42,7 +42,8 @@ struct DeadlineTraceOptions {
   // its helper stops at its next packet. `keep_alive` owns what `ctx` refers to (the scene),
   // for a helper that wakes up later. The claims near the stop are sized to end at it, so a
   // chunk 0.3 ms past it is a stalled one; every frame's reserve pays for this wait at its
-  // 99.9th percentile (1 ms: p99 0.82 ms past the stop on the Buddha at 60 fps).
+  // 99.9th percentile (with 1 ms, p99 0.63-0.67 ms past the stop on the Buddha at 60 fps;
+  // with 0.3 ms, 0.36-0.37 ms).
   TraceCrew* crew = nullptr;
   std::shared_ptr<const void> keep_alive;
   int64_t abandon_after_ns = 300'000;
