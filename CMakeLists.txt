@@ -38,6 +38,7 @@ list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
 find_package(OpenVDB REQUIRED)
 set(CMAKE_MODULE_PATH ${_hl_module_path})
 find_package(libjpeg-turbo CONFIG REQUIRED)
+find_package(ZLIB REQUIRED)
 find_package(OpenImageIO 2.4 CONFIG REQUIRED)
 # The Debian target names /usr/include/opencv4, which is not installed (TOOLCHAIN.md).
 get_target_property(_oiio_inc OpenImageIO::OpenImageIO INTERFACE_INCLUDE_DIRECTORIES)

@@ -24,6 +24,7 @@ add_library(hardline_kernels STATIC
   color/baked_codes.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/builtin_config.cpp
   image/encode.cpp
+  image/png_encode.cpp
 )
 target_include_directories(hardline_kernels PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 # The engine never enables floating-point traps; without this GCC keeps every loop with a
@@ -32,7 +33,7 @@ target_compile_options(hardline_kernels PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-
 target_link_libraries(hardline_kernels
   PUBLIC embree TBB::tbb glm::glm
   PRIVATE OpenMeshCore OpenMeshTools TinyGLTF::TinyGLTF OpenImageIO::OpenImageIO
-          PkgConfig::OCIO libjpeg-turbo::turbojpeg nlohmann_json::nlohmann_json Threads::Threads)
+          PkgConfig::OCIO libjpeg-turbo::turbojpeg ZLIB::ZLIB nlohmann_json::nlohmann_json Threads::Threads)
 add_subdirectory(features)
 # Volumes: OpenVDB only in scene/volume.cpp.
 target_sources(hardline_kernels PRIVATE

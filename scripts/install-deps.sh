@@ -9,7 +9,7 @@ PACKAGES=(
   build-essential cmake ninja-build pkg-config ccache
   libembree-dev libopenvdb-dev libnanovdb-dev libboost-iostreams-dev libopenmesh-dev
   libopenimageio-dev libopencolorio-dev libtinygltf-dev libglm-dev libtbb-dev libboost-dev
-  libturbojpeg0-dev nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev
+  libturbojpeg0-dev zlib1g-dev nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev
   # OpenImageIO's CMake targets name /usr/bin/iconvert & co., which only this package has:
   # without it find_package(OpenImageIO) fails on a fresh machine.
   openimageio-tools

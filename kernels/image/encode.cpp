@@ -1,4 +1,5 @@
-// Image codecs: JPEG via TurboJPEG for the stream, PNG/EXR via OpenImageIO for stills.
+// Image codecs: JPEG via TurboJPEG for the stream, PNG decoding and EXR via OpenImageIO
+// (PNG encoding: png_encode.cpp).
 // OpenImageIO's headers stay in this translation unit (they cost ~2 s each, TOOLCHAIN.md).
 #include "image/encode.h"
 
@@ -216,21 +217,6 @@ ImageRGB8 decode_jpeg(const std::vector<uint8_t>& bytes) {
       tjGetErrorCode(tj.h) == TJERR_FATAL)
     throw ImageError(std::string("decode_jpeg: TurboJPEG: ") + tjGetErrorStr2(tj.h));
   return out;
-}
-
-// PNG goes through OIIO's IOProxy so nothing touches the disk; OIIO 2.4's PNG plugin
-// supports "ioproxy" for both reading and writing. The names "mem.png" only pick the plugin.
-std::vector<uint8_t> encode_png(const ImageRGB8& image) {
-  check_image(image, "encode_png");
-  std::vector<unsigned char> buffer;
-  OIIO::Filesystem::IOVecOutput proxy(buffer);
-  auto out = OIIO::ImageOutput::create("mem.png", &proxy);
-  if (!out) throw ImageError("encode_png: no PNG writer: " + OIIO::geterror());
-  OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::UINT8);
-  if (!out->open("mem.png", spec) ||
-      !out->write_image(OIIO::TypeDesc::UINT8, image.rgb.data()) || !out->close())
-    throw ImageError("encode_png: " + oiio_error(out.get()));
-  return std::vector<uint8_t>(buffer.begin(), buffer.end());
 }
 
 ImageRGB8 decode_png(const std::vector<uint8_t>& bytes) {

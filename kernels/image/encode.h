@@ -1,6 +1,7 @@
 #pragma once
-// Encoders and decoders: JPEG through TurboJPEG (the stream format), PNG and EXR through
-// OpenImageIO (stills). Failures throw ImageError with the path or the library's message.
+// Encoders and decoders: JPEG through TurboJPEG (the stream format), PNG through zlib
+// (encoding) and OpenImageIO (decoding), EXR through OpenImageIO. Failures throw ImageError
+// with the path or the library's message.
 #include <cstdint>
 #include <stdexcept>
 #include <string>
@@ -25,7 +26,9 @@ ImageFormat image_format_from_path(const std::string& path);
 std::vector<uint8_t> encode_jpeg(const ImageRGB8& image, int quality = 90, int strips = 0);
 ImageRGB8 decode_jpeg(const std::vector<uint8_t>& bytes);
 
-std::vector<uint8_t> encode_png(const ImageRGB8& image);
+// zlib's fastest level in `strips` horizontal strips deflated in parallel and joined into one
+// stream (0: two per core); 8-bit RGB, decodable by any PNG reader.
+std::vector<uint8_t> encode_png(const ImageRGB8& image, int strips = 0);
 ImageRGB8 decode_png(const std::vector<uint8_t>& bytes);
 
 // Writes display-referred 8-bit (PNG/JPEG) or scene-linear float (EXR) images.

@@ -97,6 +97,23 @@ TEST(Png, RoundTripIsBitExact) {
   EXPECT_EQ(back.rgb, img.rgb);
 }
 
+// Strips deflated apart and joined must still be one valid zlib stream: every split, sizes
+// that do not divide into strips, flat areas (long runs) and noise, to the exact pixel.
+TEST(Png, StripsJoinIntoOneStreamForEverySplit) {
+  for (const auto& [w, h] : std::vector<std::pair<int, int>>{{1, 1}, {5, 64}, {97, 131}, {256, 200}}) {
+    ImageRGB8 img = random_rgb8(w, h, uint32_t(w * 31 + h));
+    for (int y = 0; y < h / 2; ++y)  // the top half flat, as a frame's background is
+      for (int x = 0; x < w; ++x) img.pixel(x, y)[0] = img.pixel(x, y)[1] = img.pixel(x, y)[2] = 40;
+    for (const int strips : {0, 1, 2, 3, 7, 64}) {
+      const ImageRGB8 back = decode_png(encode_png(img, strips));
+      ASSERT_EQ(back.width, w);
+      ASSERT_EQ(back.height, h);
+      EXPECT_EQ(back.rgb, img.rgb) << w << "x" << h << " in " << strips << " strips";
+    }
+  }
+  EXPECT_THROW(encode_png(random_rgb8(4, 4, 1), -1), ImageError);
+}
+
 TEST(Jpeg, Quality95RoundTripIsClose) {
   const ImageRGB8 img = shaded_rgb8(37, 23, 99);
   const std::vector<uint8_t> bytes = encode_jpeg(img, 95);
