@@ -1,4 +1,4 @@
-// hardline-client: a still over HTTP (render) and the load-test harness (load). Depends on
+// hardline-client: a still over HTTP (render), many (stills) and the load-test harness (load). Depends on
 // the protocol library and Beast (net.cpp), never on the engine.
 #include <algorithm>
 #include <chrono>
@@ -6,7 +6,10 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <atomic>
 #include <map>
+#include <mutex>
+#include <random>
 #include <set>
 #include <stdexcept>
 #include <string>
@@ -35,6 +38,12 @@ const char* kUsage =
     "                                 N streaming sessions, each an orbiting camera; prints a\n"
     "                                 JSON report (achieved fps, server frame time, share\n"
     "                                 within deadline + 1 ms, latency, bytes/s, refusals)\n"
+    "  stills --url URL --scene NAME --deadline-ms D --count N [--concurrency C]\n"
+    "         [--format jpeg|png] [--width W --height H] [--seed S]\n"
+    "                                 N stills of random orbit views over POST /api/render, C at\n"
+    "                                 a time; prints a JSON report (share within deadline + 1 ms\n"
+    "                                 by the server's frame time and by the client's request to\n"
+    "                                 last byte, percentiles, traced share, refusals)\n"
     "  scenes --url URL               the server's scenes and their state (JSON)\n"
     "\n"
     "  --token-file F                 bearer token for servers that want one\n"
@@ -290,6 +299,129 @@ int load(const Args& args) {
   return errors == 0 ? 0 : 1;
 }
 
+// One still of the `stills` run: what the server said and what the client saw.
+struct StillRecord {
+  int status = 0;
+  double server_ms = 0.0, client_ms = 0.0, traced_share = 0.0;
+  std::string error;           // the error code of a refusal
+  double least_deadline_ms = 0.0;  // deadline_too_short's figure
+};
+
+StillRecord one_still(const hc::Url& url, const hp::RenderRequest& r, const std::optional<std::string>& token) {
+  StillRecord rec;
+  const auto t0 = std::chrono::steady_clock::now();
+  const hc::HttpResult res = hc::http_request(url, "POST", "/api/render", hp::to_json(r), token);
+  rec.client_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  rec.status = res.status;
+  auto header = [&](const char* name) {
+    auto it = res.headers.find(name);
+    return it == res.headers.end() ? 0.0 : std::strtod(it->second.c_str(), nullptr);
+  };
+  if (res.status == 200) {
+    rec.server_ms = header("x-hardline-frame-ms");
+    rec.traced_share = header("x-hardline-traced-share");
+    return rec;
+  }
+  try {
+    const json j = json::parse(res.body).at("error");
+    rec.error = j.at("code").get<std::string>();
+    rec.least_deadline_ms = j.value("least_deadline_ms", 0.0);
+  } catch (...) {
+    rec.error = "http_" + std::to_string(res.status);
+  }
+  return rec;
+}
+
+int stills(const Args& args) {
+  const hc::Url url = hc::parse_url(args.need("url"));
+  const auto token = token_of(args);
+  hp::RenderRequest base;
+  base.scene = args.need("scene");
+  base.width = args.integer("width", 1024, 1, 1 << 20);
+  base.height = args.integer("height", 768, 1, 1 << 20);
+  const double deadline = args.number("deadline-ms", 33.3, 0.001, 1e9);
+  base.deadline_ms = deadline;
+  const std::string format = args.get("format", "jpeg");
+  if (format != "jpeg" && format != "png") throw UsageError("--format wants jpeg or png");
+  base.format = format == "png" ? hp::Encoding::Png : hp::Encoding::Jpeg;
+  base.settings = settings_of(args);
+  const int count = args.integer("count", 100, 1, 10'000'000);
+  const int concurrency = args.integer("concurrency", 1, 1, 256);
+  const uint32_t seed = uint32_t(args.integer("seed", 1, 0, 1 << 30));
+  wait_for_scene(url, base.scene, token, args.number("wait-s", 60, 0, 3600));
+
+  std::vector<StillRecord> records(static_cast<size_t>(count));
+  std::atomic<int> next{0};
+  std::mutex failure_mutex;
+  std::string failure;
+  auto worker = [&] {
+    for (int i; (i = next++) < count;) {
+      std::mt19937 rng(seed * 2654435761u + uint32_t(i));  // the i-th view whatever thread takes it
+      std::uniform_real_distribution<double> az(0.0, 360.0), el(-30.0, 60.0), dist(2.0, 3.5);
+      hp::RenderRequest r = base;
+      r.camera = hp::OrbitCamera{az(rng), el(rng), dist(rng), 40.0};
+      try {
+        records[size_t(i)] = one_still(url, r, token);
+      } catch (const std::exception& e) {
+        std::lock_guard lock(failure_mutex);
+        failure = e.what();
+        records[size_t(i)].error = "network";
+      }
+    }
+  };
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<std::thread> threads;
+  for (int c = 0; c < concurrency; ++c) threads.emplace_back(worker);
+  for (auto& t : threads) t.join();
+  const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+  std::vector<double> server, client, share;
+  std::map<std::string, int> refusals;
+  double least = 0.0;
+  int within = 0, client_within = 0;
+  for (const StillRecord& r : records) {
+    if (r.status != 200) {
+      ++refusals[r.error];
+      if (r.least_deadline_ms > 0.0) least = least > 0.0 ? std::min(least, r.least_deadline_ms) : r.least_deadline_ms;
+      continue;
+    }
+    server.push_back(r.server_ms);
+    client.push_back(r.client_ms);
+    share.push_back(r.traced_share);
+    within += r.server_ms <= deadline + 1.0;
+    client_within += r.client_ms <= deadline + 1.0;
+  }
+  auto figures = [](const std::vector<double>& v) {
+    return json{{"p50", round3(percentile(v, 0.5))}, {"p99", round3(percentile(v, 0.99))},
+                {"p999", round3(percentile(v, 0.999))}, {"max", v.empty() ? 0.0 : round3(*std::max_element(v.begin(), v.end()))}};
+  };
+  const double served = double(server.size());
+  json out{{"scene", base.scene},
+           {"url", args.get("url")},
+           {"width", base.width},
+           {"height", base.height},
+           {"format", format},
+           {"deadline_ms", deadline},
+           {"count", count},
+           {"concurrency", concurrency},
+           {"served", server.size()},
+           {"refused", count - int(server.size())},
+           {"refusals", refusals},
+           // Unrounded with the counts beside them: 998 of 999 is not 0.999.
+           {"within_deadline_1ms", served > 0 ? double(within) / served : 0.0},
+           {"late", int(server.size()) - within},
+           {"client_within_deadline_1ms", served > 0 ? double(client_within) / served : 0.0},
+           {"client_late", int(server.size()) - client_within},
+           {"server_frame_ms", figures(server)},
+           {"client_ms", figures(client)},
+           {"traced_share", {{"p50", percentile(share, 0.5)}, {"min", share.empty() ? 0.0 : *std::min_element(share.begin(), share.end())}}},
+           {"stills_per_s", round3(served / std::max(1e-9, wall_s))}};
+  if (least > 0.0) out["least_deadline_ms"] = least;
+  if (!failure.empty()) out["network_error"] = failure;
+  std::printf("%s\n", out.dump(2).c_str());
+  return refusals.count("network") ? 1 : 0;
+}
+
 int scenes(const Args& args) {
   const hc::Url url = hc::parse_url(args.need("url"));
   const hc::HttpResult r = hc::http_request(url, "GET", "/api/scenes", "", token_of(args));
@@ -321,6 +453,9 @@ int main(int argc, char** argv) {
     if (command == "load")
       return load(Args(argc, argv, with({"scene", "sessions", "fps", "duration", "width", "height", "deadline-ms",
                                          "mode", "shading"})));
+    if (command == "stills")
+      return stills(Args(argc, argv, with({"scene", "deadline-ms", "count", "concurrency", "format", "width", "height",
+                                           "seed", "mode", "shading"})));
     if (command == "scenes") return scenes(Args(argc, argv, common));
     std::fprintf(stderr, "hardline-client: unknown command '%s'\n\n%s", command.c_str(), kUsage);
     return 2;

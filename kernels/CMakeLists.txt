@@ -60,6 +60,7 @@ target_sources(hardline_kernels PRIVATE
 target_sources(hardline_kernels PRIVATE
   schedule/post_trace_reserve.cpp
   schedule/feature_cost_book.cpp
+  schedule/frame_costs.cpp
   schedule/plan_scale_book.cpp
   schedule/deadline_trace.cpp
   schedule/frame_session.cpp

@@ -33,6 +33,8 @@ struct DeadlineSessionState final : SessionState {
   std::unique_ptr<VolumeFeatureUpdater> volume_features;
   AdmissionControl* admission = nullptr;
   uint64_t id = 0;
+  int width = 0, height = 0;  // of the session's frames (a still session's pool size)
+  size_t pixels = 0;
   ~DeadlineSessionState() override {
     if (admission) admission->release(id);
   }
@@ -139,6 +141,55 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     return render_frame(req, static_cast<DeadlineSessionState&>(base), true);
   }
 
+  ServiceFrame render_still(const ServiceRequest& req) override {
+    const std::string key = look_key(req) + size_key(req.width, req.height);
+    // Back to the pool however the still ends (a refused deadline included): a warm
+    // session is what the next still of the look is planned with.
+    struct Lease {
+      DeadlineFrameRenderer& owner;
+      const std::string& key;
+      std::unique_ptr<DeadlineSessionState> state;
+      ~Lease() { owner.give_back_still_session(key, std::move(state)); }
+    } lease{*this, key, take_still_session(key)};
+    ensure_session(req, *lease.state);
+    lease.state->session->forget_view();  // a still is its own view, never a refinement of the last
+    if (!(req.deadline_ms > 0.0) || req.mode == FrameMode::Full) return render_frame(req, *lease.state, true);
+    const double least_ns = refuse_unmeetable(req, *lease.state);
+    const int64_t due = req.arrival_ns + ms_to_ns(req.deadline_ms);
+    const Waiting waiting(*this, due, least_ns);  // refuses a still the queue leaves no room for
+    return render_frame(req, *lease.state, true);
+  }
+
+  std::string warm_stills(std::shared_ptr<const ResidentScene> scene, int width, int height) override {
+    ServiceRequest req;
+    req.scene = scene;
+    req.width = width;
+    req.height = height;
+    req.deadline_ms = 33.3;
+    const std::string key = look_key(req) + size_key(width, height);
+    std::unique_ptr<DeadlineSessionState> state = take_still_session(key);
+    ensure_session(req, *state);
+    FrameSession& session = *state->session;
+    scheduler_.submit(steady_now_ns() + ms_to_ns(1000.0), [&session, width, height] {
+      for (const ImageFormat f : {ImageFormat::Jpeg, ImageFormat::Png})
+        if (!session.calibrated(f)) session.calibrate(width, height, f);
+    }).get();
+    // New views off the clock, in each encoding and from several sides, so the plan, the
+    // lattice and the reserves are measured warm before the first still asks for them.
+    for (int i = 0; i < 6; ++i) {
+      req.camera = to_engine_camera(protocol::OrbitCamera{60.0 * i, 20.0, 2.5, 40.0}, *scene->scene);
+      req.settings.encoding = i % 2 ? protocol::Encoding::Png : protocol::Encoding::Jpeg;
+      req.arrival_ns = 0;
+      session.forget_view();
+      render_frame(req, *state, false);
+    }
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "at %dx%d: least frame %.1f ms as JPEG, %.1f ms as PNG", width, height,
+                  session.least_frame_ns(ImageFormat::Jpeg) / 1e6, session.least_frame_ns(ImageFormat::Png) / 1e6);
+    give_back_still_session(key, std::move(state));
+    return buf;
+  }
+
  private:
   // `learn_costs`: a served frame, which feeds the admission cost model (not a warm-up frame,
   // which is cold and off the record).
@@ -165,6 +216,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     fr.arrival_ns = req.arrival_ns > 0 ? req.arrival_ns : steady_now_ns();
     const RenderedFrame f = scheduler_.submit_frame(*state.session, fr).get();
     if (learn_costs) learn(f.stats, req.scene ? req.scene->name : std::string(), req.width, req.height);
+    remember_costs(req, *state.session);
     if (f.stats.missed && learn_costs) {  // an operator's first question about a late frame: which stage took the time
       const FrameStats& st = f.stats;
       std::fprintf(stderr,
@@ -243,7 +295,10 @@ class DeadlineFrameRenderer final : public FrameRenderer {
         if (auto it = scene_cost_.find(req.scene->name); it != scene_cost_.end())
           options.initial_plan_ns = it->second.fixed.plan_ns(req.width, req.height);
       }
-      const bool calibrate = !state.session;
+      // What the frames of this scene, look and size taught the process, from any session
+      // or still: a new session plans its first view as the last one's next would be.
+      options.costs = learnt_costs(req, options);
+      const bool calibrate = !state.session && !(options.costs && options.costs->post_trace_measured[0]);
       state.session = std::make_unique<FrameSession>(req.scene->scene, features, shading, steady_clock_source(), options);
       if (calibrate) {  // on the frame thread between frames, not on a core another session's frame is using
         FrameSession& session = *state.session;
@@ -252,6 +307,8 @@ class DeadlineFrameRenderer final : public FrameRenderer {
             .get();
       }
       state.scene = req.scene;
+      state.width = req.width;
+      state.height = req.height;
       state.shading = shading;
       state.features = features;
     }
@@ -269,6 +326,125 @@ class DeadlineFrameRenderer final : public FrameRenderer {
         if (auto it = s.features->find(to_string(FeatureType(i))); it != s.features->end())
           a.features.p[size_t(i)] = float(it->second);
     return a;
+  }
+
+  // The look a frame's costs depend on besides its size: scene, sampling mode, shading and,
+  // for a volume, its transfer function and step.
+  static std::string look_key(const ServiceRequest& req) {
+    const protocol::RenderSettings& s = req.settings;
+    std::string key = req.scene->name;
+    for (const std::string& part :
+         {req.mode == FrameMode::Full ? std::string("full") : s.mode.value_or("adaptive"),
+          s.shading.value_or(req.deadline_ms > 0.0 ? "fast" : "scivis"), std::to_string(s.ao_samples.value_or(-1))})
+      key.append("|").append(part);
+    if (req.scene->scene->data().volume) {
+      const auto& tf = s.transfer_function;
+      key.append("|").append(std::to_string(s.volume_step.value_or(1.0))).append("|");
+      if (!tf) key.append(kDefaultTransferFunction);
+      else if (tf->preset) key.append(*tf->preset);
+      else key.append("custom:").append(tf->name);
+    }
+    return key;
+  }
+  static std::string size_key(int width, int height) {
+    char key[32];
+    std::snprintf(key, sizeof key, "@%dx%d", width, height);
+    return key;
+  }
+
+  // The costs a new session for `req` starts from: those learnt at its size, else those of
+  // the nearest size of the same look, scaled by the pixels; none before any frame of it.
+  std::optional<FrameCosts> learnt_costs(const ServiceRequest& req, const SessionOptions& options) {
+    std::lock_guard<std::mutex> lock(learn_mutex_);
+    const auto look = learnt_.find(look_key(req));
+    if (look == learnt_.end() || look->second.empty()) return std::nullopt;
+    const std::pair<int, int> size{req.width, req.height};
+    if (auto it = look->second.find(size); it != look->second.end()) return it->second;
+    const double pixels = double(req.width) * double(req.height);
+    const auto* nearest = &*look->second.begin();
+    for (const auto& entry : look->second) {
+      const double d = std::abs(std::log(double(entry.first.first) * entry.first.second / pixels));
+      if (d < std::abs(std::log(double(nearest->first.first) * nearest->first.second / pixels))) nearest = &entry;
+    }
+    const double ratio = pixels / (double(nearest->first.first) * double(nearest->first.second));
+    return scale_costs(nearest->second, ratio, options.reserve_margin, options.reserve_min_margin_ns);
+  }
+  void remember_costs(const ServiceRequest& req, const FrameSession& session) {
+    FrameCosts costs = session.costs();
+    std::lock_guard<std::mutex> lock(learn_mutex_);
+    learnt_[look_key(req)][{req.width, req.height}] = std::move(costs);
+  }
+
+  // A deadline that not even the least frame of the view meets, after the time the request
+  // has already waited, is refused with the least that would do.
+  // Returns the least frame's time (0: not known).
+  static double refuse_unmeetable(const ServiceRequest& req, const DeadlineSessionState& state) {
+    const ImageFormat format =
+        req.settings.encoding.value_or(protocol::Encoding::Jpeg) == protocol::Encoding::Png ? ImageFormat::Png
+                                                                                            : ImageFormat::Jpeg;
+    const FrameSession::LeastFrame least = state.session->least_frame(format);
+    const double least_ns = least.total_ns();
+    if (!(least_ns > 0.0)) return 0.0;  // nothing measured yet: nothing to refuse on
+    const int64_t now = steady_now_ns();
+    const double waited_ns = req.arrival_ns > 0 ? double(std::max<int64_t>(0, now - req.arrival_ns)) : 0.0;
+    if (waited_ns + least_ns <= ms_to_ns(req.deadline_ms)) return least_ns;
+    const double least_ms = std::ceil((waited_ns + least_ns) / 1e5) / 10.0;
+    char what[320];
+    std::snprintf(what, sizeof what,
+                  "a %dx%d %s frame of this view takes at least %.1f ms here (%.1f ms waited, the coarsest plan "
+                  "%.1f ms, a quarter of the base lattice in the coarse look %.1f ms, reconstruction and encoding "
+                  "%.1f ms); %.1f ms were asked for",
+                  req.width, req.height, format == ImageFormat::Png ? "PNG" : "JPEG", least_ms, waited_ns / 1e6,
+                  least.plan_ns / 1e6, least.lattice_ns / 1e6, least.post_ns / 1e6, req.deadline_ms);
+    throw DeadlineTooShort(least_ms, what);
+  }
+
+  // A still between admission and its frame's end: the EDF test of the stills waiting.
+  // Frames run one at a time, earliest due first, so a still fits only if the least work of
+  // every still due no later than it, its own included, ends before its due time.
+  struct Waiting {
+    DeadlineFrameRenderer& owner;
+    std::multimap<int64_t, double>::iterator at;
+    Waiting(DeadlineFrameRenderer& r, int64_t due_ns, double least_ns) : owner(r) {
+      std::lock_guard<std::mutex> lock(r.waiting_mutex_);
+      double ahead = least_ns;
+      for (auto it = r.waiting_.begin(); it != r.waiting_.end() && it->first <= due_ns; ++it) ahead += it->second;
+      if (double(steady_now_ns()) + ahead > double(due_ns))
+        throw StillsBusy("the stills already waiting leave no room for this one before its deadline; retry later");
+      at = r.waiting_.emplace(due_ns, least_ns);
+    }
+    ~Waiting() {
+      std::lock_guard<std::mutex> lock(owner.waiting_mutex_);
+      owner.waiting_.erase(at);
+    }
+  };
+  std::mutex waiting_mutex_;
+  std::multimap<int64_t, double> waiting_;  // due time -> least frame time, of stills admitted
+
+  // Warm sessions for stills, by look and size: a still takes one (or a new one, seeded from
+  // what its look learnt) and gives it back, up to kStillPoolPixels of them kept.
+  std::unique_ptr<DeadlineSessionState> take_still_session(const std::string& key) {
+    {
+      std::lock_guard<std::mutex> lock(still_mutex_);
+      auto it = still_pool_.find(key);
+      if (it != still_pool_.end() && !it->second.empty()) {
+        auto state = std::move(it->second.back());
+        it->second.pop_back();
+        still_pool_pixels_ -= state->pixels;
+        return state;
+      }
+    }
+    auto state = std::unique_ptr<DeadlineSessionState>(static_cast<DeadlineSessionState*>(new_session_state().release()));
+    return state;
+  }
+  void give_back_still_session(const std::string& key, std::unique_ptr<DeadlineSessionState> state) {
+    if (!state->session) return;
+    std::lock_guard<std::mutex> lock(still_mutex_);
+    auto& idle = still_pool_[key];
+    state->pixels = size_t(state->width) * size_t(state->height);
+    if (idle.size() >= kStillSessionsPerLook || still_pool_pixels_ + state->pixels > kStillPoolPixels) return;
+    still_pool_pixels_ += state->pixels;
+    idle.push_back(std::move(state));
   }
 
   // Keeps the admission cost model current: fixed per-pixel work and per-ray cost, from
@@ -302,6 +478,15 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     double coarsest_fixed_ns_per_pixel = 0, coarse_ns_per_ray = 0;
   };
   std::map<std::string, SceneCost> scene_cost_;
+  // What every frame rendered taught, by look_key() and frame size (the last frame's session).
+  std::map<std::string, std::map<std::pair<int, int>, FrameCosts>> learnt_;
+  // Idle still sessions by look and size. Four a look serve four stills at once; the pixel
+  // cap bounds their memory (about 30 bytes a pixel each: samples, queue, feature buffer).
+  static constexpr size_t kStillSessionsPerLook = 4;
+  static constexpr size_t kStillPoolPixels = size_t(16) * 1024 * 768;
+  std::mutex still_mutex_;
+  std::map<std::string, std::vector<std::unique_ptr<DeadlineSessionState>>> still_pool_;
+  size_t still_pool_pixels_ = 0;
 };
 
 }  // namespace

@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <memory>
 #include <optional>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -68,6 +69,26 @@ struct SessionState {
   double refine_fraction = 0.0;
 };
 
+// A deadline shorter than the least a frame of the view can take (the coarsest plan, a quarter
+// of the base lattice in the coarse look, the post-trace work for its encoding): refused up
+// front, never answered late.
+class DeadlineTooShort : public std::runtime_error {
+ public:
+  DeadlineTooShort(double least_deadline_ms, const std::string& what)
+      : std::runtime_error(what), least_deadline_ms_(least_deadline_ms) {}
+  double least_deadline_ms() const { return least_deadline_ms_; }
+
+ private:
+  double least_deadline_ms_;
+};
+
+// A still the machine cannot fit before its deadline behind the stills already waiting
+// (earliest due first): refused at once, to be retried, instead of answered late.
+class StillsBusy : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
 class FrameRenderer {
  public:
   virtual ~FrameRenderer() = default;
@@ -88,6 +109,18 @@ class FrameRenderer {
   // Called from several session threads at once. Throws std::exception on engine failure
   // (the caller reports it and keeps running).
   virtual ServiceFrame render(const ServiceRequest& request, SessionState& state) = 0;
+  // A still (POST /api/render): one frame of its own view, due at request.arrival_ns +
+  // deadline. Renders on a warm session the renderer keeps for the scene, size and look,
+  // which starts from the costs its frames and its sessions' frames taught it, so a still is
+  // planned with what the process knows. Throws DeadlineTooShort for a deadline no frame of
+  // the view can meet, StillsBusy for one the stills queued before it leave no room for.
+  virtual ServiceFrame render_still(const ServiceRequest& request) {
+    auto state = new_session_state();
+    return render(request, *state);
+  }
+  // Off any clock (start-up): measures what stills of `scene` at width x height cost in each
+  // encoding and keeps a warm session for them. Returns a line for the operator's log.
+  virtual std::string warm_stills(std::shared_ptr<const ResidentScene> scene, int width, int height) { return {}; }
 };
 
 // The deadline renderer (kernels/schedule): one FrameSession per viewer (hard per-frame

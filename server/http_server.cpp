@@ -221,12 +221,14 @@ class ServerCore {
   ServerCore(const ServerOptions& options, ServiceContext& ctx)
       : options_(options), ctx_(ctx), ioc_(std::max(1, options.io_threads)), acceptor_(ioc_),
         signals_(ioc_, SIGINT, SIGTERM), jobs_(std::max(1, options.job_threads), options.max_pending_jobs),
+        still_jobs_(std::max(1, options.still_threads), options.max_pending_stills),
         shutdown_timer_(ioc_) {}
 
   int run();
   const ServerOptions& options() const { return options_; }
   ServiceContext& ctx() { return ctx_; }
   JobPool& jobs() { return jobs_; }
+  JobPool& still_jobs() { return still_jobs_; }
   std::atomic<size_t>& connections() { return connections_; }
   uint64_t next_session_id() { return ++session_ids_; }
 
@@ -254,6 +256,7 @@ class ServerCore {
   tcp::acceptor acceptor_;
   net::signal_set signals_;
   JobPool jobs_;
+  JobPool still_jobs_;  // stills apart from uploads: a long load never holds a still back
   net::steady_timer shutdown_timer_;
   std::atomic<size_t> connections_{0};
   std::atomic<uint64_t> session_ids_{0};
@@ -365,6 +368,7 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
     stream_.expires_after(std::chrono::seconds(30));
     http::async_read_header(stream_, buffer_, *parser_, [self = shared_from_this()](beast::error_code ec, size_t) {
       if (ec) return self->close();
+      self->arrival_ns_ = steady_ns();  // a still's deadline counts from here
       const Target t = split_target(sv(self->parser_->get().target()));
       const bool upload = t.path == "/api/scenes" && self->parser_->get().method() == http::verb::post;
       const uint64_t limit = upload ? core_upload_limit(self->core_) : self->core_.ctx().limits.max_message_bytes;
@@ -405,11 +409,14 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
     handle(parser_->release());
   }
 
-  Response error_response(ErrorCode code, const std::string& message) {
+  // `extra`: more fields of the error object (deadline_too_short's least_deadline_ms).
+  Response error_response(ErrorCode code, const std::string& message, const nlohmann::json& extra = nullptr) {
     Response res{static_cast<http::status>(hp::http_status(code)), 11};
     res.set(http::field::content_type, "application/json");
     if (code == ErrorCode::Unauthorized) res.set(http::field::www_authenticate, "Bearer");
-    res.body() = dump({{"error", {{"code", std::string(hp::error_name(code))}, {"message", message}}}});
+    nlohmann::json error{{"code", std::string(hp::error_name(code))}, {"message", message}};
+    if (extra.is_object()) error.update(extra);
+    res.body() = dump({{"error", error}});
     return res;
   }
   Response json_response(http::status status, const nlohmann::json& body) {
@@ -496,11 +503,13 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
         res.set(http::field::content_type, "application/json");
         res.body() = dump(listing_json(l));
         return res;
-      });
+      }, core_.jobs());
     }
     // /api/render
     if (method != http::verb::post) return send(error_response(ErrorCode::MethodNotAllowed, "POST /api/render"));
-    return run_job([&ctx, body = std::move(req.body())]() -> Response { return render_still(ctx, body); });
+    return run_job([&ctx, body = std::move(req.body()), arrival = arrival_ns_]() -> Response {
+      return render_still(ctx, body, arrival);
+    }, core_.still_jobs());
   }
 
   static nlohmann::json listing_json(const SceneListing& l) {
@@ -516,7 +525,14 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
     return {{"scenes", list}};
   }
 
-  static Response render_still(ServiceContext& ctx, const std::string& body) {
+  static int64_t steady_ns() {
+    return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
+        .count();
+  }
+
+  // `arrival_ns`: when the request's header was read (steady clock), which the deadline and
+  // the frame time count from, so time queued before the renderer is not hidden.
+  static Response render_still(ServiceContext& ctx, const std::string& body, int64_t arrival_ns) {
     const hp::RenderRequest r = hp::parse_render_request(body, ctx.limits);
     auto scene = ctx.scenes.get(r.scene);
     ServiceRequest req;
@@ -528,11 +544,10 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
     req.mode = r.deadline_ms ? FrameMode::Deadline : FrameMode::Full;
     req.settings = r.settings;
     req.settings.encoding = r.format;
+    req.arrival_ns = arrival_ns;
     if (!r.settings.shading && !r.deadline_ms) req.settings.shading = "scivis";  // a still: the full look
-    auto state = ctx.renderer.new_session_state();
-    const auto t0 = std::chrono::steady_clock::now();
-    ServiceFrame f = ctx.renderer.render(req, *state);
-    const double frame_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    ServiceFrame f = ctx.renderer.render_still(req);
+    const double frame_ms = double(steady_ns() - arrival_ns) / 1e6;
     const bool late = r.deadline_ms && frame_ms > *r.deadline_ms;
     ctx.metrics.frame(false, frame_ms, late, f.stats.rays, f.bytes.size());
     Response res{http::status::ok, 11};
@@ -555,7 +570,7 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
 
   // Runs `job` on the pool and sends its response (or its error) from the network thread.
   template <typename Job>
-  void run_job(Job job) {
+  void run_job(Job job, JobPool& pool) {
     auto self = shared_from_this();
     auto task = [self, job = std::move(job)]() mutable {
       Response res;
@@ -565,14 +580,23 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
         res = self->error_response(e.code(), e.what());
       } catch (const CameraError& e) {
         res = self->error_response(ErrorCode::InvalidCamera, e.what());
+      } catch (const StillsBusy& e) {
+        res = self->error_response(ErrorCode::Overloaded, e.what());
+        res.set(http::field::retry_after, "1");
+      } catch (const DeadlineTooShort& e) {
+        res = self->error_response(ErrorCode::DeadlineTooShort, e.what(),
+                                   {{"least_deadline_ms", e.least_deadline_ms()}});
       } catch (const std::exception& e) {
         res = self->error_response(ErrorCode::Internal, e.what());
       }
       net::post(self->stream_.get_executor(), [self, res = std::move(res)]() mutable { self->send(std::move(res)); });
     };
     if (core_.ctx().stopping) return send(error_response(ErrorCode::ShuttingDown, "the server is stopping"));
-    if (!core_.jobs().submit(std::move(task)))
-      send(error_response(ErrorCode::LimitExceeded, "too many requests in progress; retry later"));
+    if (!pool.submit(std::move(task))) {
+      Response res = error_response(ErrorCode::Overloaded, "too many requests in progress; retry later");
+      res.set(http::field::retry_after, "1");
+      send(std::move(res));
+    }
   }
 
   void send(Response res) {
@@ -627,6 +651,7 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
   std::optional<http::request_parser<http::string_body>> parser_;
   bool keep_alive_ = true;
   bool upgraded_ = false;
+  int64_t arrival_ns_ = 0;  // when the current request's header was read
   bool lingering_ = false;  // a request body was refused unread
   size_t drained_ = 0;
 };
@@ -667,6 +692,7 @@ int ServerCore::run() {
   ioc_.run();
   for (auto& t : threads) t.join();
   jobs_.stop();
+  still_jobs_.stop();
   return 0;
 }
 

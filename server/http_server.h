@@ -12,9 +12,13 @@ struct ServerOptions {
   std::string host = "127.0.0.1";
   uint16_t port = 8080;          // 0: an ephemeral port (printed)
   int io_threads = 2;
-  int job_threads = 2;           // stills and uploads, off the network threads
+  int job_threads = 2;           // uploads, off the network threads
+  // Stills wait on the frame scheduler, which orders them with the sessions' frames by
+  // deadline; a thread each lets that many be queued there at once.
+  int still_threads = 8;
   size_t max_connections = 256;
-  size_t max_pending_jobs = 32;  // stills/uploads queued beyond this get 503
+  size_t max_pending_jobs = 32;  // uploads queued beyond this get 429 overloaded
+  size_t max_pending_stills = 16;  // stills waiting for a thread beyond this get 429 overloaded
   size_t max_upload_bytes = size_t(256) << 20;
   double shutdown_grace_s = 5.0; // SIGTERM: how long frames in flight and closes may take
   bool quiet = false;

@@ -6,6 +6,7 @@
 #include <string>
 #include <thread>
 
+#include <glm/gtc/matrix_transform.hpp>
 #include <nlohmann/json.hpp>
 #include <tbb/global_control.h>
 #include <tbb/info.h>
@@ -69,9 +70,10 @@ const char* kRenderUsage =
     "  --deadline-ms D             render as a streaming frame due D ms after the request:\n"
     "                              adaptive/pattern trace by priority until the budget runs\n"
     "                              out; subsample picks the largest resolution that fits.\n"
-    "                              The clock counts the encoding a stream sends (JPEG); a\n"
-    "                              .png --out gets the same displayed image, losslessly\n"
-    "                              (encoded after the frame is done)\n"
+    "                              The clock counts the encoding of --out (JPEG or PNG).\n"
+    "                              Untimed warm-up frames of nearby views come first, so the\n"
+    "                              timed frame is planned from this machine's measured costs\n"
+    "  --warmup N                  warm-up frames before a --deadline-ms frame (default 4)\n"
     "  --tf PRESET|FILE.json       volume transfer function: ct-bone (default), ct-skin,\n"
     "                              ct-soft-tissue, or a JSON file (README: volumes)\n"
     "  --volume-step S             volume sample spacing in voxels (default 1)\n"
@@ -103,15 +105,30 @@ nlohmann::json render_deadline_frame(const DeadlineRun& r) {
   req.deadline_ms = r.args.get_double("deadline-ms", 33.3, 0.1, 600000.0);
   req.mode = r.mode;
   req.settings = r.adaptive;
-  // Timed as a stream frame (JPEG) whatever the file: a PNG's encoding (50 ms at 1024x768)
-  // is no part of what a viewer waits for, and would eat the whole budget.
-  req.encoding = ImageFormat::Jpeg;
+  req.encoding = r.format;
   req.jpeg_quality = r.jpeg_quality;
   FrameSession session(r.scene, r.cache, r.shading);
   session.calibrate(r.width, r.height, req.encoding);
+  // Untimed frames of views around the asked one (the eye turned about the target) teach the
+  // session this machine's plan, trace and post-trace costs, as a server's start-up does:
+  // a first frame from nothing plans at the finest scale and writes its whole queue.
+  const int warmup = r.args.get_int("warmup", 4, 0, 100);
+  nlohmann::json warm = nlohmann::json::array();
+  for (int i = 0; i < warmup; ++i) {
+    FrameRequest w = req;
+    const float angle = glm::radians(10.0f * float(i / 2 + 1) * (i % 2 ? -1.0f : 1.0f));
+    const glm::vec3 axis = glm::normalize(r.camera.up);
+    w.camera.eye = r.camera.target + glm::vec3(glm::rotate(glm::mat4(1.0f), angle, axis) *
+                                               glm::vec4(r.camera.eye - r.camera.target, 0.0f));
+    w.arrival_ns = steady_now_ns();
+    const FrameStats ws = session.render(w).stats;
+    warm.push_back({{"frame_ms", ws.frame_ms}, {"plan_ms", ws.plan_ms}, {"trace_ms", ws.trace_ms},
+                    {"traced_fraction", ws.traced_fraction}, {"missed", ws.missed}});
+    session.forget_view();
+  }
   req.arrival_ns = steady_now_ns();
   const RenderedFrame f = session.render(req);
-  write_file(*r.args.get("out"), r.format == ImageFormat::Png ? encode_png(f.display) : f.bytes);
+  write_file(*r.args.get("out"), f.bytes);
   const FrameStats& st = f.stats;
   nlohmann::json j;
   j["width"] = r.width;
@@ -131,6 +148,8 @@ nlohmann::json render_deadline_frame(const DeadlineRun& r) {
                   {"reconstruct", st.reconstruct_ms}, {"display", st.display_ms}, {"encode", st.encode_ms},
                   {"frame", st.frame_ms},         {"reserve", ns_to_ms(session.reserve_ns())}};
   j["mrays_per_s"] = st.trace_ms > 0 ? double(st.rays.total()) / (st.trace_ms * 1e3) : 0.0;
+  j["warmup"] = {{"frames", warmup}, {"per_frame", warm}};
+  j["featurebuf_scale"] = st.featurebuf_scale;
   j["out"] = *r.args.get("out");
   return j;
 }
@@ -302,7 +321,7 @@ int render_command(int argc, char** argv) {
                        {"scene", "width", "height", "orbit", "camera", "fov", "out", "threads", "shading",
                         "ao-samples", "bounces", "jpeg-quality", "max-triangles", "stats", "mode", "rays",
                         "threshold", "alpha", "features", "feature-faces", "featurebuf-scale", "seed",
-                        "dump-featurebuf", "dump-mask", "deadline-ms", "tf", "volume-step"},
+                        "dump-featurebuf", "dump-mask", "deadline-ms", "warmup", "tf", "volume-step"},
                        {"quiet"}, run);
 }
 

@@ -111,6 +111,18 @@ int run(const CliArgs& args) {
               std::fprintf(stderr, "serve: cannot measure the admission cost of %s: %s\n", l.name.c_str(), e.what());
             }
           }
+          // Stills at the size they are asked for by default (PROTOCOL.md), so the first one
+          // is planned from measured costs; other sizes start from these, scaled.
+          for (const SceneListing& l : scenes.list()) {
+            if (ctx.stopping) return;
+            if (l.state != "ready" || l.features != "ready") continue;
+            try {
+              const std::string measured = renderer->warm_stills(scenes.get(l.name), 1024, 768);
+              if (!quiet) std::fprintf(stderr, "serve: stills of %s measured %s\n", l.name.c_str(), measured.c_str());
+            } catch (const std::exception& e) {
+              std::fprintf(stderr, "serve: cannot measure the stills of %s: %s\n", l.name.c_str(), e.what());
+            }
+          }
           return;
         }
       } catch (const std::exception&) {

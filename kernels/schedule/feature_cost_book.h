@@ -28,6 +28,10 @@ class FeatureCostBook {
   // warm-up frames plan at the requested scale, so a 60 fps stream's first views at 1/8
   // would otherwise count its lines as free). Zero where no finer scale is known either.
   FeatureStageNs& at(int scale);
+  // The same estimate, read only.
+  FeatureStageNs estimate(int scale) const;
+  // Every estimate times `factor` (the same scene at a frame `factor` times as large).
+  FeatureCostBook scaled(double factor) const;
 
  private:
   std::map<int, FeatureStageNs> by_scale_;

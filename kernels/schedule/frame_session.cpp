@@ -24,6 +24,7 @@ struct FrameSession::Progressive {
   // Queue ranges traced at reduced quality: traced again at full quality once the queue
   // is exhausted, so a still view still converges to the full render.
   std::vector<std::pair<size_t, size_t>> reduced;
+  bool kept = true;  // false: the next frame plans anew whatever its view (forget_view)
 };
 
 namespace {
@@ -67,11 +68,31 @@ void validate(const FrameRequest& r) {
 FrameSession::FrameSession(std::shared_ptr<const Scene> scene, std::shared_ptr<const FeatureCache> cache,
                            ShadingSettings shading, Clock clock, SessionOptions options)
     : scene_(std::move(scene)), cache_(std::move(cache)), shading_(shading), clock_(std::move(clock)),
-      options_(options), reserve_(options.initial_reserve_ns, options.reserve_margin, options.reserve_min_margin_ns) {
+      options_(options),
+      reserves_{PostTraceReserve(options.initial_reserve_ns, options.reserve_margin, options.reserve_min_margin_ns),
+                PostTraceReserve(options.initial_reserve_ns, options.reserve_margin, options.reserve_min_margin_ns)} {
   if (!scene_) throw std::invalid_argument("frame session: no scene");
   if (!options_.initial_plan_ns.empty()) {  // from the coarsest, as admission reckons (FixedCosts)
     plan_costs_ = PlanScaleBook(options_.initial_plan_ns);
     plan_scale_ = kCoarsestPlanScale;
+  }
+  if (options_.costs) {
+    const FrameCosts& c = *options_.costs;
+    if (!c.plan.empty()) {
+      plan_costs_ = c.plan;
+      plan_scale_ = c.plan_scale > 0 ? c.plan_scale : kCoarsestPlanScale;
+      last_plan_ns_ = int64_t(plan_costs_.estimate(plan_scale_));
+    }
+    feature_ns_ = c.features;
+    ns_per_pixel_ = c.ns_per_pixel;
+    coarse_ns_per_pixel_ = c.coarse_ns_per_pixel;
+    last_queue_ns_ = c.queue_ns;
+    last_base_rays_ = c.base_rays;
+    last_base_size_ = c.base_size;
+    last_claim_ns_ = c.claim_ns;
+    for (size_t i = 0; i < kFrameEncodings; ++i)
+      if (c.post_trace_measured[i]) reserves_[i] = c.post_trace[i], reserve_measured_[i] = true;
+    post_stages_ns_ = c.post_stages_ns;
   }
   // The session's own look less AO, specular and glass bounces; its shadows stay: at 60 fps
   // on the Buddha and the dragon, the lattice without them cost SSIM 0.012-0.014 and FLIP
@@ -117,14 +138,49 @@ std::optional<ImageRGBf> FrameSession::progressive_image() const {
 
 void FrameSession::calibrate(int width, int height, ImageFormat encoding) {
   SampleSet empty(width, height);
-  int64_t worst = 0;
+  int64_t worst = 0, best = INT64_MAX;
   for (int round = 0; round < 2; ++round) {  // the first round also pays for first touches
     const int64_t t0 = clock_();
     const ImageRGB8 shown = reconstruct_shown(empty);
     if (encoding == ImageFormat::Png) encode_png(shown); else encode_jpeg(shown, 85);
     worst = std::max(worst, clock_() - t0);
+    best = std::min(best, clock_() - t0);
   }
-  reserve_ = PostTraceReserve(worst, options_.reserve_margin, options_.reserve_min_margin_ns);
+  post_stages_ns_[encoding_index(encoding)] = double(best);
+  reserves_[encoding_index(encoding)] = PostTraceReserve(worst, options_.reserve_margin, options_.reserve_min_margin_ns);
+  reserve_measured_[encoding_index(encoding)] = true;
+}
+
+FrameCosts FrameSession::costs() const {
+  FrameCosts c;
+  c.plan = plan_costs_;
+  c.plan_scale = plan_scale_;
+  c.features = feature_ns_;
+  c.ns_per_pixel = ns_per_pixel_;
+  c.coarse_ns_per_pixel = coarse_ns_per_pixel_;
+  c.queue_ns = last_queue_ns_;
+  c.base_rays = last_base_rays_;
+  c.base_size = last_base_size_;
+  c.claim_ns = last_claim_ns_;
+  c.post_trace = reserves_;
+  c.post_trace_measured = reserve_measured_;
+  c.post_stages_ns = post_stages_ns_;
+  return c;
+}
+
+FrameSession::LeastFrame FrameSession::least_frame(ImageFormat encoding) const {
+  const size_t e = encoding_index(encoding);
+  const double plan = plan_costs_.estimate(kCoarsestPlanScale);
+  const double per_pixel = coarse_ns_per_pixel_ > 0.0 ? coarse_ns_per_pixel_ : ns_per_pixel_;
+  if (!(plan > 0.0) || !(post_stages_ns_[e] > 0.0) || !(per_pixel > 0.0) || last_base_rays_ == 0) return {};
+  // Short of time a view goes without its lines (their visibility and splats too).
+  const FeatureStageNs lines = feature_ns_.estimate(kCoarsestPlanScale);
+  const double bare_plan = std::max(0.0, plan - double(lines.lines + lines.visibility + lines.splats));
+  return {bare_plan, double((last_base_rays_ + 3) / 4) * per_pixel, post_stages_ns_[e]};
+}
+
+void FrameSession::forget_view() {
+  if (state_) state_->kept = false;
 }
 
 FinishedRow FrameSession::display_rows_into(ImageRGB8& shown) const {
@@ -169,7 +225,11 @@ RenderedFrame FrameSession::finish(const FrameRequest& request, const ImageRGBf*
   // stopped frame has: one worker's last claim is added for it.
   int64_t after_stop = done - planned_stop_ns;
   if (post_start_ns < planned_stop_ns) after_stop = done - post_start_ns + last_claim_ns_;
-  reserve_.record(after_stop);
+  const size_t e = encoding_index(request.encoding);
+  reserves_[e].record(after_stop);
+  reserve_measured_[e] = true;
+  const double stages = (st.reconstruct_ms + st.display_ms + st.encode_ms) * 1e6;
+  post_stages_ns_[e] = post_stages_ns_[e] > 0.0 ? 0.8 * post_stages_ns_[e] + 0.2 * stages : stages;
   st.frame_ms = ns_to_ms(done - request.arrival_ns);
   st.missed = done > due_ns;
   st.overshoot_ms = std::max(0.0, ns_to_ms(done - due_ns));
@@ -179,6 +239,7 @@ RenderedFrame FrameSession::finish(const FrameRequest& request, const ImageRGBf*
 
 RenderedFrame FrameSession::render(const FrameRequest& req) {
   validate(req);
+  const PostTraceReserve& reserve = reserves_[encoding_index(req.encoding)];
   const int64_t due = req.arrival_ns + ms_to_ns(req.deadline_ms);
   const TraceContext ctx(*scene_, req.camera, shading_, req.width, req.height);
   const double frame_pixels = double(req.width) * double(req.height);
@@ -208,7 +269,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
       render_full(TraceContext(*scene_, req.camera, shading_, pw, ph), probe);
       subsample_ns_per_pixel_ = double(clock_() - t0) / (double(pw) * double(ph));
     }
-    const double budget_ns = double(due - clock_() - reserve_.reserve_ns());
+    const double budget_ns = double(due - clock_() - reserve.reserve_ns());
     // The largest frame of the same aspect whose trace fits the budget.
     // The dearest pixel of the last few frames, and 20 % more: the trace cannot stop early,
     // and from one view to the next of an orbit its cost per pixel moves by up to 20 % (the
@@ -239,7 +300,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   }
 
   // Adaptive / Pattern: plan once per view, then trace until the budget, frame after frame.
-  const bool refined = state_ && same_view(state_->request, req);
+  const bool refined = state_ && state_->kept && same_view(state_->request, req);
   const int64_t t_plan = clock_();
   const bool reactive = req.control == ControlMode::Reactive;
   if (!refined || reactive) {
@@ -266,13 +327,13 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     // They also go when they would take more than SessionOptions::lines_share_max of the
     // time the frame has past its base lattice, the only rays whose order they decide; that
     // estimate fades by 2 % a view, so the lines are weighed again now and then.
-    const int64_t plan_stop = due - reserve_.reserve_ns() - last_queue_ns_;
+    const int64_t plan_stop = due - reserve.reserve_ns() - last_queue_ns_;
     FeatureStageNs& cost = feature_ns_.at(settings.featurebuf.scale);
     // Background pixels join the queue only once it is exhausted (a still camera
     // converging): a moving camera never pays for ordering them. Only the part of the queue
     // this frame could trace four times over is written now (by the last views' cost per
     // pixel; all of it before one is known), the rest when a frame gets there.
-    const double to_stop_ns = double(due - reserve_.reserve_ns() - clock_());
+    const double to_stop_ns = double(due - reserve.reserve_ns() - clock_());
     const size_t eager = reactive || !(ns_per_pixel_ > 0.0)
                              ? SIZE_MAX
                              : size_t(4.0 * std::max(0.0, to_stop_ns) / ns_per_pixel_) + 1;
@@ -333,7 +394,8 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     // (its buffers' first touches: a Buddha's 1/4 plan at 10 fps read over its fine share
     // and sent the views after it to 1/8), so it keeps the seed until the second.
     const int scale = state_->plan.featurebuf.scale;
-    const bool cold = !options_.initial_plan_ns.empty() && planned_scales_.insert(scale).second;
+    const bool seeded = !options_.initial_plan_ns.empty() || (options_.costs && !options_.costs->plan.empty());
+    const bool cold = seeded && planned_scales_.insert(scale).second;
     if (!cold) plan_costs_.record(scale, last_plan_ns_);
   }
 
@@ -357,7 +419,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     return true;
   };
   queue_the_rest();
-  const int64_t stop = due - reserve_.reserve_ns();
+  const int64_t stop = due - reserve.reserve_ns();
   st.budget_ms = std::max(0.0, ns_to_ms(stop - clock_()));
   const size_t before = s.cursor;
   const int64_t t_trace = clock_();
@@ -399,7 +461,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     const DeadlineTraceResult first = trace_until(cheap, s.plan.order.data(), 0, least, s.samples, clock_,
                                                   std::numeric_limits<int64_t>::max(), coarse_options);
     coarse_options.yield_ns = trace_options.yield_ns;
-    const int64_t coarse_stop = std::max(stop, due - reserve_.bound_ns());
+    const int64_t coarse_stop = std::max(stop, due - reserve.bound_ns());
     const DeadlineTraceResult rest = trace_until(cheap, s.plan.order.data(), least, base, s.samples, clock_,
                                                  coarse_stop, coarse_options);
     st.rays += first.rays;
@@ -409,6 +471,10 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     // the pass's time feeds a larger reserve, which makes the next frames coarse too.
     if (rest.stopped_ns > stop) planned_stop = std::max(planned_stop, coarse_stop);
     t_full = clock_();
+    if (rest.end > 0) {  // what the least frame's lattice costs (least_frame_ns)
+      const double ns = double(t_full - t_trace) / double(rest.end);
+      coarse_ns_per_pixel_ = coarse_ns_per_pixel_ > 0.0 ? 0.8 * coarse_ns_per_pixel_ + 0.2 * ns : ns;
+    }
   }
   // The quality knob: only while a view is new (a still view's passes are all full quality),
   // from a chunk boundary so that exactly [reduced_from, end) is known to be reduced.

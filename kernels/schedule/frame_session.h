@@ -20,6 +20,7 @@
 #include "schedule/adaptive_frame.h"
 #include "schedule/deadline_trace.h"
 #include "schedule/feature_cost_book.h"
+#include "schedule/frame_costs.h"
 #include "schedule/frame_clock.h"
 #include "schedule/plan_scale_book.h"
 #include "schedule/post_trace_reserve.h"
@@ -137,6 +138,10 @@ struct SessionOptions {
   // (the server's calibration of its scene); empty: learnt from its own views. Given, the
   // first view plans at the scale admission reckoned with, not at the request's finest.
   std::map<int, double> initial_plan_ns;
+  // What an earlier session of the same scene, size and look learnt (FrameSession::costs()):
+  // this one starts from it, its first view planned and budgeted as that one's next would
+  // be. Over initial_plan_ns and initial_reserve_ns where both are given.
+  std::optional<FrameCosts> costs;
 };
 
 class FrameSession {
@@ -146,11 +151,35 @@ class FrameSession {
 
   RenderedFrame render(const FrameRequest& request);
 
-  // Measures reconstruction + display + encoding of a frame of this size once, so the
-  // first deadline frame already has a realistic reserve.
+  // Measures reconstruction + display + `encoding` of a frame of this size once, so the
+  // first deadline frame in that encoding already has a realistic reserve.
   void calibrate(int width, int height, ImageFormat encoding);
-  int64_t reserve_ns() const { return reserve_.reserve_ns(); }
-  int64_t post_trace_bound_ns() const { return reserve_.bound_ns(); }  // the reserve less its margin
+  // Whether `encoding`'s reserve was measured (calibrated, learnt from frames or seeded).
+  bool calibrated(ImageFormat encoding) const { return reserve_measured_[encoding_index(encoding)]; }
+  int64_t reserve_ns(ImageFormat encoding = ImageFormat::Jpeg) const {
+    return reserves_[encoding_index(encoding)].reserve_ns();
+  }
+  // The reserve less its margin.
+  int64_t post_trace_bound_ns(ImageFormat encoding = ImageFormat::Jpeg) const {
+    return reserves_[encoding_index(encoding)].bound_ns();
+  }
+  // What this session has learnt, to seed another (SessionOptions::costs).
+  FrameCosts costs() const;
+  // The least a new view's frame in `encoding` takes: the coarsest plan without its lines,
+  // a quarter of the base lattice in the coarse look (which goes out whatever the clock
+  // says) and the post-trace stages' typical time. Typical costs, not the reserve's tail: a frame
+  // given more than this is worth trying (its trace gives way to the reserve), and a figure
+  // from the tail, once over a deadline, would refuse every later frame that could teach
+  // it otherwise. All 0 while any of them is unknown.
+  struct LeastFrame {
+    double plan_ns = 0, lattice_ns = 0, post_ns = 0;
+    double total_ns() const { return plan_ns + lattice_ns + post_ns; }
+  };
+  LeastFrame least_frame(ImageFormat encoding) const;
+  double least_frame_ns(ImageFormat encoding) const { return least_frame(encoding).total_ns(); }
+  // The next frame plans a new view whatever its camera (a still is not a refinement of the
+  // last still), keeping the buffers.
+  void forget_view();
   // The look a frame short of time traces its base lattice in: primary + Lambert + shadow
   // (the session's shadows, light and background; no AO, specular or glass).
   const ShadingSettings& coarse_shading() const { return coarse_shading_; }
@@ -194,7 +223,9 @@ class FrameSession {
                                      // Lambert + shadow, a volume at a quarter of its samples
   Clock clock_;
   SessionOptions options_;
-  PostTraceReserve reserve_;
+  std::array<PostTraceReserve, kFrameEncodings> reserves_;  // by encoding_index()
+  std::array<bool, kFrameEncodings> reserve_measured_{};
+  std::array<double, kFrameEncodings> post_stages_ns_{};  // FrameCosts::post_stages_ns
   DisplayTransform display_;
   std::shared_ptr<Progressive> state_;
   RayQueueScratch queue_scratch_;  // the queue's block order and bucket store, between views
@@ -203,6 +234,7 @@ class FrameSession {
   std::array<double, 8> subsample_recent_{};  // ... and of the last frames'
   size_t subsample_next_ = 0;
   double ns_per_pixel_ = 0;            // the same for adaptive frames, traced by priority
+  double coarse_ns_per_pixel_ = 0;     // a base-lattice pixel in the coarse look
   // What a reduced-quality pixel costs against a full one, by their rays (AO halved).
   double reduced_cost_share_ = 1.0;
   FeatureCostBook feature_ns_;  // per plan scale: what the lines cost last time

@@ -289,6 +289,27 @@ TEST(Server, StillRenderOverHttpWithStatsHeaders) {
   EXPECT_TRUE(s.alive());
 }
 
+// A still's deadline that not even the least frame meets is refused up front with the least
+// that would do, and the scene goes on serving stills that can be met.
+TEST(Server, AnUnmeetableStillDeadlineIsRefusedWithItsLeastWorkableFigure) {
+  Server s({"--no-feature-cache"});
+  wait_ready(s, "builtin:default");
+  const std::string still = R"({"scene":"builtin:default","width":320,"height":240,"format":"png",)"
+                            R"("camera":{"orbit":{"azimuth":20,"elevation":15,"distance":2.5}},"deadline_ms":)";
+  // The first still teaches the still session its costs (nothing is refused before that).
+  ASSERT_EQ(hc::http_request(s.url(), "POST", "/api/render", still + "2000}").status, 200);
+  const auto r = hc::http_request(s.url(), "POST", "/api/render", still + "1}");
+  ASSERT_EQ(r.status, 422) << r.body;
+  const json e = json::parse(r.body)["error"];
+  EXPECT_EQ(e["code"], "deadline_too_short");
+  EXPECT_GT(e["least_deadline_ms"].get<double>(), 1.0);
+  EXPECT_NE(e["message"].get<std::string>().find("PNG"), std::string::npos) << "the figure is the encoding's";
+  const auto ok = hc::http_request(s.url(), "POST", "/api/render", still + "2000}");
+  EXPECT_EQ(ok.status, 200);
+  EXPECT_EQ(ok.headers.at("x-hardline-within-deadline"), "true");
+  EXPECT_TRUE(s.alive());
+}
+
 TEST(Server, StreamIsPacedAtTheSessionRateAndRefinesWhenTheCameraStops) {
   Server s({"--no-feature-cache"});
   wait_ready(s, "builtin:default");

@@ -602,6 +602,110 @@ TEST(FrameSession, MeasuredPlanCostsChooseTheFirstViewsScale) {
   EXPECT_EQ(first.render(req).stats.featurebuf_scale, 8) << "the second, as slow, did";
 }
 
+// A still or a cold session starts from what an earlier session of its look learnt
+// (FrameCosts): its first new view is planned and budgeted as that session's next one.
+TEST(FrameSession, ASessionSeededWithAnothersCostsPlansItsFirstViewAsThatOnesNext) {
+  EmbreeDevice device;
+  auto scene = Scene::build(device, load_scene("builtin:default"));
+  const ShadingSettings shading = shading_preset(ShadingPreset::Fast);
+  SessionOptions opt;
+  opt.initial_reserve_ns = 3'000'000;
+  opt.trace.abandon_after_ns = int64_t(1) << 60;
+  SteppingClock train(100'000);
+  FrameSession trained(scene, nullptr, shading, train.source(), opt);
+  FrameRequest req = pattern_request(64, 48, 20.0);
+  for (int i = 0; i < 4; ++i) {  // new views: plan, trace and post-trace costs learnt
+    req.camera = orbit_camera(scene->bounds(), Orbit{20.0f * float(i), 25.0f, 1.6f});
+    req.arrival_ns = train.t.load();
+    trained.render(req);
+  }
+  SessionOptions seeded_opt = opt;
+  seeded_opt.costs = trained.costs();
+  SteppingClock b(100'000), c(100'000);
+  FrameSession seeded(scene, nullptr, shading, b.source(), seeded_opt);
+  FrameSession cold(scene, nullptr, shading, c.source(), opt);
+  EXPECT_EQ(seeded.least_frame_ns(ImageFormat::Png), trained.least_frame_ns(ImageFormat::Png));
+  EXPECT_GT(seeded.least_frame_ns(ImageFormat::Png), 0.0) << "the seed carries what the least frame needs";
+  EXPECT_EQ(cold.least_frame_ns(ImageFormat::Png), 0.0) << "a cold session knows nothing to refuse on";
+  EXPECT_EQ(seeded.reserve_ns(ImageFormat::Png), trained.reserve_ns(ImageFormat::Png));
+  EXPECT_NE(cold.reserve_ns(ImageFormat::Png), trained.reserve_ns(ImageFormat::Png));
+  req.camera = orbit_camera(scene->bounds(), Orbit{130.0f, 25.0f, 1.6f});
+  trained.forget_view();
+  req.arrival_ns = train.t.load();
+  const FrameStats next = trained.render(req).stats;
+  req.arrival_ns = b.t.load();
+  const FrameStats first = seeded.render(req).stats;
+  EXPECT_FALSE(first.refined);
+  EXPECT_EQ(first.featurebuf_scale, next.featurebuf_scale);
+  EXPECT_EQ(first.base_rays, next.base_rays);
+}
+
+// PNG and JPEG each learn their own post-trace reserve: a frame's trace budget leaves room
+// for the encoding it asked for, and a frame in one encoding leaves the other's alone.
+TEST(FrameSession, AnEncodingsReserveFollowsItsOwnMeasuredCost) {
+  EmbreeDevice device;
+  auto scene = Scene::build(device, load_scene("builtin:default"));
+  SessionOptions opt;
+  opt.initial_reserve_ns = 1'000'000;
+  opt.reserve_min_margin_ns = 0;
+  FrameCosts costs;
+  costs.post_trace[encoding_index(ImageFormat::Jpeg)] = PostTraceReserve(2'000'000, 0.5, 0);
+  costs.post_trace[encoding_index(ImageFormat::Png)] = PostTraceReserve(12'000'000, 0.5, 0);
+  costs.post_trace_measured = {true, true};
+  opt.costs = costs;
+  ManualClock still;  // time stands still: the budget is the deadline less the reserve
+  FrameSession session(scene, nullptr, shading_preset(ShadingPreset::Primary), still.source(), opt);
+  FrameRequest req = pattern_request(32, 24, 40.0);
+  req.camera = orbit_camera(scene->bounds(), Orbit{30.0f, 25.0f, 1.6f});
+  req.max_rays = 16;
+  req.encoding = ImageFormat::Jpeg;
+  const double jpeg_budget = session.render(req).stats.budget_ms;
+  session.forget_view();
+  req.encoding = ImageFormat::Png;
+  const double png_budget = session.render(req).stats.budget_ms;
+  EXPECT_NEAR(jpeg_budget, 40.0 - 2.0 * 1.75, 1e-9);  // unsettled: the bound plus 0.75 of the median
+  EXPECT_NEAR(png_budget, 40.0 - 12.0 * 1.75, 1e-9);
+  // A PNG frame whose post-trace work took 5 ms of a stepping clock moves the PNG reserve only.
+  SteppingClock clock(1'000'000);
+  opt.costs.reset();
+  FrameSession fresh(scene, nullptr, shading_preset(ShadingPreset::Primary), clock.source(), opt);
+  EXPECT_FALSE(fresh.calibrated(ImageFormat::Png));
+  req.arrival_ns = clock.t.load();
+  fresh.render(req);
+  EXPECT_TRUE(fresh.calibrated(ImageFormat::Png));
+  EXPECT_FALSE(fresh.calibrated(ImageFormat::Jpeg));
+  EXPECT_NE(fresh.reserve_ns(ImageFormat::Png), fresh.reserve_ns(ImageFormat::Jpeg));
+  EXPECT_EQ(fresh.reserve_ns(ImageFormat::Jpeg), 1'000'000 + 750'000) << "the JPEG reserve is still its default";
+}
+
+// The least a frame takes, which an impossible deadline is refused with: the coarsest plan
+// without its lines, a quarter of the base lattice in the coarse look, the encoding's stages.
+TEST(FrameSession, TheLeastFrameIsTheBarePlanAQuarterLatticeAndTheEncoding) {
+  EmbreeDevice device;
+  auto scene = Scene::build(device, load_scene("builtin:default"));
+  FrameCosts costs;
+  costs.plan = PlanScaleBook(std::map<int, double>{{kCoarsestPlanScale, 3e6}});
+  costs.features.at(kCoarsestPlanScale) = FeatureStageNs{600'000, 300'000, 100'000, 0};
+  costs.coarse_ns_per_pixel = 1000.0;
+  costs.ns_per_pixel = 4000.0;
+  costs.base_rays = 401;  // a quarter: 101
+  costs.post_stages_ns = {1.5e6, 6e6};
+  costs.post_trace_measured = {true, true};
+  SessionOptions opt;
+  opt.costs = costs;
+  ManualClock clock;
+  FrameSession session(scene, nullptr, shading_preset(ShadingPreset::Fast), clock.source(), opt);
+  const FrameSession::LeastFrame png = session.least_frame(ImageFormat::Png);
+  EXPECT_DOUBLE_EQ(png.plan_ns, 2e6);
+  EXPECT_DOUBLE_EQ(png.lattice_ns, 101'000.0);
+  EXPECT_DOUBLE_EQ(png.post_ns, 6e6);
+  EXPECT_DOUBLE_EQ(session.least_frame_ns(ImageFormat::Jpeg), 2e6 + 101'000.0 + 1.5e6);
+  costs.post_stages_ns = {0.0, 0.0};  // never measured: nothing to refuse on
+  opt.costs = costs;
+  FrameSession unmeasured(scene, nullptr, shading_preset(ShadingPreset::Fast), clock.source(), opt);
+  EXPECT_EQ(unmeasured.least_frame_ns(ImageFormat::Png), 0.0);
+}
+
 TEST(FixedCosts, ReckonAFrameAtTheScaleItsDeadlineAffords) {
   FixedCosts costs;  // 640x480: plans of 9.2, 4.9 and 1.8 ms
   costs.plan_ns_per_pixel = {{2, 30.0}, {4, 16.0}, {8, 6.0}};
