@@ -33,6 +33,7 @@ struct DeadlineSessionState final : SessionState {
   std::unique_ptr<VolumeFeatureUpdater> volume_features;
   AdmissionControl* admission = nullptr;
   uint64_t id = 0;
+  bool still = false;         // renders stills (render_still), not a viewer's stream
   int width = 0, height = 0;  // of the session's frames (a still session's pool size)
   size_t pixels = 0;
   ~DeadlineSessionState() override {
@@ -289,6 +290,11 @@ class DeadlineFrameRenderer final : public FrameRenderer {
       // Calibrate once per viewer; a replacement session (new lines, new shading) starts
       // from what the last one learnt, so the switch costs no frame its deadline.
       SessionOptions options;
+      if (state.still) {
+        options.reserve_margin = kStillReserveMargin;
+        options.reserve_min_margin_ns = kStillMinMarginNs;
+        options.lattice_into_margin = false;
+      }
       if (state.session) options.initial_reserve_ns = state.session->post_trace_bound_ns();
       {
         std::lock_guard<std::mutex> lock(learn_mutex_);
@@ -435,6 +441,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
       }
     }
     auto state = std::unique_ptr<DeadlineSessionState>(static_cast<DeadlineSessionState*>(new_session_state().release()));
+    state->still = true;
     return state;
   }
   void give_back_still_session(const std::string& key, std::unique_ptr<DeadlineSessionState> state) {
@@ -483,6 +490,11 @@ class DeadlineFrameRenderer final : public FrameRenderer {
   // Idle still sessions by look and size. Four a look serve four stills at once; the pixel
   // cap bounds their memory (about 30 bytes a pixel each: samples, queue, feature buffer).
   static constexpr size_t kStillSessionsPerLook = 4;
+  // A still's reserve margin, as a share of the median post-trace time (a stream's is 0.5):
+  // each still is a new view, whose reconstruction and encoding vary more from one to the
+  // next than a stream's frames do, and a late still has no next frame to make up for it.
+  static constexpr double kStillReserveMargin = 1.0;
+  static constexpr int64_t kStillMinMarginNs = 2'500'000;
   static constexpr size_t kStillPoolPixels = size_t(16) * 1024 * 768;
   std::mutex still_mutex_;
   std::map<std::string, std::vector<std::unique_ptr<DeadlineSessionState>>> still_pool_;

@@ -91,7 +91,11 @@ FrameSession::FrameSession(std::shared_ptr<const Scene> scene, std::shared_ptr<c
     last_base_size_ = c.base_size;
     last_claim_ns_ = c.claim_ns;
     for (size_t i = 0; i < kFrameEncodings; ++i)
-      if (c.post_trace_measured[i]) reserves_[i] = c.post_trace[i], reserve_measured_[i] = true;
+      if (c.post_trace_measured[i]) {
+        reserves_[i] = c.post_trace[i];
+        reserves_[i].set_margins(options_.reserve_margin, options_.reserve_min_margin_ns);
+        reserve_measured_[i] = true;
+      }
     post_stages_ns_ = c.post_stages_ns;
   }
   // The session's own look less AO, specular and glass bounces; its shadows stay: at 60 fps
@@ -397,6 +401,14 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     const bool seeded = !options_.initial_plan_ns.empty() || (options_.costs && !options_.costs->plan.empty());
     const bool cold = seeded && planned_scales_.insert(scale).second;
     if (!cold) plan_costs_.record(scale, last_plan_ns_);
+  } else if (!refined) {
+    // A plan cut short costs at least what it took: a book that guesses less would send the
+    // next views back to this scale (a CT head's 1/2 depth pass, 17 ms, over and over).
+    const int scale = state_->plan.featurebuf.scale;
+    const int64_t took = clock_() - t_plan;
+    const bool seeded = !options_.initial_plan_ns.empty() || (options_.costs && !options_.costs->plan.empty());
+    const bool cold = seeded && planned_scales_.insert(scale).second;
+    if (!cold && double(took) > plan_costs_.estimate(scale)) plan_costs_.record(scale, took);
   }
 
   // Once the queue is exhausted: first what the feature buffer called background (so the
@@ -461,7 +473,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     const DeadlineTraceResult first = trace_until(cheap, s.plan.order.data(), 0, least, s.samples, clock_,
                                                   std::numeric_limits<int64_t>::max(), coarse_options);
     coarse_options.yield_ns = trace_options.yield_ns;
-    const int64_t coarse_stop = std::max(stop, due - reserve.bound_ns());
+    const int64_t coarse_stop = options_.lattice_into_margin ? std::max(stop, due - reserve.bound_ns()) : stop;
     const DeadlineTraceResult rest = trace_until(cheap, s.plan.order.data(), least, base, s.samples, clock_,
                                                  coarse_stop, coarse_options);
     st.rays += first.rays;

@@ -132,6 +132,10 @@ struct SessionOptions {
   // this traces every ray past its lattice with half the AO samples. Short of time, more
   // samples matter more than less noise in each; with time, the noise shows. 0: never.
   double reduce_below_lattices = 3.0;
+  // A base lattice short of time may trace into the reserve's margin (never its bound), so a
+  // stream's frame is coarse rather than sparse; false keeps the whole margin for the
+  // post-trace work's tail (stills: no next frame makes up for a late one).
+  bool lattice_into_margin = true;
   // Plan at a coarser feature buffer when planning eats the deadline (see plan_scale()).
   bool plan_scale_follows_deadline = true;
   // What a whole plan of this session's frames costs at each scale (ns), measured before it

@@ -63,6 +63,14 @@ PostTraceReserve::Spread PostTraceReserve::compute_spread() const {
   return {second, median};
 }
 
+void PostTraceReserve::set_margins(double margin, int64_t min_margin_ns) {
+  if (!(margin >= 0.0) || min_margin_ns < 0)
+    throw std::invalid_argument("post-trace reserve: needs margin >= 0, min margin >= 0");
+  margin_ = margin;
+  min_margin_ns_ = min_margin_ns;
+  update();
+}
+
 void PostTraceReserve::record(int64_t measured_ns) {
   recent_[next_] = std::max<int64_t>(0, measured_ns);
   next_ = (next_ + 1) % kWindow;

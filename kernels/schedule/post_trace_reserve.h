@@ -27,6 +27,8 @@ class PostTraceReserve {
   // percentile. A frame that has run out of time may eat into the margin, never past this.
   int64_t bound_ns() const { return bound_ns_; }
   void record(int64_t measured_ns);
+  // The same measurements under another session's margins (a seed taken over).
+  void set_margins(double margin, int64_t min_margin_ns);
   size_t samples() const { return count_; }
 
   // The second worst of 1024 is the 99.9th percentile, the share of frames that must be on

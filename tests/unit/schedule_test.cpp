@@ -775,6 +775,38 @@ TEST(FrameSession, NoTimeLeftStillSendsTheBaseLatticeCoarselyNotAnEmptyFrame) {
   EXPECT_EQ(g.stats.rays.shadow, 0u);
 }
 
+// Short of time, a stream's base lattice may trace into the reserve's margin; a still's
+// (lattice_into_margin false) stops at the trace's stop, past the quarter that always goes.
+TEST(FrameSession, ALatticeShortOfTimeUsesTheMarginOnlyWhereAllowed) {
+  EmbreeDevice device;
+  auto scene = Scene::build(device, test::single_sphere_scene(1.0f, 32));
+  auto traced = [&](bool into_margin) {
+    ManualClock still;  // time stands still: the stop is before the trace, the bound after it
+    SessionOptions opt;
+    opt.initial_reserve_ns = 10'000'000;  // reserve 17.5 ms (unsettled margin), bound 10 ms
+    opt.lattice_into_margin = into_margin;
+    FrameSession session(scene, nullptr, shading_preset(ShadingPreset::SciVis), still.source(), opt);
+    FrameRequest req = pattern_request(64, 64, 12.0);
+    req.camera = orbit_camera(scene->bounds(), Orbit{0.0f, 0.0f, 2.0f});
+    const FrameStats st = session.render(req).stats;
+    EXPECT_TRUE(st.coarse_base);
+    return st.pixels_traced;
+  };
+  const size_t stream = traced(true), still = traced(false);
+  EXPECT_GT(stream, still);
+  EXPECT_GE(still, 10u) << "a quarter of the sphere's base lattice goes out whatever the clock says";
+}
+
+TEST(PostTraceReserve, AnotherSessionsMarginsApplyToTheSameMeasurements) {
+  PostTraceReserve r(0, 0.5, 0);
+  for (int i = 0; i < 40; ++i) r.record(4'000'000);
+  EXPECT_EQ(r.reserve_ns(), 6'000'000);
+  r.set_margins(1.0, 5'000'000);
+  EXPECT_EQ(r.bound_ns(), 4'000'000);
+  EXPECT_EQ(r.reserve_ns(), 9'000'000) << "the floor over a median's share";
+  EXPECT_THROW(r.set_margins(-1.0, 0), std::invalid_argument);
+}
+
 // A session whose plan would run past the trace's stop plans the view without lines; one
 // with time plans with them.
 TEST(FrameSession, APlanThatRunsLateGoesWithoutTheLines) {
