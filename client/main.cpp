@@ -362,6 +362,10 @@ int stills(const Args& args) {
       r.camera = hp::OrbitCamera{az(rng), el(rng), dist(rng), 40.0};
       try {
         records[size_t(i)] = one_still(url, r, token);
+        // An overloaded server says when to come back; a closed loop that asked again at once
+        // would only measure how fast it refuses. One deadline's pause keeps the pressure on.
+        if (records[size_t(i)].status == 429)
+          std::this_thread::sleep_for(std::chrono::microseconds(int64_t(deadline * 1000.0)));
       } catch (const std::exception& e) {
         std::lock_guard lock(failure_mutex);
         failure = e.what();

@@ -155,9 +155,16 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     ensure_session(req, *lease.state);
     lease.state->session->forget_view();  // a still is its own view, never a refinement of the last
     if (!(req.deadline_ms > 0.0) || req.mode == FrameMode::Full) return render_frame(req, *lease.state, true);
-    const double least_ns = refuse_unmeetable(req, *lease.state);
+    refuse_unmeetable(req, *lease.state);
     const int64_t due = req.arrival_ns + ms_to_ns(req.deadline_ms);
-    const Waiting waiting(*this, due, least_ns);  // refuses a still the queue leaves no room for
+    // What the still holds the machine for at the least: the coarsest plan and lattice, and
+    // its whole post-trace reserve (the median would let in stills whose tails make the
+    // ones behind them late).
+    const FrameSession& session = *lease.state->session;
+    const ImageFormat format = format_of(req);
+    const FrameSession::LeastFrame least = session.least_frame(format);
+    const double hold_ns = least.total_ns() > 0.0 ? least.plan_ns + least.lattice_ns + double(session.reserve_ns(format)) : 0.0;
+    const Waiting waiting(*this, due, hold_ns);  // refuses a still the queue leaves no room for
     return render_frame(req, *lease.state, true);
   }
 
@@ -383,11 +390,14 @@ class DeadlineFrameRenderer final : public FrameRenderer {
 
   // A deadline that not even the least frame of the view meets, after the time the request
   // has already waited, is refused with the least that would do.
+  static ImageFormat format_of(const ServiceRequest& req) {
+    return req.settings.encoding.value_or(protocol::Encoding::Jpeg) == protocol::Encoding::Png ? ImageFormat::Png
+                                                                                              : ImageFormat::Jpeg;
+  }
+
   // Returns the least frame's time (0: not known).
   static double refuse_unmeetable(const ServiceRequest& req, const DeadlineSessionState& state) {
-    const ImageFormat format =
-        req.settings.encoding.value_or(protocol::Encoding::Jpeg) == protocol::Encoding::Png ? ImageFormat::Png
-                                                                                            : ImageFormat::Jpeg;
+    const ImageFormat format = format_of(req);
     const FrameSession::LeastFrame least = state.session->least_frame(format);
     const double least_ns = least.total_ns();
     if (!(least_ns > 0.0)) return 0.0;  // nothing measured yet: nothing to refuse on
@@ -406,15 +416,21 @@ class DeadlineFrameRenderer final : public FrameRenderer {
   }
 
   // A still between admission and its frame's end: the EDF test of the stills waiting.
-  // Frames run one at a time, earliest due first, so a still fits only if the least work of
-  // every still due no later than it, its own included, ends before its due time.
+  // Frames run one at a time, earliest due first, so a still fits only if what every still
+  // due no later than it holds the machine for, its own included, ends before its due time.
   struct Waiting {
     DeadlineFrameRenderer& owner;
     std::multimap<int64_t, double>::iterator at;
     Waiting(DeadlineFrameRenderer& r, int64_t due_ns, double least_ns) : owner(r) {
       std::lock_guard<std::mutex> lock(r.waiting_mutex_);
-      double ahead = least_ns;
-      for (auto it = r.waiting_.begin(); it != r.waiting_.end() && it->first <= due_ns; ++it) ahead += it->second;
+      // Those due no later run first; of those due later, one may hold the machine already
+      // (a plan and a post-trace are not cut short): the blocking term of non-preemptive EDF.
+      double ahead = least_ns, blocking = 0.0;
+      for (const auto& [due, hold] : r.waiting_) {
+        if (due <= due_ns) ahead += hold;
+        else blocking = std::max(blocking, hold);
+      }
+      ahead += blocking;
       if (double(steady_now_ns()) + ahead > double(due_ns))
         throw StillsBusy("the stills already waiting leave no room for this one before its deadline; retry later");
       at = r.waiting_.emplace(due_ns, least_ns);
