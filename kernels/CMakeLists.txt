@@ -68,4 +68,5 @@ target_sources(hardline_kernels PRIVATE
 )
 target_sources(hardline_kernels PRIVATE
   schedule/frame_scheduler.cpp
+  schedule/still_queue.cpp
 )

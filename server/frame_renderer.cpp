@@ -11,6 +11,7 @@
 #include "frame_source.h"
 #include "schedule/frame_scheduler.h"
 #include "schedule/frame_session.h"
+#include "schedule/still_queue.h"
 #include "trace/shading.h"
 #include "trace/transfer_function.h"
 #include "trace/volume_render.h"
@@ -143,7 +144,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
   }
 
   ServiceFrame render_still(const ServiceRequest& req) override {
-    const std::string key = look_key(req) + size_key(req.width, req.height);
+    const std::string key = look_key(req) + size_key(req.width, req.height) + deadline_class(req.deadline_ms);
     // Back to the pool however the still ends (a refused deadline included): a warm
     // session is what the next still of the look is planned with.
     struct Lease {
@@ -153,18 +154,18 @@ class DeadlineFrameRenderer final : public FrameRenderer {
       ~Lease() { owner.give_back_still_session(key, std::move(state)); }
     } lease{*this, key, take_still_session(key)};
     ensure_session(req, *lease.state);
-    lease.state->session->forget_view();  // a still is its own view, never a refinement of the last
+    FrameSession& session = *lease.state->session;
+    session.forget_view();  // a still is its own view, never a refinement of the last
     if (!(req.deadline_ms > 0.0) || req.mode == FrameMode::Full) return render_frame(req, *lease.state, true);
-    refuse_unmeetable(req, *lease.state);
-    const int64_t due = req.arrival_ns + ms_to_ns(req.deadline_ms);
-    // What the still holds the machine for at the least: the coarsest plan and lattice, and
-    // its whole post-trace reserve (the median would let in stills whose tails make the
-    // ones behind them late).
-    const FrameSession& session = *lease.state->session;
     const ImageFormat format = format_of(req);
     const FrameSession::LeastFrame least = session.least_frame(format);
-    const double hold_ns = least.total_ns() > 0.0 ? least.plan_ns + least.lattice_ns + double(session.reserve_ns(format)) : 0.0;
-    const Waiting waiting(*this, due, hold_ns);  // refuses a still the queue leaves no room for
+    refuse_unmeetable(req, format, least);
+    // What the still holds the machine for, as the stills after it see it: the coarsest plan
+    // and lattice and its whole post-trace reserve (the median would let in stills whose
+    // tails make the ones behind them late).
+    const double hold_ns =
+        least.total_ns() > 0.0 ? least.plan_ns + least.lattice_ns + double(session.reserve_ns(format)) : 0.0;
+    const Waiting waiting(stills_waiting_, req.arrival_ns + ms_to_ns(req.deadline_ms), least.total_ns(), hold_ns);
     return render_frame(req, *lease.state, true);
   }
 
@@ -174,7 +175,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     req.width = width;
     req.height = height;
     req.deadline_ms = 33.3;
-    const std::string key = look_key(req) + size_key(width, height);
+    const std::string key = look_key(req) + size_key(width, height) + deadline_class(req.deadline_ms);
     std::unique_ptr<DeadlineSessionState> state = take_still_session(key);
     ensure_session(req, *state);
     FrameSession& session = *state->session;
@@ -365,6 +366,16 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     return key;
   }
 
+  // Stills of one look and size keep a session per deadline class (a factor of two): what a
+  // frame traces, and so what its reconstruction costs, follows its deadline (a 100 ms still
+  // of the Buddha traces every pixel, a 16.7 ms one under 1 %), and each session's reserve
+  // learns its own class's post-trace time.
+  static std::string deadline_class(double deadline_ms) {
+    char key[16] = "~none";
+    if (deadline_ms > 0.0) std::snprintf(key, sizeof key, "~%d", int(std::floor(std::log2(deadline_ms))));
+    return key;
+  }
+
   // The costs a new session for `req` starts from: those learnt at its size, else those of
   // the nearest size of the same look, scaled by the pixels; none before any frame of it.
   std::optional<FrameCosts> learnt_costs(const ServiceRequest& req, const SessionOptions& options) {
@@ -395,15 +406,12 @@ class DeadlineFrameRenderer final : public FrameRenderer {
                                                                                               : ImageFormat::Jpeg;
   }
 
-  // Returns the least frame's time (0: not known).
-  static double refuse_unmeetable(const ServiceRequest& req, const DeadlineSessionState& state) {
-    const ImageFormat format = format_of(req);
-    const FrameSession::LeastFrame least = state.session->least_frame(format);
+  static void refuse_unmeetable(const ServiceRequest& req, ImageFormat format, const FrameSession::LeastFrame& least) {
     const double least_ns = least.total_ns();
-    if (!(least_ns > 0.0)) return 0.0;  // nothing measured yet: nothing to refuse on
+    if (!(least_ns > 0.0)) return;  // nothing measured yet: nothing to refuse on
     const int64_t now = steady_now_ns();
     const double waited_ns = req.arrival_ns > 0 ? double(std::max<int64_t>(0, now - req.arrival_ns)) : 0.0;
-    if (waited_ns + least_ns <= ms_to_ns(req.deadline_ms)) return least_ns;
+    if (waited_ns + least_ns <= ms_to_ns(req.deadline_ms)) return;
     const double least_ms = std::ceil((waited_ns + least_ns) / 1e5) / 10.0;
     char what[320];
     std::snprintf(what, sizeof what,
@@ -415,33 +423,18 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     throw DeadlineTooShort(least_ms, what);
   }
 
-  // A still between admission and its frame's end: the EDF test of the stills waiting.
-  // Frames run one at a time, earliest due first, so a still fits only if what every still
-  // due no later than it holds the machine for, its own included, ends before its due time.
+  // A still between admission and its frame's end, in the stills' EDF test (StillQueue).
   struct Waiting {
-    DeadlineFrameRenderer& owner;
-    std::multimap<int64_t, double>::iterator at;
-    Waiting(DeadlineFrameRenderer& r, int64_t due_ns, double least_ns) : owner(r) {
-      std::lock_guard<std::mutex> lock(r.waiting_mutex_);
-      // Those due no later run first; of those due later, one may hold the machine already
-      // (a plan and a post-trace are not cut short): the blocking term of non-preemptive EDF.
-      double ahead = least_ns, blocking = 0.0;
-      for (const auto& [due, hold] : r.waiting_) {
-        if (due <= due_ns) ahead += hold;
-        else blocking = std::max(blocking, hold);
-      }
-      ahead += blocking;
-      if (double(steady_now_ns()) + ahead > double(due_ns))
-        throw StillsBusy("the stills already waiting leave no room for this one before its deadline; retry later");
-      at = r.waiting_.emplace(due_ns, least_ns);
+    StillQueue& queue;
+    StillQueue::Ticket ticket;
+    Waiting(StillQueue& q, int64_t due_ns, double least_ns, double hold_ns) : queue(q) {
+      const auto t = q.admit(steady_now_ns(), due_ns, least_ns, hold_ns);
+      if (!t) throw StillsBusy("the stills already waiting leave no room for this one before its deadline; retry later");
+      ticket = *t;
     }
-    ~Waiting() {
-      std::lock_guard<std::mutex> lock(owner.waiting_mutex_);
-      owner.waiting_.erase(at);
-    }
+    ~Waiting() { queue.release(ticket); }
   };
-  std::mutex waiting_mutex_;
-  std::multimap<int64_t, double> waiting_;  // due time -> least frame time, of stills admitted
+  StillQueue stills_waiting_;
 
   // Warm sessions for stills, by look and size: a still takes one (or a new one, seeded from
   // what its look learnt) and gives it back, up to kStillPoolPixels of them kept.

@@ -13,6 +13,7 @@
 
 #include "color/display_transform.h"
 #include "schedule/frame_scheduler.h"
+#include "schedule/still_queue.h"
 #include "features/view_independent.h"
 #include "reconstruct/sample_set.h"
 #include "schedule/deadline_trace.h"
@@ -1034,6 +1035,25 @@ TEST(FrameScheduler, AJobThatThrowsFailsOnlyItsOwnFuture) {
   EXPECT_NO_THROW(good.get());
   s.stop();
   EXPECT_THROW(s.submit(3, [] {}), std::runtime_error);
+}
+
+// Stills are admitted by non-preemptive EDF: the stills due no later run first, one due later
+// may already hold the machine, and what does not fit is refused instead of answered late.
+TEST(StillQueue, AdmitsWhatFitsBeforeItsDeadlineBehindTheStillsWaiting) {
+  StillQueue q;
+  const auto a = q.admit(0, 30'000'000, 8e6, 12e6);  // alone: its least frame fits
+  ASSERT_TRUE(a.has_value());
+  EXPECT_FALSE(q.admit(0, 15'000'000, 8e6, 12e6).has_value())
+      << "8 ms of its own after the 12 ms a later still may hold: 20 ms past a 15 ms due";
+  const auto b = q.admit(0, 40'000'000, 8e6, 12e6);  // 12 ahead + 8 of its own
+  ASSERT_TRUE(b.has_value());
+  EXPECT_FALSE(q.admit(0, 30'000'000, 8e6, 12e6).has_value()) << "12 + 8 + 12 blocking is past 30";
+  EXPECT_FALSE(q.admit(25'000'000, 40'000'000, 8e6, 12e6).has_value()) << "its own time has gone by waiting";
+  EXPECT_EQ(q.waiting(), 2u);
+  q.release(*a);
+  q.release(*b);
+  EXPECT_EQ(q.waiting(), 0u);
+  EXPECT_TRUE(q.admit(0, 15'000'000, 8e6, 12e6).has_value()) << "alone again";
 }
 
 }  // namespace
