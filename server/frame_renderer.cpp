@@ -367,8 +367,8 @@ class DeadlineFrameRenderer final : public FrameRenderer {
   }
 
   // Stills of one look and size keep a session per deadline class (a factor of two): what a
-  // frame traces, and so what its reconstruction costs, follows its deadline (a 100 ms still
-  // of the Buddha traces every pixel, a 16.7 ms one under 1 %), and each session's reserve
+  // frame traces, and so what its reconstruction costs, follows its deadline (a long one
+  // traces every pixel; docs/results/2026-12-22-stills.md), and each session's reserve
   // learns its own class's post-trace time.
   static std::string deadline_class(double deadline_ms) {
     char key[16] = "~none";

@@ -1,8 +1,8 @@
 // PNG for frames under a deadline: zlib's fastest level over the "Up" filter, horizontal
 // strips deflated side by side and joined at byte-aligned flush points (as pigz joins its
 // blocks), so the stream is one ordinary zlib stream any decoder reads. OpenImageIO's
-// writer (libpng at level 6, adaptive filters) took 50 ms at 1024x768 on one core, longer
-// than the deadlines stills are asked for (docs/results/2026-12-22-stills.md).
+// writer (libpng at level 6, adaptive filters) took longer than the deadlines stills are
+// asked for (docs/results/2026-12-22-stills.md).
 #include <algorithm>
 #include <cstring>
 #include <string>

@@ -403,7 +403,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     if (!cold) plan_costs_.record(scale, last_plan_ns_);
   } else if (!refined) {
     // A plan cut short costs at least what it took: a book that guesses less would send the
-    // next views back to this scale (a CT head's 1/2 depth pass, 17 ms, over and over).
+    // next views back to this scale, over and over (a CT volume's depth pass at 1/2).
     const int scale = state_->plan.featurebuf.scale;
     const int64_t took = clock_() - t_plan;
     const bool seeded = !options_.initial_plan_ns.empty() || (options_.costs && !options_.costs->plan.empty());
