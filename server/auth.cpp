@@ -1,6 +1,7 @@
 #include "auth.h"
 
 #include <algorithm>
+#include <cctype>
 #include <fstream>
 #include <stdexcept>
 
@@ -19,7 +20,10 @@ std::string load_token_file(const std::string& path) {
   const auto b = line.find_first_not_of(" \t\r\n");
   const auto e = line.find_last_not_of(" \t\r\n");
   const std::string token = b == std::string::npos ? "" : line.substr(b, e - b + 1);
-  if (token.size() < 8) throw std::runtime_error("--token-file " + path + ": the token needs at least 8 characters");
+  // 32 characters: 128 bits as hex, more as base64 (openssl rand -hex 16 makes one).
+  if (token.size() < kMinTokenChars)
+    throw std::runtime_error("--token-file " + path + ": the token needs at least " + std::to_string(kMinTokenChars) +
+                             " characters (128 bits, e.g. openssl rand -hex 16)");
   return token;
 }
 
@@ -35,8 +39,10 @@ bool token_equal(std::string_view a, std::string_view b) {
 }
 
 std::optional<std::string> bearer_token(std::string_view h) {
-  constexpr std::string_view prefix = "Bearer ";
-  if (h.size() <= prefix.size() || h.substr(0, prefix.size()) != prefix) return std::nullopt;
+  constexpr std::string_view prefix = "bearer ";  // the scheme is case-insensitive (RFC 9110)
+  if (h.size() <= prefix.size()) return std::nullopt;
+  for (size_t i = 0; i < prefix.size(); ++i)
+    if (std::tolower(static_cast<unsigned char>(h[i])) != prefix[i]) return std::nullopt;
   h.remove_prefix(prefix.size());
   while (!h.empty() && h.front() == ' ') h.remove_prefix(1);
   while (!h.empty() && (h.back() == ' ' || h.back() == '\r')) h.remove_suffix(1);

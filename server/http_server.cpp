@@ -21,6 +21,7 @@
 #include <nlohmann/json.hpp>
 
 #include "auth.h"
+#include "origin_policy.h"
 #include "static_files.h"
 #include "protocol/errors.h"
 #include "protocol/messages.h"
@@ -229,6 +230,7 @@ class ServerCore {
   ServiceContext& ctx() { return ctx_; }
   JobPool& jobs() { return jobs_; }
   JobPool& still_jobs() { return still_jobs_; }
+  const OriginPolicy& policy() const { return policy_; }
   std::atomic<size_t>& connections() { return connections_; }
   uint64_t next_session_id() { return ++session_ids_; }
 
@@ -257,6 +259,7 @@ class ServerCore {
   net::signal_set signals_;
   JobPool jobs_;
   JobPool still_jobs_;  // stills apart from uploads: a long load never holds a still back
+  OriginPolicy policy_;  // set once bound, read by every connection
   net::steady_timer shutdown_timer_;
   std::atomic<size_t> connections_{0};
   std::atomic<uint64_t> session_ids_{0};
@@ -370,6 +373,13 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
       if (ec) return self->close();
       self->arrival_ns_ = steady_ns();  // a still's deadline counts from here
       const Target t = split_target(sv(self->parser_->get().target()));
+      // Before any body byte is read (and before a 100 Continue): a foreign Host or Origin,
+      // then a missing or wrong token, so a stranger's upload costs nothing.
+      if (auto refusal = self->refuse_from_header(self->parser_->get(), t)) {
+        self->keep_alive_ = false;
+        self->lingering_ = self->parser_->content_length().value_or(0) > 0 || self->parser_->chunked();
+        return self->send(std::move(*refusal));
+      }
       const bool upload = t.path == "/api/scenes" && self->parser_->get().method() == http::verb::post;
       const uint64_t limit = upload ? core_upload_limit(self->core_) : self->core_.ctx().limits.max_message_bytes;
       self->parser_->body_limit(limit);
@@ -424,6 +434,29 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
     res.set(http::field::content_type, "application/json");
     res.body() = dump(body);
     return res;
+  }
+
+  // A Host this server is not reached by (DNS rebinding), a browser Origin that is not its
+  // own on a WebSocket upgrade or a state-changing request, or a token missing or wrong on an
+  // endpoint that needs one (a WebSocket without the header may still authenticate in its
+  // hello, and carries no body).
+  std::optional<Response> refuse_from_header(const Request& req, const Target& t) {
+    const OriginPolicy& policy = core_.policy();
+    const auto host = req.find(http::field::host);
+    if (host == req.end() || !policy.host_allowed(sv(host->value())))
+      return error_response(ErrorCode::Forbidden, "this server is not reached by that Host; see --public-host");
+    const auto method = req.method();
+    const bool changes = method != http::verb::get && method != http::verb::head && method != http::verb::options;
+    const auto origin = req.find(http::field::origin);
+    if ((changes || websocket::is_upgrade(req)) && origin != req.end() &&
+        !policy.origin_allowed(sv(origin->value()), sv(host->value())))
+      return error_response(ErrorCode::Forbidden, "requests from that Origin are not allowed; see --allow-origin");
+    const bool open = t.path == "/healthz" || t.path == "/" || t.path.rfind("/web/", 0) == 0;
+    const bool hello_auth = t.path == "/api/stream" && websocket::is_upgrade(req) &&
+                            req.find(http::field::authorization) == req.end();
+    if (!open && !hello_auth && !authorized(req))
+      return error_response(ErrorCode::Unauthorized, "a bearer token is required");
+    return std::nullopt;
   }
 
   bool authorized(const Request& req) const {
@@ -674,6 +707,15 @@ int ServerCore::run() {
     throw std::runtime_error("cannot listen on " + options_.host + ":" + std::to_string(options_.port) + ": " +
                              ec.message());
   const auto bound = acceptor_.local_endpoint();
+  if (!bound.address().is_loopback() && !ctx_.token) {  // by the address bound, not the name given
+    std::fprintf(stderr, "serve: listening on %s (bound to %s, not loopback) needs --token-file\n",
+                 options_.host.c_str(), bound.address().to_string().c_str());
+    return 2;
+  }
+  policy_.port = bound.port();
+  policy_.loopback = bound.address().is_loopback();
+  policy_.public_hosts = options_.public_hosts;
+  policy_.allow_origins = options_.allow_origins;
   std::string host = bound.address().to_string();
   if (bound.address().is_v6()) host = "[" + host + "]";
   std::printf("listening on %s:%u\n", host.c_str(), unsigned(bound.port()));

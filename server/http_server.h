@@ -22,6 +22,10 @@ struct ServerOptions {
   size_t max_upload_bytes = size_t(256) << 20;
   double shutdown_grace_s = 5.0; // SIGTERM: how long frames in flight and closes may take
   bool quiet = false;
+  // Names the server is reached by beyond IP addresses (a reverse proxy's), and other
+  // origins whose pages may use it (OriginPolicy).
+  std::vector<std::string> public_hosts;
+  std::vector<std::string> allow_origins;
 };
 
 // Listens, prints "listening on HOST:PORT" on stdout, serves until SIGTERM or SIGINT, then

@@ -1,5 +1,7 @@
 // `hardline serve`: the render service (PROTOCOL.md). Scenes stay resident; HTTP stills,
 // WebSocket streaming sessions, metrics, health, on one port.
+#include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cstdio>
 #include <memory>
@@ -30,9 +32,13 @@ const char* kServeUsage =
     "                         one; the bound address is printed as 'listening on HOST:PORT')\n"
     "  --scenes DIR           load every .gltf .glb .ply .obj .off .stl .vdb in DIR at start (named\n"
     "                         by file stem); uploads are stored there\n"
-    "  --token-file F         bearer token (first line of F, >= 8 characters): required on every\n"
-    "                         endpoint but /healthz and the viewer; mandatory when HOST is not\n"
-    "                         loopback\n"
+    "  --token-file F         bearer token (first line of F, >= 32 characters): required on every\n"
+    "                         endpoint but /healthz and the viewer; mandatory when the bound\n"
+    "                         address is not loopback\n"
+    "  --public-host H,...    names the server is reached by (a reverse proxy's); requests\n"
+    "                         naming another Host than these, an IP or localhost get 403\n"
+    "  --allow-origin O,...   other origins (http[s]://host[:port]) whose pages may upgrade to\n"
+    "                         a session or send POST/DELETE; the server's own always may\n"
     "  --threads N            render threads (default: all cores)\n"
     "  --max-sessions N       streaming sessions at once (default 16)\n"
     "  --max-load P           percent of the machine admission control hands out to sessions\n"
@@ -43,6 +49,28 @@ const char* kServeUsage =
     "  --io-threads N         network threads (default 2)\n"
     "  --no-feature-cache     skip the feature lines (adaptive sampling falls back to pattern)\n"
     "  --quiet                no log on stderr\n";
+
+// A comma-separated option in lower case: host names (`origins` false) or origins, each
+// "http://" or "https://" and an authority with no path.
+std::vector<std::string> comma_list(const CliArgs& args, const std::string& name, bool origins) {
+  std::vector<std::string> out;
+  const std::string list = args.get_or(name, "");
+  for (size_t at = 0; !list.empty();) {
+    const size_t comma = std::min(list.find(',', at), list.size());
+    std::string item = list.substr(at, comma - at);
+    std::transform(item.begin(), item.end(), item.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+    const size_t authority = origins ? (item.rfind("http://", 0) == 0 ? 7 : item.rfind("https://", 0) == 0 ? 8 : 0) : 0;
+    const bool ok = !item.empty() && (!origins || authority > 0) && item.size() > authority &&
+                    item.find_first_of("/ \t", authority) == std::string::npos;
+    if (!ok)
+      throw UsageError("--" + name + " wants a comma-separated list of " +
+                       (origins ? "origins (http[s]://host[:port])" : "host names") + ", got '" + list + "'");
+    out.push_back(item);
+    if (comma >= list.size()) break;
+    at = comma + 1;
+  }
+  return out;
+}
 
 int run(const CliArgs& args) {
   const bool quiet = args.has("quiet");
@@ -67,8 +95,10 @@ int run(const CliArgs& args) {
 
   std::optional<std::string> token;
   if (auto f = args.get("token-file")) token = load_token_file(*f);
-  if (!token && !is_loopback_host(options.host))
-    throw UsageError("listening on " + options.host + " (not loopback) needs --token-file");
+  // Whether the bind is loopback is decided from the address it binds (run_http_server), not
+  // from this string: "127.evil.example" is a name, and names resolve anywhere.
+  options.public_hosts = comma_list(args, "public-host", false);
+  options.allow_origins = comma_list(args, "allow-origin", true);
 
   keep_frame_buffers_in_heap();
   const int threads = args.get_int("threads", 0, 0, 1024);
@@ -162,7 +192,7 @@ int run(const CliArgs& args) {
 
 int serve_command(int argc, char** argv) {
   return run_subcommand("serve", argc, argv, kServeUsage,
-                       {"listen", "scenes", "token-file", "threads", "max-sessions", "max-upload-mb", "max-scenes",
+                       {"listen", "scenes", "token-file", "public-host", "allow-origin", "threads", "max-sessions", "max-upload-mb", "max-scenes",
                         "max-triangles", "io-threads", "max-load"},
                        {"quiet", "no-feature-cache"}, run);
 }

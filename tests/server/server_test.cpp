@@ -1,9 +1,12 @@
 // Integration tests of `hardline serve` (PROTOCOL.md): the real binary on an ephemeral
 // loopback port, driven over HTTP and WebSocket by the client library. No timings are
 // asserted; rates are checked as "frames arrive" and "never more than the pacing allows".
+#include <arpa/inet.h>
 #include <fcntl.h>
+#include <netinet/in.h>
 #include <poll.h>
 #include <signal.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -527,9 +530,89 @@ TEST(Server, AClientThatDisconnectsMidFrameCostsNothing) {
   EXPECT_TRUE(next_frame(ws));
 }
 
+// A raw HTTP exchange on loopback: `head` is sent as it is (with no body after it), and the
+// first response header that comes back within `wait` is returned (or what came).
+std::string raw_exchange(int port, const std::string& head, std::chrono::milliseconds wait = 3000ms) {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(uint16_t(port));
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  if (connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
+    close(fd);
+    return "";
+  }
+  (void)!write(fd, head.data(), head.size());
+  std::string got;
+  const auto until = Clock::now() + wait;
+  while (Clock::now() < until) {
+    pollfd p{fd, POLLIN, 0};
+    if (poll(&p, 1, 50) <= 0) continue;
+    char buf[4096];
+    const ssize_t n = read(fd, buf, sizeof buf);
+    if (n <= 0) break;
+    got.append(buf, size_t(n));
+    if (got.find("\r\n\r\n") != std::string::npos) break;
+  }
+  close(fd);
+  return got;
+}
+
+// An upload without the token is refused from its header: no 100 Continue, no body read.
+TEST(Server, AnUploadWithoutTheTokenIsRefusedBeforeItsBodyIsRead) {
+  const fs::path dir = temp_dir("early-401");
+  std::ofstream(dir / "token") << "correct-horse-battery-staple-0123456789\n";
+  Server s({"--token-file", (dir / "token").string(), "--no-feature-cache"});
+  const std::string reply =
+      raw_exchange(s.port(), "POST /api/scenes?name=big&format=ply HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+                             "Content-Length: 80000000\r\nExpect: 100-continue\r\n\r\n");
+  EXPECT_EQ(reply.rfind("HTTP/1.1 401", 0), 0u) << reply.substr(0, 200);
+  EXPECT_EQ(reply.find("100 Continue"), std::string::npos);
+  // A chunked body likewise, and a wrong token.
+  const std::string chunked =
+      raw_exchange(s.port(), "POST /api/scenes?name=big&format=ply HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+                             "Authorization: Bearer wrong-wrong-wrong-wrong\r\nTransfer-Encoding: chunked\r\n\r\n");
+  EXPECT_EQ(chunked.rfind("HTTP/1.1 401", 0), 0u) << chunked.substr(0, 200);
+  // The server serves the token's holder as before.
+  EXPECT_EQ(hc::http_request(s.url(), "GET", "/api/scenes", "", std::string("correct-horse-battery-staple-0123456789")).status,
+            200);
+  EXPECT_TRUE(s.alive());
+}
+
+// A page on another site cannot drive the server: a foreign Origin on an upgrade or a POST,
+// and a Host naming another server (DNS rebinding) are refused; the server's own origin and
+// --allow-origin pass.
+TEST(Server, ACrossSiteRequestOrARebindingHostIsRefused) {
+  Server s({"--no-feature-cache", "--allow-origin", "https://viewer.example.org"});
+  wait_ready(s, "builtin:default");
+  const std::string port = std::to_string(s.port());
+  auto status_of = [&](const std::string& head) {
+    const std::string r = raw_exchange(s.port(), head);
+    return r.size() >= 12 ? r.substr(9, 3) : r;
+  };
+  const std::string upgrade = "GET /api/stream HTTP/1.1\r\nHost: 127.0.0.1:" + port +
+                              "\r\nUpgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Version: 13\r\n"
+                              "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n";
+  EXPECT_EQ(status_of(upgrade + "Origin: http://evil.example\r\n\r\n"), "403");
+  EXPECT_EQ(status_of(upgrade + "Origin: null\r\n\r\n"), "403");
+  EXPECT_EQ(status_of(upgrade + "Origin: http://127.0.0.1:" + port + "\r\n\r\n"), "101") << "the viewer's own origin";
+  EXPECT_EQ(status_of(upgrade + "Origin: https://viewer.example.org\r\n\r\n"), "101");
+  const std::string still = R"({"scene":"builtin:default","width":16,"height":16})";
+  const std::string post = "POST /api/render HTTP/1.1\r\nHost: 127.0.0.1:" + port +
+                           "\r\nContent-Type: application/json\r\nContent-Length: " + std::to_string(still.size()) +
+                           "\r\nConnection: close\r\n";
+  EXPECT_EQ(status_of(post + "Origin: http://evil.example\r\n\r\n" + still), "403");
+  EXPECT_EQ(status_of(post + "\r\n" + still), "200") << "no Origin: not a browser";
+  EXPECT_EQ(status_of("GET /api/scenes HTTP/1.1\r\nHost: rebind.evil.example:" + port + "\r\nConnection: close\r\n\r\n"),
+            "403");
+  EXPECT_EQ(status_of("GET /api/scenes HTTP/1.1\r\nHost: localhost:" + port + "\r\nConnection: close\r\n\r\n"), "200");
+  EXPECT_EQ(status_of("GET /api/scenes HTTP/1.1\r\nConnection: close\r\n\r\n"), "403") << "no Host names this server";
+  EXPECT_TRUE(s.alive());
+}
+
 TEST(Server, TokenIsRequiredOnANonLoopbackBind) {
   const fs::path dir = temp_dir("token");
-  std::ofstream(dir / "token") << "correct-horse-battery\n";
+  std::ofstream(dir / "token") << "correct-horse-battery-staple-0123456789\n";
   // Beyond loopback without a token: refused at start.
   {
     Server refused({}, "0.0.0.0:0");
@@ -538,7 +621,7 @@ TEST(Server, TokenIsRequiredOnANonLoopbackBind) {
   }
   Server s({"--token-file", (dir / "token").string(), "--no-feature-cache"}, "0.0.0.0:0");
   ASSERT_GT(s.port(), 0);
-  const std::string good = "correct-horse-battery";
+  const std::string good = "correct-horse-battery-staple-0123456789";
   EXPECT_EQ(hc::http_request(s.url(), "GET", "/healthz").status, 200);
   EXPECT_EQ(hc::http_request(s.url(), "GET", "/api/scenes").status, 401);
   EXPECT_EQ(hc::http_request(s.url(), "GET", "/api/scenes", "", std::string("wrong-token-xyz")).status, 401);
@@ -565,7 +648,7 @@ TEST(Server, TokenIsRequiredOnANonLoopbackBind) {
   }
   {
     hc::WsClient ws;  // the token in hello (what a browser does)
-    open_session(ws, s, hello("builtin:default", 32, 24, 10, R"(,"token":"correct-horse-battery","settings":{"shading":"primary"})"));
+    open_session(ws, s, hello("builtin:default", 32, 24, 10, R"(,"token":"correct-horse-battery-staple-0123456789","settings":{"shading":"primary"})"));
     auto w = next_text(ws);
     ASSERT_TRUE(w && std::holds_alternative<hp::Welcome>(*w));
     EXPECT_TRUE(next_frame(ws));

@@ -26,6 +26,7 @@ enum class ErrorCode {
   TooManySessions,     // the session cap is reached
   DeadlineTooShort,    // no frame of the view can meet the deadline (the body names the least that can)
   Overloaded,          // too many stills queued; retry after the Retry-After seconds
+  Forbidden,           // a Host this server is not reached by, or a foreign browser Origin
   ShuttingDown,        // the server is stopping
   NotFound,            // no such HTTP endpoint
   MethodNotAllowed,    // the endpoint exists, the method does not
@@ -36,7 +37,7 @@ enum class ErrorCode {
 std::string_view error_name(ErrorCode code);
 ErrorCode parse_error_code(std::string_view name);  // throws ProtocolError(InvalidField)
 int close_code(ErrorCode code);                     // WebSocket close code, 1001 or 4000-4999
-int http_status(ErrorCode code);                    // 400, 401, 404, 405, 409, 413, 422, 429, 500, 503
+int http_status(ErrorCode code);                    // 400, 401, 403, 404, 405, 409, 413, 422, 429, 500, 503
 
 class ProtocolError : public std::runtime_error {
  public:
