@@ -242,9 +242,16 @@ void SceneRegistry::load(const std::string& name) {
     std::lock_guard lock(mutex_);
     if (auto it = entries_.find(name); it != entries_.end()) it->second.listing.step = step;
   };
+  std::string origin;
+  {
+    std::lock_guard lock(mutex_);
+    if (auto it = entries_.find(name); it != entries_.end()) origin = it->second.listing.origin;
+  }
   try {
     LoadOptions lo;
     lo.max_triangles = options_.max_triangles;
+    // An upload must be self-contained; a file of the scenes folder may name files in it.
+    lo.resource_root = origin == "upload" || options_.dir.empty() ? std::string() : options_.dir;
     const std::string source = path.empty() ? name : path;
     SceneData data = load_scene(source, lo, [&](const LoadStep& s) { set_step(s.name); });
     auto scene = Scene::build(device_, std::move(data));
@@ -267,10 +274,15 @@ void SceneRegistry::load(const std::string& name) {
       queue({name, true});
     }
   } catch (const std::exception& ex) {
+    // Clients get the loader's own words on the file's name; a library's message (which can
+    // quote the file or name server paths) only the log.
+    const auto* scene_error = dynamic_cast<const SceneError*>(&ex);
+    const std::string file = path.empty() ? name : std::filesystem::path(path).filename().string();
     std::lock_guard lock(mutex_);
     if (auto it = entries_.find(name); it != entries_.end()) {
       it->second.listing.state = "error";
-      it->second.listing.error = ex.what();
+      it->second.listing.error =
+          file + ": " + (scene_error ? scene_error->problem() : std::string("the scene could not be loaded (the server's log says why)"));
       it->second.listing.load_ms = ms_since(t0);
     }
     if (!options_.quiet) std::fprintf(stderr, "scenes: %s failed: %s\n", name.c_str(), ex.what());

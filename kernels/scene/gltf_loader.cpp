@@ -10,6 +10,9 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <limits>
+#include <optional>
 #include <map>
 #include <string>
 #include <vector>
@@ -481,6 +484,61 @@ bool mentions_draco(const std::string& path) {
   return json.find("KHR_draco_mesh_compression") != std::string::npos;
 }
 
+// The folder a glTF file's external resources may come from (LoadOptions::resource_root),
+// resolved once; `allowed` false: none.
+struct ResourceRoot {
+  std::filesystem::path dir;
+  bool allowed = false;
+};
+
+ResourceRoot resource_root_of(const std::string& path, const LoadOptions& options) {
+  const std::string dir = options.resource_root ? *options.resource_root
+                                                : std::filesystem::path(path).parent_path().string();
+  ResourceRoot root;
+  if (options.resource_root && options.resource_root->empty()) return root;
+  std::error_code ec;
+  root.dir = std::filesystem::canonical(dir.empty() ? "." : dir, ec);
+  root.allowed = !ec;
+  return root;
+}
+
+// The resolved file `p` names, if it is a regular file inside the root.
+std::optional<std::filesystem::path> inside_root(const std::string& p, void* user) {
+  const auto* root = static_cast<const ResourceRoot*>(user);
+  if (!root || !root->allowed || p.empty()) return std::nullopt;
+  std::error_code ec;
+  const std::filesystem::path file = std::filesystem::canonical(p, ec);
+  if (ec || !std::filesystem::is_regular_file(file, ec)) return std::nullopt;
+  auto f = file.begin();
+  for (auto d = root->dir.begin(); d != root->dir.end(); ++d, ++f)
+    if (f == file.end() || *f != *d) return std::nullopt;
+  return file;
+}
+
+bool resource_exists(const std::string& p, void* user) { return inside_root(p, user).has_value(); }
+std::string resource_path(const std::string& p, void*) { return p; }  // no ~ or $VAR expansion
+
+bool read_resource(std::vector<unsigned char>* out, std::string* err, const std::string& p, void* user) {
+  const auto file = inside_root(p, user);
+  if (!file) {
+    if (err) *err += "a buffer or image outside the files this scene may read; ";
+    return false;
+  }
+  std::ifstream in(*file, std::ios::binary);
+  out->assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  return bool(in) || in.eof();
+}
+
+bool write_nothing(std::string*, const std::string&, const std::vector<unsigned char>&, void*) { return false; }
+
+std::vector<unsigned char> read_whole(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw SceneError(path, "cannot open the file");
+  std::vector<unsigned char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (bytes.size() > std::numeric_limits<unsigned>::max()) throw SceneError(path, "the file is over 4 GiB");
+  return bytes;
+}
+
 }  // namespace
 
 SceneData load_gltf(const std::string& path, const LoadOptions& options, const LoadProgress& progress) {
@@ -490,17 +548,28 @@ SceneData load_gltf(const std::string& path, const LoadOptions& options, const L
   std::string err, warn;
   std::string ext = std::filesystem::path(path).extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
-  const bool ok = ext == ".glb" ? reader.LoadBinaryFromFile(&model, &err, &warn, path)
-                                : reader.LoadASCIIFromFile(&model, &err, &warn, path);
+  // The file itself is read here; tinygltf reads only what it names, through callbacks that
+  // keep to the resource root (a URI of "../../../../etc/hostname" reads nothing).
+  const std::vector<unsigned char> bytes = read_whole(path);
+  ResourceRoot root = resource_root_of(path, options);
+  reader.SetFsCallbacks(tinygltf::FsCallbacks{&resource_exists, &resource_path, &read_resource, &write_nothing, &root});
+  const std::string base_dir = std::filesystem::path(path).parent_path().string();
+  const bool ok =
+      ext == ".glb"
+          ? reader.LoadBinaryFromMemory(&model, &err, &warn, bytes.data(), unsigned(bytes.size()), base_dir)
+          : reader.LoadASCIIFromString(&model, &err, &warn, reinterpret_cast<const char*>(bytes.data()),
+                                       unsigned(bytes.size()), base_dir);
   if (!ok) {
     // tinygltf fails on Draco files before we see the extension: say why, not "invalid bufferView".
     if (mentions_draco(path))
-      throw SceneError(path, "Draco-compressed glTF is not supported by this build (KHR_draco_mesh_compression); "
-                             "tinygltf: " + one_line(err));
-    std::string problem = "cannot read as glTF (file is truncated, corrupt or not a glTF file): " +
-                          (err.empty() ? "tinygltf gave no reason" : "tinygltf: " + one_line(err));
-    if (!warn.empty()) problem += " (warnings: " + one_line(warn) + ")";
-    throw SceneError(path, problem);
+      throw SceneError(path, "Draco-compressed glTF is not supported by this build (KHR_draco_mesh_compression)",
+                       "tinygltf: " + one_line(err));
+    std::string detail = err.empty() ? "tinygltf gave no reason" : "tinygltf: " + one_line(err);
+    if (!warn.empty()) detail += "; warnings: " + one_line(warn);
+    throw SceneError(path,
+                     "cannot read as glTF (truncated, corrupt, not a glTF file, or a buffer or image it names "
+                     "outside the files it may read)",
+                     detail);
   }
   if (progress) progress({"read", ms_since(start)});
 

@@ -4,6 +4,7 @@
 #include <cstddef>
 #include <functional>
 #include <stdexcept>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -11,14 +12,26 @@
 
 namespace hardline {
 
+// what() names the source and the problem, with a library's own words (`detail`) after it;
+// problem() is only the loader's words, which carry no file content and no server path, for
+// what a remote client is told (the rest goes to the log).
 class SceneError : public std::runtime_error {
  public:
-  SceneError(const std::string& source, const std::string& problem)
-      : std::runtime_error(source + ": " + problem) {}
+  SceneError(const std::string& source, const std::string& problem, const std::string& detail = "")
+      : std::runtime_error(source + ": " + problem + (detail.empty() ? "" : " (" + detail + ")")), problem_(problem) {}
+  const std::string& problem() const { return problem_; }
+
+ private:
+  std::string problem_;
 };
 
 struct LoadOptions {
   size_t max_triangles = 50'000'000;  // a mesh beyond this is refused, not truncated
+  // Where a glTF file's external buffers and images may be read from: files inside this
+  // folder only (resolved, symbolic links included). Empty: none, the file must be
+  // self-contained (a .glb with its buffers, data: URIs), as an upload must be. Unset: the
+  // file's own folder (a file on the command line).
+  std::optional<std::string> resource_root;
 };
 
 // One finished step of loading, with its wall time; reported as it completes.

@@ -194,9 +194,9 @@ std::shared_ptr<const VolumeData> load_vdb(const std::string& path, const Volume
   } catch (const SceneError&) {
     throw;
   } catch (const openvdb::Exception& e) {
-    throw SceneError(path, std::string("cannot read the OpenVDB file: ") + e.what());
+    throw SceneError(path, "cannot read the OpenVDB file", e.what());
   } catch (const std::exception& e) {
-    throw SceneError(path, std::string("cannot read the OpenVDB file: ") + e.what());
+    throw SceneError(path, "cannot read the OpenVDB file", e.what());
   }
   if (!grid) throw SceneError(path, "cannot read the float grid");
   if (!grid->transform().isLinear())

@@ -696,6 +696,64 @@ TEST(Server, UploadsLoadInTheBackgroundAndStayInsideTheScenesDir) {
   fs::remove_all(dir);
 }
 
+// One triangle as glTF whose positions come from `uri` (36 bytes: three vec3 floats).
+std::string triangle_gltf(const std::string& uri) {
+  return R"({"asset":{"version":"2.0"},"scenes":[{"nodes":[0]}],"nodes":[{"mesh":0}],)"
+         R"("meshes":[{"primitives":[{"attributes":{"POSITION":0}}]}],)"
+         R"("accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3",)"
+         R"("min":[0,0,0],"max":[1,1,0]}],"bufferViews":[{"buffer":0,"byteLength":36}],)"
+         R"("buffers":[{"uri":")" + uri + R"(","byteLength":36}]})";
+}
+
+// A glTF upload reads nothing outside itself, and a glTF in the scenes folder nothing
+// outside the folder (symbolic links resolved); what a client is told of a failure carries
+// no file content and no server path.
+TEST(Server, AGltfReadsNoFileOutsideItsSceneOrFolder) {
+  const fs::path dir = temp_dir("gltf-fs");
+  const fs::path outside = temp_dir("gltf-fs-outside");
+  const float tri[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+  std::ofstream(dir / "tri.bin", std::ios::binary).write(reinterpret_cast<const char*>(tri), sizeof tri);
+  std::ofstream(outside / "secret.bin", std::ios::binary).write(reinterpret_cast<const char*>(tri), sizeof tri);
+  std::ofstream(dir / "inside.gltf") << triangle_gltf("tri.bin");
+  std::ofstream(dir / "escape.gltf") << triangle_gltf("../" + outside.filename().string() + "/secret.bin");
+  fs::create_symlink(outside / "secret.bin", dir / "link.bin");
+  std::ofstream(dir / "linked.gltf") << triangle_gltf("link.bin");
+  Server s({"--scenes", dir.string(), "--no-feature-cache"});
+  wait_ready(s, "inside");
+  EXPECT_EQ(scene_entry(s, "inside")["state"], "ready") << "a sibling file in the folder is fine";
+  for (const char* name : {"escape", "linked"}) {
+    wait_ready(s, name);
+    EXPECT_EQ(scene_entry(s, name)["state"], "error") << name;
+  }
+  // An upload may not name even its own folder's files, and says nothing of what it tried.
+  auto upload = [&](const std::string& name, const std::string& body) {
+    return hc::http_request(s.url(), "POST", "/api/scenes?name=" + name + "&format=gltf", body, std::nullopt,
+                            "application/octet-stream");
+  };
+  ASSERT_EQ(upload("up_escape", triangle_gltf("../../../../../../etc/hostname")).status, 202);
+  ASSERT_EQ(upload("up_sibling", triangle_gltf("tri.bin")).status, 202);
+  // data: URIs are self-contained: that upload loads.
+  ASSERT_EQ(upload("up_data", triangle_gltf("data:application/octet-stream;base64,"
+                                            "AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAgD8AAAAA")).status,
+            202);
+  for (const char* name : {"up_escape", "up_sibling"}) {
+    wait_ready(s, name);
+    const json e = scene_entry(s, name);
+    EXPECT_EQ(e["state"], "error") << name;
+    const std::string error = e.value("error", "");
+    EXPECT_EQ(error.find(dir.string()), std::string::npos) << error;
+    EXPECT_EQ(error.find("/etc"), std::string::npos) << error;
+    EXPECT_EQ(error.find("hostname"), std::string::npos) << error;
+    EXPECT_EQ(error.find("tinygltf"), std::string::npos) << "a library's words stay in the log: " << error;
+  }
+  wait_ready(s, "up_data");
+  EXPECT_EQ(scene_entry(s, "up_data")["state"], "ready");
+  EXPECT_EQ(hc::http_request(s.url(), "POST", "/api/render", R"({"scene":"inside","width":16,"height":16})").status, 200);
+  EXPECT_TRUE(s.alive());
+  fs::remove_all(dir);
+  fs::remove_all(outside);
+}
+
 TEST(Server, TheSessionCapRefusesWithItsCode) {
   Server s({"--max-sessions", "1", "--no-feature-cache"});
   wait_ready(s, "builtin:default");
