@@ -151,7 +151,8 @@ class ServerCore;
 // A WebSocket session's transport: an ordered queue of outgoing messages, one write at a time.
 class WsConnection final : public SessionTransport, public std::enable_shared_from_this<WsConnection> {
  public:
-  WsConnection(tcp::socket&& socket, ServerCore& core, uint64_t id) : ws_(std::move(socket)), core_(core), id_(id) {}
+  WsConnection(tcp::socket&& socket, ServerCore& core, uint64_t id)
+      : ws_(std::move(socket)), core_(core), id_(id), hello_timer_(ws_.get_executor()) {}
   ~WsConnection() override;
   void run(Request req, bool authorized);
   void shutdown() {
@@ -193,6 +194,7 @@ class WsConnection final : public SessionTransport, public std::enable_shared_fr
     return session_;
   }
   void do_read();
+  void watch_for_hello();
   void pump();
   void drop_queue() {
     while (!queue_.empty()) {
@@ -213,6 +215,7 @@ class WsConnection final : public SessionTransport, public std::enable_shared_fr
   bool finished_ = false;
   std::mutex session_mutex_;
   std::shared_ptr<Session> session_;
+  net::steady_timer hello_timer_;
 };
 
 class HttpConnection;
@@ -287,7 +290,22 @@ void WsConnection::run(Request req, bool authorized) {
   ws_.async_accept(req_, [self = shared_from_this()](beast::error_code ec) {
     if (ec) return self->finish();
     if (auto s = self->session()) s->start();
+    self->watch_for_hello();
     self->do_read();
+  });
+}
+
+// A connection that has not sent a valid hello by then is closed: an idle socket holds no
+// slot, but it holds a descriptor and a connection of --max-connections.
+void WsConnection::watch_for_hello() {
+  hello_timer_.expires_after(std::chrono::milliseconds(int64_t(core_.options().hello_timeout_s * 1000.0)));
+  hello_timer_.async_wait([self = shared_from_this()](beast::error_code ec) {
+    if (ec) return;
+    auto s = self->session();
+    if (s && !s->welcomed())
+      s->on_transport_error(ErrorCode::UnexpectedMessage, "no hello within " +
+                                                              std::to_string(self->core_.options().hello_timeout_s) +
+                                                              " s of the upgrade");
   });
 }
 
@@ -342,6 +360,7 @@ void WsConnection::finish() {
   if (finished_) return;
   finished_ = true;
   closed_ = true;
+  hello_timer_.cancel();
   if (!writing_) drop_queue();  // a write in progress completes (with an error) and drops the rest
   std::shared_ptr<Session> s;
   {

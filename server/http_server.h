@@ -21,6 +21,7 @@ struct ServerOptions {
   size_t max_pending_stills = 16;  // stills waiting for a thread beyond this get 429 overloaded
   size_t max_upload_bytes = size_t(256) << 20;
   double shutdown_grace_s = 5.0; // SIGTERM: how long frames in flight and closes may take
+  double hello_timeout_s = 10.0; // a WebSocket without a valid hello by then is closed
   bool quiet = false;
   // Names the server is reached by beyond IP addresses (a reverse proxy's), and other
   // origins whose pages may use it (OriginPolicy).

@@ -47,6 +47,7 @@ const char* kServeUsage =
     "  --max-scenes N         resident scenes (default 64)\n"
     "  --max-triangles N      refuse scenes with more triangles (default 50000000)\n"
     "  --io-threads N         network threads (default 2)\n"
+    "  --hello-timeout-s S    close a WebSocket that sends no valid hello within S s (default 10)\n"
     "  --no-feature-cache     skip the feature lines (adaptive sampling falls back to pattern)\n"
     "  --quiet                no log on stderr\n";
 
@@ -90,6 +91,7 @@ int run(const CliArgs& args) {
     throw UsageError("--listen wants HOST:PORT with a port in 0..65535, got '" + listen + "'");
   }
   options.io_threads = args.get_int("io-threads", 2, 1, 64);
+  options.hello_timeout_s = args.get_int("hello-timeout-s", 10, 1, 3600);
   options.quiet = quiet;
   options.max_upload_bytes = size_t(args.get_int("max-upload-mb", 256, 1, 16384)) << 20;
 
@@ -192,7 +194,7 @@ int run(const CliArgs& args) {
 
 int serve_command(int argc, char** argv) {
   return run_subcommand("serve", argc, argv, kServeUsage,
-                       {"listen", "scenes", "token-file", "public-host", "allow-origin", "threads", "max-sessions", "max-upload-mb", "max-scenes",
+                       {"listen", "scenes", "token-file", "public-host", "allow-origin", "hello-timeout-s", "threads", "max-sessions", "max-upload-mb", "max-scenes",
                         "max-triangles", "io-threads", "max-load"},
                        {"quiet", "no-feature-cache"}, run);
 }

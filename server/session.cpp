@@ -52,24 +52,44 @@ void Session::start() {
     transport_->close(hp::close_code(ErrorCode::ShuttingDown), "shutting_down");
     return;
   }
+  // Nothing is taken before an authenticated hello: no session slot, no thread, no renderer
+  // state (a stranger's idle sockets used to take every slot). The connection closes one that
+  // sends no valid hello in time (ServerOptions::hello_timeout_s).
+}
+
+// At an authenticated hello: a slot of --max-sessions, then the session's render thread.
+void Session::take_slot() {
   if (ctx_.admitted.fetch_add(1) >= int64_t(ctx_.max_sessions)) {
     --ctx_.admitted;
     ctx_.metrics.session_refused();
-    state_ = State::Closed;
-    transport_->send_text(hp::to_json(hp::ServerMessage{hp::ErrorMessage{
-        ErrorCode::TooManySessions, "the server serves " + std::to_string(ctx_.max_sessions) + " sessions, its limit", true}}));
-    transport_->close(hp::close_code(ErrorCode::TooManySessions), "too_many_sessions");
-    return;
+    throw hp::ProtocolError(ErrorCode::TooManySessions,
+                            "the server serves " + std::to_string(ctx_.max_sessions) + " sessions, its limit");
   }
   admitted_ = true;
   ctx_.metrics.session_opened();
   render_state_ = ctx_.renderer.new_session_state();
+}
+
+void Session::release_slot() {
+  if (!admitted_) return;
+  admitted_ = false;
+  render_state_.reset();
+  --ctx_.admitted;
+  ctx_.metrics.session_closed();
+}
+
+void Session::start_render_thread() {
   {
     std::lock_guard tl(ctx_.threads_mutex);
     ++ctx_.live_threads;
   }
   // The thread owns a reference: the session lives until its loop ends, whatever the socket does.
   std::thread([self = shared_from_this()] { self->render_loop(); }).detach();
+}
+
+bool Session::welcomed() {
+  std::lock_guard lock(mutex_);
+  return state_ != State::AwaitingHello;
 }
 
 void Session::fail(ErrorCode code, const std::string& message) {
@@ -116,6 +136,10 @@ void Session::on_peer_gone() {
 void Session::shutdown() {
   std::lock_guard lock(mutex_);
   shutdown_ = true;
+  if (state_ == State::AwaitingHello) {  // no render thread to say goodbye
+    state_ = State::Closed;
+    transport_->close(hp::close_code(ErrorCode::ShuttingDown), "shutting_down");
+  }
   cv_.notify_all();
 }
 
@@ -129,7 +153,9 @@ void Session::handle(const hp::ClientMessage& message) {
     to_engine_camera(camera, *scene->scene);  // throws CameraError
     fps_ = hello->fps.value_or(hello->deadline_ms ? std::clamp(1000.0 / *hello->deadline_ms, ctx_.limits.min_fps, ctx_.limits.max_fps) : 30.0);
     deadline_ms_ = hello->deadline_ms.value_or(1000.0 / fps_);
+    take_slot();
     if (auto refused = ctx_.renderer.admit(*render_state_, *scene, hello->width, hello->height, fps_, deadline_ms_)) {
+      release_slot();
       ctx_.metrics.session_refused();
       throw hp::ProtocolError(ErrorCode::TooManySessions, "admission control refused this session: " + *refused);
     }
@@ -155,6 +181,7 @@ void Session::handle(const hp::ClientMessage& message) {
     w.volume = scene->scene->data().volume != nullptr;
     w.limits = ctx_.limits;
     transport_->send_text(hp::to_json(hp::ServerMessage{w}));
+    start_render_thread();
     cv_.notify_all();
     return;
   }
@@ -362,11 +389,8 @@ void Session::render_loop() {
     state_ = State::Closed;
     transport_->close(hp::close_code(ErrorCode::ShuttingDown), "shutting_down");
   }
+  release_slot();
   lock.unlock();
-  if (admitted_) {
-    --ctx_.admitted;
-    ctx_.metrics.session_closed();
-  }
   std::lock_guard tl(ctx_.threads_mutex);
   --ctx_.live_threads;
   ctx_.threads_cv.notify_all();

@@ -56,7 +56,8 @@ class Session : public std::enable_shared_from_this<Session> {
   Session(ServiceContext& ctx, std::shared_ptr<SessionTransport> transport, uint64_t id, bool authorized);
   ~Session();
 
-  void start();  // admission; starts the render thread
+  void start();  // takes nothing yet: the slot and the render thread come with hello
+  bool welcomed();  // an authenticated hello was admitted (or the session has ended)
   void on_text(std::string_view text);
   void on_binary(size_t bytes);       // clients send no binary messages: a protocol error
   void on_transport_error(protocol::ErrorCode code, const std::string& message);  // e.g. too big
@@ -70,6 +71,9 @@ class Session : public std::enable_shared_from_this<Session> {
   void fail(protocol::ErrorCode code, const std::string& message);  // error + close, with mutex_ held
   void handle(const protocol::ClientMessage& message);               // with mutex_ held
   void render_loop();
+  void take_slot();            // at hello; throws too_many_sessions; with mutex_ held
+  void release_slot();         // gives the slot back (once)
+  void start_render_thread();
   ServiceRequest current_request() const;  // scene, size, deadline, settings; with mutex_ held
   void send_stats(Clock::time_point now);
 

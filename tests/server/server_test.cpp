@@ -767,6 +767,36 @@ TEST(Server, TheSessionCapRefusesWithItsCode) {
   EXPECT_TRUE(next_frame(first));
 }
 
+// Sockets that never say hello take no session slot (a stranger's idle sockets used to fill
+// them), and are closed once the hello timeout passes; the token's holder is served meanwhile.
+TEST(Server, IdleSocketsWithoutHelloTakeNoSlotAndAreClosed) {
+  const fs::path dir = temp_dir("idle");
+  std::ofstream(dir / "token") << "correct-horse-battery-staple-0123456789\n";
+  Server s({"--max-sessions", "2", "--hello-timeout-s", "2", "--token-file", (dir / "token").string(),
+            "--no-feature-cache"});
+  const std::string token = "correct-horse-battery-staple-0123456789";
+  wait_ready(s, "builtin:default", token);
+  std::vector<std::unique_ptr<hc::WsClient>> idle;
+  for (int i = 0; i < 8; ++i) {  // no token in the upgrade, no hello: the browser's way, stalled
+    auto ws = std::make_unique<hc::WsClient>();
+    int status = 0;
+    std::string error;
+    ASSERT_TRUE(ws->connect(s.url(), "/api/stream", std::nullopt, &status, &error)) << status << " " << error;
+    idle.push_back(std::move(ws));
+  }
+  hc::WsClient real;
+  open_session(real, s,
+               hello("builtin:default", 32, 24, 10, R"(,"token":")" + token + R"(","settings":{"shading":"primary"})"));
+  auto w = next_text(real);
+  ASSERT_TRUE(w && std::holds_alternative<hp::Welcome>(*w)) << "the idle sockets hold no slot";
+  EXPECT_TRUE(next_frame(real));
+  // Past the timeout each idle socket gets unexpected_message and is closed.
+  for (auto& ws : idle) expect_error_and_close(*ws, hp::ErrorCode::UnexpectedMessage);
+  ASSERT_TRUE(real.send_text(camera(1, 75.0)));
+  EXPECT_TRUE(next_frame(real)) << "the real session goes on";
+  EXPECT_TRUE(s.alive());
+}
+
 // A port already taken is an error with exit code 1, not an abort (a background thread was
 // left joinable when binding threw), and the server holding the port keeps serving.
 TEST(Server, APortInUseExitsWithAnErrorAndTheHolderKeepsServing) {
