@@ -68,35 +68,28 @@ void validate(const FrameRequest& r) {
 FrameSession::FrameSession(std::shared_ptr<const Scene> scene, std::shared_ptr<const FeatureCache> cache,
                            ShadingSettings shading, Clock clock, SessionOptions options)
     : scene_(std::move(scene)), cache_(std::move(cache)), shading_(shading), clock_(std::move(clock)),
-      options_(options),
-      reserves_{PostTraceReserve(options.initial_reserve_ns, options.reserve_margin, options.reserve_min_margin_ns),
-                PostTraceReserve(options.initial_reserve_ns, options.reserve_margin, options.reserve_min_margin_ns)} {
+      options_(options) {
   if (!scene_) throw std::invalid_argument("frame session: no scene");
+  for (PostTraceReserve& r : costs_.post_trace)
+    r = PostTraceReserve(options.initial_reserve_ns, options.reserve_margin, options.reserve_min_margin_ns);
   if (!options_.initial_plan_ns.empty()) {  // from the coarsest, as admission reckons (FixedCosts)
-    plan_costs_ = PlanScaleBook(options_.initial_plan_ns);
-    plan_scale_ = kCoarsestPlanScale;
+    costs_.plan = PlanScaleBook(options_.initial_plan_ns);
+    costs_.plan_scale = kCoarsestPlanScale;
   }
-  if (options_.costs) {
-    const FrameCosts& c = *options_.costs;
-    if (!c.plan.empty()) {
-      plan_costs_ = c.plan;
-      plan_scale_ = c.plan_scale > 0 ? c.plan_scale : kCoarsestPlanScale;
-      last_plan_ns_ = int64_t(plan_costs_.estimate(plan_scale_));
+  if (options_.costs) {  // what another session learnt, under this one's reserve margins
+    const PlanScaleBook given_plans = costs_.plan;  // initial_plan_ns's, where the seed has none
+    const int given_scale = costs_.plan_scale;
+    costs_ = *options_.costs;
+    if (costs_.plan.empty()) costs_.plan = given_plans, costs_.plan_scale = given_scale;
+    else if (costs_.plan_scale <= 0) costs_.plan_scale = kCoarsestPlanScale;
+    if (!costs_.plan.empty()) last_plan_ns_ = int64_t(costs_.plan.estimate(costs_.plan_scale));
+    for (size_t i = 0; i < kFrameEncodings; ++i) {
+      if (costs_.post_trace_measured[i])
+        costs_.post_trace[i].set_margins(options_.reserve_margin, options_.reserve_min_margin_ns);
+      else
+        costs_.post_trace[i] =
+            PostTraceReserve(options.initial_reserve_ns, options.reserve_margin, options.reserve_min_margin_ns);
     }
-    feature_ns_ = c.features;
-    ns_per_pixel_ = c.ns_per_pixel;
-    coarse_ns_per_pixel_ = c.coarse_ns_per_pixel;
-    last_queue_ns_ = c.queue_ns;
-    last_base_rays_ = c.base_rays;
-    last_base_size_ = c.base_size;
-    last_claim_ns_ = c.claim_ns;
-    for (size_t i = 0; i < kFrameEncodings; ++i)
-      if (c.post_trace_measured[i]) {
-        reserves_[i] = c.post_trace[i];
-        reserves_[i].set_margins(options_.reserve_margin, options_.reserve_min_margin_ns);
-        reserve_measured_[i] = true;
-      }
-    post_stages_ns_ = c.post_stages_ns;
   }
   // The session's own look less AO, specular and glass bounces; its shadows stay: at 60 fps
   // on the Buddha and the dragon, the lattice without them cost SSIM 0.012-0.014 and FLIP
@@ -150,37 +143,22 @@ void FrameSession::calibrate(int width, int height, ImageFormat encoding) {
     worst = std::max(worst, clock_() - t0);
     best = std::min(best, clock_() - t0);
   }
-  post_stages_ns_[encoding_index(encoding)] = double(best);
-  reserves_[encoding_index(encoding)] = PostTraceReserve(worst, options_.reserve_margin, options_.reserve_min_margin_ns);
-  reserve_measured_[encoding_index(encoding)] = true;
+  costs_.post_stages_ns[encoding_index(encoding)] = double(best);
+  costs_.post_trace[encoding_index(encoding)] = PostTraceReserve(worst, options_.reserve_margin, options_.reserve_min_margin_ns);
+  costs_.post_trace_measured[encoding_index(encoding)] = true;
 }
 
-FrameCosts FrameSession::costs() const {
-  FrameCosts c;
-  c.plan = plan_costs_;
-  c.plan_scale = plan_scale_;
-  c.features = feature_ns_;
-  c.ns_per_pixel = ns_per_pixel_;
-  c.coarse_ns_per_pixel = coarse_ns_per_pixel_;
-  c.queue_ns = last_queue_ns_;
-  c.base_rays = last_base_rays_;
-  c.base_size = last_base_size_;
-  c.claim_ns = last_claim_ns_;
-  c.post_trace = reserves_;
-  c.post_trace_measured = reserve_measured_;
-  c.post_stages_ns = post_stages_ns_;
-  return c;
-}
+FrameCosts FrameSession::costs() const { return costs_; }
 
 FrameSession::LeastFrame FrameSession::least_frame(ImageFormat encoding) const {
   const size_t e = encoding_index(encoding);
-  const double plan = plan_costs_.estimate(kCoarsestPlanScale);
-  const double per_pixel = coarse_ns_per_pixel_ > 0.0 ? coarse_ns_per_pixel_ : ns_per_pixel_;
-  if (!(plan > 0.0) || !(post_stages_ns_[e] > 0.0) || !(per_pixel > 0.0) || last_base_rays_ == 0) return {};
+  const double plan = costs_.plan.estimate(kCoarsestPlanScale);
+  const double per_pixel = costs_.coarse_ns_per_pixel > 0.0 ? costs_.coarse_ns_per_pixel : costs_.ns_per_pixel;
+  if (!(plan > 0.0) || !(costs_.post_stages_ns[e] > 0.0) || !(per_pixel > 0.0) || costs_.base_rays == 0) return {};
   // Short of time a view goes without its lines (their visibility and splats too).
-  const FeatureStageNs lines = feature_ns_.estimate(kCoarsestPlanScale);
+  const FeatureStageNs lines = costs_.features.estimate(kCoarsestPlanScale);
   const double bare_plan = std::max(0.0, plan - double(lines.lines + lines.visibility + lines.splats));
-  return {bare_plan, double((last_base_rays_ + 3) / 4) * per_pixel, post_stages_ns_[e]};
+  return {bare_plan, double((costs_.base_rays + 3) / 4) * per_pixel, costs_.post_stages_ns[e]};
 }
 
 void FrameSession::forget_view() {
@@ -228,12 +206,12 @@ RenderedFrame FrameSession::finish(const FrameRequest& request, const ImageRGBf*
   // before its stop (queue done, ray cap, warm-up) had no claim in flight then, which a
   // stopped frame has: one worker's last claim is added for it.
   int64_t after_stop = done - planned_stop_ns;
-  if (post_start_ns < planned_stop_ns) after_stop = done - post_start_ns + last_claim_ns_;
+  if (post_start_ns < planned_stop_ns) after_stop = done - post_start_ns + costs_.claim_ns;
   const size_t e = encoding_index(request.encoding);
-  reserves_[e].record(after_stop);
-  reserve_measured_[e] = true;
+  costs_.post_trace[e].record(after_stop);
+  costs_.post_trace_measured[e] = true;
   const double stages = (st.reconstruct_ms + st.display_ms + st.encode_ms) * 1e6;
-  post_stages_ns_[e] = post_stages_ns_[e] > 0.0 ? 0.8 * post_stages_ns_[e] + 0.2 * stages : stages;
+  costs_.post_stages_ns[e] = costs_.post_stages_ns[e] > 0.0 ? 0.8 * costs_.post_stages_ns[e] + 0.2 * stages : stages;
   st.frame_ms = ns_to_ms(done - request.arrival_ns);
   st.missed = done > due_ns;
   st.overshoot_ms = std::max(0.0, ns_to_ms(done - due_ns));
@@ -243,7 +221,7 @@ RenderedFrame FrameSession::finish(const FrameRequest& request, const ImageRGBf*
 
 RenderedFrame FrameSession::render(const FrameRequest& req) {
   validate(req);
-  const PostTraceReserve& reserve = reserves_[encoding_index(req.encoding)];
+  const PostTraceReserve& reserve = costs_.post_trace[encoding_index(req.encoding)];
   const int64_t due = req.arrival_ns + ms_to_ns(req.deadline_ms);
   const TraceContext ctx(*scene_, req.camera, shading_, req.width, req.height);
   const double frame_pixels = double(req.width) * double(req.height);
@@ -317,9 +295,9 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
       settings.threshold = -*reactive_a00_;
     }
     if (options_.plan_scale_follows_deadline) {  // the plan's resolution follows the deadline
-      const int scale = choose_plan_scale(plan_costs_, plan_scale_, settings.featurebuf.scale,
+      const int scale = choose_plan_scale(costs_.plan, costs_.plan_scale, settings.featurebuf.scale,
                                           double(ms_to_ns(req.deadline_ms)));
-      plan_scale_ = scale;
+      costs_.plan_scale = scale;
       settings.featurebuf.scale = scale;
     }
     // The lines, their visibility and their splats only refine the order: when, by the last
@@ -331,16 +309,16 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     // They also go when they would take more than SessionOptions::lines_share_max of the
     // time the frame has past its base lattice, the only rays whose order they decide; that
     // estimate fades by 2 % a view, so the lines are weighed again now and then.
-    const int64_t plan_stop = due - reserve.reserve_ns() - last_queue_ns_;
-    FeatureStageNs& cost = feature_ns_.at(settings.featurebuf.scale);
+    const int64_t plan_stop = due - reserve.reserve_ns() - costs_.queue_ns;
+    FeatureStageNs& cost = costs_.features.at(settings.featurebuf.scale);
     // Background pixels join the queue only once it is exhausted (a still camera
     // converging): a moving camera never pays for ordering them. Only the part of the queue
     // this frame could trace four times over is written now (by the last views' cost per
     // pixel; all of it before one is known), the rest when a frame gets there.
     const double to_stop_ns = double(due - reserve.reserve_ns() - clock_());
-    const size_t eager = reactive || !(ns_per_pixel_ > 0.0)
+    const size_t eager = reactive || !(costs_.ns_per_pixel > 0.0)
                              ? SIZE_MAX
-                             : size_t(4.0 * std::max(0.0, to_stop_ns) / ns_per_pixel_) + 1;
+                             : size_t(4.0 * std::max(0.0, to_stop_ns) / costs_.ns_per_pixel) + 1;
     bool not_worth = false;
     // Asked before the depth pass too (PlanStage::Coverage), with its last time counted: a
     // view that goes without from the start casts coverage alone, for less.
@@ -351,8 +329,8 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
       const int64_t now = clock_();
       if (now + depth + rest > plan_stop) return true;
       if (next == PlanStage::Visibility || reactive) return false;
-      const size_t base = last_base_size_ == std::pair{req.width, req.height} ? last_base_rays_ : 0;
-      not_worth = !lines_worth_their_time(rest, plan_stop - now - depth, base, ns_per_pixel_, options_.lines_share_max);
+      const size_t base = costs_.base_size == std::pair{req.width, req.height} ? costs_.base_rays : 0;
+      not_worth = !lines_worth_their_time(rest, plan_stop - now - depth, base, costs_.ns_per_pixel, options_.lines_share_max);
       return not_worth;
     }, eager);
     if (!p->plan.coverage_only && !scene_->data().volume) cost.depth = ms_to_ns(p->plan.depth_ms);
@@ -364,7 +342,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     } else if (p->plan.features_skipped) {
       cost.fade(9, 10);
       // No time for the lines at this scale: the next view tries them at a coarser one.
-      if (options_.plan_scale_follows_deadline && plan_scale_ < kCoarsestPlanScale) plan_scale_ *= 2;
+      if (options_.plan_scale_follows_deadline && costs_.plan_scale < kCoarsestPlanScale) costs_.plan_scale *= 2;
     } else if (p->plan.visible_segments > 0) {
       cost = {ms_to_ns(p->plan.lines_ms), ms_to_ns(p->plan.visibility_ms), ms_to_ns(p->plan.featurebuf_ms), cost.depth};
     }
@@ -380,7 +358,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
       reset_samples(p->samples, p->plan, ctx);
       st.samples_ms = ns_to_ms(clock_() - t_samples);
     }
-    last_queue_ns_ = ms_to_ns(p->plan.queue_ms + st.samples_ms);
+    costs_.queue_ns = ms_to_ns(p->plan.queue_ms + st.samples_ms);
     st.depth_ms = p->plan.depth_ms;
     st.lines_ms = p->plan.lines_ms;
     st.visibility_ms = p->plan.visibility_ms;
@@ -400,7 +378,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     const int scale = state_->plan.featurebuf.scale;
     const bool seeded = !options_.initial_plan_ns.empty() || (options_.costs && !options_.costs->plan.empty());
     const bool cold = seeded && planned_scales_.insert(scale).second;
-    if (!cold) plan_costs_.record(scale, last_plan_ns_);
+    if (!cold) costs_.plan.record(scale, last_plan_ns_);
   } else if (!refined) {
     // A plan cut short costs at least what it took: a book that guesses less would send the
     // next views back to this scale, over and over (a CT volume's depth pass at 1/2).
@@ -408,7 +386,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     const int64_t took = clock_() - t_plan;
     const bool seeded = !options_.initial_plan_ns.empty() || (options_.costs && !options_.costs->plan.empty());
     const bool cold = seeded && planned_scales_.insert(scale).second;
-    if (!cold && double(took) > plan_costs_.estimate(scale)) plan_costs_.record(scale, took);
+    if (!cold && double(took) > costs_.plan.estimate(scale)) costs_.plan.record(scale, took);
   }
 
   // Once the queue is exhausted: first what the feature buffer called background (so the
@@ -448,7 +426,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   const int tracers = req.crew && req.crew->helpers() > 0 ? req.crew->helpers()
                       : options_.trace.workers > 0       ? options_.trace.workers
                                                          : tbb::this_task_arena::max_concurrency();
-  trace_options.worker_ns_per_ray = ns_per_pixel_ * double(tracers);
+  trace_options.worker_ns_per_ray = costs_.ns_per_pixel * double(tracers);
   // Too little time for the base lattice at full quality: trace it with the cheap look first
   // (primary + Lambert + shadow), so the frame is coarse rather than empty. The cursor does
   // not move for these, so later frames of the view trace them again at full quality. A
@@ -458,12 +436,12 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   // lattice cut short reconstructs from the part that was traced.
   st.base_rays = s.plan.bucket_begin.size() > 1 ? s.plan.bucket_begin[1] : 0;
   if (!refined && !reactive) {
-    last_base_rays_ = st.base_rays;
-    last_base_size_ = {req.width, req.height};
+    costs_.base_rays = st.base_rays;
+    costs_.base_size = {req.width, req.height};
   }
   const size_t base = std::min(cap, st.base_rays);
   int64_t t_full = t_trace;  // when the full-quality tracing began, for the cost of its pixels
-  if (!reactive && s.cursor == 0 && base_lattice_needs_coarse_look(double(stop - t_trace), base, ns_per_pixel_)) {
+  if (!reactive && s.cursor == 0 && base_lattice_needs_coarse_look(double(stop - t_trace), base, costs_.ns_per_pixel)) {
     const TraceContext cheap(*scene_, req.camera, coarse_shading_, req.width, req.height);
     DeadlineTraceOptions coarse_options = trace_options;
     coarse_options.reduced = nullptr;
@@ -485,14 +463,14 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     t_full = clock_();
     if (rest.end > 0) {  // what the least frame's lattice costs (least_frame_ns)
       const double ns = double(t_full - t_trace) / double(rest.end);
-      coarse_ns_per_pixel_ = coarse_ns_per_pixel_ > 0.0 ? 0.8 * coarse_ns_per_pixel_ + 0.2 * ns : ns;
+      costs_.coarse_ns_per_pixel = costs_.coarse_ns_per_pixel > 0.0 ? 0.8 * costs_.coarse_ns_per_pixel + 0.2 * ns : ns;
     }
   }
   // The quality knob: only while a view is new (a still view's passes are all full quality),
   // from a chunk boundary so that exactly [reduced_from, end) is known to be reduced.
   size_t reduced_bucket = size_t(std::max(0, req.reduced_quality_bucket));
   if (req.reduced_quality_bucket == 0 && !scene_->data().volume &&
-      view_short_of_time(double(stop - t_full), st.base_rays, ns_per_pixel_, options_.reduce_below_lattices))
+      view_short_of_time(double(stop - t_full), st.base_rays, costs_.ns_per_pixel, options_.reduce_below_lattices))
     reduced_bucket = 1;  // every ray past the lattice at reduced quality
   std::optional<TraceContext> reduced_ctx;
   size_t reduced_from = SIZE_MAX;
@@ -542,12 +520,12 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     // pixels count at their share of a full one's rays.
     const double full_pixels = double(s.cursor - before - st.reduced_rays) + double(st.reduced_rays) * reduced_cost_share_;
     const double ns = double(stopped - t_full - completing_ns) / std::max(1.0, full_pixels);
-    ns_per_pixel_ = ns_per_pixel_ > 0.0 ? 0.8 * ns_per_pixel_ + 0.2 * ns : ns;
+    costs_.ns_per_pixel = costs_.ns_per_pixel > 0.0 ? 0.8 * costs_.ns_per_pixel + 0.2 * ns : ns;
   }
   {  // one worker's last claim at the stop, for the reserve of a frame that ends before it
     const double worker_ns = trace_options.worker_ns_per_ray > 0.0 ? trace_options.worker_ns_per_ray
-                                                                   : ns_per_pixel_ * double(tracers);
-    last_claim_ns_ = int64_t(worker_ns * double(claim_size(trace_options, 0)));
+                                                                   : costs_.ns_per_pixel * double(tracers);
+    costs_.claim_ns = int64_t(worker_ns * double(claim_size(trace_options, 0)));
   }
   st.rays_this_frame = s.cursor - before - st.abandoned_rays;
   st.pixels_traced = s.samples.traced_count();

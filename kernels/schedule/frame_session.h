@@ -159,13 +159,13 @@ class FrameSession {
   // first deadline frame in that encoding already has a realistic reserve.
   void calibrate(int width, int height, ImageFormat encoding);
   // Whether `encoding`'s reserve was measured (calibrated, learnt from frames or seeded).
-  bool calibrated(ImageFormat encoding) const { return reserve_measured_[encoding_index(encoding)]; }
+  bool calibrated(ImageFormat encoding) const { return costs_.post_trace_measured[encoding_index(encoding)]; }
   int64_t reserve_ns(ImageFormat encoding = ImageFormat::Jpeg) const {
-    return reserves_[encoding_index(encoding)].reserve_ns();
+    return costs_.post_trace[encoding_index(encoding)].reserve_ns();
   }
   // The reserve less its margin.
   int64_t post_trace_bound_ns(ImageFormat encoding = ImageFormat::Jpeg) const {
-    return reserves_[encoding_index(encoding)].bound_ns();
+    return costs_.post_trace[encoding_index(encoding)].bound_ns();
   }
   // What this session has learnt, to seed another (SessionOptions::costs).
   FrameCosts costs() const;
@@ -192,7 +192,7 @@ class FrameSession {
   int64_t plan_estimate_ns() const { return last_plan_ns_ > 0 ? last_plan_ns_ : 10'000'000; }
   // The feature-buffer scale the last new view planned at: the request's, or coarser (to
   // 1/8) where the last plan's time says planning would take over 35 % of the deadline.
-  int plan_scale() const { return plan_scale_; }
+  int plan_scale() const { return costs_.plan_scale; }
   // Forget the progressive state (scene or settings changed outside the request).
   void reset() { state_.reset(); }
   // The scene-linear image of the last adaptive frame, reconstructed from its samples now
@@ -227,9 +227,7 @@ class FrameSession {
                                      // Lambert + shadow, a volume at a quarter of its samples
   Clock clock_;
   SessionOptions options_;
-  std::array<PostTraceReserve, kFrameEncodings> reserves_;  // by encoding_index()
-  std::array<bool, kFrameEncodings> reserve_measured_{};
-  std::array<double, kFrameEncodings> post_stages_ns_{};  // FrameCosts::post_stages_ns
+  FrameCosts costs_;  // what this session has learnt (costs()): plans, lines, pixels, reserves
   DisplayTransform display_;
   std::shared_ptr<Progressive> state_;
   RayQueueScratch queue_scratch_;  // the queue's block order and bucket store, between views
@@ -237,17 +235,8 @@ class FrameSession {
   double subsample_ns_per_pixel_ = 0;  // measured cost of a full-quality pixel (subsample mode) ...
   std::array<double, 8> subsample_recent_{};  // ... and of the last frames'
   size_t subsample_next_ = 0;
-  double ns_per_pixel_ = 0;            // the same for adaptive frames, traced by priority
-  double coarse_ns_per_pixel_ = 0;     // a base-lattice pixel in the coarse look
   // What a reduced-quality pixel costs against a full one, by their rays (AO halved).
   double reduced_cost_share_ = 1.0;
-  FeatureCostBook feature_ns_;  // per plan scale: what the lines cost last time
-  int64_t last_queue_ns_ = 0;   // the last new view's queue and samples
-  size_t last_base_rays_ = 0;   // the last new view's base lattice (its first bucket) ...
-  std::pair<int, int> last_base_size_{0, 0};  // ... at this frame size
-  int64_t last_claim_ns_ = 0;   // one worker's last claim at the stop, as the last frame sized it
-  int plan_scale_ = 0;         // 0: the request's until a plan is measured
-  PlanScaleBook plan_costs_;    // what a whole plan cost at each scale
   std::set<int> planned_scales_;  // scales this session has planned at (cold the first time)
   int64_t last_plan_ns_ = 0;   // the last new view's planning time (0: none yet)
 };
