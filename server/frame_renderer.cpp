@@ -170,33 +170,14 @@ class DeadlineFrameRenderer final : public FrameRenderer {
   }
 
   std::string warm_stills(std::shared_ptr<const ResidentScene> scene, int width, int height) override {
-    ServiceRequest req;
-    req.scene = scene;
-    req.width = width;
-    req.height = height;
-    req.deadline_ms = 33.3;
-    const std::string key = look_key(req) + size_key(width, height) + deadline_class(req.deadline_ms);
-    std::unique_ptr<DeadlineSessionState> state = take_still_session(key);
-    ensure_session(req, *state);
-    FrameSession& session = *state->session;
-    scheduler_.submit(steady_now_ns() + ms_to_ns(1000.0), [&session, width, height] {
-      for (const ImageFormat f : {ImageFormat::Jpeg, ImageFormat::Png})
-        if (!session.calibrated(f)) session.calibrate(width, height, f);
-    }).get();
-    // New views off the clock, in each encoding and from several sides, so the plan, the
-    // lattice and the reserves are measured warm before the first still asks for them.
-    for (int i = 0; i < 6; ++i) {
-      req.camera = to_engine_camera(protocol::OrbitCamera{60.0 * i, 20.0, 2.5, 40.0}, *scene->scene);
-      req.settings.encoding = i % 2 ? protocol::Encoding::Png : protocol::Encoding::Jpeg;
-      req.arrival_ns = 0;
-      session.forget_view();
-      render_frame(req, *state, false);
+    std::string line = "at " + std::to_string(width) + "x" + std::to_string(height) + ", least frame as JPEG / PNG:";
+    for (const double deadline_ms : kWarmStillDeadlinesMs) {
+      const auto [jpeg_ms, png_ms] = warm_still_session(scene, width, height, deadline_ms);
+      char part[96];
+      std::snprintf(part, sizeof part, " %.1f / %.1f ms (for %.1f ms)", jpeg_ms, png_ms, deadline_ms);
+      line += part;
     }
-    char buf[160];
-    std::snprintf(buf, sizeof buf, "at %dx%d: least frame %.1f ms as JPEG, %.1f ms as PNG", width, height,
-                  session.least_frame_ns(ImageFormat::Jpeg) / 1e6, session.least_frame_ns(ImageFormat::Png) / 1e6);
-    give_back_still_session(key, std::move(state));
-    return buf;
+    return line;
   }
 
  private:
@@ -366,6 +347,40 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     return key;
   }
 
+  // One still session of `scene`'s default look at width x height and `deadline_ms`'s class,
+  // warmed off the clock: calibrated in each encoding, then new views from several sides in
+  // each, so its plan, lattice and reserves are measured warm before a still asks for them.
+  // Returns its least frames as JPEG and as PNG, in ms.
+  std::pair<double, double> warm_still_session(std::shared_ptr<const ResidentScene> scene, int width, int height,
+                                              double deadline_ms) {
+    ServiceRequest req;
+    req.scene = scene;
+    req.width = width;
+    req.height = height;
+    req.deadline_ms = deadline_ms;
+    const std::string key = look_key(req) + size_key(width, height) + deadline_class(deadline_ms);
+    std::unique_ptr<DeadlineSessionState> state = take_still_session(key);
+    ensure_session(req, *state);
+    FrameSession& session = *state->session;
+    scheduler_.submit(steady_now_ns() + ms_to_ns(1000.0), [&session, width, height] {
+      for (const ImageFormat f : {ImageFormat::Jpeg, ImageFormat::Png})
+        if (!session.calibrated(f)) session.calibrate(width, height, f);
+    }).get();
+    for (int i = 0; i < 6; ++i) {
+      req.camera = to_engine_camera(protocol::OrbitCamera{60.0 * i, 20.0, 2.5, 40.0}, *scene->scene);
+      req.settings.encoding = i % 2 ? protocol::Encoding::Png : protocol::Encoding::Jpeg;
+      req.arrival_ns = 0;
+      session.forget_view();
+      render_frame(req, *state, false);
+    }
+    const std::pair<double, double> least{session.least_frame_ns(ImageFormat::Jpeg) / 1e6,
+                                          session.least_frame_ns(ImageFormat::Png) / 1e6};
+    give_back_still_session(key, std::move(state));
+    return least;
+  }
+  // The deadlines whose classes start warm (the ones stills are asked for most).
+  static constexpr double kWarmStillDeadlinesMs[] = {16.7, 33.3, 100.0};
+
   // Stills of one look and size keep a session per deadline class (a factor of two): what a
   // frame traces, and so what its reconstruction costs, follows its deadline (a long one
   // traces every pixel; docs/results/2026-12-22-stills.md), and each session's reserve
@@ -496,15 +511,16 @@ class DeadlineFrameRenderer final : public FrameRenderer {
   std::map<std::string, SceneCost> scene_cost_;
   // What every frame rendered taught, by look_key() and frame size (the last frame's session).
   std::map<std::string, std::map<std::pair<int, int>, FrameCosts>> learnt_;
-  // Idle still sessions by look and size. Four a look serve four stills at once; the pixel
-  // cap bounds their memory (about 30 bytes a pixel each: samples, queue, feature buffer).
+  // Idle still sessions by look, size and deadline class. Four a key serve four stills at
+  // once; the pixel cap bounds their memory (about 30 bytes a pixel each: samples, queue,
+  // feature buffer): the start-up's three classes of every scene at 1024x768, and more.
   static constexpr size_t kStillSessionsPerLook = 4;
   // A still's reserve margin, as a share of the median post-trace time (a stream's is 0.5):
   // each still is a new view, whose reconstruction and encoding vary more from one to the
   // next than a stream's frames do, and a late still has no next frame to make up for it.
   static constexpr double kStillReserveMargin = 1.0;
   static constexpr int64_t kStillMinMarginNs = 2'500'000;
-  static constexpr size_t kStillPoolPixels = size_t(16) * 1024 * 768;
+  static constexpr size_t kStillPoolPixels = size_t(32) * 1024 * 768;
   std::mutex still_mutex_;
   std::map<std::string, std::vector<std::unique_ptr<DeadlineSessionState>>> still_pool_;
   size_t still_pool_pixels_ = 0;

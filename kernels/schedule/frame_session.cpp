@@ -211,7 +211,11 @@ RenderedFrame FrameSession::finish(const FrameRequest& request, const ImageRGBf*
   costs_.post_trace[e].record(after_stop);
   costs_.post_trace_measured[e] = true;
   const double stages = (st.reconstruct_ms + st.display_ms + st.encode_ms) * 1e6;
-  costs_.post_stages_ns[e] = costs_.post_stages_ns[e] > 0.0 ? 0.8 * costs_.post_stages_ns[e] + 0.2 * stages : stages;
+  // A session's first frame in an encoding touches its buffers for the first time: its
+  // stages say what a cold frame costs, not the least a warm one does (and a least figure
+  // over the deadline refuses the very frames that would teach it otherwise).
+  if (encoded_frames_[e]++ > 0 || !(costs_.post_stages_ns[e] > 0.0))
+    costs_.post_stages_ns[e] = costs_.post_stages_ns[e] > 0.0 ? 0.8 * costs_.post_stages_ns[e] + 0.2 * stages : stages;
   st.frame_ms = ns_to_ms(done - request.arrival_ns);
   st.missed = done > due_ns;
   st.overshoot_ms = std::max(0.0, ns_to_ms(done - due_ns));

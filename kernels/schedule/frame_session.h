@@ -228,6 +228,7 @@ class FrameSession {
   Clock clock_;
   SessionOptions options_;
   FrameCosts costs_;  // what this session has learnt (costs()): plans, lines, pixels, reserves
+  std::array<size_t, kFrameEncodings> encoded_frames_{};  // frames this session encoded, by encoding
   DisplayTransform display_;
   std::shared_ptr<Progressive> state_;
   RayQueueScratch queue_scratch_;  // the queue's block order and bucket store, between views
