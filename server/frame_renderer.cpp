@@ -283,6 +283,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
         options.reserve_margin = kStillReserveMargin;
         options.reserve_min_margin_ns = kStillMinMarginNs;
         options.lattice_into_margin = false;
+        options.least_lattice_part = kStillLeastLatticePart;
       }
       if (state.session) options.initial_reserve_ns = state.session->post_trace_bound_ns();
       {
@@ -520,6 +521,9 @@ class DeadlineFrameRenderer final : public FrameRenderer {
   // next than a stream's frames do, and a late still has no next frame to make up for it.
   static constexpr double kStillReserveMargin = 1.0;
   static constexpr int64_t kStillMinMarginNs = 2'500'000;
+  // One lattice point in 16 goes out whatever the clock says (a stream's: 1 in 4): short of
+  // time, a CT view's forced quarter of its lattice alone ran the frame past its deadline.
+  static constexpr size_t kStillLeastLatticePart = 16;
   static constexpr size_t kStillPoolPixels = size_t(32) * 1024 * 768;
   std::mutex still_mutex_;
   std::map<std::string, std::vector<std::unique_ptr<DeadlineSessionState>>> still_pool_;

@@ -158,7 +158,12 @@ FrameSession::LeastFrame FrameSession::least_frame(ImageFormat encoding) const {
   // Short of time a view goes without its lines (their visibility and splats too).
   const FeatureStageNs lines = costs_.features.estimate(kCoarsestPlanScale);
   const double bare_plan = std::max(0.0, plan - double(lines.lines + lines.visibility + lines.splats));
-  return {bare_plan, double((costs_.base_rays + 3) / 4) * per_pixel, costs_.post_stages_ns[e]};
+  return {bare_plan, double(least_lattice(costs_.base_rays)) * per_pixel, costs_.post_stages_ns[e]};
+}
+
+size_t FrameSession::least_lattice(size_t base_rays) const {
+  const size_t part = std::max<size_t>(1, options_.least_lattice_part);
+  return (base_rays + part - 1) / part;
 }
 
 void FrameSession::forget_view() {
@@ -451,7 +456,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     coarse_options.reduced = nullptr;
     coarse_options.worker_ns_per_ray = 0.0;  // the cheap look costs a fraction of a full pixel: whole chunks
     coarse_options.yield_ns = nullptr;  // the least a frame sends is not given up for another frame
-    const size_t least = (base + 3) / 4;
+    const size_t least = least_lattice(base);
     const DeadlineTraceResult first = trace_until(cheap, s.plan.order.data(), 0, least, s.samples, clock_,
                                                   std::numeric_limits<int64_t>::max(), coarse_options);
     coarse_options.yield_ns = trace_options.yield_ns;

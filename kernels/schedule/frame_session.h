@@ -136,6 +136,10 @@ struct SessionOptions {
   // stream's frame is coarse rather than sparse; false keeps the whole margin for the
   // post-trace work's tail (stills: no next frame makes up for a late one).
   bool lattice_into_margin = true;
+  // The part of a new view's base lattice that goes out whatever the clock says, so no frame
+  // is empty: one in this many of its points (4: a quarter). A still, which has no next frame
+  // to make up for a late one, sends fewer (a sparser frame, on time).
+  size_t least_lattice_part = 4;
   // Plan at a coarser feature buffer when planning eats the deadline (see plan_scale()).
   bool plan_scale_follows_deadline = true;
   // What a whole plan of this session's frames costs at each scale (ns), measured before it
@@ -170,8 +174,8 @@ class FrameSession {
   // What this session has learnt, to seed another (SessionOptions::costs).
   FrameCosts costs() const;
   // The least a new view's frame in `encoding` takes: the coarsest plan without its lines,
-  // a quarter of the base lattice in the coarse look (which goes out whatever the clock
-  // says) and the post-trace stages' typical time. Typical costs, not the reserve's tail: a frame
+  // the part of the base lattice that goes out whatever the clock says, in the coarse look
+  // (SessionOptions::least_lattice_part), and the post-trace stages' typical time. Typical costs, not the reserve's tail: a frame
   // given more than this is worth trying (its trace gives way to the reserve), and a figure
   // from the tail, once over a deadline, would refuse every later frame that could teach
   // it otherwise. All 0 while any of them is unknown.
@@ -184,6 +188,8 @@ class FrameSession {
   // The next frame plans a new view whatever its camera (a still is not a refinement of the
   // last still), keeping the buffers.
   void forget_view();
+  // The base-lattice points a frame traces whatever the clock says.
+  size_t least_lattice(size_t base_rays) const;
   // The look a frame short of time traces its base lattice in: primary + Lambert + shadow
   // (the session's shadows, light and background; no AO, specular or glass).
   const ShadingSettings& coarse_shading() const { return coarse_shading_; }

@@ -781,11 +781,12 @@ TEST(FrameSession, NoTimeLeftStillSendsTheBaseLatticeCoarselyNotAnEmptyFrame) {
 TEST(FrameSession, ALatticeShortOfTimeUsesTheMarginOnlyWhereAllowed) {
   EmbreeDevice device;
   auto scene = Scene::build(device, test::single_sphere_scene(1.0f, 32));
-  auto traced = [&](bool into_margin) {
+  auto traced = [&](bool into_margin, size_t least_part = 4) {
     ManualClock still;  // time stands still: the stop is before the trace, the bound after it
     SessionOptions opt;
     opt.initial_reserve_ns = 10'000'000;  // reserve 17.5 ms (unsettled margin), bound 10 ms
     opt.lattice_into_margin = into_margin;
+    opt.least_lattice_part = least_part;
     FrameSession session(scene, nullptr, shading_preset(ShadingPreset::SciVis), still.source(), opt);
     FrameRequest req = pattern_request(64, 64, 12.0);
     req.camera = orbit_camera(scene->bounds(), Orbit{0.0f, 0.0f, 2.0f});
@@ -796,6 +797,9 @@ TEST(FrameSession, ALatticeShortOfTimeUsesTheMarginOnlyWhereAllowed) {
   const size_t stream = traced(true), still = traced(false);
   EXPECT_GT(stream, still);
   EXPECT_GE(still, 10u) << "a quarter of the sphere's base lattice goes out whatever the clock says";
+  const size_t sparse = traced(false, 16);
+  EXPECT_LT(sparse, still) << "one point in 16, not 4";
+  EXPECT_GE(sparse, 2u);
 }
 
 TEST(PostTraceReserve, AnotherSessionsMarginsApplyToTheSameMeasurements) {
