@@ -159,7 +159,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     if (!(req.deadline_ms > 0.0) || req.mode == FrameMode::Full) return render_frame(req, *lease.state, true);
     const ImageFormat format = format_of(req);
     const FrameSession::LeastFrame least = session.least_frame(format);
-    refuse_unmeetable(req, format, least);
+    refuse_unmeetable(req, format, least, session);
     // What the still holds the machine for, as the stills after it see it: the coarsest plan
     // and lattice and its whole post-trace reserve (the median would let in stills whose
     // tails make the ones behind them late).
@@ -422,7 +422,8 @@ class DeadlineFrameRenderer final : public FrameRenderer {
                                                                                               : ImageFormat::Jpeg;
   }
 
-  static void refuse_unmeetable(const ServiceRequest& req, ImageFormat format, const FrameSession::LeastFrame& least) {
+  static void refuse_unmeetable(const ServiceRequest& req, ImageFormat format, const FrameSession::LeastFrame& least,
+                                FrameSession& session) {
     const double least_ns = least.total_ns();
     if (!(least_ns > 0.0)) return;  // nothing measured yet: nothing to refuse on
     const int64_t now = steady_now_ns();
@@ -436,6 +437,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
                   "%.1f ms); %.1f ms were asked for",
                   req.width, req.height, format == ImageFormat::Png ? "PNG" : "JPEG", least_ms, waited_ns / 1e6,
                   least.plan_ns / 1e6, least.lattice_ns / 1e6, least.post_ns / 1e6, req.deadline_ms);
+    session.fade_least_frame(kRefusalFade);
     throw DeadlineTooShort(least_ms, what);
   }
 
@@ -524,6 +526,8 @@ class DeadlineFrameRenderer final : public FrameRenderer {
   // One lattice point in 16 goes out whatever the clock says (a stream's: 1 in 4): short of
   // time, a CT view's forced quarter of its lattice alone ran the frame past its deadline.
   static constexpr size_t kStillLeastLatticePart = 16;
+  // What each refusal lowers the least frame's measured parts by (FrameSession::fade_least_frame).
+  static constexpr double kRefusalFade = 0.98;
   static constexpr size_t kStillPoolPixels = size_t(32) * 1024 * 768;
   std::mutex still_mutex_;
   std::map<std::string, std::vector<std::unique_ptr<DeadlineSessionState>>> still_pool_;

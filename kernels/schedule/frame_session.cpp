@@ -161,6 +161,11 @@ FrameSession::LeastFrame FrameSession::least_frame(ImageFormat encoding) const {
   return {bare_plan, double(least_lattice(costs_.base_rays)) * per_pixel, costs_.post_stages_ns[e]};
 }
 
+void FrameSession::fade_least_frame(double factor) {
+  for (double& ns : costs_.post_stages_ns) ns *= factor;
+  costs_.coarse_ns_per_pixel *= factor;
+}
+
 size_t FrameSession::least_lattice(size_t base_rays) const {
   const size_t part = std::max<size_t>(1, options_.least_lattice_part);
   return (base_rays + part - 1) / part;

@@ -185,6 +185,10 @@ class FrameSession {
   };
   LeastFrame least_frame(ImageFormat encoding) const;
   double least_frame_ns(ImageFormat encoding) const { return least_frame(encoding).total_ns(); }
+  // A frame refused on its least figure teaches nothing, so each refusal lowers the
+  // figure's measured parts (the post-trace stages, the coarse pixel) by `factor`: a figure
+  // raised by a slow moment does not refuse every later frame (served ones raise it again).
+  void fade_least_frame(double factor);
   // The next frame plans a new view whatever its camera (a still is not a refinement of the
   // last still), keeping the buffers.
   void forget_view();

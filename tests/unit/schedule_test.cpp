@@ -701,6 +701,8 @@ TEST(FrameSession, TheLeastFrameIsTheBarePlanAQuarterLatticeAndTheEncoding) {
   EXPECT_DOUBLE_EQ(png.lattice_ns, 101'000.0);
   EXPECT_DOUBLE_EQ(png.post_ns, 6e6);
   EXPECT_DOUBLE_EQ(session.least_frame_ns(ImageFormat::Jpeg), 2e6 + 101'000.0 + 1.5e6);
+  session.fade_least_frame(0.5);  // refusals lower the measured parts, not the plan
+  EXPECT_DOUBLE_EQ(session.least_frame_ns(ImageFormat::Png), 2e6 + 50'500.0 + 3e6);
   costs.post_stages_ns = {0.0, 0.0};  // never measured: nothing to refuse on
   opt.costs = costs;
   FrameSession unmeasured(scene, nullptr, shading_preset(ShadingPreset::Fast), clock.source(), opt);
