@@ -7,8 +7,12 @@ services:
       dockerfile: docker/Dockerfile
     ports:
       - "8080:8080"
+    # Uploads are stored in the scenes folder, so it is writable. Reaching the server by a
+    # host name other than localhost needs that name in --public-host (a 403 otherwise):
+    # command: ["--listen", "0.0.0.0:8080", "--scenes", "/scenes", "--token-file",
+    #           "/run/secrets/hardline_token", "--public-host", "render.example.org"]
     volumes:
-      - ./scenes:/scenes:ro
+      - ./scenes:/scenes
     secrets:
       - hardline_token
     restart: unless-stopped

@@ -50,7 +50,7 @@ bool OriginPolicy::host_allowed(std::string_view host) const {
   if (!split_authority(host, name, port)) return false;
   name = lower(name);
   if (is_ip_literal(name)) return true;
-  if (loopback && name == "localhost") return true;
+  if (name == "localhost") return true;  // a name no attacker can point elsewhere
   const std::string with_port = port.empty() ? name : name + ":" + port;
   return std::find(public_hosts.begin(), public_hosts.end(), name) != public_hosts.end() ||
          std::find(public_hosts.begin(), public_hosts.end(), with_port) != public_hosts.end();

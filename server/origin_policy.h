@@ -16,8 +16,8 @@ struct OriginPolicy {
   std::vector<std::string> public_hosts;  // names the server is reached by (--public-host), lower case
   std::vector<std::string> allow_origins; // other origins allowed (--allow-origin), "scheme://host[:port]"
 
-  // A Host header names an IP address (a name is what rebinding needs), "localhost" on a
-  // loopback bind, or one of public_hosts (with or without a port).
+  // A Host header names an IP address (a name is what rebinding needs), "localhost", or one
+  // of public_hosts (with or without a port).
   bool host_allowed(std::string_view host) const;
   // A browser's Origin: the server's own (its scheme and authority as the Host names it) or
   // one of allow_origins. "null" (sandboxed frames, file pages) never.

@@ -36,6 +36,13 @@ const state = {
   ray_fraction: numParam('ray_fraction', undefined), // a cap on each frame's rays, as a share of its pixels
 };
 if (state.token) sessionStorage.setItem('hardline-token', state.token);
+// The token leaves the address bar (and so the history, bookmarks and a shared link) once it
+// is kept for the tab.
+if (fragment.has('token')) {
+  fragment.delete('token');
+  const rest = fragment.toString();
+  history.replaceState(null, '', location.pathname + location.search + (rest ? `#${rest}` : ''));
+}
 
 const canvas = $('view');
 const ctx2d = canvas.getContext('2d', { alpha: false });

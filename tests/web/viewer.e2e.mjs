@@ -97,10 +97,12 @@ try {
   const fps = 10;
   // At most 10 % of the pixels per frame: this small frame would otherwise be traced whole
   // within its deadline, and the mask below would show nothing but traced pixels.
-  await page.goto(`${base}/?scene=builtin:default&width=320&height=240&fps=${fps}&spin=40&ray_fraction=0.1`);
+  // A token in the fragment (this server needs none) is kept for the tab and leaves the URL.
+  await page.goto(`${base}/?scene=builtin:default&width=320&height=240&fps=${fps}&spin=40&ray_fraction=0.1#token=secret-in-the-url`);
   await waitFor(page, () => window.hardline && window.hardline.connection === 'open' && window.hardlineStats.framesDisplayed >= 3,
     null, 'the first frames');
   log('frames arrive');
+  assert.ok(!page.url().includes('secret-in-the-url'), `the token leaves the address bar: ${page.url()}`);
   const options = await page.$$eval('#scene option', (os) => os.map((o) => o.value));
   assert.ok(options.includes('builtin:default'), `the scene picker lists builtin:default: ${options}`);
   assert.ok(await page.$eval('#tf-picker', (e) => e.hidden), 'no transfer-function picker for a mesh scene');
