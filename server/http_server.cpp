@@ -391,6 +391,7 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
     http::async_read_header(stream_, buffer_, *parser_, [self = shared_from_this()](beast::error_code ec, size_t) {
       if (ec) return self->close();
       self->arrival_ns_ = steady_ns();  // a still's deadline counts from here
+      self->head_ = self->parser_->get().method() == http::verb::head;
       const Target t = split_target(sv(self->parser_->get().target()));
       // Before any body byte is read (and before a 100 Continue): a foreign Host or Origin,
       // then a missing or wrong token, so a stranger's upload costs nothing.
@@ -652,6 +653,11 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
   }
 
   void send(Response res) {
+    if (head_) {  // whatever the answer, a HEAD gets its headers only
+      res.prepare_payload();
+      res.body().clear();
+      return send_head(std::move(res));
+    }
     res.set(http::field::server, kServerName);
     if (core_.ctx().stopping) keep_alive_ = false;
     res.keep_alive(keep_alive_);
@@ -704,6 +710,7 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
   bool keep_alive_ = true;
   bool upgraded_ = false;
   int64_t arrival_ns_ = 0;  // when the current request's header was read
+  bool head_ = false;       // the current request is a HEAD: no body in any response
   bool lingering_ = false;  // a request body was refused unread
   size_t drained_ = 0;
 };

@@ -532,7 +532,8 @@ TEST(Server, AClientThatDisconnectsMidFrameCostsNothing) {
 
 // A raw HTTP exchange on loopback: `head` is sent as it is (with no body after it), and the
 // first response header that comes back within `wait` is returned (or what came).
-std::string raw_exchange(int port, const std::string& head, std::chrono::milliseconds wait = 3000ms) {
+std::string raw_exchange(int port, const std::string& head, std::chrono::milliseconds wait = 3000ms,
+                         bool until_close = false) {
   const int fd = socket(AF_INET, SOCK_STREAM, 0);
   sockaddr_in addr{};
   addr.sin_family = AF_INET;
@@ -552,7 +553,7 @@ std::string raw_exchange(int port, const std::string& head, std::chrono::millise
     const ssize_t n = read(fd, buf, sizeof buf);
     if (n <= 0) break;
     got.append(buf, size_t(n));
-    if (got.find("\r\n\r\n") != std::string::npos) break;
+    if (!until_close && got.find("\r\n\r\n") != std::string::npos) break;
   }
   close(fd);
   return got;
@@ -607,6 +608,22 @@ TEST(Server, ACrossSiteRequestOrARebindingHostIsRefused) {
             "403");
   EXPECT_EQ(status_of("GET /api/scenes HTTP/1.1\r\nHost: localhost:" + port + "\r\nConnection: close\r\n\r\n"), "200");
   EXPECT_EQ(status_of("GET /api/scenes HTTP/1.1\r\nConnection: close\r\n\r\n"), "403") << "no Host names this server";
+  EXPECT_TRUE(s.alive());
+}
+
+// A HEAD gets headers only, errors included, so the next response on the connection is read
+// where it starts.
+TEST(Server, AHeadRequestGetsNoBodyWhateverTheAnswer) {
+  Server s({"--no-feature-cache"});
+  for (const std::string path : {"/healthz", "/api/scenes", "/metrics", "/nope", "/"}) {
+    const std::string got = raw_exchange(s.port(),
+                                         "HEAD " + path + " HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n"
+                                         "GET /healthz HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n",
+                                         3000ms, true);
+    const size_t end = got.find("\r\n\r\n");
+    ASSERT_NE(end, std::string::npos) << path;
+    EXPECT_EQ(got.compare(end + 4, 12, "HTTP/1.1 200"), 0) << path << ": a body after the HEAD's headers: " << got;
+  }
   EXPECT_TRUE(s.alive());
 }
 
