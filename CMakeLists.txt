@@ -22,6 +22,21 @@ endif()
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
+# Fuzzing (tests/fuzz, scripts/fuzz.sh): libFuzzer targets under ASan and UBSan. Clang only;
+# every target of such a build is instrumented (coverage, ASan, UBSan), so it gets its own
+# build folder (build-fuzz) and builds only the fuzz targets (`--target hardline-fuzz`).
+option(HARDLINE_FUZZ "Build the libFuzzer targets in tests/fuzz (needs clang, e.g. clang++-14)" OFF)
+if(HARDLINE_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "HARDLINE_FUZZ needs clang: -DCMAKE_CXX_COMPILER=clang++-14 -DCMAKE_C_COMPILER=clang-14")
+  endif()
+  # UBSan findings abort (not just print), so libFuzzer counts them as crashes.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer -g
+                      -fsanitize-ignorelist=${CMAKE_SOURCE_DIR}/tests/fuzz/sanitizer_ignorelist.txt)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 # --- Dependencies: Debian 12 packages only (scripts/install-deps.sh) -------------
 find_package(Threads REQUIRED)
 find_package(TBB 2021 CONFIG REQUIRED)

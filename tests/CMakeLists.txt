@@ -25,3 +25,8 @@ if(HARDLINE_NODE)
 else()
   message(STATUS "node not found: the web viewer tests are not registered")
 endif()
+
+# libFuzzer targets (tests/fuzz; scripts/fuzz.sh), only in a -DHARDLINE_FUZZ=ON clang build.
+if(HARDLINE_FUZZ)
+  add_subdirectory(fuzz)
+endif()
