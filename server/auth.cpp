@@ -7,11 +7,6 @@
 
 namespace hardline {
 
-bool is_loopback_host(const std::string& host) {
-  if (host == "localhost" || host == "::1" || host == "[::1]") return true;
-  return host.rfind("127.", 0) == 0;
-}
-
 std::string load_token_file(const std::string& path) {
   std::ifstream f(path);
   if (!f) throw std::runtime_error("--token-file " + path + ": cannot read");

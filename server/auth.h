@@ -8,8 +8,6 @@
 
 namespace hardline {
 
-// 127.0.0.0/8, ::1, "localhost".
-bool is_loopback_host(const std::string& host);
 constexpr size_t kMinTokenChars = 32;
 // The file's first line, surrounding whitespace removed; throws std::runtime_error if the
 // file is unreadable or the token is shorter than kMinTokenChars.

@@ -36,7 +36,7 @@ struct DeadlineSessionState final : SessionState {
   uint64_t id = 0;
   bool still = false;         // renders stills (render_still), not a viewer's stream
   int width = 0, height = 0;  // of the session's frames (a still session's pool size)
-  size_t pixels = 0;
+  size_t pixels() const { return size_t(width) * size_t(height); }
   ~DeadlineSessionState() override {
     if (admission) admission->release(id);
   }
@@ -401,12 +401,11 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     const std::pair<int, int> size{req.width, req.height};
     if (auto it = look->second.find(size); it != look->second.end()) return it->second;
     const double pixels = double(req.width) * double(req.height);
+    const auto ratio_to = [pixels](const std::pair<int, int>& s) { return pixels / (double(s.first) * s.second); };
     const auto* nearest = &*look->second.begin();
-    for (const auto& entry : look->second) {
-      const double d = std::abs(std::log(double(entry.first.first) * entry.first.second / pixels));
-      if (d < std::abs(std::log(double(nearest->first.first) * nearest->first.second / pixels))) nearest = &entry;
-    }
-    const double ratio = pixels / (double(nearest->first.first) * double(nearest->first.second));
+    for (const auto& entry : look->second)
+      if (std::abs(std::log(ratio_to(entry.first))) < std::abs(std::log(ratio_to(nearest->first)))) nearest = &entry;
+    const double ratio = ratio_to(nearest->first);
     return scale_costs(nearest->second, ratio, options.reserve_margin, options.reserve_min_margin_ns);
   }
   void remember_costs(const ServiceRequest& req, const FrameSession& session) {
@@ -415,13 +414,13 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     learnt_[look_key(req)][{req.width, req.height}] = std::move(costs);
   }
 
-  // A deadline that not even the least frame of the view meets, after the time the request
-  // has already waited, is refused with the least that would do.
   static ImageFormat format_of(const ServiceRequest& req) {
     return req.settings.encoding.value_or(protocol::Encoding::Jpeg) == protocol::Encoding::Png ? ImageFormat::Png
                                                                                               : ImageFormat::Jpeg;
   }
 
+  // A deadline that not even the least frame of the view meets, after the time the request
+  // has already waited, is refused with the least that would do.
   static void refuse_unmeetable(const ServiceRequest& req, ImageFormat format, const FrameSession::LeastFrame& least,
                                 FrameSession& session) {
     const double least_ns = least.total_ns();
@@ -433,7 +432,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     char what[320];
     std::snprintf(what, sizeof what,
                   "a %dx%d %s frame of this view takes at least %.1f ms here (%.1f ms waited, the coarsest plan "
-                  "%.1f ms, a quarter of the base lattice in the coarse look %.1f ms, reconstruction and encoding "
+                  "%.1f ms, the base lattice's least part in the coarse look %.1f ms, reconstruction and encoding "
                   "%.1f ms); %.1f ms were asked for",
                   req.width, req.height, format == ImageFormat::Png ? "PNG" : "JPEG", least_ms, waited_ns / 1e6,
                   least.plan_ns / 1e6, least.lattice_ns / 1e6, least.post_ns / 1e6, req.deadline_ms);
@@ -463,7 +462,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
       if (it != still_pool_.end() && !it->second.empty()) {
         auto state = std::move(it->second.back());
         it->second.pop_back();
-        still_pool_pixels_ -= state->pixels;
+        still_pool_pixels_ -= state->pixels();
         return state;
       }
     }
@@ -475,9 +474,8 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     if (!state->session) return;
     std::lock_guard<std::mutex> lock(still_mutex_);
     auto& idle = still_pool_[key];
-    state->pixels = size_t(state->width) * size_t(state->height);
-    if (idle.size() >= kStillSessionsPerLook || still_pool_pixels_ + state->pixels > kStillPoolPixels) return;
-    still_pool_pixels_ += state->pixels;
+    if (idle.size() >= kStillSessionsPerLook || still_pool_pixels_ + state->pixels() > kStillPoolPixels) return;
+    still_pool_pixels_ += state->pixels();
     idle.push_back(std::move(state));
   }
 

@@ -29,6 +29,11 @@ struct FrameSession::Progressive {
 
 namespace {
 
+// A running cost estimate: a fifth of each new measurement, the measurement itself at first.
+double running_mean(double estimate, double measured) {
+  return estimate > 0.0 ? 0.8 * estimate + 0.2 * measured : measured;
+}
+
 bool same_camera(const Camera& a, const Camera& b) {
   return a.eye == b.eye && a.target == b.target && a.up == b.up && a.vfov_deg == b.vfov_deg;
 }
@@ -65,13 +70,23 @@ void validate(const FrameRequest& r) {
 
 }  // namespace
 
+// A seeded book's costs are warm measurements; a session's first plan at a scale is cold
+// (its buffers' first touches: a Buddha's 1/4 plan at 10 fps read over its fine share and
+// sent the views after it to 1/8), so it keeps the seed until the second.
+bool FrameSession::cold_seeded_plan(int scale) {
+  const bool seeded = !options_.initial_plan_ns.empty() || (options_.costs && !options_.costs->plan.empty());
+  return seeded && planned_scales_.insert(scale).second;
+}
+
 FrameSession::FrameSession(std::shared_ptr<const Scene> scene, std::shared_ptr<const FeatureCache> cache,
                            ShadingSettings shading, Clock clock, SessionOptions options)
     : scene_(std::move(scene)), cache_(std::move(cache)), shading_(shading), clock_(std::move(clock)),
       options_(options) {
   if (!scene_) throw std::invalid_argument("frame session: no scene");
-  for (PostTraceReserve& r : costs_.post_trace)
-    r = PostTraceReserve(options.initial_reserve_ns, options.reserve_margin, options.reserve_min_margin_ns);
+  const auto default_reserve = [&] {
+    return PostTraceReserve(options.initial_reserve_ns, options.reserve_margin, options.reserve_min_margin_ns);
+  };
+  for (PostTraceReserve& r : costs_.post_trace) r = default_reserve();
   if (!options_.initial_plan_ns.empty()) {  // from the coarsest, as admission reckons (FixedCosts)
     costs_.plan = PlanScaleBook(options_.initial_plan_ns);
     costs_.plan_scale = kCoarsestPlanScale;
@@ -87,8 +102,7 @@ FrameSession::FrameSession(std::shared_ptr<const Scene> scene, std::shared_ptr<c
       if (costs_.post_trace_measured[i])
         costs_.post_trace[i].set_margins(options_.reserve_margin, options_.reserve_min_margin_ns);
       else
-        costs_.post_trace[i] =
-            PostTraceReserve(options.initial_reserve_ns, options.reserve_margin, options.reserve_min_margin_ns);
+        costs_.post_trace[i] = default_reserve();
     }
   }
   // The session's own look less AO, specular and glass bounces; its shadows stay: at 60 fps
@@ -225,7 +239,7 @@ RenderedFrame FrameSession::finish(const FrameRequest& request, const ImageRGBf*
   // stages say what a cold frame costs, not the least a warm one does (and a least figure
   // over the deadline refuses the very frames that would teach it otherwise).
   if (encoded_frames_[e]++ > 0 || !(costs_.post_stages_ns[e] > 0.0))
-    costs_.post_stages_ns[e] = costs_.post_stages_ns[e] > 0.0 ? 0.8 * costs_.post_stages_ns[e] + 0.2 * stages : stages;
+    costs_.post_stages_ns[e] = running_mean(costs_.post_stages_ns[e], stages);
   st.frame_ms = ns_to_ms(done - request.arrival_ns);
   st.missed = done > due_ns;
   st.overshoot_ms = std::max(0.0, ns_to_ms(done - due_ns));
@@ -386,21 +400,14 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   st.plan_ms = ns_to_ms(clock_() - t_plan);
   if (!refined && !st.features_skipped) {  // a plan cut short says nothing of what a whole one costs
     last_plan_ns_ = std::max<int64_t>(1, clock_() - t_plan);
-    // A seeded book's costs are warm measurements; a session's first plan at a scale is cold
-    // (its buffers' first touches: a Buddha's 1/4 plan at 10 fps read over its fine share
-    // and sent the views after it to 1/8), so it keeps the seed until the second.
     const int scale = state_->plan.featurebuf.scale;
-    const bool seeded = !options_.initial_plan_ns.empty() || (options_.costs && !options_.costs->plan.empty());
-    const bool cold = seeded && planned_scales_.insert(scale).second;
-    if (!cold) costs_.plan.record(scale, last_plan_ns_);
+    if (!cold_seeded_plan(scale)) costs_.plan.record(scale, last_plan_ns_);
   } else if (!refined) {
     // A plan cut short costs at least what it took: a book that guesses less would send the
     // next views back to this scale, over and over (a CT volume's depth pass at 1/2).
     const int scale = state_->plan.featurebuf.scale;
     const int64_t took = clock_() - t_plan;
-    const bool seeded = !options_.initial_plan_ns.empty() || (options_.costs && !options_.costs->plan.empty());
-    const bool cold = seeded && planned_scales_.insert(scale).second;
-    if (!cold && double(took) > costs_.plan.estimate(scale)) costs_.plan.record(scale, took);
+    if (!cold_seeded_plan(scale) && double(took) > costs_.plan.estimate(scale)) costs_.plan.record(scale, took);
   }
 
   // Once the queue is exhausted: first what the feature buffer called background (so the
@@ -477,7 +484,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     t_full = clock_();
     if (rest.end > 0) {  // what the least frame's lattice costs (least_frame_ns)
       const double ns = double(t_full - t_trace) / double(rest.end);
-      costs_.coarse_ns_per_pixel = costs_.coarse_ns_per_pixel > 0.0 ? 0.8 * costs_.coarse_ns_per_pixel + 0.2 * ns : ns;
+      costs_.coarse_ns_per_pixel = running_mean(costs_.coarse_ns_per_pixel, ns);
     }
   }
   // The quality knob: only while a view is new (a still view's passes are all full quality),
@@ -534,7 +541,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
     // pixels count at their share of a full one's rays.
     const double full_pixels = double(s.cursor - before - st.reduced_rays) + double(st.reduced_rays) * reduced_cost_share_;
     const double ns = double(stopped - t_full - completing_ns) / std::max(1.0, full_pixels);
-    costs_.ns_per_pixel = costs_.ns_per_pixel > 0.0 ? 0.8 * costs_.ns_per_pixel + 0.2 * ns : ns;
+    costs_.ns_per_pixel = running_mean(costs_.ns_per_pixel, ns);
   }
   {  // one worker's last claim at the stop, for the reserve of a frame that ends before it
     const double worker_ns = trace_options.worker_ns_per_ray > 0.0 ? trace_options.worker_ns_per_ray

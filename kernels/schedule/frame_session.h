@@ -248,6 +248,7 @@ class FrameSession {
   size_t subsample_next_ = 0;
   // What a reduced-quality pixel costs against a full one, by their rays (AO halved).
   double reduced_cost_share_ = 1.0;
+  bool cold_seeded_plan(int scale);  // records `scale` as planned at
   std::set<int> planned_scales_;  // scales this session has planned at (cold the first time)
   int64_t last_plan_ns_ = 0;   // the last new view's planning time (0: none yet)
 };
