@@ -3,6 +3,8 @@
 # Used by the README's commands, CI (.ci/run) and docker/. Needs root or sudo.
 # --test also installs what only the tests need (scripts/test.sh): Debian's chromium for the
 # browser viewer's end-to-end test, and node + npm where there is no node yet.
+# --fuzz also installs what the libFuzzer build needs (scripts/fuzz.sh): clang 14 and its
+# compiler-rt (libFuzzer, ASan and UBSan runtimes). Flags combine.
 set -euo pipefail
 
 PACKAGES=(
@@ -15,11 +17,18 @@ PACKAGES=(
   openimageio-tools
 )
 
-if [ "${1:-}" = "--test" ]; then
-  PACKAGES+=(chromium)
-  command -v node >/dev/null 2>&1 || PACKAGES+=(nodejs)
-  command -v npm >/dev/null 2>&1 || PACKAGES+=(npm)
-fi
+for arg in "$@"; do
+  case "$arg" in
+    --test)
+      PACKAGES+=(chromium)
+      command -v node >/dev/null 2>&1 || PACKAGES+=(nodejs)
+      command -v npm >/dev/null 2>&1 || PACKAGES+=(npm)
+      ;;
+    --fuzz)
+      PACKAGES+=(clang-14 libclang-rt-14-dev)
+      ;;
+  esac
+done
 
 missing=()
 for p in "${PACKAGES[@]}"; do
