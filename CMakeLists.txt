@@ -61,6 +61,7 @@ list(FILTER _oiio_inc EXCLUDE REGEX "opencv4")
 set_target_properties(OpenImageIO::OpenImageIO PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${_oiio_inc}")
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OCIO REQUIRED IMPORTED_TARGET OpenColorIO>=2.1)
+pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
 find_package(GTest CONFIG REQUIRED)
 find_package(benchmark CONFIG QUIET)
 

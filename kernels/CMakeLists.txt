@@ -32,7 +32,7 @@ target_include_directories(hardline_kernels PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_options(hardline_kernels PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-fno-trapping-math>)
 target_link_libraries(hardline_kernels
   PUBLIC embree TBB::tbb glm::glm
-  PRIVATE OpenMeshCore OpenMeshTools TinyGLTF::TinyGLTF OpenImageIO::OpenImageIO
+  PRIVATE OpenMeshCore OpenMeshTools TinyGLTF::TinyGLTF PkgConfig::STB OpenImageIO::OpenImageIO
           PkgConfig::OCIO libjpeg-turbo::turbojpeg ZLIB::ZLIB nlohmann_json::nlohmann_json Threads::Threads)
 add_subdirectory(features)
 # Volumes: OpenVDB only in scene/volume.cpp.

@@ -145,4 +145,27 @@ Camera camera_from_args(const CliArgs& args, const Bounds& bounds) {
   return orbit_camera(bounds, parse_orbit(args.get_or("orbit", "30,20,2.5")), fov);
 }
 
+const std::set<std::string> kLoadLimitOptions = {"max-triangles", "max-vertices", "max-texture-pixels", "max-voxels"};
+
+const char* const kLoadLimitUsage =
+    "  --max-triangles N           refuse scenes with more triangles, instances and polygon\n"
+    "                              fans counted (default 50000000)\n"
+    "  --max-vertices N            refuse scenes with more vertices (default 50000000)\n"
+    "  --max-texture-pixels N      refuse scenes whose textures hold more pixels together\n"
+    "                              (default 67108864)\n"
+    "  --max-voxels N              refuse volumes whose active box holds more voxels\n"
+    "                              (default 268435456)\n";
+
+LoadOptions load_limits_from_args(const CliArgs& args) {
+  LoadOptions o;
+  const auto limit = [&](const char* name, size_t fallback) {
+    return size_t(args.get_double(name, double(fallback), 1, 4e9));
+  };
+  o.max_triangles = limit("max-triangles", o.max_triangles);
+  o.max_vertices = limit("max-vertices", o.max_vertices);
+  o.max_texture_pixels = limit("max-texture-pixels", o.max_texture_pixels);
+  o.max_voxels = limit("max-voxels", o.max_voxels);
+  return o;
+}
+
 }  // namespace hardline

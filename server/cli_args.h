@@ -10,6 +10,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "scene/load_scene.h"
 #include "trace/camera.h"
 
 namespace hardline {
@@ -50,6 +51,13 @@ Orbit parse_orbit(const std::string& text);
 Camera parse_camera(const std::string& text);
 // --camera if given, else --orbit (default 30,20,2.5) around `bounds` with --fov (default 40).
 Camera camera_from_args(const CliArgs& args, const Bounds& bounds);
+// The loader's limits (--max-triangles, --max-vertices, --max-texture-pixels, --max-voxels),
+// shared by every command that loads scenes; kLoadLimitOptions are their names, and
+// kLoadLimitUsage their lines for a command's --help.
+extern const std::set<std::string> kLoadLimitOptions;
+extern const char* const kLoadLimitUsage;
+LoadOptions load_limits_from_args(const CliArgs& args);
+
 // Comma-separated finite numbers; throws UsageError naming `what` if count differs.
 std::vector<double> parse_numbers(const std::string& text, size_t count, const std::string& what);
 

@@ -78,7 +78,6 @@ const char* kRenderUsage =
     "                              ct-soft-tissue, or a JSON file (README: volumes)\n"
     "  --volume-step S             volume sample spacing in voxels (default 1)\n"
     "  --jpeg-quality Q            1..100 (default 90)\n"
-    "  --max-triangles N           refuse scenes with more triangles (default 50000000)\n"
     "  --stats FILE.json           write frame statistics as JSON ('-' for stdout)\n"
     "  --quiet                     no progress on stderr\n";
 
@@ -168,8 +167,7 @@ int run(const CliArgs& args) {
   shading.ao_samples = args.get_int("ao-samples", shading.ao_samples, 0, 1024);
   shading.bounces = args.get_int("bounces", shading.bounces, 0, 64);
   const int jpeg_quality = args.get_int("jpeg-quality", 90, 1, 100);
-  LoadOptions load_options;
-  load_options.max_triangles = size_t(args.get_double("max-triangles", 50e6, 1, 4e9));
+  const LoadOptions load_options = load_limits_from_args(args);
 
   // The thread limit applies to everything below: BVH build, tracing, display transform.
   const auto limit = limit_threads(threads);
@@ -317,12 +315,13 @@ int run(const CliArgs& args) {
 }  // namespace
 
 int render_command(int argc, char** argv) {
-  return run_subcommand("render", argc, argv, kRenderUsage,
-                       {"scene", "width", "height", "orbit", "camera", "fov", "out", "threads", "shading",
-                        "ao-samples", "bounces", "jpeg-quality", "max-triangles", "stats", "mode", "rays",
-                        "threshold", "alpha", "features", "feature-faces", "featurebuf-scale", "seed",
-                        "dump-featurebuf", "dump-mask", "deadline-ms", "warmup", "tf", "volume-step"},
-                       {"quiet"}, run);
+  static const std::string usage = std::string(kRenderUsage) + kLoadLimitUsage;
+  std::set<std::string> options = {"scene", "width", "height", "orbit", "camera", "fov", "out", "threads",
+                                   "shading", "ao-samples", "bounces", "jpeg-quality", "stats", "mode", "rays",
+                                   "threshold", "alpha", "features", "feature-faces", "featurebuf-scale", "seed",
+                                   "dump-featurebuf", "dump-mask", "deadline-ms", "warmup", "tf", "volume-step"};
+  options.insert(kLoadLimitOptions.begin(), kLoadLimitOptions.end());
+  return run_subcommand("render", argc, argv, usage.c_str(), options, {"quiet"}, run);
 }
 
 }  // namespace hardline

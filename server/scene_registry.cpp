@@ -248,8 +248,7 @@ void SceneRegistry::load(const std::string& name) {
     if (auto it = entries_.find(name); it != entries_.end()) origin = it->second.listing.origin;
   }
   try {
-    LoadOptions lo;
-    lo.max_triangles = options_.max_triangles;
+    LoadOptions lo = options_.limits;
     // An upload must be self-contained; a file of the scenes folder may name files in it.
     lo.resource_root = origin == "upload" || options_.dir.empty() ? std::string() : options_.dir;
     const std::string source = path.empty() ? name : path;

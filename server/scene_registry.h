@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "frame_source.h"
+#include "scene/load_scene.h"
 #include "scene/scene.h"
 
 namespace hardline {
@@ -35,7 +36,7 @@ class SceneRegistry {
     std::string dir;                      // --scenes DIR ("" : none; uploads go to a temp dir)
     size_t max_upload_bytes = size_t(256) << 20;
     size_t max_scenes = 64;
-    size_t max_triangles = 50'000'000;
+    LoadOptions limits;                   // the loader's limits (resource_root is set per scene)
     bool feature_cache = true;            // build the lines for adaptive sampling
     bool quiet = false;
   };

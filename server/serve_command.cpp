@@ -45,7 +45,6 @@ const char* kServeUsage =
     "                         sharing it, by their measured least cost (default 40)\n"
     "  --max-upload-mb N      scene upload size limit (default 256)\n"
     "  --max-scenes N         resident scenes (default 64)\n"
-    "  --max-triangles N      refuse scenes with more triangles (default 50000000)\n"
     "  --io-threads N         network threads (default 2)\n"
     "  --hello-timeout-s S    close a WebSocket that sends no valid hello within S s (default 10)\n"
     "  --no-feature-cache     skip the feature lines (adaptive sampling falls back to pattern)\n"
@@ -111,7 +110,7 @@ int run(const CliArgs& args) {
   so.dir = args.get_or("scenes", "");
   so.max_upload_bytes = options.max_upload_bytes;
   so.max_scenes = size_t(args.get_int("max-scenes", 64, 1, 100000));
-  so.max_triangles = size_t(args.get_double("max-triangles", 50e6, 1, 4e9));
+  so.limits = load_limits_from_args(args);
   so.feature_cache = !args.has("no-feature-cache");
   so.quiet = quiet;
   SceneRegistry scenes(device, so);
@@ -193,10 +192,12 @@ int run(const CliArgs& args) {
 }  // namespace
 
 int serve_command(int argc, char** argv) {
-  return run_subcommand("serve", argc, argv, kServeUsage,
-                       {"listen", "scenes", "token-file", "public-host", "allow-origin", "hello-timeout-s", "threads", "max-sessions", "max-upload-mb", "max-scenes",
-                        "max-triangles", "io-threads", "max-load"},
-                       {"quiet", "no-feature-cache"}, run);
+  static const std::string usage = std::string(kServeUsage) + kLoadLimitUsage;
+  std::set<std::string> options = {"listen", "scenes", "token-file", "public-host",
+                                   "allow-origin", "threads", "max-sessions", "max-scenes",
+                                   "max-upload-mb", "io-threads", "hello-timeout-s", "max-load"};
+  options.insert(kLoadLimitOptions.begin(), kLoadLimitOptions.end());
+  return run_subcommand("serve", argc, argv, usage.c_str(), options, {"quiet", "no-feature-cache"}, run);
 }
 
 }  // namespace hardline

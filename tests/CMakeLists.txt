@@ -4,6 +4,8 @@ file(GLOB HARDLINE_UNIT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit
 add_executable(hardline-tests ${HARDLINE_UNIT_TESTS} unit/test_support.cpp unit/trace_scenes.cpp)
 target_include_directories(hardline-tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/unit)
 target_link_libraries(hardline-tests PRIVATE hardline_kernels hardline_protocol GTest::gtest_main GTest::gmock nlohmann_json::nlohmann_json)
+# volume_limits_test writes hostile .vdb files with OpenVDB itself.
+target_link_libraries(hardline-tests PRIVATE OpenVDB::openvdb)
 # Tests that use ../shared/data skip with a message when it is absent.
 get_filename_component(HARDLINE_SHARED_DATA ${CMAKE_SOURCE_DIR}/../shared/data ABSOLUTE)
 target_compile_definitions(hardline-tests PRIVATE HARDLINE_SHARED_DATA="${HARDLINE_SHARED_DATA}"

@@ -1,5 +1,6 @@
 // glTF 2.0 (.gltf/.glb) -> SceneData via tinygltf. tinygltf parses and decodes images but
 // does not check accessor bounds, so every read here is range-checked against its buffer.
+#include <stb_image.h>
 #include <tiny_gltf.h>
 
 #include <algorithm>
@@ -94,6 +95,7 @@ class Converter {
   void visit(int node_index, const glm::dmat4& parent, int depth);
   void add_mesh(int mesh_index, const glm::dmat4& world);
   void add_primitive(const tinygltf::Mesh& mesh, int mesh_index, int prim_index, const glm::dmat4& world);
+  void count_geometry(size_t vertices, size_t triangles);  // fails past the limits
   int material_for(int gltf_material);
   int texture_for(int gltf_texture);
 
@@ -104,7 +106,7 @@ class Converter {
   std::map<int, int> material_map_;  // glTF material -> SceneData material
   std::map<int, int> texture_map_;   // glTF image -> SceneData texture
   int default_material_ = -1;
-  size_t triangles_ = 0;
+  size_t triangles_ = 0, vertices_ = 0;  // over all instances so far
   size_t visits_ = 0;
 };
 
@@ -360,8 +362,12 @@ void Converter::add_primitive(const tinygltf::Mesh& mesh, int mesh_index, int pr
   const auto pos_it = prim.attributes.find("POSITION");
   if (pos_it == prim.attributes.end()) fail(label + " has no POSITION attribute");
 
+  // Counted over every instance, before this one's copy is read: a small file that places
+  // a big mesh on many nodes is refused before it costs the memory.
+  const size_t nv = view(pos_it->second, label + " POSITION").count;
+  const size_t corners = prim.indices >= 0 ? view(prim.indices, label + " indices").count : nv;
+  count_geometry(nv, mode == TINYGLTF_MODE_TRIANGLES ? corners / 3 : corners >= 3 ? corners - 2 : 0);
   const std::vector<float> pos = read_floats(pos_it->second, label + " POSITION", 3, false);
-  const size_t nv = pos.size() / 3;
   std::vector<uint32_t> idx;
   if (prim.indices >= 0) {
     idx = read_indices(prim.indices, label + " indices");
@@ -369,11 +375,6 @@ void Converter::add_primitive(const tinygltf::Mesh& mesh, int mesh_index, int pr
     idx.resize(nv);
     for (size_t i = 0; i < nv; ++i) idx[i] = static_cast<uint32_t>(i);
   }
-  // Refuse before the triangles are built, so a huge file costs no memory for them.
-  triangles_ += idx.size() / 3;
-  if (triangles_ > options_.max_triangles)
-    fail("has at least " + std::to_string(triangles_) + " triangles, over the limit of " +
-         std::to_string(options_.max_triangles) + " (LoadOptions::max_triangles / --max-triangles)");
 
   TriangleMesh out;
   out.name = mesh.name.empty() ? "mesh " + std::to_string(mesh_index) : mesh.name;
@@ -412,6 +413,17 @@ void Converter::add_primitive(const tinygltf::Mesh& mesh, int mesh_index, int pr
   }
   out.material = material_for(prim.material);
   data_.meshes.push_back(std::move(out));
+}
+
+void Converter::count_geometry(size_t vertices, size_t triangles) {
+  vertices_ += vertices;
+  triangles_ += triangles;
+  if (triangles_ > options_.max_triangles)
+    fail("has at least " + std::to_string(triangles_) + " triangles (instances counted), over the limit of " +
+         std::to_string(options_.max_triangles) + " (--max-triangles)");
+  if (vertices_ > options_.max_vertices)
+    fail("has at least " + std::to_string(vertices_) + " vertices (instances counted), over the limit of " +
+         std::to_string(options_.max_vertices) + " (--max-vertices)");
 }
 
 void Converter::add_mesh(int mesh_index, const glm::dmat4& world) {
@@ -531,6 +543,29 @@ bool read_resource(std::vector<unsigned char>* out, std::string* err, const std:
 
 bool write_nothing(std::string*, const std::string&, const std::vector<unsigned char>&, void*) { return false; }
 
+// tinygltf decodes every image as it parses; an image's size is read from its header first,
+// so a small PNG that says 60000x60000 is refused before a decoder allocates for it.
+struct TexelBudget {
+  size_t left = 0;
+  bool exceeded = false;
+};
+
+bool load_image_within(tinygltf::Image* image, int index, std::string* err, std::string* warn, int req_width,
+                       int req_height, const unsigned char* bytes, int size, void* user) {
+  auto* budget = static_cast<TexelBudget*>(user);
+  int w = 0, h = 0, comp = 0;
+  if (stbi_info_from_memory(bytes, size, &w, &h, &comp) && w > 0 && h > 0) {
+    const size_t texels = size_t(w) * size_t(h);
+    if (texels > budget->left) {
+      budget->exceeded = true;
+      if (err) *err += "image " + std::to_string(index) + " is " + std::to_string(w) + "x" + std::to_string(h) + "; ";
+      return false;
+    }
+    budget->left -= texels;
+  }
+  return tinygltf::LoadImageData(image, index, err, warn, req_width, req_height, bytes, size, nullptr);
+}
+
 std::vector<unsigned char> read_whole(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw SceneError(path, "cannot open the file");
@@ -553,12 +588,17 @@ SceneData load_gltf(const std::string& path, const LoadOptions& options, const L
   const std::vector<unsigned char> bytes = read_whole(path);
   ResourceRoot root = resource_root_of(path, options);
   reader.SetFsCallbacks(tinygltf::FsCallbacks{&resource_exists, &resource_path, &read_resource, &write_nothing, &root});
+  TexelBudget texels{options.max_texture_pixels};
+  reader.SetImageLoader(&load_image_within, &texels);
   const std::string base_dir = std::filesystem::path(path).parent_path().string();
   const bool ok =
       ext == ".glb"
           ? reader.LoadBinaryFromMemory(&model, &err, &warn, bytes.data(), unsigned(bytes.size()), base_dir)
           : reader.LoadASCIIFromString(&model, &err, &warn, reinterpret_cast<const char*>(bytes.data()),
                                        unsigned(bytes.size()), base_dir);
+  if (!ok && texels.exceeded)
+    throw SceneError(path, "its textures hold more than " + std::to_string(options.max_texture_pixels) +
+                               " pixels together, over the limit (--max-texture-pixels)", "tinygltf: " + one_line(err));
   if (!ok) {
     // tinygltf fails on Draco files before we see the extension: say why, not "invalid bufferView".
     if (mentions_draco(path))

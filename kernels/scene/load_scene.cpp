@@ -45,7 +45,7 @@ SceneData load_by_kind(const std::string& source, const LoadOptions& options, co
   if (ext == ".vdb") {  // a volume scene: the float grid, no meshes
     const auto start = std::chrono::steady_clock::now();
     SceneData data;
-    data.volume = load_vdb(source);
+    data.volume = load_vdb(source, VolumeLoadOptions{options.max_voxels});
     const std::chrono::duration<double, std::milli> ms = std::chrono::steady_clock::now() - start;
     if (progress) progress({"read", ms.count()});
     return data;

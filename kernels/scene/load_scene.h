@@ -26,7 +26,12 @@ class SceneError : public std::runtime_error {
 };
 
 struct LoadOptions {
-  size_t max_triangles = 50'000'000;  // a mesh beyond this is refused, not truncated
+  // Limits counted as the file is read (after instancing and polygon fan-out), each checked
+  // before the memory it stands for is allocated; past one, the scene is refused.
+  size_t max_triangles = 50'000'000;
+  size_t max_vertices = 50'000'000;
+  size_t max_texture_pixels = size_t(1) << 26;  // all textures' texels together
+  size_t max_voxels = size_t(1) << 28;          // a volume's dense sample box
   // Where a glTF file's external buffers and images may be read from: files inside this
   // folder only (resolved, symbolic links included). Empty: none, the file must be
   // self-contained (a .glb with its buffers, data: URIs), as an upload must be. Unset: the

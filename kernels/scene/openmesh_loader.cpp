@@ -62,6 +62,31 @@ std::string triangle_limit(uint64_t faces, size_t limit) {
          " triangles (LoadOptions::max_triangles / --max-triangles)";
 }
 
+// What the file's vertices and faces will cost once read, each polygon as its fan of
+// triangles, checked against the limits as the scan counts them, before OpenMesh allocates.
+class GeometryCount {
+ public:
+  GeometryCount(const std::string& path, const LoadOptions& options) : path_(path), options_(options) {}
+  void vertices(uint64_t n) {
+    vertices_ += n;
+    if (vertices_ > options_.max_vertices)
+      throw SceneError(path_, "has at least " + std::to_string(vertices_) + " vertices, over the limit of " +
+                                  std::to_string(options_.max_vertices) + " (--max-vertices)");
+  }
+  void polygon(uint64_t corners) {
+    triangles_ += corners >= 3 ? corners - 2 : 0;
+    if (triangles_ > options_.max_triangles)
+      throw SceneError(path_, "has at least " + std::to_string(triangles_) +
+                                  " triangles (polygons split into fans), over the limit of " +
+                                  std::to_string(options_.max_triangles) + " (--max-triangles)");
+  }
+
+ private:
+  const std::string& path_;
+  const LoadOptions& options_;
+  uint64_t vertices_ = 0, triangles_ = 0;
+};
+
 // ---- PLY: the header's promises, checked against the body ----------------------------
 
 enum class PlyType { None, I8, U8, I16, U16, I32, U32, F32, F64 };
@@ -171,6 +196,8 @@ PlyHeader parse_ply_header(const std::string& path, const std::string& file) {
       throw bad("the vertex element has no x, y and z properties");
     if (e.name == "face" && !(has("vertex_indices", true) || has("vertex_index", true)))
       throw bad("the face element has no vertex_indices list");
+    // Records of no bytes would let a count of 2^64 spin the scan and OpenMesh's reserve.
+    if (e.properties.empty() && e.count > 0) throw bad("element '" + e.name + "' has a count but no properties");
   }
   h.body = pos;
   return h;
@@ -245,6 +272,8 @@ PlyCounts check_ply(const std::string& path, const std::string& file, const Load
     if (e.name == "face") declared.faces = e.count;
   }
   if (declared.faces > options.max_triangles) throw SceneError(path, triangle_limit(declared.faces, options.max_triangles));
+  GeometryCount count(path, options);
+  count.vertices(declared.vertices);
 
   PlyCursor cursor(file, h);
   for (const PlyElement& e : h.elements) {
@@ -272,6 +301,7 @@ PlyCounts check_ply(const std::string& path, const std::string& file, const Load
         if (!(n >= 0 && n <= 4294967295.0) || n != std::floor(n))
           throw bad("list length " + std::to_string(n) + " is not a count");
         const bool indices = is_face && (p.name == "vertex_indices" || p.name == "vertex_index");
+        if (indices) count.polygon(static_cast<uint64_t>(n));
         for (uint64_t k = 0; k < static_cast<uint64_t>(n); ++k) {
           if (!cursor.next(p.type, v, bad)) throw truncated();
           if (indices && !(v >= 0 && v < static_cast<double>(declared.vertices)))
@@ -286,7 +316,8 @@ PlyCounts check_ply(const std::string& path, const std::string& file, const Load
 
 // ---- OBJ: vertices OpenMesh would drop, face indices it would skip -------------------
 
-void check_obj(const std::string& path, const std::string& file) {
+void check_obj(const std::string& path, const std::string& file, const LoadOptions& options) {
+  GeometryCount count(path, options);
   uint64_t vertices = 0;
   size_t pos = 0;
   for (uint64_t line_no = 1; pos < file.size(); ++line_no) {
@@ -300,6 +331,7 @@ void check_obj(const std::string& path, const std::string& file) {
     line.remove_prefix(2);
     const std::string where = "line " + std::to_string(line_no);
     int coords = 0;
+    uint64_t corners = 0;
     while (true) {
       while (!line.empty() && is_space(line.front())) line.remove_prefix(1);
       if (line.empty() || line.front() == '#') break;
@@ -324,10 +356,14 @@ void check_obj(const std::string& path, const std::string& file) {
       if (magnitude > vertices)
         throw SceneError(path, where + ": face refers to vertex " + std::to_string(index) + " but the file has " +
                                    std::to_string(vertices) + " vertices before it");
+      ++corners;
     }
     if (vertex) {
       if (coords < 3) throw SceneError(path, where + ": a vertex needs 3 coordinates");
       ++vertices;
+      count.vertices(1);
+    } else {
+      count.polygon(corners);
     }
   }
 }
@@ -364,16 +400,22 @@ std::optional<uint64_t> check_off(const std::string& path, const std::string& fi
   std::vector<std::string_view> t;
   if (!next_line(file, pos, t) || t[0].find("OFF") == std::string_view::npos)
     throw SceneError(path, "cannot read as OFF (file is truncated, corrupt or not a OFF file): no OFF keyword");
-  if (t.size() > 1 && t[1] == "BINARY") return std::nullopt;
-  // "4OFF" / "nOFF" change the vertex layout: an OFF variant we leave to OpenMesh.
-  if (t[0].find("4OFF") != std::string_view::npos || t[0].find("nOFF") != std::string_view::npos) return std::nullopt;
-  const bool counts_inline = t.size() > 1;  // "OFF 4 4 6"
+  // OpenMesh reserves for a binary OFF's counts before reading a face; there is no scan here
+  // that would bound them, and the format is rare.
+  if (t.size() > 1 && t[1] == "BINARY") throw SceneError(path, "binary OFF is not supported; use ASCII OFF or PLY");
+  // "4OFF" / "nOFF" change the vertex layout: an OFF variant whose body is left to OpenMesh
+  // once its counts are within the limits.
+  const bool variant = t[0].find("4OFF") != std::string_view::npos || t[0].find("nOFF") != std::string_view::npos;
+  const bool counts_inline = t.size() > 1 && !variant;  // "OFF 4 4 6"
   if (!counts_inline && !next_line(file, pos, t)) throw SceneError(path, "truncated: no vertex and face counts");
   const size_t first = counts_inline ? 1 : 0;
   uint64_t nv = 0, nf = 0;
   if (t.size() < first + 2 || !parse_number(t[first], nv) || !parse_number(t[first + 1], nf))
     throw SceneError(path, "cannot read as OFF (file is truncated, corrupt or not a OFF file): bad vertex/face counts");
   if (nf > options.max_triangles) throw SceneError(path, triangle_limit(nf, options.max_triangles));
+  GeometryCount count(path, options);
+  count.vertices(nv);
+  if (variant) return std::nullopt;
   for (uint64_t i = 0; i < nv; ++i) {
     if (!next_line(file, pos, t))
       throw SceneError(path, "truncated: header declares " + std::to_string(nv) + " vertices, file has " + std::to_string(i));
@@ -390,6 +432,7 @@ std::optional<uint64_t> check_off(const std::string& path, const std::string& fi
     uint64_t n = 0;
     if (!parse_number(t[0], n) || n >= t.size())
       throw SceneError(path, "corrupt OFF: face " + std::to_string(f) + " lists fewer vertices than it says");
+    count.polygon(n);
     for (size_t k = 1; k <= n; ++k) {
       int64_t index = -1;
       if (!parse_number(t[k], index) || index < 0 || static_cast<uint64_t>(index) >= nv)
@@ -402,7 +445,7 @@ std::optional<uint64_t> check_off(const std::string& path, const std::string& fi
 
 // ---- STL: a binary file states its triangle count ------------------------------------
 
-void check_stl(const std::string& path) {
+void check_stl(const std::string& path, const LoadOptions& options) {
   std::ifstream in(path, std::ios::binary);
   char head[84] = {};
   in.read(head, sizeof head);
@@ -418,6 +461,7 @@ void check_stl(const std::string& path) {
   if (size < binary_size)
     throw SceneError(path, "truncated: header declares " + std::to_string(declared) + " triangles, file has " +
                                std::to_string((size - 84) / 50));
+  if (declared > options.max_triangles) throw SceneError(path, triangle_limit(declared, options.max_triangles));
 }
 
 // ---- reading ------------------------------------------------------------------------
@@ -506,9 +550,9 @@ SceneData load_openmesh(const std::string& path, const LoadOptions& options, con
   const std::string format = upper_extension(path);
   std::optional<uint64_t> file_vertices;  // known for PLY and plain ASCII OFF
   if (format == "PLY") file_vertices = check_ply(path, read_file(path), options).vertices;
-  if (format == "OBJ") check_obj(path, read_file(path));
+  if (format == "OBJ") check_obj(path, read_file(path), options);
   if (format == "OFF") file_vertices = check_off(path, read_file(path), options);
-  if (format == "STL") check_stl(path);
+  if (format == "STL") check_stl(path, options);
 
   OmMesh mesh;
   OpenMesh::IO::Options opts;

@@ -121,6 +121,11 @@ void validate_and_complete(SceneData& data, const LoadOptions& options) {
     throw SceneError(data.source, "scene has " + std::to_string(triangles) + " triangles, over the limit of " +
                                       std::to_string(options.max_triangles) +
                                       " (LoadOptions::max_triangles / --max-triangles)");
+  size_t vertices = 0;
+  for (const TriangleMesh& m : data.meshes) vertices += m.positions.size();
+  if (vertices > options.max_vertices)
+    throw SceneError(data.source, "scene has " + std::to_string(vertices) + " vertices, over the limit of " +
+                                      std::to_string(options.max_vertices) + " (--max-vertices)");
 
   // A lone points or lines primitive has nothing to trace; the scene keeps its other meshes.
   std::erase_if(data.meshes, [](const TriangleMesh& m) { return m.triangles.empty(); });

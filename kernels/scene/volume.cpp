@@ -29,6 +29,50 @@ void init_openvdb() {
   std::call_once(once, [] { openvdb::initialize(); });
 }
 
+// The dense sample box of `box` (the active voxels and a one-sample apron), in 64 bits: a
+// file's coordinates may span all of int32, whose extents overflow 32-bit arithmetic. Refused
+// past `max_voxels` samples, or where a sample would lie outside int32.
+void dense_sample_box(const std::string& path, const openvdb::CoordBBox& box, size_t max_voxels, glm::ivec3& origin,
+                      glm::ivec3& dims) {
+  uint64_t extent[3];
+  uint64_t samples = 1;
+  bool over = false;
+  for (int c = 0; c < 3; ++c) {
+    const int64_t lo = int64_t(box.min()[c]) - 1, hi = int64_t(box.max()[c]) + 1;
+    if (lo < std::numeric_limits<int32_t>::min() || hi > std::numeric_limits<int32_t>::max() || hi < lo)
+      throw SceneError(path, "the active voxels reach the edge of the index space (coordinates near +/-2^31)");
+    extent[c] = uint64_t(hi - lo + 1);
+    over = over || extent[c] > max_voxels || __builtin_mul_overflow(samples, extent[c], &samples);
+    origin[c] = int32_t(lo);
+  }
+  if (over || samples > max_voxels)
+    throw SceneError(path, "the active box " + std::to_string(extent[0] - 2) + "x" + std::to_string(extent[1] - 2) +
+                               "x" + std::to_string(extent[2] - 2) + " is over the limit of " +
+                               std::to_string(max_voxels) + " voxels (--max-voxels)");
+  dims = glm::ivec3(int(extent[0]), int(extent[1]), int(extent[2]));
+}
+
+// What the file's own metadata says the grid holds, checked before the grid is read: a
+// small compressed file can expand to a tree of many gigabytes. (Absent metadata: the box
+// is checked once the grid is read.)
+void refuse_declared_size(const std::string& path, const openvdb::GridBase& meta, size_t max_voxels) {
+  const auto bmin = meta.getMetadata<openvdb::Vec3IMetadata>(openvdb::GridBase::META_FILE_BBOX_MIN);
+  const auto bmax = meta.getMetadata<openvdb::Vec3IMetadata>(openvdb::GridBase::META_FILE_BBOX_MAX);
+  if (bmin && bmax) {
+    const openvdb::Vec3i lo = bmin->value(), hi = bmax->value();
+    glm::ivec3 origin, dims;
+    if (lo.x() <= hi.x() && lo.y() <= hi.y() && lo.z() <= hi.z())
+      dense_sample_box(path, openvdb::CoordBBox(openvdb::Coord(lo), openvdb::Coord(hi)), max_voxels, origin, dims);
+  }
+  // A sparse tree of a dense box costs some 4.5 bytes a voxel, and each internal node some
+  // 300 KB; twice the first and room for many of the second is a tree no box under the limit needs.
+  constexpr int64_t kInternalNodesBytes = int64_t(256) << 20;
+  if (const auto mem = meta.getMetadata<openvdb::Int64Metadata>(openvdb::GridBase::META_FILE_MEM_BYTES))
+    if (mem->value() < 0 || uint64_t(std::max<int64_t>(0, mem->value() - kInternalNodesBytes)) / 9 > max_voxels)
+      throw SceneError(path, "the grid takes " + std::to_string(mem->value()) +
+                                 " bytes in memory, more than a grid of the voxel limit (--max-voxels) needs");
+}
+
 glm::vec3 to_world(const VolumeData& v, const glm::vec3& index) { return v.linear * index + v.translation; }
 
 // A sparse grid from dense samples (x fastest), index (0,0,0) at the first sample.
@@ -189,6 +233,8 @@ std::shared_ptr<const VolumeData> load_vdb(const std::string& path, const Volume
     if (meta->empty()) throw SceneError(path, "the .vdb file holds no grids");
     if (chosen.empty() && !meta->empty())
       throw SceneError(path, "no float grid in the file (grids: " + names + ")");
+    for (const openvdb::GridBase::Ptr& g : *meta)
+      if (g->getName() == chosen) refuse_declared_size(path, *g, options.max_voxels);
     grid = openvdb::gridPtrCast<openvdb::FloatGrid>(file.readGrid(chosen));
     file.close();
   } catch (const SceneError&) {
@@ -208,13 +254,8 @@ std::shared_ptr<const VolumeData> load_vdb(const std::string& path, const Volume
   auto v = std::make_shared<VolumeData>();
   v->name = grid->getName();
   v->background = grid->background();
-  v->origin = glm::ivec3(box.min().x() - 1, box.min().y() - 1, box.min().z() - 1);
-  v->dims = glm::ivec3(box.dim().x() + 2, box.dim().y() + 2, box.dim().z() + 2);
-  const double samples = double(v->dims.x) * double(v->dims.y) * double(v->dims.z);
-  if (samples > double(options.max_voxels))
-    throw SceneError(path, "the active box " + std::to_string(box.dim().x()) + "x" + std::to_string(box.dim().y()) +
-                               "x" + std::to_string(box.dim().z()) + " is over the limit of " +
-                               std::to_string(options.max_voxels) + " voxels");
+  dense_sample_box(path, box, options.max_voxels, v->origin, v->dims);
+  const size_t samples = size_t(v->dims.x) * size_t(v->dims.y) * size_t(v->dims.z);
   const openvdb::math::Mat4d m = grid->transform().baseMap()->getAffineMap()->getMat4();
   for (int c = 0; c < 3; ++c)
     for (int r = 0; r < 3; ++r) v->linear[c][r] = float(m(c, r));
@@ -222,7 +263,7 @@ std::shared_ptr<const VolumeData> load_vdb(const std::string& path, const Volume
   if (!(std::abs(glm::determinant(v->linear)) > 1e-20f))
     throw SceneError(path, "grid '" + grid->getName() + "' has a singular transform");
 
-  v->values.assign(size_t(samples), v->background);
+  v->values.assign(samples, v->background);
   const glm::ivec3 o = v->origin;
   for (auto it = grid->cbeginValueOn(); it; ++it) {
     float x = *it;

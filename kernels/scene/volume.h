@@ -71,7 +71,7 @@ void finish_volume(VolumeData& v, bool values_are_active_only = true);
 // Loads a .vdb: the FloatGrid named "density", else the first FloatGrid. Throws SceneError
 // (missing/corrupt file, no float grid, empty grid, non-affine transform, too large).
 struct VolumeLoadOptions {
-  size_t max_voxels = size_t(1) << 30;  // dense samples; a bigger active box is refused
+  size_t max_voxels = size_t(1) << 28;  // dense samples; a bigger active box is refused (LoadOptions)
 };
 std::shared_ptr<const VolumeData> load_vdb(const std::string& path, const VolumeLoadOptions& options = {});
 

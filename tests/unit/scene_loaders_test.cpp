@@ -739,6 +739,139 @@ TEST(SceneErrors, TriangleLimit) {
   EXPECT_NO_THROW(load_scene(dir.file("quad.obj"), LoadOptions{.max_triangles = 2}));
 }
 
+// ---- hostile files: what a small file may make the loader allocate (issue #25) ----------
+
+// One polygon of `corners` corners around a circle, as PLY, OBJ and ASCII OFF.
+std::string fan_points(int corners, const char* prefix) {
+  std::string s;
+  for (int i = 0; i < corners; ++i) {
+    s += prefix;
+    s += std::to_string(std::cos(i * 0.01));
+    s += ' ';
+    s += std::to_string(std::sin(i * 0.01));
+    s += " 0\n";
+  }
+  return s;
+}
+std::string fan_face(int corners, int first) {
+  std::string s;
+  for (int i = 0; i < corners; ++i) {
+    s += ' ';
+    s += std::to_string(first + i);
+  }
+  return s + "\n";
+}
+std::string fan_ply(int corners) {
+  return "ply\nformat ascii 1.0\nelement vertex " + std::to_string(corners) +
+         "\nproperty float x\nproperty float y\nproperty float z\nelement face 1\n"
+         "property list int int vertex_indices\nend_header\n" +
+         fan_points(corners, "") + std::to_string(corners) + fan_face(corners, 0);
+}
+std::string fan_obj(int corners) { return fan_points(corners, "v ") + "f" + fan_face(corners, 1); }
+std::string fan_off(int corners) {
+  return "OFF\n" + std::to_string(corners) + " 1 0\n" + fan_points(corners, "") + std::to_string(corners) +
+         fan_face(corners, 0);
+}
+
+TEST(HostileFiles, APolygonCountsAsItsFanOfTrianglesBeforeItIsRead) {
+  ScratchDir dir("fan");
+  write_text(dir.file("fan.ply"), fan_ply(600));
+  write_text(dir.file("fan.obj"), fan_obj(600));
+  write_text(dir.file("fan.off"), fan_off(600));
+  LoadOptions limits;
+  limits.max_triangles = 500;  // one face declared, 598 triangles once split
+  for (const char* name : {"fan.ply", "fan.obj", "fan.off"}) {
+    const std::string msg = load_error(dir.file(name), limits);
+    EXPECT_THAT(msg, HasSubstr("polygons split into fans")) << name;
+    EXPECT_THAT(msg, HasSubstr("--max-triangles")) << name;
+  }
+  limits.max_triangles = 598;
+  EXPECT_EQ(load_scene(dir.file("fan.ply"), limits).triangle_count(), 598u);
+}
+
+TEST(HostileFiles, VerticesPastTheLimitAreRefusedInEveryFormat) {
+  ScratchDir dir("verts");
+  write_text(dir.file("fan.ply"), fan_ply(600));
+  write_text(dir.file("fan.obj"), fan_obj(600));
+  write_text(dir.file("fan.off"), fan_off(600));
+  LoadOptions limits;
+  limits.max_vertices = 599;
+  for (const char* name : {"fan.ply", "fan.obj", "fan.off"})
+    EXPECT_THAT(load_error(dir.file(name), limits), HasSubstr("over the limit of 599 (--max-vertices)")) << name;
+}
+
+TEST(HostileFiles, APlyElementOfNoBytesCannotSpinTheScan) {
+  ScratchDir dir("spin");
+  const std::string path = dir.file("spin.ply");
+  write_text(path, "ply\nformat binary_little_endian 1.0\nelement junk 18446744073709551615\n" +
+                       tetra_ply_binary().substr(std::string("ply\nformat binary_little_endian 1.0\n").size()));
+  EXPECT_THAT(load_error(path), HasSubstr("element 'junk' has a count but no properties"));
+}
+
+TEST(HostileFiles, BinaryOffIsRefusedBeforeOpenMeshReservesItsCounts) {
+  ScratchDir dir("boff");
+  std::string off = "OFF BINARY\n";
+  append(off, int32_t(2000000000));
+  append(off, int32_t(2000000000));
+  append(off, int32_t(0));
+  write_text(dir.file("big.off"), off);
+  EXPECT_THAT(load_error(dir.file("big.off")), HasSubstr("binary OFF is not supported"));
+}
+
+// The tetrahedron's mesh placed on `nodes` root nodes.
+std::string instanced_gltf(int nodes) {
+  std::string bin;
+  nlohmann::json j = tetra_gltf({}, bin);
+  j["buffers"][0]["uri"] = "data:application/octet-stream;base64," + base64(bin);
+  j["scenes"][0]["nodes"] = nlohmann::json::array();
+  for (int i = 0; i < nodes; ++i) {
+    j["nodes"].push_back({{"mesh", 0}, {"translation", {i, 0, 0}}});
+    j["scenes"][0]["nodes"].push_back(j["nodes"].size() - 1);
+  }
+  return j.dump();
+}
+
+TEST(HostileFiles, GltfInstancesAreCountedBeforeEachCopyIsMade) {
+  ScratchDir dir("inst");
+  write_text(dir.file("many.gltf"), instanced_gltf(1000));  // 2 primitives of 4 triangles, 4 vertices each
+  LoadOptions limits;
+  limits.max_vertices = 4000;
+  std::string msg = load_error(dir.file("many.gltf"), limits);
+  EXPECT_THAT(msg, HasSubstr("vertices (instances counted), over the limit of 4000 (--max-vertices)"));
+  limits.max_vertices = 8000;
+  limits.max_triangles = 4000;
+  msg = load_error(dir.file("many.gltf"), limits);
+  EXPECT_THAT(msg, HasSubstr("triangles (instances counted), over the limit of 4000 (--max-triangles)"));
+  limits.max_triangles = 8000;
+  EXPECT_EQ(load_scene(dir.file("many.gltf"), limits).triangle_count(), 8000u);
+}
+
+// A BMP header that says 40000 x 40000 (1.6 billion texels) over a few bytes of pixels.
+std::string bmp_bomb() {
+  std::string out = bmp_2x2();
+  const int32_t side = 40000;
+  std::memcpy(out.data() + 18, &side, 4);
+  std::memcpy(out.data() + 22, &side, 4);
+  return out;
+}
+
+TEST(HostileFiles, AnImageIsRefusedByTheSizeItDeclaresBeforeItIsDecoded) {
+  ScratchDir dir("bomb");
+  std::string bin;
+  nlohmann::json j = tetra_gltf({.textured = true}, bin);
+  j["buffers"][0]["uri"] = "data:application/octet-stream;base64," + base64(bin);
+  j["images"][0]["uri"] = "data:image/bmp;base64," + base64(bmp_bomb());
+  write_text(dir.file("bomb.gltf"), j.dump());
+  EXPECT_THAT(load_error(dir.file("bomb.gltf")), HasSubstr("--max-texture-pixels"));
+
+  write_text(dir.file("tex.gltf"), tetra_gltf_text({.textured = true}));  // 2x2
+  LoadOptions limits;
+  limits.max_texture_pixels = 3;
+  EXPECT_THAT(load_error(dir.file("tex.gltf"), limits), HasSubstr("over the limit (--max-texture-pixels)"));
+  limits.max_texture_pixels = 4;
+  EXPECT_EQ(load_scene(dir.file("tex.gltf"), limits).textures.size(), 1u);
+}
+
 // ---- validate_and_complete on hand-built scenes -------------------------------------------
 
 SceneData one_triangle_scene() {
