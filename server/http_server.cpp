@@ -144,6 +144,22 @@ Target split_target(std::string_view t) {
   return out;
 }
 
+// The key a client's connections and wrong tokens are counted under: its IPv4 address, or
+// its IPv6 /64 (one host is handed a whole /64, and would otherwise have 2^64 keys).
+std::string client_key(const tcp::endpoint& peer) {
+  net::ip::address a = peer.address();
+  if (a.is_v6() && a.to_v6().is_v4_mapped()) a = net::ip::make_address_v4(net::ip::v4_mapped, a.to_v6());
+  if (a.is_v4()) return a.to_string();
+  net::ip::address_v6::bytes_type b = a.to_v6().to_bytes();
+  std::fill(b.begin() + 8, b.end(), 0);
+  return net::ip::address_v6(b).to_string() + "/64";
+}
+
+int64_t steady_now_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
 }  // namespace
 
 class ServerCore;
@@ -151,8 +167,8 @@ class ServerCore;
 // A WebSocket session's transport: an ordered queue of outgoing messages, one write at a time.
 class WsConnection final : public SessionTransport, public std::enable_shared_from_this<WsConnection> {
  public:
-  WsConnection(tcp::socket&& socket, ServerCore& core, uint64_t id)
-      : ws_(std::move(socket)), core_(core), id_(id), hello_timer_(ws_.get_executor()) {}
+  WsConnection(tcp::socket&& socket, ServerCore& core, uint64_t id, std::string peer)
+      : ws_(std::move(socket)), core_(core), id_(id), peer_(std::move(peer)), hello_timer_(ws_.get_executor()) {}
   ~WsConnection() override;
   void run(Request req, bool authorized);
   void shutdown() {
@@ -207,6 +223,7 @@ class WsConnection final : public SessionTransport, public std::enable_shared_fr
   websocket::stream<beast::tcp_stream> ws_;
   ServerCore& core_;
   uint64_t id_;
+  std::string peer_;  // client_key(): what ClientLimits counts this connection under
   Request req_;
   beast::flat_buffer buffer_;
   std::deque<Out> queue_;
@@ -270,11 +287,14 @@ class ServerCore {
   std::map<uint64_t, std::weak_ptr<WsConnection>> ws_;
 };
 
-WsConnection::~WsConnection() { core_.connections()--; }
+WsConnection::~WsConnection() {
+  core_.connections()--;
+  core_.ctx().clients.disconnect(peer_);
+}
 
 void WsConnection::run(Request req, bool authorized) {
   req_ = std::move(req);
-  auto session = std::make_shared<Session>(core_.ctx(), shared_from_this(), id_, authorized);
+  auto session = std::make_shared<Session>(core_.ctx(), shared_from_this(), id_, authorized, peer_);
   {
     std::lock_guard lock(session_mutex_);
     session_ = session;
@@ -374,9 +394,12 @@ void WsConnection::finish() {
 // One HTTP connection: requests in order, keep-alive, upgrade to a WebSocket session.
 class HttpConnection final : public std::enable_shared_from_this<HttpConnection> {
  public:
-  HttpConnection(tcp::socket&& socket, ServerCore& core) : stream_(std::move(socket)), core_(core) {}
+  HttpConnection(tcp::socket&& socket, ServerCore& core, std::string peer)
+      : stream_(std::move(socket)), core_(core), peer_(std::move(peer)) {}
   ~HttpConnection() {
-    if (!upgraded_) core_.connections()--;
+    if (upgraded_) return;  // the WsConnection gives the connection back
+    core_.connections()--;
+    core_.ctx().clients.disconnect(peer_);
   }
   void run() { do_read(); }
 
@@ -390,7 +413,7 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
     stream_.expires_after(std::chrono::seconds(30));
     http::async_read_header(stream_, buffer_, *parser_, [self = shared_from_this()](beast::error_code ec, size_t) {
       if (ec) return self->close();
-      self->arrival_ns_ = steady_ns();  // a still's deadline counts from here
+      self->arrival_ns_ = steady_now_ns();  // a still's deadline counts from here
       self->head_ = self->parser_->get().method() == http::verb::head;
       const Target t = split_target(sv(self->parser_->get().target()));
       // Before any body byte is read (and before a 100 Continue): a foreign Host or Origin,
@@ -474,9 +497,19 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
     const bool open = t.path == "/healthz" || t.path == "/" || t.path.rfind("/web/", 0) == 0;
     const bool hello_auth = t.path == "/api/stream" && websocket::is_upgrade(req) &&
                             req.find(http::field::authorization) == req.end();
-    if (!open && !hello_auth && !authorized(req))
-      return error_response(ErrorCode::Unauthorized, "a bearer token is required");
-    return std::nullopt;
+    if (open || hello_auth || !core_.ctx().token) return std::nullopt;
+    // After too many wrong tokens, every request that needs one is refused until the lockout
+    // ends, the right token included: a right guess must not be told apart from a wrong one.
+    ClientLimits& clients = core_.ctx().clients;
+    if (const auto wait_s = clients.lockout_s(peer_, steady_now_ns())) {
+      Response res = error_response(ErrorCode::RateLimited, "too many wrong tokens from this address; retry in " +
+                                                                std::to_string(*wait_s) + " s");
+      res.set(http::field::retry_after, std::to_string(*wait_s));
+      return res;
+    }
+    if (authorized(req)) return std::nullopt;
+    if (req.find(http::field::authorization) != req.end()) clients.token_failed(peer_, steady_now_ns());
+    return error_response(ErrorCode::Unauthorized, "a bearer token is required");
   }
 
   bool authorized(const Request& req) const {
@@ -522,19 +555,13 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
     }
     const bool known = t.path == "/api/scenes" || t.path == "/api/render" || t.path == "/api/stream" || t.path == "/metrics";
     if (!known) return send(error_response(ErrorCode::NotFound, "no endpoint " + t.path));
-    if (!authorized(req)) {
-      // A WebSocket without the header may still authenticate in its hello.
-      const bool ws_hello_auth = t.path == "/api/stream" && websocket::is_upgrade(req) &&
-                                 req.find(http::field::authorization) == req.end();
-      if (!ws_hello_auth) return send(error_response(ErrorCode::Unauthorized, "a bearer token is required"));
-    }
     if (t.path == "/api/stream") {
       if (!websocket::is_upgrade(req))
         return send(error_response(ErrorCode::UnexpectedMessage, "GET /api/stream is a WebSocket endpoint"));
       if (ctx.stopping) return send(error_response(ErrorCode::ShuttingDown, "the server is stopping"));
       upgraded_ = true;  // the WsConnection takes over the connection count
       const bool by_header = authorized(req);
-      auto ws = std::make_shared<WsConnection>(stream_.release_socket(), core_, core_.next_session_id());
+      auto ws = std::make_shared<WsConnection>(stream_.release_socket(), core_, core_.next_session_id(), peer_);
       ws->run(std::move(req), by_header);
       return;
     }
@@ -578,11 +605,6 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
     return {{"scenes", list}};
   }
 
-  static int64_t steady_ns() {
-    return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
-        .count();
-  }
-
   // `arrival_ns`: when the request's header was read (steady clock), which the deadline and
   // the frame time count from, so time queued before the renderer is not hidden.
   static Response render_still(ServiceContext& ctx, const std::string& body, int64_t arrival_ns) {
@@ -600,7 +622,7 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
     req.arrival_ns = arrival_ns;
     if (!r.settings.shading && !r.deadline_ms) req.settings.shading = "scivis";  // a still: the full look
     ServiceFrame f = ctx.renderer.render_still(req);
-    const double frame_ms = double(steady_ns() - arrival_ns) / 1e6;
+    const double frame_ms = double(steady_now_ns() - arrival_ns) / 1e6;
     const bool late = r.deadline_ms && frame_ms > *r.deadline_ms;
     ctx.metrics.frame(false, frame_ms, late, f.stats.rays, f.bytes.size());
     Response res{http::status::ok, 11};
@@ -705,6 +727,7 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
 
   beast::tcp_stream stream_;
   ServerCore& core_;
+  std::string peer_;  // client_key()
   beast::flat_buffer buffer_;
   std::optional<http::request_parser<http::string_body>> parser_;
   bool keep_alive_ = true;
@@ -770,7 +793,12 @@ void ServerCore::do_accept() {
       if (!acceptor_.is_open()) return;  // shutting down
       return do_accept();
     }
-    if (connections_.load() >= options_.max_connections) {
+    beast::error_code peer_ec;
+    const tcp::endpoint peer_endpoint = socket.remote_endpoint(peer_ec);
+    const std::string peer = peer_ec ? std::string() : client_key(peer_endpoint);
+    // Closed unread: one peer holding its share of --max-connections-per-address, or all of
+    // --max-connections taken.
+    if (peer_ec || connections_.load() >= options_.max_connections || !ctx_.clients.connect(peer)) {
       beast::error_code ignored;
       socket.close(ignored);
     } else {
@@ -779,7 +807,7 @@ void ServerCore::do_accept() {
       // the last frame's ACK, which Linux delays up to 40 ms.
       beast::error_code ignored;
       socket.set_option(tcp::no_delay(true), ignored);
-      std::make_shared<HttpConnection>(std::move(socket), *this)->run();
+      std::make_shared<HttpConnection>(std::move(socket), *this, peer)->run();
     }
     do_accept();
   });

@@ -47,6 +47,12 @@ const char* kServeUsage =
     "  --max-scenes N         resident scenes (default 64)\n"
     "  --io-threads N         network threads (default 2)\n"
     "  --hello-timeout-s S    close a WebSocket that sends no valid hello within S s (default 10)\n"
+    "  --max-connections-per-address N\n"
+    "                         connections one client address (an IPv6 /64) may hold; 0: any\n"
+    "                         (default 64; behind a reverse proxy, set the proxy's instead)\n"
+    "  --token-failures N     wrong tokens an address may send before it is locked out\n"
+    "                         (default 10)\n"
+    "  --token-lockout-s S    the window those are counted in, and the lockout (default 60)\n"
     "  --no-feature-cache     skip the feature lines (adaptive sampling falls back to pattern)\n"
     "  --quiet                no log on stderr\n";
 
@@ -120,6 +126,11 @@ int run(const CliArgs& args) {
   ServiceContext ctx(scenes, *renderer, metrics);
   ctx.token = token;
   ctx.max_sessions = size_t(args.get_int("max-sessions", 16, 1, 4096));
+  ClientLimits::Options client_limits;
+  client_limits.connections_per_address = size_t(args.get_int("max-connections-per-address", 64, 0, 65536));
+  client_limits.token_failures = size_t(args.get_int("token-failures", 10, 1, 1000000));
+  client_limits.window_ns = int64_t(args.get_int("token-lockout-s", 60, 1, 86400)) * 1'000'000'000;
+  ctx.clients.set_options(client_limits);
 
   // Admission control's cost model, measured on builtin:default once its lines are built
   // and the start-up loads are done (or a minute has passed), then on every other scene
@@ -195,7 +206,8 @@ int serve_command(int argc, char** argv) {
   static const std::string usage = std::string(kServeUsage) + kLoadLimitUsage;
   std::set<std::string> options = {"listen", "scenes", "token-file", "public-host",
                                    "allow-origin", "threads", "max-sessions", "max-scenes",
-                                   "max-upload-mb", "io-threads", "hello-timeout-s", "max-load"};
+                                   "max-upload-mb", "io-threads", "hello-timeout-s", "max-load",
+                                   "max-connections-per-address", "token-failures", "token-lockout-s"};
   options.insert(kLoadLimitOptions.begin(), kLoadLimitOptions.end());
   return run_subcommand("serve", argc, argv, usage.c_str(), options, {"quiet", "no-feature-cache"}, run);
 }

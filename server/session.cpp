@@ -39,8 +39,9 @@ void merge(hp::RenderSettings& into, const hp::RenderSettings& s) {
 }
 }  // namespace
 
-Session::Session(ServiceContext& ctx, std::shared_ptr<SessionTransport> transport, uint64_t id, bool authorized)
-    : ctx_(ctx), transport_(std::move(transport)), id_(id), authorized_(authorized) {}
+Session::Session(ServiceContext& ctx, std::shared_ptr<SessionTransport> transport, uint64_t id, bool authorized,
+                 std::string peer)
+    : ctx_(ctx), transport_(std::move(transport)), id_(id), authorized_(authorized), peer_(std::move(peer)) {}
 
 Session::~Session() = default;
 
@@ -143,11 +144,24 @@ void Session::shutdown() {
   cv_.notify_all();
 }
 
+// An address that sent too many wrong tokens is refused whatever it sends now, so a right
+// guess is not told apart from a wrong one until its lockout ends.
+void Session::check_hello_token(const std::optional<std::string>& token) {
+  const int64_t now = std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now().time_since_epoch()).count();
+  if (const auto wait_s = ctx_.clients.lockout_s(peer_, now))
+    throw hp::ProtocolError(ErrorCode::RateLimited, "too many wrong tokens from this address; retry in " +
+                                                        std::to_string(*wait_s) + " s");
+  if (!token) throw hp::ProtocolError(ErrorCode::Unauthorized, "this server needs a token");
+  if (!token_equal(*token, *ctx_.token)) {
+    ctx_.clients.token_failed(peer_, now);
+    throw hp::ProtocolError(ErrorCode::Unauthorized, "wrong token");
+  }
+}
+
 void Session::handle(const hp::ClientMessage& message) {
   if (const auto* hello = std::get_if<hp::Hello>(&message)) {
     if (state_ != State::AwaitingHello) throw hp::ProtocolError(ErrorCode::UnexpectedMessage, "hello was already sent");
-    if (ctx_.token && !authorized_ && !(hello->token && token_equal(*hello->token, *ctx_.token)))
-      throw hp::ProtocolError(ErrorCode::Unauthorized, hello->token ? "wrong token" : "this server needs a token");
+    if (ctx_.token && !authorized_) check_hello_token(hello->token);
     auto scene = ctx_.scenes.get(hello->scene);
     const hp::CameraSpec camera = hello->camera.value_or(hp::OrbitCamera{});
     to_engine_camera(camera, *scene->scene);  // throws CameraError

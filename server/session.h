@@ -14,6 +14,7 @@
 #include <thread>
 #include <vector>
 
+#include "client_limits.h"
 #include "frame_source.h"
 #include "metrics.h"
 #include "protocol/messages.h"
@@ -28,6 +29,7 @@ struct ServiceContext {
   Metrics& metrics;
   protocol::Limits limits;
   std::optional<std::string> token;  // required everywhere but /healthz when set
+  ClientLimits clients;               // connections and wrong tokens per client address
   size_t max_sessions = 16;
   std::atomic<bool> stopping{false};
 
@@ -52,8 +54,10 @@ class SessionTransport {
 
 class Session : public std::enable_shared_from_this<Session> {
  public:
-  // `authorized`: the upgrade request carried the right bearer token (else hello must).
-  Session(ServiceContext& ctx, std::shared_ptr<SessionTransport> transport, uint64_t id, bool authorized);
+  // `authorized`: the upgrade request carried the right bearer token (else hello must);
+  // `peer`: the client's address as ClientLimits counts it.
+  Session(ServiceContext& ctx, std::shared_ptr<SessionTransport> transport, uint64_t id, bool authorized,
+          std::string peer = {});
   ~Session();
 
   void start();  // takes nothing yet: the slot and the render thread come with hello
@@ -70,6 +74,7 @@ class Session : public std::enable_shared_from_this<Session> {
   using Clock = std::chrono::steady_clock;
   void fail(protocol::ErrorCode code, const std::string& message);  // error + close, with mutex_ held
   void handle(const protocol::ClientMessage& message);               // with mutex_ held
+  void check_hello_token(const std::optional<std::string>& token);   // throws unauthorized, rate_limited
   void render_loop();
   void take_slot();            // at hello; throws too_many_sessions; with mutex_ held
   void release_slot();         // gives the slot back (once)
@@ -81,6 +86,7 @@ class Session : public std::enable_shared_from_this<Session> {
   std::shared_ptr<SessionTransport> transport_;
   const uint64_t id_;
   bool authorized_;
+  std::string peer_;
   bool admitted_ = false;
 
   std::mutex mutex_;

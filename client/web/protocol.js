@@ -33,7 +33,7 @@ export const CLOSE_CODES = {
   malformed_json: 4001, unknown_type: 4002, invalid_field: 4003, invalid_camera: 4004,
   unexpected_message: 4005, unsupported_version: 4006, message_too_large: 4009, unauthorized: 4010,
   invalid_scene_name: 4011, limit_exceeded: 4013, too_many_sessions: 4029,
-  deadline_too_short: 4022, overloaded: 4030, forbidden: 4008, unknown_scene: 4040,
+  deadline_too_short: 4022, overloaded: 4030, forbidden: 4008, rate_limited: 4031, unknown_scene: 4040,
   scene_not_ready: 4041, scene_exists: 4042, not_found: 4044, method_not_allowed: 4045,
   internal: 4500, shutting_down: 1001,
 };

@@ -12,7 +12,7 @@ struct ErrorInfo {
   int http;
 };
 // PROTOCOL.md "Error codes" is this table.
-constexpr std::array<ErrorInfo, 21> kErrors{{
+constexpr std::array<ErrorInfo, 22> kErrors{{
     {ErrorCode::MalformedJson, "malformed_json", 4001, 400},
     {ErrorCode::UnknownType, "unknown_type", 4002, 400},
     {ErrorCode::InvalidField, "invalid_field", 4003, 400},
@@ -30,6 +30,7 @@ constexpr std::array<ErrorInfo, 21> kErrors{{
     {ErrorCode::DeadlineTooShort, "deadline_too_short", 4022, 422},
     {ErrorCode::Overloaded, "overloaded", 4030, 429},
     {ErrorCode::Forbidden, "forbidden", 4008, 403},
+    {ErrorCode::RateLimited, "rate_limited", 4031, 429},
     {ErrorCode::ShuttingDown, "shutting_down", 1001, 503},
     {ErrorCode::NotFound, "not_found", 4044, 404},
     {ErrorCode::MethodNotAllowed, "method_not_allowed", 4045, 405},

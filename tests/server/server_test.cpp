@@ -814,6 +814,63 @@ TEST(Server, IdleSocketsWithoutHelloTakeNoSlotAndAreClosed) {
   EXPECT_TRUE(s.alive());
 }
 
+// One peer cannot take every connection: past --max-connections-per-address its new ones are
+// closed unread, and once it lets one go the next is served.
+TEST(Server, OneAddressCannotHoldMoreThanItsConnections) {
+  Server s({"--max-connections-per-address", "3", "--no-feature-cache"});
+  ASSERT_GT(s.port(), 0);
+  const auto connect_raw = [&] {
+    const int fd = socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in addr{};
+    addr.sin_family = AF_INET;
+    addr.sin_port = htons(uint16_t(s.port()));
+    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    EXPECT_EQ(connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
+    return fd;
+  };
+  std::vector<int> held;
+  for (int i = 0; i < 3; ++i) held.push_back(connect_raw());
+  std::this_thread::sleep_for(200ms);  // the server has accepted them
+  EXPECT_EQ(raw_exchange(s.port(), "GET /healthz HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n"), "")
+      << "a fourth connection from the same address is closed unread";
+  close(held.back());
+  held.pop_back();
+  std::this_thread::sleep_for(200ms);
+  EXPECT_EQ(raw_exchange(s.port(), "GET /healthz HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n").rfind("HTTP/1.1 200", 0), 0u);
+  for (int fd : held) close(fd);
+  EXPECT_TRUE(s.alive());
+}
+
+// Guessing the token: past --token-failures wrong ones, every request that needs the token
+// is refused (the right one too, so a right guess is not told apart) with 429 rate_limited
+// and Retry-After, over HTTP and in hello, until the lockout ends.
+TEST(Server, WrongTokensLockTheAddressOutForAWhile) {
+  const fs::path dir = temp_dir("lockout");
+  const std::string good = "correct-horse-battery-staple-0123456789";
+  std::ofstream(dir / "token") << good << "\n";
+  Server s({"--token-file", (dir / "token").string(), "--token-failures", "3", "--token-lockout-s", "3",
+            "--no-feature-cache"});
+  wait_ready(s, "builtin:default", good);
+  const std::string wrong = "wrong-wrong-wrong-wrong-wrong-wrong-00";
+  for (int i = 0; i < 3; ++i) EXPECT_EQ(hc::http_request(s.url(), "GET", "/api/scenes", "", wrong).status, 401);
+  const std::string reply = raw_exchange(
+      s.port(), "GET /api/scenes HTTP/1.1\r\nHost: 127.0.0.1\r\nAuthorization: Bearer " + good + "\r\n\r\n");
+  EXPECT_EQ(reply.rfind("HTTP/1.1 429", 0), 0u) << reply.substr(0, 200);
+  EXPECT_NE(reply.find("Retry-After: "), std::string::npos) << reply.substr(0, 400);
+  {
+    hc::WsClient ws;  // the right token in hello: refused too, with its own close code
+    open_session(ws, s, hello("builtin:default", 32, 24, 10, R"(,"token":")" + good + R"(")"));
+    expect_error_and_close(ws, hp::ErrorCode::RateLimited);
+  }
+  EXPECT_EQ(hc::http_request(s.url(), "GET", "/healthz").status, 200) << "what needs no token is served";
+  const auto until = Clock::now() + 10s;
+  int status = 0;
+  while (Clock::now() < until && (status = hc::http_request(s.url(), "GET", "/api/scenes", "", good).status) == 429)
+    std::this_thread::sleep_for(250ms);
+  EXPECT_EQ(status, 200) << "the lockout ends";
+  fs::remove_all(dir);
+}
+
 // A port already taken is an error with exit code 1, not an abort (a background thread was
 // left joinable when binding threw), and the server holding the port keeps serving.
 TEST(Server, APortInUseExitsWithAnErrorAndTheHolderKeepsServing) {

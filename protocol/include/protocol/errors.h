@@ -27,6 +27,7 @@ enum class ErrorCode {
   DeadlineTooShort,    // no frame of the view can meet the deadline (the body names the least that can)
   Overloaded,          // too many stills queued; retry after the Retry-After seconds
   Forbidden,           // a Host this server is not reached by, or a foreign browser Origin
+  RateLimited,         // too many wrong tokens from the address; retry after the Retry-After seconds
   ShuttingDown,        // the server is stopping
   NotFound,            // no such HTTP endpoint
   MethodNotAllowed,    // the endpoint exists, the method does not
