@@ -7,6 +7,7 @@
 #include <utility>
 #include <csignal>
 #include <cstdio>
+#include <cstring>
 #include <deque>
 #include <map>
 #include <memory>
@@ -397,6 +398,7 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
   HttpConnection(tcp::socket&& socket, ServerCore& core, std::string peer)
       : stream_(std::move(socket)), core_(core), peer_(std::move(peer)) {}
   ~HttpConnection() {
+    abandon_upload();  // the server stopped mid-body
     if (upgraded_) return;  // the WsConnection gives the connection back
     core_.connections()--;
     core_.ctx().clients.disconnect(peer_);
@@ -425,32 +427,102 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
       }
       const bool upload = t.path == "/api/scenes" && self->parser_->get().method() == http::verb::post;
       const uint64_t limit = upload ? core_upload_limit(self->core_) : self->core_.ctx().limits.max_message_bytes;
+      if (auto length = self->parser_->content_length(); length && *length > limit)
+        return self->refuse_body(ErrorCode::MessageTooLarge, "the request body of " + std::to_string(*length) +
+                                                                 " bytes is over the limit of " + std::to_string(limit));
+      if (upload) return self->start_upload(t, limit);
       self->parser_->body_limit(limit);
-      if (upload) self->stream_.expires_after(std::chrono::seconds(300));
-      if (auto length = self->parser_->content_length(); length && *length > limit) {
-        self->keep_alive_ = false;  // the body is not read: the connection cannot continue
-        self->lingering_ = true;
-        return self->send(self->error_response(ErrorCode::MessageTooLarge, "the request body of " +
-                                                   std::to_string(*length) + " bytes is over the limit of " +
-                                                   std::to_string(limit)));
-      }
-      auto read_body = [self] {
+      self->continue_then([self] {
         http::async_read(self->stream_, self->buffer_, *self->parser_,
                          [self](beast::error_code ec2, size_t) { self->on_read(ec2); });
-      };
-      // curl and others wait for "100 Continue" before sending a large body.
-      auto expect = self->parser_->get().find(http::field::expect);
-      if (expect != self->parser_->get().end() && beast::iequals(expect->value(), "100-continue")) {
-        auto cont = std::make_shared<http::response<http::empty_body>>(http::status::continue_, 11);
-        return http::async_write(self->stream_, *cont, [self, cont, read_body](beast::error_code ec2, size_t) {
-          if (ec2) return self->close();
-          read_body();
-        });
-      }
-      read_body();
+      });
     });
   }
   static uint64_t core_upload_limit(ServerCore& core) { return core.options().max_upload_bytes; }
+
+  // An answer before the body is read: the connection cannot go on after it.
+  void refuse_body(ErrorCode code, const std::string& message) {
+    keep_alive_ = false;
+    lingering_ = true;
+    send(error_response(code, message));
+  }
+
+  // curl and others wait for "100 Continue" before sending a large body.
+  template <typename ReadBody>
+  void continue_then(ReadBody read_body) {
+    auto expect = parser_->get().find(http::field::expect);
+    if (expect == parser_->get().end() || !beast::iequals(expect->value(), "100-continue")) return read_body();
+    auto cont = std::make_shared<http::response<http::empty_body>>(http::status::continue_, 11);
+    http::async_write(stream_, *cont, [self = shared_from_this(), cont, read_body](beast::error_code ec, size_t) {
+      if (ec) return self->close();
+      read_body();
+    });
+  }
+
+  // An upload's body goes straight to a file in the scenes folder under a reserved name, the
+  // size limit enforced as it streams (chunked bodies too): an upload costs a buffer of
+  // memory, not its size, and no lock is held while it arrives.
+  void start_upload(const Target& t, uint64_t limit) {
+    const auto type = parser_->get().find(http::field::content_type);
+    beast::string_view media = type == parser_->get().end() ? beast::string_view() : type->value();
+    media = media.substr(0, media.find(';'));
+    while (!media.empty() && (media.back() == ' ' || media.back() == '\t')) media.remove_suffix(1);
+    // A form's types are ones a page on any site may POST without asking (CORS "simple").
+    if (media.empty() || beast::iequals(media, "text/plain") || beast::iequals(media, "application/x-www-form-urlencoded") ||
+        beast::iequals(media, "multipart/form-data"))
+      return refuse_body(ErrorCode::InvalidField,
+                         "an upload needs Content-Type: application/octet-stream (or the format's model/* type)");
+    const auto query = [&](const char* key) { return t.query.count(key) ? t.query.at(key) : std::string(); };
+    try {
+      upload_ = core_.ctx().scenes.begin_upload(query("name"), query("format"));
+    } catch (const hp::ProtocolError& e) {
+      return refuse_body(e.code(), e.what());
+    }
+    upload_parser_.emplace(std::move(*parser_));
+    upload_parser_->body_limit(limit);
+    beast::error_code ec;
+    upload_parser_->get().body().open(upload_->part_path.c_str(), beast::file_mode::write_new, ec);
+    if (ec) {
+      abandon_upload();
+      return refuse_body(ErrorCode::Internal, "cannot write the upload");
+    }
+    stream_.expires_after(std::chrono::seconds(300));
+    continue_then([self = shared_from_this()] {
+      http::async_read(self->stream_, self->buffer_, *self->upload_parser_,
+                       [self](beast::error_code ec2, size_t) { self->on_upload_read(ec2); });
+    });
+  }
+
+  void on_upload_read(beast::error_code ec) {
+    beast::error_code ignored;
+    upload_parser_->get().body().file().close(ignored);
+    keep_alive_ = upload_parser_->get().keep_alive();
+    const uint64_t bytes = upload_parser_->get().body().size();
+    if (ec) {
+      abandon_upload();
+      if (ec == http::error::body_limit) return refuse_body(ErrorCode::MessageTooLarge, "the upload is over the limit");
+      return close();
+    }
+    const SceneRegistry::UploadTicket ticket = *upload_;
+    upload_.reset();
+    upload_parser_.reset();
+    try {
+      const SceneListing l = core_.ctx().scenes.finish_upload(ticket, bytes);
+      send(json_response(http::status::accepted, listing_json(l)));
+    } catch (const hp::ProtocolError& e) {
+      send(error_response(e.code(), e.what()));
+    }
+  }
+
+  void abandon_upload() {
+    if (!upload_) return;
+    if (upload_parser_) {
+      beast::error_code ignored;
+      upload_parser_->get().body().file().close(ignored);
+    }
+    core_.ctx().scenes.abandon_upload(*upload_);
+    upload_.reset();
+  }
 
   void on_read(beast::error_code ec) {
     if (ec == http::error::body_limit) {
@@ -553,7 +625,8 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
       }
       return send(std::move(res));
     }
-    const bool known = t.path == "/api/scenes" || t.path == "/api/render" || t.path == "/api/stream" || t.path == "/metrics";
+    const bool known = t.path == "/api/scenes" || t.path.rfind("/api/scenes/", 0) == 0 || t.path == "/api/render" ||
+                       t.path == "/api/stream" || t.path == "/metrics";
     if (!known) return send(error_response(ErrorCode::NotFound, "no endpoint " + t.path));
     if (t.path == "/api/stream") {
       if (!websocket::is_upgrade(req))
@@ -573,17 +646,19 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
       return send(std::move(res));
     }
     if (t.path == "/api/scenes") {
+      // POST streams to disk before handle() is reached (start_upload).
       if (method == http::verb::get) return send(json_response(http::status::ok, scenes_json()));
-      if (method != http::verb::post) return send(error_response(ErrorCode::MethodNotAllowed, "GET or POST /api/scenes"));
-      auto name = t.query.count("name") ? t.query.at("name") : std::string();
-      auto format = t.query.count("format") ? t.query.at("format") : std::string();
-      return run_job([&ctx, name, format, body = std::move(req.body())]() -> Response {
-        SceneListing l = ctx.scenes.upload(name, format, body);
-        Response res{http::status::accepted, 11};
-        res.set(http::field::content_type, "application/json");
-        res.body() = dump(listing_json(l));
-        return res;
-      }, core_.jobs());
+      return send(error_response(ErrorCode::MethodNotAllowed, "GET or POST /api/scenes"));
+    }
+    if (t.path.rfind("/api/scenes/", 0) == 0) {
+      if (method != http::verb::delete_) return send(error_response(ErrorCode::MethodNotAllowed, "DELETE " + t.path));
+      try {
+        const std::string name = percent_decode(t.path.substr(std::strlen("/api/scenes/")));
+        ctx.scenes.remove(name);
+        return send(json_response(http::status::ok, {{"deleted", name}}));
+      } catch (const hp::ProtocolError& e) {
+        return send(error_response(e.code(), e.what()));
+      }
     }
     // /api/render
     if (method != http::verb::post) return send(error_response(ErrorCode::MethodNotAllowed, "POST /api/render"));
@@ -712,13 +787,14 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
   void close() {
     beast::error_code ec;
     stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
-    if (lingering_) linger();
+    if (!lingering_) return;
+    stream_.expires_after(std::chrono::seconds(5));  // once: a 1-byte trickle does not extend it
+    linger();
   }
   // After refusing a body we did not read: drain what the peer still sends (up to 64 MiB,
-  // 5 s), so closing does not reset the connection before it reads the refusal.
+  // 5 s in all), so closing does not reset the connection before it reads the refusal.
   void linger() {
     auto buf = std::make_shared<std::array<char, 16384>>();
-    stream_.expires_after(std::chrono::seconds(5));
     stream_.async_read_some(net::buffer(*buf), [self = shared_from_this(), buf](beast::error_code ec, size_t n) {
       self->drained_ += n;
       if (!ec && self->drained_ < (size_t(64) << 20)) self->linger();
@@ -730,6 +806,8 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
   std::string peer_;  // client_key()
   beast::flat_buffer buffer_;
   std::optional<http::request_parser<http::string_body>> parser_;
+  std::optional<http::request_parser<http::file_body>> upload_parser_;  // an upload's body, to disk
+  std::optional<SceneRegistry::UploadTicket> upload_;                    // its reserved name
   bool keep_alive_ = true;
   bool upgraded_ = false;
   int64_t arrival_ns_ = 0;  // when the current request's header was read

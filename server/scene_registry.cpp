@@ -41,6 +41,16 @@ bool inside(const fs::path& dir, const fs::path& path) {
     if (pi == p.end() || *di != *pi) return false;
   return pi != p.end();
 }
+
+// Bodies of uploads that never finished (".NAME.EXT.part"); hidden names, so start() never
+// lists them as scenes.
+void remove_partial_uploads(const std::string& dir) {
+  std::error_code ec;
+  for (const auto& item : fs::directory_iterator(dir, ec)) {
+    const std::string file = item.path().filename().string();
+    if (file.size() > 6 && file[0] == '.' && file.ends_with(".part")) fs::remove(item.path(), ec);
+  }
+}
 }  // namespace
 
 bool SceneRegistry::supported_extension(const std::string& ext) {
@@ -59,7 +69,9 @@ SceneRegistry::SceneRegistry(const EmbreeDevice& device, Options options)
     char templ[] = "/tmp/hardline-uploads-XXXXXX";
     if (!mkdtemp(templ)) throw std::runtime_error("cannot create an upload directory in /tmp");
     upload_dir_ = templ;
+    own_upload_dir_ = true;
   }
+  remove_partial_uploads(upload_dir_);  // a previous run's, cut off mid-body
   thread_ = std::thread([this] { worker(); });
 }
 
@@ -68,11 +80,15 @@ SceneRegistry::~SceneRegistry() { stop(); }
 void SceneRegistry::stop() {
   {
     std::lock_guard lock(mutex_);
+    if (stopping_) return;
     stopping_ = true;
     jobs_.clear();
   }
   cv_.notify_all();
   if (thread_.joinable()) thread_.join();
+  std::error_code ec;
+  if (own_upload_dir_) fs::remove_all(upload_dir_, ec);
+  else remove_partial_uploads(upload_dir_);
 }
 
 size_t SceneRegistry::start() {
@@ -83,8 +99,9 @@ size_t SceneRegistry::start() {
     e.listing.name = "builtin:" + b;
     e.listing.origin = "builtin";
     e.listing.state = "queued";
+    e.generation = ++generations_;
     entries_[e.listing.name] = e;
-    queue({e.listing.name, false});
+    queue({e.listing.name, false, e.generation});
     ++queued;
   }
   if (options_.dir.empty()) return queued;
@@ -120,8 +137,9 @@ size_t SceneRegistry::start() {
       continue;
     }
     e.listing.state = "queued";
+    e.generation = ++generations_;
     entries_[name] = e;
-    queue({name, false});
+    queue({name, false, e.generation});
     ++queued;
   }
   return queued;
@@ -164,15 +182,18 @@ bool SceneRegistry::idle() const {
   return jobs_.empty() && !busy_;
 }
 
-SceneListing SceneRegistry::upload(const std::string& name, const std::string& extension, const std::string& bytes) {
+SceneRegistry::Entry* SceneRegistry::current(const std::string& name, uint64_t generation) {
+  auto it = entries_.find(name);
+  return it != entries_.end() && it->second.generation == generation ? &it->second : nullptr;
+}
+
+SceneRegistry::UploadTicket SceneRegistry::begin_upload(const std::string& name, const std::string& extension) {
   if (!protocol::valid_scene_name(name) || name.rfind("builtin:", 0) == 0)
     throw ProtocolError(ErrorCode::InvalidSceneName, "'" + name + "' is not a scene name (1-64 of A-Z a-z 0-9 _ . -)");
   const std::string ext = lower(extension.empty() || extension[0] == '.' ? extension : "." + extension);
   if (!supported_extension(ext))
-    throw ProtocolError(ErrorCode::InvalidField, "format '" + extension + "' is not one of gltf, glb, ply, obj, off, stl");
-  if (bytes.size() > options_.max_upload_bytes)
-    throw ProtocolError(ErrorCode::MessageTooLarge, "upload of " + std::to_string(bytes.size()) + " bytes, limit " +
-                                                        std::to_string(options_.max_upload_bytes));
+    throw ProtocolError(ErrorCode::InvalidField,
+                        "format '" + extension + "' is not one of gltf, glb, ply, obj, off, stl, vdb");
   const fs::path path = fs::path(upload_dir_) / (name + ext);
   if (!inside(upload_dir_, path)) throw ProtocolError(ErrorCode::InvalidSceneName, "'" + name + "' leaves the directory");
   std::lock_guard lock(mutex_);
@@ -187,25 +208,64 @@ SceneListing SceneRegistry::upload(const std::string& name, const std::string& e
   std::error_code ec;
   if (it == entries_.end() && fs::exists(path, ec))
     throw ProtocolError(ErrorCode::SceneExists, "a file for '" + name + ext + "' exists in the scenes directory");
-  {
-    const fs::path tmp = path.string() + ".part";
-    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    if (!f) throw ProtocolError(ErrorCode::Internal, "cannot write the upload");
-    f.write(bytes.data(), std::streamsize(bytes.size()));
-    f.close();
-    if (!f) throw ProtocolError(ErrorCode::Internal, "cannot write the upload");
-    fs::rename(tmp, path, ec);
-    if (ec) throw ProtocolError(ErrorCode::Internal, "cannot store the upload: " + ec.message());
-  }
+  if (it != entries_.end() && !it->second.path.empty()) fs::remove(it->second.path, ec);  // the failed one's
   Entry e;
   e.listing.name = name;
   e.listing.origin = "upload";
-  e.listing.state = "queued";
-  e.listing.bytes = bytes.size();
-  e.path = path.string();
+  e.listing.state = "receiving";
+  e.generation = ++generations_;
   entries_[name] = e;
-  queue({name, false});
-  return e.listing;
+  return {name, ext, (fs::path(upload_dir_) / ("." + name + ext + ".part")).string(), e.generation};
+}
+
+SceneListing SceneRegistry::finish_upload(const UploadTicket& t, uint64_t bytes) {
+  const fs::path path = fs::path(upload_dir_) / (t.name + t.extension);
+  std::error_code ec;
+  fs::rename(t.part_path, path, ec);  // no lock held: a slow disk stalls no stream
+  if (ec) {
+    abandon_upload(t);
+    throw ProtocolError(ErrorCode::Internal, "cannot store the upload");
+  }
+  std::lock_guard lock(mutex_);
+  Entry* e = current(t.name, t.generation);
+  if (!e || stopping_) {  // deleted while its body arrived, or the server is stopping
+    fs::remove(path, ec);
+    if (e) entries_.erase(t.name);
+    throw ProtocolError(stopping_ ? ErrorCode::ShuttingDown : ErrorCode::UnknownScene,
+                        "the upload of '" + t.name + "' was cancelled");
+  }
+  e->listing.state = "queued";
+  e->listing.bytes = bytes;
+  e->path = path.string();
+  queue({t.name, false, t.generation});
+  return e->listing;
+}
+
+void SceneRegistry::abandon_upload(const UploadTicket& t) noexcept {
+  std::error_code ec;
+  fs::remove(t.part_path, ec);
+  std::lock_guard lock(mutex_);
+  if (Entry* e = current(t.name, t.generation); e && e->listing.state == "receiving") entries_.erase(t.name);
+}
+
+void SceneRegistry::remove(const std::string& name) {
+  if (!protocol::valid_scene_name(name))
+    throw ProtocolError(ErrorCode::InvalidSceneName, "'" + name + "' is not a scene name");
+  std::string path;
+  {
+    std::lock_guard lock(mutex_);
+    auto it = entries_.find(name);
+    if (it == entries_.end()) throw ProtocolError(ErrorCode::UnknownScene, "no scene named '" + name + "'");
+    if (it->second.listing.origin != "upload")
+      throw ProtocolError(ErrorCode::Forbidden, "'" + name + "' is a " + it->second.listing.origin +
+                                                    " scene; only uploads are deleted over the network");
+    if (it->second.listing.state == "receiving")
+      throw ProtocolError(ErrorCode::SceneNotReady, "'" + name + "' is still being received");
+    path = it->second.path;
+    entries_.erase(it);  // a load in progress finds its generation gone and drops its result
+  }
+  std::error_code ec;
+  if (!path.empty()) fs::remove(path, ec);
 }
 
 void SceneRegistry::worker() {
@@ -222,31 +282,27 @@ void SceneRegistry::worker() {
       busy_ = true;
     }
     if (job.features)
-      build_features(job.name);
+      build_features(job.name, job.generation);
     else
-      load(job.name);
+      load(job.name, job.generation);
   }
 }
 
-void SceneRegistry::load(const std::string& name) {
-  std::string path;
+void SceneRegistry::load(const std::string& name, uint64_t generation) {
+  std::string path, origin;
   {
     std::lock_guard lock(mutex_);
-    auto it = entries_.find(name);
-    if (it == entries_.end()) return;
-    it->second.listing.state = "loading";
-    path = it->second.path;
+    Entry* e = current(name, generation);
+    if (!e) return;
+    e->listing.state = "loading";
+    path = e->path;
+    origin = e->listing.origin;
   }
   const auto t0 = std::chrono::steady_clock::now();
   auto set_step = [&](const std::string& step) {
     std::lock_guard lock(mutex_);
-    if (auto it = entries_.find(name); it != entries_.end()) it->second.listing.step = step;
+    if (Entry* e = current(name, generation)) e->listing.step = step;
   };
-  std::string origin;
-  {
-    std::lock_guard lock(mutex_);
-    if (auto it = entries_.find(name); it != entries_.end()) origin = it->second.listing.origin;
-  }
   try {
     LoadOptions lo = options_.limits;
     // An upload must be self-contained; a file of the scenes folder may name files in it.
@@ -259,18 +315,18 @@ void SceneRegistry::load(const std::string& name) {
     resident->name = name;
     resident->scene = scene;
     std::lock_guard lock(mutex_);
-    auto it = entries_.find(name);
-    if (it == entries_.end()) return;
-    it->second.resident = resident;
-    it->second.listing.state = "ready";
-    it->second.listing.triangles = scene->triangle_count();
-    it->second.listing.load_ms = ms_since(t0);
+    Entry* e = current(name, generation);
+    if (!e) return;
+    e->resident = resident;
+    e->listing.state = "ready";
+    e->listing.triangles = scene->triangle_count();
+    e->listing.load_ms = ms_since(t0);
     if (!options_.quiet)
       std::fprintf(stderr, "scenes: %s ready (%zu triangles, %.0f ms)\n", name.c_str(), scene->triangle_count(),
-                   it->second.listing.load_ms);
+                   e->listing.load_ms);
     if (options_.feature_cache) {
-      it->second.listing.features = "queued";
-      queue({name, true});
+      e->listing.features = "queued";
+      queue({name, true, generation});
     }
   } catch (const std::exception& ex) {
     // Clients get the loader's own words on the file's name; a library's message (which can
@@ -278,30 +334,32 @@ void SceneRegistry::load(const std::string& name) {
     const auto* scene_error = dynamic_cast<const SceneError*>(&ex);
     const std::string file = path.empty() ? name : std::filesystem::path(path).filename().string();
     std::lock_guard lock(mutex_);
-    if (auto it = entries_.find(name); it != entries_.end()) {
-      it->second.listing.state = "error";
-      it->second.listing.error =
+    if (Entry* e = current(name, generation)) {
+      e->listing.state = "error";
+      e->listing.error =
           file + ": " + (scene_error ? scene_error->problem() : std::string("the scene could not be loaded (the server's log says why)"));
-      it->second.listing.load_ms = ms_since(t0);
+      e->listing.load_ms = ms_since(t0);
     }
     if (!options_.quiet) std::fprintf(stderr, "scenes: %s failed: %s\n", name.c_str(), ex.what());
+    std::error_code ec;
+    if (origin == "upload") fs::remove(path, ec);  // the error entry stays; the file would load at the next start
   } catch (...) {
     std::lock_guard lock(mutex_);
-    if (auto it = entries_.find(name); it != entries_.end()) {
-      it->second.listing.state = "error";
-      it->second.listing.error = "unknown failure while loading";
+    if (Entry* e = current(name, generation)) {
+      e->listing.state = "error";
+      e->listing.error = "unknown failure while loading";
     }
   }
 }
 
-void SceneRegistry::build_features(const std::string& name) {
+void SceneRegistry::build_features(const std::string& name, uint64_t generation) {
   std::shared_ptr<const ResidentScene> resident;
   {
     std::lock_guard lock(mutex_);
-    auto it = entries_.find(name);
-    if (it == entries_.end() || !it->second.resident) return;
-    resident = it->second.resident;
-    it->second.listing.features = "building";
+    Entry* e = current(name, generation);
+    if (!e || !e->resident) return;
+    resident = e->resident;
+    e->listing.features = "building";
   }
   std::string state = "ready";
   std::shared_ptr<ResidentScene> next;
@@ -317,10 +375,10 @@ void SceneRegistry::build_features(const std::string& name) {
     if (!options_.quiet) std::fprintf(stderr, "scenes: %s: no feature lines: %s\n", name.c_str(), ex.what());
   }
   std::lock_guard lock(mutex_);
-  auto it = entries_.find(name);
-  if (it == entries_.end()) return;
-  it->second.listing.features = state;
-  if (next) it->second.resident = next;  // sessions pick it up with their next frame
+  Entry* e = current(name, generation);
+  if (!e) return;
+  e->listing.features = state;
+  if (next) e->resident = next;  // sessions pick it up with their next frame
 }
 
 }  // namespace hardline

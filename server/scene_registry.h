@@ -53,10 +53,25 @@ class SceneRegistry {
   std::vector<SceneListing> list() const;
   // A ready scene. Throws protocol::ProtocolError: InvalidSceneName, UnknownScene, SceneNotReady.
   std::shared_ptr<const ResidentScene> get(const std::string& name) const;
-  // Stores an uploaded file as DIR/NAME.EXT and queues its load; returns its entry.
-  // Throws ProtocolError: InvalidSceneName, InvalidField (extension), SceneExists,
-  // MessageTooLarge, LimitExceeded (scene count), Internal (cannot write).
-  SceneListing upload(const std::string& name, const std::string& extension, const std::string& bytes);
+  // An upload in three steps, so its body streams to disk with no lock held and no copy in
+  // memory: begin_upload checks the name, format and room and reserves the name (state
+  // "receiving"), returning where the body goes; finish_upload moves the written file to
+  // DIR/NAME.EXT and queues its load; abandon_upload removes the file and the reservation.
+  // Throw ProtocolError: InvalidSceneName, InvalidField (extension), SceneExists,
+  // MessageTooLarge, LimitExceeded (scene count), ShuttingDown, Internal (cannot write).
+  struct UploadTicket {
+    std::string name, extension;
+    std::string part_path;  // DIR/.NAME.EXT.part
+    uint64_t generation = 0;
+  };
+  UploadTicket begin_upload(const std::string& name, const std::string& extension);
+  SceneListing finish_upload(const UploadTicket& ticket, uint64_t bytes);
+  void abandon_upload(const UploadTicket& ticket) noexcept;
+  // Drops an uploaded scene and its file; sessions that hold it keep it until they end.
+  // Throws ProtocolError: InvalidSceneName, UnknownScene, Forbidden (a builtin or a file
+  // of the scenes folder), SceneNotReady (still receiving).
+  void remove(const std::string& name);
+
   // True when nothing is queued or loading (features included); for tests and start-up logs.
   bool idle() const;
   void stop();
@@ -68,15 +83,18 @@ class SceneRegistry {
     SceneListing listing;
     std::string path;  // "" for builtins
     std::shared_ptr<const ResidentScene> resident;
+    uint64_t generation = 0;  // a name deleted and uploaded again is another entry
   };
   struct Job {
     std::string name;
     bool features;  // build the feature cache instead of loading
+    uint64_t generation = 0;
   };
+  Entry* current(const std::string& name, uint64_t generation);  // with mutex_ held; null if gone
   void queue(Job job);  // with mutex_ held
   void worker();
-  void load(const std::string& name);
-  void build_features(const std::string& name);
+  void load(const std::string& name, uint64_t generation);
+  void build_features(const std::string& name, uint64_t generation);
 
   const EmbreeDevice& device_;
   Options options_;
@@ -85,6 +103,8 @@ class SceneRegistry {
   std::condition_variable cv_;
   std::map<std::string, Entry> entries_;
   std::deque<Job> jobs_;
+  uint64_t generations_ = 0;
+  bool own_upload_dir_ = false;  // a temporary folder, removed at exit
   bool busy_ = false;
   bool stopping_ = false;
   std::thread thread_;

@@ -713,6 +713,108 @@ TEST(Server, UploadsLoadInTheBackgroundAndStayInsideTheScenesDir) {
   fs::remove_all(dir);
 }
 
+// The server's peak resident memory (VmHWM), in bytes.
+size_t peak_rss(pid_t pid) {
+  std::ifstream status("/proc/" + std::to_string(pid) + "/status");
+  for (std::string line; std::getline(status, line);)
+    if (line.rfind("VmHWM:", 0) == 0) return size_t(std::stoull(line.substr(6))) * 1024;
+  return 0;
+}
+
+// An upload's body streams to disk: a 64 MiB one raises the server's peak memory by a small
+// part of that (the whole body was held, and copied, before), one over the limit is cut off
+// as it streams with nothing left on disk, and a failed load leaves no file behind.
+TEST(Server, AnUploadStreamsToDiskInBoundedMemoryAndLeavesNothingWhenItFails) {
+  const fs::path dir = temp_dir("upload-stream");
+  Server s({"--scenes", dir.string(), "--max-upload-mb", "80", "--no-feature-cache"});
+  wait_ready(s, "builtin:default");
+  std::this_thread::sleep_for(500ms);
+  const size_t before = peak_rss(s.pid());
+  ASSERT_GT(before, 0u);
+  // Not an OpenVDB file: its load fails at the header, reading nothing more.
+  const auto big = hc::http_request(s.url(), "POST", "/api/scenes?name=huge&format=vdb",
+                                    std::string(size_t(64) << 20, 'x'), std::nullopt, "application/octet-stream");
+  ASSERT_EQ(big.status, 202) << big.body;
+  EXPECT_LT(peak_rss(s.pid()), before + (size_t(24) << 20)) << "the body was held in memory";
+  wait_ready(s, "huge");
+  EXPECT_EQ(scene_entry(s, "huge")["state"], "error");
+  EXPECT_FALSE(fs::exists(dir / "huge.vdb")) << "a failed upload's file is removed";
+  // Over the limit while streaming (chunked: no Content-Length to refuse it by).
+  std::string chunked = "POST /api/scenes?name=over&format=obj HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+                        "Content-Type: application/octet-stream\r\nTransfer-Encoding: chunked\r\n\r\n";
+  const std::string chunk(1 << 20, 'v');
+  for (int i = 0; i < 82; ++i) chunked += "100000\r\n" + chunk + "\r\n";
+  chunked += "0\r\n\r\n";
+  const std::string reply = raw_exchange(s.port(), chunked, 10s);
+  EXPECT_EQ(reply.rfind("HTTP/1.1 413", 0), 0u) << reply.substr(0, 200);
+  EXPECT_FALSE(scene_entry(s, "over").is_object() && !scene_entry(s, "over").empty()) << "no entry is left";
+  for (const auto& item : fs::directory_iterator(dir)) ADD_FAILURE() << "left behind: " << item.path();
+  // A form's content type (what any web page may POST) or none is refused.
+  for (const std::string type : {"text/plain", "application/x-www-form-urlencoded", "multipart/form-data; boundary=x"}) {
+    const auto r = hc::http_request(s.url(), "POST", "/api/scenes?name=form&format=obj", kTriangleObj, std::nullopt, type);
+    EXPECT_EQ(r.status, 400) << type;
+  }
+  EXPECT_EQ(hc::http_request(s.url(), "POST", "/api/render", R"({"scene":"builtin:default","width":16,"height":16})").status,
+            200);
+  fs::remove_all(dir);
+}
+
+// DELETE /api/scenes/NAME drops an upload and its file (token required); builtins and the
+// scenes folder's files stay; the name can be uploaded again.
+TEST(Server, DeleteRemovesAnUploadAndItsFileOnly) {
+  const fs::path dir = temp_dir("delete");
+  const std::string token = "correct-horse-battery-staple-0123456789";
+  std::ofstream(dir / "token") << token << "\n";
+  const fs::path scenes = dir / "scenes";
+  fs::create_directories(scenes);
+  std::ofstream(scenes / "kept.obj") << kTriangleObj;
+  Server s({"--scenes", scenes.string(), "--token-file", (dir / "token").string(), "--no-feature-cache"});
+  const auto upload = [&] {
+    return hc::http_request(s.url(), "POST", "/api/scenes?name=tetra&format=obj", kTriangleObj, token,
+                            "application/octet-stream");
+  };
+  ASSERT_EQ(upload().status, 202);
+  wait_ready(s, "tetra", token);
+  ASSERT_TRUE(fs::exists(scenes / "tetra.obj"));
+  hc::WsClient held;  // a session on the scene keeps it until the session ends
+  open_session(held, s, hello("tetra", 32, 24, 10, R"(,"settings":{"shading":"primary"})"), token);
+  auto w = next_text(held);
+  ASSERT_TRUE(w && std::holds_alternative<hp::Welcome>(*w));
+  EXPECT_EQ(hc::http_request(s.url(), "DELETE", "/api/scenes/tetra").status, 401);
+  EXPECT_EQ(hc::http_request(s.url(), "DELETE", "/api/scenes/tetra", "", token).status, 200);
+  EXPECT_FALSE(fs::exists(scenes / "tetra.obj"));
+  EXPECT_EQ(hc::http_request(s.url(), "POST", "/api/render", R"({"scene":"tetra","width":16,"height":16})", token).status,
+            404);
+  ASSERT_TRUE(held.send_text(camera(1, 75.0)));
+  EXPECT_TRUE(next_frame(held)) << "the open session goes on";
+  EXPECT_EQ(hc::http_request(s.url(), "DELETE", "/api/scenes/tetra", "", token).status, 404);
+  EXPECT_EQ(hc::http_request(s.url(), "DELETE", "/api/scenes/kept", "", token).status, 403);
+  EXPECT_EQ(hc::http_request(s.url(), "DELETE", "/api/scenes/builtin:default", "", token).status, 403);
+  EXPECT_EQ(hc::http_request(s.url(), "DELETE", "/api/scenes/..%2Fkept", "", token).status, 400);
+  EXPECT_TRUE(fs::exists(scenes / "kept.obj"));
+  ASSERT_EQ(upload().status, 202) << "the name is free again";
+  wait_ready(s, "tetra", token);
+  fs::remove_all(dir);
+}
+
+// Without --scenes, uploads go to a temporary folder that goes with the server.
+TEST(Server, TheTemporaryUploadFolderIsRemovedAtExit) {
+  auto s = std::make_unique<Server>(std::vector<std::string>{"--no-feature-cache"});
+  const std::string name = "tmpup" + std::to_string(getpid());
+  ASSERT_EQ(hc::http_request(s->url(), "POST", "/api/scenes?name=" + name + "&format=obj", kTriangleObj, std::nullopt,
+                             "application/octet-stream")
+                .status,
+            202);
+  wait_ready(*s, name);
+  fs::path file;
+  for (const auto& item : fs::directory_iterator(fs::temp_directory_path()))
+    if (item.path().filename().string().rfind("hardline-uploads-", 0) == 0 && fs::exists(item.path() / (name + ".obj")))
+      file = item.path() / (name + ".obj");
+  ASSERT_FALSE(file.empty());
+  s.reset();  // SIGTERM, and the server exits
+  EXPECT_FALSE(fs::exists(file.parent_path()));
+}
+
 // One triangle as glTF whose positions come from `uri` (36 bytes: three vec3 floats).
 std::string triangle_gltf(const std::string& uri) {
   return R"({"asset":{"version":"2.0"},"scenes":[{"nodes":[0]}],"nodes":[{"mesh":0}],)"
