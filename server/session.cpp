@@ -158,6 +158,24 @@ void Session::check_hello_token(const std::optional<std::string>& token) {
   }
 }
 
+// A new size or rate costs what admission control reckons it costs: a session admitted at
+// 64x64 does not become 4096x4096 unasked. A refusal keeps the session as it was and tells
+// the client why (not fatal).
+bool Session::readmitted(int width, int height, double fps, double deadline_ms) {
+  if (width == width_ && height == height_ && fps == fps_ && deadline_ms == deadline_ms_) return true;
+  const bool cheaper = size_t(width) * size_t(height) <= size_t(width_) * size_t(height_) && fps <= fps_ &&
+                       deadline_ms >= deadline_ms_;
+  if (auto refused = ctx_.renderer.admit(*render_state_, *scene_, width, height, fps, deadline_ms)) {
+    if (cheaper) return true;  // the larger admitted demand stays reserved
+    ctx_.metrics.session_refused();
+    transport_->send_text(hp::to_json(hp::ServerMessage{hp::ErrorMessage{
+        ErrorCode::LimitExceeded, "admission control refused the change, the session goes on as it was: " + *refused,
+        false}}));
+    return false;
+  }
+  return true;
+}
+
 void Session::handle(const hp::ClientMessage& message) {
   if (const auto* hello = std::get_if<hp::Hello>(&message)) {
     if (state_ != State::AwaitingHello) throw hp::ProtocolError(ErrorCode::UnexpectedMessage, "hello was already sent");
@@ -211,12 +229,15 @@ void Session::handle(const hp::ClientMessage& message) {
     }
     last_camera_at_ = now;
   } else if (const auto* v = std::get_if<hp::ViewportUpdate>(&message)) {
+    if (!readmitted(v->width, v->height, fps_, deadline_ms_)) return;
     width_ = v->width;
     height_ = v->height;
   } else if (const auto* s = std::get_if<hp::SettingsUpdate>(&message)) {
-    if (s->fps) fps_ = *s->fps;
-    if (s->deadline_ms) deadline_ms_ = *s->deadline_ms;
-    else if (s->fps) deadline_ms_ = 1000.0 / fps_;
+    const double fps = s->fps.value_or(fps_);
+    const double deadline_ms = s->deadline_ms ? *s->deadline_ms : s->fps ? 1000.0 / fps : deadline_ms_;
+    if (!readmitted(width_, height_, fps, deadline_ms)) return;
+    fps_ = fps;
+    deadline_ms_ = deadline_ms;
     merge(settings_, s->settings);
   }
   changed_ = true;

@@ -161,14 +161,19 @@ AdmissionDecision AdmissionControl::admit(uint64_t session, const SessionDemand&
   }
   const double need_ms = model_.least_frame_ns(d) / 1e6;
   const double share = d.fps * model_.frame_ns(d) / 1e9;
-  const double before = load_locked();
+  // A session already admitted asks again for a new size or rate: the others' load is what
+  // it must fit beside, and a refusal leaves its admitted demand as it was.
+  const auto self = admitted_.find(session);
+  const double mine = self == admitted_.end() ? 0.0 : self->second.fps * model_.frame_ns(self->second) / 1e9;
+  const double before = load_locked() - mine;
+  const bool others = admitted_.size() > (self == admitted_.end() ? 0u : 1u);
   std::ostringstream why;
   why.precision(3);
   if (need_ms > d.deadline_ms) {
     why << "a " << d.width << "x" << d.height << " frame needs at least " << need_ms << " ms here, over the "
         << d.deadline_ms << " ms deadline; ask for a smaller frame or a longer deadline";
     out.reason = why.str();
-  } else if (!admitted_.empty() && before + share > model_.utilization) {
+  } else if (others && before + share > model_.utilization) {
     // The utilization cap keeps headroom between sessions; a lone session that fits its
     // deadline (checked above) has the machine to itself.
     why << "the machine is at capacity: admitted sessions use " << 100.0 * before << "% of it and this one needs "

@@ -886,6 +886,38 @@ TEST(Server, TheSessionCapRefusesWithItsCode) {
   EXPECT_TRUE(next_frame(first));
 }
 
+// A session admitted small cannot grow unasked: a viewport or rate that admission control
+// would not admit is refused (not fatal) and the session goes on as it was; one it would
+// admit takes effect.
+TEST(Server, AViewportOrRateChangeIsAdmittedLikeAHello) {
+  Server s({"--no-feature-cache"});
+  wait_ready(s, "builtin:default");
+  hc::WsClient ws;
+  open_session(ws, s, hello("builtin:default", 32, 24, 60, R"(,"settings":{"shading":"primary"})"));
+  auto w = next_text(ws);
+  ASSERT_TRUE(w && std::holds_alternative<hp::Welcome>(*w));
+  ASSERT_TRUE(next_frame(ws));
+  const auto expect_refused = [&](const std::string& change) {
+    ASSERT_TRUE(ws.send_text(change));
+    auto m = next_text(ws);
+    ASSERT_TRUE(m);
+    const auto* e = std::get_if<hp::ErrorMessage>(&*m);
+    ASSERT_NE(e, nullptr) << hp::to_json(*m);
+    EXPECT_EQ(e->code, hp::ErrorCode::LimitExceeded) << e->message;
+    EXPECT_FALSE(e->fatal);
+  };
+  expect_refused(R"({"type":"viewport","width":4096,"height":4096})");  // its least frame is far over 16.7 ms
+  ASSERT_TRUE(ws.send_text(camera(1, 75.0)));
+  auto f = next_frame(ws);
+  ASSERT_TRUE(f);
+  EXPECT_EQ(f->width, 32u) << "the session keeps its size";
+  ASSERT_TRUE(ws.send_text(R"({"type":"viewport","width":48,"height":32})"));
+  for (int i = 0; i < 20 && f && f->width != 48u; ++i) f = next_frame(ws);
+  ASSERT_TRUE(f);
+  EXPECT_EQ(f->width, 48u) << "an admissible change takes effect";
+  EXPECT_EQ(f->height, 32u);
+}
+
 // Sockets that never say hello take no session slot (a stranger's idle sockets used to fill
 // them), and are closed once the hello timeout passes; the token's holder is served meanwhile.
 TEST(Server, IdleSocketsWithoutHelloTakeNoSlotAndAreClosed) {

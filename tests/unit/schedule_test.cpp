@@ -937,6 +937,29 @@ TEST(AdmissionControl, ALoneSessionMayUseTheWholeMachineButNotShareIt) {
   EXPECT_TRUE(ac.admit(2, d).admitted);
 }
 
+// A session asking again (a new viewport or rate) fits beside the others, not beside itself;
+// a refusal leaves what it was admitted with.
+TEST(AdmissionControl, ASessionReadmittedIsReckonedBesideTheOthersOnly) {
+  CostModel model;
+  model.fixed_ns_per_pixel = 10.0;
+  model.ns_per_ray = 100.0;
+  model.utilization = 0.8;
+  AdmissionControl ac(model);
+  SessionDemand d;  // 28 % of the machine, as above
+  d.min_ray_fraction = 0.02;
+  ASSERT_TRUE(ac.admit(1, d).admitted);
+  ASSERT_TRUE(ac.admit(2, d).admitted);
+  EXPECT_TRUE(ac.admit(1, d).admitted) << "the same demand again: 56 %, not 85 %";
+  SessionDemand faster = d;
+  faster.fps = 60.0;  // 57 % beside the other's 28 %: over 80 %
+  faster.deadline_ms = 1000.0 / 60.0;
+  EXPECT_FALSE(ac.admit(1, faster).admitted);
+  EXPECT_NEAR(ac.load(), 2 * 30 * 9.437184e-3, 1e-6) << "the refused change reserved nothing";
+  ac.release(2);
+  EXPECT_TRUE(ac.admit(1, faster).admitted) << "alone it may";
+  EXPECT_NEAR(ac.load(), 60 * 9.437184e-3, 1e-6);
+}
+
 // A frame that does not fit its deadline planned at the requested scale, but does at the
 // coarsest (where sessions go when planning eats the deadline), is admitted; sharing is
 // still reckoned at the requested scale's cost.
