@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <type_traits>
 
 #include <nlohmann/json.hpp>
 
@@ -21,7 +23,15 @@ json parse_object(std::string_view text, size_t max_bytes) {
   if (text.size() > max_bytes)
     throw ProtocolError(ErrorCode::MessageTooLarge,
                         "message of " + std::to_string(text.size()) + " bytes, limit " + std::to_string(max_bytes));
-  json j = json::parse(text.begin(), text.end(), nullptr, false);
+  // No message nests deeper than a few levels; a deeper one is refused as it is parsed, so
+  // nothing later (an error that quotes it, its dump) recurses 30 000 levels down.
+  constexpr int kMaxDepth = 32;
+  const json::parser_callback_t depth_limit = [](int depth, json::parse_event_t, json&) {
+    if (depth > kMaxDepth)
+      throw ProtocolError(ErrorCode::MalformedJson, "message nests deeper than " + std::to_string(kMaxDepth) + " levels");
+    return true;
+  };
+  json j = json::parse(text.begin(), text.end(), depth_limit, false);
   if (j.is_discarded()) throw ProtocolError(ErrorCode::MalformedJson, "message is not valid JSON");
   if (!j.is_object()) throw ProtocolError(ErrorCode::MalformedJson, "message is not a JSON object");
   return j;
@@ -178,8 +188,11 @@ TransferFunctionSpec parse_transfer_function_spec(const json& v) {
     if (!p.is_array() || p.size() != 5) invalid("'" + where + "' must be [value, r, g, b, opacity]");
     std::array<double, 5> a{};
     for (size_t k = 0; k < 5; ++k) a[k] = get_number(p[k], where + "[" + std::to_string(k) + "]", 0.0, 1.0);
-    if (!tf.points.empty() && !(a[0] > tf.points.back()[0]))
-      invalid("'" + where + "': values must be strictly increasing");
+    // Compared as the engine holds them (single precision, TransferFunction's TfPoint): two
+    // values apart as doubles but equal as floats (0 and 1e-50) would pass here and fail the
+    // session's frame with an internal error instead of this message.
+    if (!tf.points.empty() && !(float(a[0]) > float(tf.points.back()[0])))
+      invalid("'" + where + "': values must be strictly increasing (at single precision)");
     tf.points.push_back(a);
   }
   return tf;
@@ -254,6 +267,30 @@ std::string scene_field(const json& j) {
     throw ProtocolError(ErrorCode::InvalidSceneName,
                         "scene name " + dump(json(name)) + " is not a name: 1-64 of A-Z a-z 0-9 _ . -, or builtin:NAME");
   return name;
+}
+
+// An integer field of a server message: a JSON integer, or a float with an integral value,
+// inside T's range. A bare get<T>() casts an out-of-range float with undefined behaviour
+// (66666666666666634567 parses as a double) and wraps a negative into an unsigned type.
+template <typename T>
+T server_integer(const json& obj, const char* name) {
+  const json& v = obj.at(name);  // json::out_of_range when absent, as for every other field
+  constexpr T lo = std::numeric_limits<T>::min(), hi = std::numeric_limits<T>::max();
+  if (v.is_number_unsigned()) {
+    const uint64_t u = v.get<uint64_t>();
+    if (u <= uint64_t(hi)) return T(u);
+  } else if (v.is_number_integer()) {
+    const int64_t i = v.get<int64_t>();
+    if (i >= 0 ? uint64_t(i) <= uint64_t(hi) : (std::is_signed_v<T> && i >= int64_t(lo))) return T(i);
+  } else if (v.is_number_float()) {
+    // Every integral double in [-2^digits, 2^digits) converts exactly to T (digits: T's value bits).
+    const double d = v.get<double>(), limit = std::ldexp(1.0, std::numeric_limits<T>::digits);
+    if (std::isfinite(d) && d == std::floor(d) && d >= (std::is_signed_v<T> ? -limit : 0.0) && d < limit) return T(d);
+  } else {
+    invalid(std::string("'") + name + "' must be an integer");
+  }
+  invalid(std::string("'") + name + "' = " + dump(v) + " is not an integer in [" + std::to_string(lo) + ", " +
+          std::to_string(hi) + "]");
 }
 
 json limits_json(const Limits& l) {
@@ -433,21 +470,21 @@ ServerMessage parse_server_message(std::string_view text) {
   try {
     if (type == "welcome") {
       Welcome w;
-      w.protocol = j.at("protocol").get<int>();
-      w.session = j.at("session").get<uint64_t>();
+      w.protocol = server_integer<int>(j, "protocol");
+      w.session = server_integer<uint64_t>(j, "session");
       w.scene = j.at("scene").get<std::string>();
-      w.triangles = j.at("triangles").get<uint64_t>();
+      w.triangles = server_integer<uint64_t>(j, "triangles");
       w.bounds_lo = j.at("bounds").at("lo").get<std::array<double, 3>>();
       w.bounds_hi = j.at("bounds").at("hi").get<std::array<double, 3>>();
-      w.width = j.at("width").get<int>();
-      w.height = j.at("height").get<int>();
+      w.width = server_integer<int>(j, "width");
+      w.height = server_integer<int>(j, "height");
       w.fps = j.at("fps").get<double>();
       w.deadline_ms = j.at("deadline_ms").get<double>();
       if (const json* v = field(j, "volume")) w.volume = v->get<bool>();
       const json& l = j.at("limits");
-      w.limits.max_width = l.at("max_width").get<int>();
-      w.limits.max_height = l.at("max_height").get<int>();
-      w.limits.max_message_bytes = l.at("max_message_bytes").get<size_t>();
+      w.limits.max_width = server_integer<int>(l, "max_width");
+      w.limits.max_height = server_integer<int>(l, "max_height");
+      w.limits.max_message_bytes = server_integer<size_t>(l, "max_message_bytes");
       w.limits.min_fps = l.at("min_fps").get<double>();
       w.limits.max_fps = l.at("max_fps").get<double>();
       w.limits.min_deadline_ms = l.at("min_deadline_ms").get<double>();
@@ -456,15 +493,15 @@ ServerMessage parse_server_message(std::string_view text) {
     }
     if (type == "stats") {
       Stats s;
-      s.frames = j.at("frames").get<uint64_t>();
-      s.late = j.at("late").get<uint64_t>();
-      s.skipped = j.at("skipped").get<uint64_t>();
+      s.frames = server_integer<uint64_t>(j, "frames");
+      s.late = server_integer<uint64_t>(j, "late");
+      s.skipped = server_integer<uint64_t>(j, "skipped");
       s.fps = j.at("fps").get<double>();
       s.frame_ms_p50 = j.at("frame_ms").at("p50").get<double>();
       s.frame_ms_p99 = j.at("frame_ms").at("p99").get<double>();
       s.frame_ms_max = j.at("frame_ms").at("max").get<double>();
       s.traced_share = j.at("traced_share").get<double>();
-      s.bytes = j.at("bytes").get<uint64_t>();
+      s.bytes = server_integer<uint64_t>(j, "bytes");
       return s;
     }
     if (type == "error") {

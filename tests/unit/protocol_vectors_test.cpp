@@ -142,6 +142,15 @@ TEST(ProtocolVectors, OversizedMessageIsRefusedBeforeParsing) {
   EXPECT_EQ(error_of([&] { hp::parse_client_message(at_limit + " "); }), v["oversized_message"]["error"]);
 }
 
+// 30 000 nested arrays fit the size limit; they are refused as they are parsed, before an
+// error path could recurse through them.
+TEST(ProtocolCodec, DeepNestingIsRefusedWhileParsing) {
+  const std::string deep = R"({"type":"camera","seq":1,"camera":)" + std::string(30000, '[') + std::string(30000, ']') + "}";
+  EXPECT_EQ(error_of([&] { hp::parse_client_message(deep); }), "malformed_json");
+  const std::string shallow = R"({"type":"camera","seq":1,"camera":{"orbit":{"azimuth":[[[[1]]]]}}})";
+  EXPECT_EQ(error_of([&] { hp::parse_client_message(shallow); }), "invalid_camera");
+}
+
 TEST(ProtocolCodec, ErrorCodesHaveDistinctNamesAndCloseCodes) {
   std::set<std::string> names;
   std::set<int> closes;
