@@ -23,6 +23,8 @@ for arg in "$@"; do
   case "$arg" in
     --test)
       PACKAGES+=(chromium)
+      # The reverse-proxy test (tests/proxy): docker/nginx/hardline.conf run by nginx over TLS.
+      PACKAGES+=(nginx-light openssl curl python3)
       command -v node >/dev/null 2>&1 || PACKAGES+=(nodejs)
       command -v npm >/dev/null 2>&1 || PACKAGES+=(npm)
       ;;

@@ -1,6 +1,7 @@
 // Every use of Boost.Beast/Asio in the server lives in this file (TOOLCHAIN.md "Build cost").
 #include "http_server.h"
 
+#include <algorithm>
 #include <array>
 #include <atomic>
 #include <limits>
@@ -156,6 +157,19 @@ std::string client_key(const tcp::endpoint& peer) {
   return net::ip::address_v6(b).to_string() + "/64";
 }
 
+// The client a trusted reverse proxy names in X-Forwarded-For: its last entry, the address
+// the proxy itself saw (PROTOCOL.md "Security"); nullopt when there is none usable.
+std::optional<std::string> forwarded_client(beast::string_view header) {
+  std::string_view last(header.data(), header.size());
+  if (const size_t comma = last.rfind(','); comma != std::string_view::npos) last.remove_prefix(comma + 1);
+  while (!last.empty() && (last.front() == ' ' || last.front() == '\t')) last.remove_prefix(1);
+  while (!last.empty() && (last.back() == ' ' || last.back() == '\t')) last.remove_suffix(1);
+  beast::error_code ec;
+  const net::ip::address a = net::ip::make_address(std::string(last), ec);
+  if (ec) return std::nullopt;
+  return client_key(tcp::endpoint(a, 0));
+}
+
 int64_t steady_now_ns() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
       .count();
@@ -168,8 +182,11 @@ class ServerCore;
 // A WebSocket session's transport: an ordered queue of outgoing messages, one write at a time.
 class WsConnection final : public SessionTransport, public std::enable_shared_from_this<WsConnection> {
  public:
-  WsConnection(tcp::socket&& socket, ServerCore& core, uint64_t id, std::string peer)
-      : ws_(std::move(socket)), core_(core), id_(id), peer_(std::move(peer)), hello_timer_(ws_.get_executor()) {}
+  // `counted`: the key its connection is counted under (empty: not counted, a trusted
+  // proxy's); `client`: whom its wrong tokens count against.
+  WsConnection(tcp::socket&& socket, ServerCore& core, uint64_t id, std::string counted, std::string client)
+      : ws_(std::move(socket)), core_(core), id_(id), counted_(std::move(counted)), client_(std::move(client)),
+        hello_timer_(ws_.get_executor()) {}
   ~WsConnection() override;
   void run(Request req, bool authorized);
   void shutdown() {
@@ -224,7 +241,7 @@ class WsConnection final : public SessionTransport, public std::enable_shared_fr
   websocket::stream<beast::tcp_stream> ws_;
   ServerCore& core_;
   uint64_t id_;
-  std::string peer_;  // client_key(): what ClientLimits counts this connection under
+  std::string counted_, client_;  // ClientLimits keys (see the constructor)
   Request req_;
   beast::flat_buffer buffer_;
   std::deque<Out> queue_;
@@ -244,7 +261,13 @@ class ServerCore {
       : options_(options), ctx_(ctx), ioc_(std::max(1, options.io_threads)), acceptor_(ioc_),
         signals_(ioc_, SIGINT, SIGTERM), jobs_(std::max(1, options.job_threads), options.max_pending_jobs),
         still_jobs_(std::max(1, options.still_threads), options.max_pending_stills),
-        shutdown_timer_(ioc_) {}
+        shutdown_timer_(ioc_) {
+    for (const std::string& p : options.trusted_proxies) {
+      beast::error_code ec;
+      trusted_proxies_.push_back(net::ip::make_address(p, ec));
+      if (ec) throw std::runtime_error("--trusted-proxy: '" + p + "' is not an IP address");
+    }
+  }
 
   int run();
   const ServerOptions& options() const { return options_; }
@@ -254,6 +277,10 @@ class ServerCore {
   const OriginPolicy& policy() const { return policy_; }
   std::atomic<size_t>& connections() { return connections_; }
   uint64_t next_session_id() { return ++session_ids_; }
+  bool trusted_proxy(net::ip::address a) const {
+    if (a.is_v6() && a.to_v6().is_v4_mapped()) a = net::ip::make_address_v4(net::ip::v4_mapped, a.to_v6());
+    return std::find(trusted_proxies_.begin(), trusted_proxies_.end(), a) != trusted_proxies_.end();
+  }
 
   void add_ws(uint64_t id, const std::shared_ptr<WsConnection>& ws) {
     std::lock_guard lock(ws_mutex_);
@@ -286,16 +313,17 @@ class ServerCore {
   std::atomic<uint64_t> session_ids_{0};
   std::mutex ws_mutex_;
   std::map<uint64_t, std::weak_ptr<WsConnection>> ws_;
+  std::vector<net::ip::address> trusted_proxies_;
 };
 
 WsConnection::~WsConnection() {
   core_.connections()--;
-  core_.ctx().clients.disconnect(peer_);
+  if (!counted_.empty()) core_.ctx().clients.disconnect(counted_);
 }
 
 void WsConnection::run(Request req, bool authorized) {
   req_ = std::move(req);
-  auto session = std::make_shared<Session>(core_.ctx(), shared_from_this(), id_, authorized, peer_);
+  auto session = std::make_shared<Session>(core_.ctx(), shared_from_this(), id_, authorized, client_);
   {
     std::lock_guard lock(session_mutex_);
     session_ = session;
@@ -395,13 +423,15 @@ void WsConnection::finish() {
 // One HTTP connection: requests in order, keep-alive, upgrade to a WebSocket session.
 class HttpConnection final : public std::enable_shared_from_this<HttpConnection> {
  public:
-  HttpConnection(tcp::socket&& socket, ServerCore& core, std::string peer)
-      : stream_(std::move(socket)), core_(core), peer_(std::move(peer)) {}
+  // `peer`: client_key() of the socket's peer; `via_proxy`: the peer is a --trusted-proxy,
+  // whose connections are not counted and whose X-Forwarded-For names the client.
+  HttpConnection(tcp::socket&& socket, ServerCore& core, std::string peer, bool via_proxy)
+      : stream_(std::move(socket)), core_(core), peer_(std::move(peer)), via_proxy_(via_proxy), client_(peer_) {}
   ~HttpConnection() {
     abandon_upload();  // the server stopped mid-body
     if (upgraded_) return;  // the WsConnection gives the connection back
     core_.connections()--;
-    core_.ctx().clients.disconnect(peer_);
+    if (!via_proxy_) core_.ctx().clients.disconnect(peer_);
   }
   void run() { do_read(); }
 
@@ -569,18 +599,22 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
     const bool open = t.path == "/healthz" || t.path == "/" || t.path.rfind("/web/", 0) == 0;
     const bool hello_auth = t.path == "/api/stream" && websocket::is_upgrade(req) &&
                             req.find(http::field::authorization) == req.end();
+    client_ = peer_;
+    if (via_proxy_)
+      if (const auto forwarded = req.find("X-Forwarded-For"); forwarded != req.end())
+        client_ = forwarded_client(forwarded->value()).value_or(peer_);
     if (open || hello_auth || !core_.ctx().token) return std::nullopt;
     // After too many wrong tokens, every request that needs one is refused until the lockout
     // ends, the right token included: a right guess must not be told apart from a wrong one.
     ClientLimits& clients = core_.ctx().clients;
-    if (const auto wait_s = clients.lockout_s(peer_, steady_now_ns())) {
+    if (const auto wait_s = clients.lockout_s(client_, steady_now_ns())) {
       Response res = error_response(ErrorCode::RateLimited, "too many wrong tokens from this address; retry in " +
                                                                 std::to_string(*wait_s) + " s");
       res.set(http::field::retry_after, std::to_string(*wait_s));
       return res;
     }
     if (authorized(req)) return std::nullopt;
-    if (req.find(http::field::authorization) != req.end()) clients.token_failed(peer_, steady_now_ns());
+    if (req.find(http::field::authorization) != req.end()) clients.token_failed(client_, steady_now_ns());
     return error_response(ErrorCode::Unauthorized, "a bearer token is required");
   }
 
@@ -634,7 +668,8 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
       if (ctx.stopping) return send(error_response(ErrorCode::ShuttingDown, "the server is stopping"));
       upgraded_ = true;  // the WsConnection takes over the connection count
       const bool by_header = authorized(req);
-      auto ws = std::make_shared<WsConnection>(stream_.release_socket(), core_, core_.next_session_id(), peer_);
+      auto ws = std::make_shared<WsConnection>(stream_.release_socket(), core_, core_.next_session_id(),
+                                               via_proxy_ ? std::string() : peer_, client_);
       ws->run(std::move(req), by_header);
       return;
     }
@@ -803,7 +838,9 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
 
   beast::tcp_stream stream_;
   ServerCore& core_;
-  std::string peer_;  // client_key()
+  std::string peer_;    // client_key() of the socket's peer
+  bool via_proxy_;      // the peer is a --trusted-proxy
+  std::string client_;  // whom the current request's token counts against (refuse_from_header)
   beast::flat_buffer buffer_;
   std::optional<http::request_parser<http::string_body>> parser_;
   std::optional<http::request_parser<http::file_body>> upload_parser_;  // an upload's body, to disk
@@ -874,9 +911,10 @@ void ServerCore::do_accept() {
     beast::error_code peer_ec;
     const tcp::endpoint peer_endpoint = socket.remote_endpoint(peer_ec);
     const std::string peer = peer_ec ? std::string() : client_key(peer_endpoint);
-    // Closed unread: one peer holding its share of --max-connections-per-address, or all of
-    // --max-connections taken.
-    if (peer_ec || connections_.load() >= options_.max_connections || !ctx_.clients.connect(peer)) {
+    const bool via_proxy = !peer_ec && trusted_proxy(peer_endpoint.address());
+    // Closed unread: one peer holding its share of --max-connections-per-address (a trusted
+    // proxy's clients are its to limit), or all of --max-connections taken.
+    if (peer_ec || connections_.load() >= options_.max_connections || (!via_proxy && !ctx_.clients.connect(peer))) {
       beast::error_code ignored;
       socket.close(ignored);
     } else {
@@ -885,7 +923,7 @@ void ServerCore::do_accept() {
       // the last frame's ACK, which Linux delays up to 40 ms.
       beast::error_code ignored;
       socket.set_option(tcp::no_delay(true), ignored);
-      std::make_shared<HttpConnection>(std::move(socket), *this, peer)->run();
+      std::make_shared<HttpConnection>(std::move(socket), *this, peer, via_proxy)->run();
     }
     do_accept();
   });

@@ -27,6 +27,9 @@ struct ServerOptions {
   // origins whose pages may use it (OriginPolicy).
   std::vector<std::string> public_hosts;
   std::vector<std::string> allow_origins;
+  // Reverse proxies (IP addresses) whose connections ClientLimits does not count and whose
+  // X-Forwarded-For (its last entry) names the client wrong tokens count against.
+  std::vector<std::string> trusted_proxies;
 };
 
 // Listens, prints "listening on HOST:PORT" on stdout, serves until SIGTERM or SIGINT, then

@@ -47,12 +47,15 @@ const char* kServeUsage =
     "  --max-scenes N         resident scenes (default 64)\n"
     "  --io-threads N         network threads (default 2)\n"
     "  --hello-timeout-s S    close a WebSocket that sends no valid hello within S s (default 10)\n"
+    "  --max-connections N    connections at once, all clients together (default 256)\n"
     "  --max-connections-per-address N\n"
     "                         connections one client address (an IPv6 /64) may hold; 0: any\n"
     "                         (default 64; behind a reverse proxy, set the proxy's instead)\n"
     "  --token-failures N     wrong tokens an address may send before it is locked out\n"
     "                         (default 10)\n"
     "  --token-lockout-s S    the window those are counted in, and the lockout (default 60)\n"
+    "  --trusted-proxy A,...  reverse proxies (IP addresses): their connections are theirs to\n"
+    "                         limit, and wrong tokens count against the X-Forwarded-For client\n"
     "  --no-feature-cache     skip the feature lines (adaptive sampling falls back to pattern)\n"
     "  --quiet                no log on stderr\n";
 
@@ -97,6 +100,7 @@ int run(const CliArgs& args) {
   }
   options.io_threads = args.get_int("io-threads", 2, 1, 64);
   options.hello_timeout_s = args.get_int("hello-timeout-s", 10, 1, 3600);
+  options.max_connections = size_t(args.get_int("max-connections", 256, 1, 65536));
   options.quiet = quiet;
   options.max_upload_bytes = size_t(args.get_int("max-upload-mb", 256, 1, 16384)) << 20;
 
@@ -106,6 +110,7 @@ int run(const CliArgs& args) {
   // from this string: "127.evil.example" is a name, and names resolve anywhere.
   options.public_hosts = comma_list(args, "public-host", false);
   options.allow_origins = comma_list(args, "allow-origin", true);
+  options.trusted_proxies = comma_list(args, "trusted-proxy", false);
 
   keep_frame_buffers_in_heap();
   const int threads = args.get_int("threads", 0, 0, 1024);
@@ -207,7 +212,8 @@ int serve_command(int argc, char** argv) {
   std::set<std::string> options = {"listen", "scenes", "token-file", "public-host",
                                    "allow-origin", "threads", "max-sessions", "max-scenes",
                                    "max-upload-mb", "io-threads", "hello-timeout-s", "max-load",
-                                   "max-connections-per-address", "token-failures", "token-lockout-s"};
+                                   "max-connections-per-address", "token-failures", "token-lockout-s",
+                                   "trusted-proxy", "max-connections"};
   options.insert(kLoadLimitOptions.begin(), kLoadLimitOptions.end());
   return run_subcommand("serve", argc, argv, usage.c_str(), options, {"quiet", "no-feature-cache"}, run);
 }

@@ -30,6 +30,12 @@ else()
   message(STATUS "node not found: the web viewer tests are not registered")
 endif()
 
+# docker/nginx/hardline.conf in front of the real server, over TLS (skipped without nginx).
+add_test(NAME proxy.nginx_tls
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/proxy/proxy_test.sh $<TARGET_FILE:hardline>
+                 ${CMAKE_SOURCE_DIR}/docker/nginx/hardline.conf ${CMAKE_CURRENT_SOURCE_DIR}/proxy/ws_through_tls.py)
+set_tests_properties(proxy.nginx_tls PROPERTIES TIMEOUT 180 SKIP_RETURN_CODE 77 LABELS proxy)
+
 # libFuzzer targets (tests/fuzz; scripts/fuzz.sh), only in a -DHARDLINE_FUZZ=ON clang build.
 if(HARDLINE_FUZZ)
   add_subdirectory(fuzz)

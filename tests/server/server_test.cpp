@@ -1005,6 +1005,37 @@ TEST(Server, WrongTokensLockTheAddressOutForAWhile) {
   fs::remove_all(dir);
 }
 
+// Behind a reverse proxy every client has the proxy's address: a --trusted-proxy's
+// connections are its own to limit, and wrong tokens count against the client its
+// X-Forwarded-For names, so one guesser does not lock every client out.
+TEST(Server, BehindATrustedProxyTheForwardedClientIsLockedOutNotEveryone) {
+  const fs::path dir = temp_dir("proxy");
+  const std::string good = "correct-horse-battery-staple-0123456789";
+  std::ofstream(dir / "token") << good << "\n";
+  Server s({"--token-file", (dir / "token").string(), "--trusted-proxy", "127.0.0.1", "--token-failures", "2",
+            "--max-connections-per-address", "2", "--no-feature-cache"});
+  ASSERT_GT(s.port(), 0);
+  const auto get = [&](const std::string& client, const std::string& token) {
+    const std::string reply =
+        raw_exchange(s.port(), "GET /api/scenes HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\nX-Forwarded-For: " +
+                                   client + "\r\nAuthorization: Bearer " + token + "\r\n\r\n");
+    return reply.substr(9, 3);
+  };
+  EXPECT_EQ(get("203.0.113.5", "wrong-wrong-wrong-wrong-wrong-wrong-00"), "401");
+  EXPECT_EQ(get("192.0.2.1, 203.0.113.5", "wrong-wrong-wrong-wrong-wrong-wrong-00"), "401") << "the last entry counts";
+  EXPECT_EQ(get("203.0.113.5", good), "429");
+  EXPECT_EQ(get("198.51.100.7", good), "200") << "another client of the proxy is served";
+  std::vector<std::unique_ptr<hc::WsClient>> held;  // more than 2 connections from the proxy's address
+  for (int i = 0; i < 4; ++i) {
+    held.push_back(std::make_unique<hc::WsClient>());
+    int status = 0;
+    std::string error;
+    ASSERT_TRUE(held.back()->connect(s.url(), "/api/stream", good, &status, &error)) << i << " " << status << " " << error;
+  }
+  EXPECT_EQ(get("198.51.100.7", good), "200");
+  fs::remove_all(dir);
+}
+
 // A port already taken is an error with exit code 1, not an abort (a background thread was
 // left joinable when binding threw), and the server holding the port keeps serving.
 TEST(Server, APortInUseExitsWithAnErrorAndTheHolderKeepsServing) {
