@@ -8,6 +8,7 @@
 #include <utility>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <deque>
 #include <map>
@@ -298,10 +299,14 @@ class ServerCore {
  private:
   void do_accept();
   void begin_shutdown();
+  void wait_for_session_threads();
   void poll_shutdown(std::chrono::steady_clock::time_point until);
 
   ServerOptions options_;
   ServiceContext& ctx_;
+  // Before ioc_: the io_context's destructor destroys the handlers that own the last
+  // connections, whose destructors count themselves out here.
+  std::atomic<size_t> connections_{0};
   net::io_context ioc_;
   tcp::acceptor acceptor_;
   net::signal_set signals_;
@@ -309,7 +314,6 @@ class ServerCore {
   JobPool still_jobs_;  // stills apart from uploads: a long load never holds a still back
   OriginPolicy policy_;  // set once bound, read by every connection
   net::steady_timer shutdown_timer_;
-  std::atomic<size_t> connections_{0};
   std::atomic<uint64_t> session_ids_{0};
   std::mutex ws_mutex_;
   std::map<uint64_t, std::weak_ptr<WsConnection>> ws_;
@@ -899,7 +903,20 @@ int ServerCore::run() {
   for (auto& t : threads) t.join();
   jobs_.stop();
   still_jobs_.stop();
+  wait_for_session_threads();
   return 0;
+}
+
+// A session's render thread may be the last to hold its connection, whose sockets belong to
+// ioc_: the core (and ioc_) stay until every such thread is gone. One that a client stuck
+// mid-frame keeps past the grace is not waited for: the process ends without unwinding.
+void ServerCore::wait_for_session_threads() {
+  std::unique_lock lock(ctx_.threads_mutex);
+  const auto grace = std::chrono::milliseconds(int64_t(options_.shutdown_grace_s * 1000.0) + 10'000);
+  if (ctx_.threads_cv.wait_for(lock, grace, [&] { return ctx_.live_threads == 0; })) return;
+  std::fprintf(stderr, "serve: sessions did not stop in time\n");
+  std::fflush(nullptr);
+  std::_Exit(0);
 }
 
 void ServerCore::do_accept() {

@@ -188,18 +188,10 @@ int run(const CliArgs& args) {
       if (thread.joinable()) thread.join();
     }
   } join_calibration{ctx, calibration};
+  // Returns once every session's thread is gone (frames in flight finish first).
   const int rc = run_http_server(options, ctx);
   ctx.stopping = true;
   calibration.join();
-  {
-    // Frames in flight finish before the engine goes away.
-    std::unique_lock lock(ctx.threads_mutex);
-    if (!ctx.threads_cv.wait_for(lock, std::chrono::seconds(10), [&] { return ctx.live_threads == 0; })) {
-      std::fprintf(stderr, "serve: sessions did not stop in time\n");
-      std::fflush(nullptr);
-      std::_Exit(rc);
-    }
-  }
   scenes.stop();
   if (!quiet) std::fprintf(stderr, "serve: stopped\n");
   return rc;

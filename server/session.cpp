@@ -84,8 +84,17 @@ void Session::start_render_thread() {
     std::lock_guard tl(ctx_.threads_mutex);
     ++ctx_.live_threads;
   }
-  // The thread owns a reference: the session lives until its loop ends, whatever the socket does.
-  std::thread([self = shared_from_this()] { self->render_loop(); }).detach();
+  // The thread owns a reference: the session lives until its loop ends, whatever the socket
+  // does. It counts as live until that reference is gone, so the server's teardown, which
+  // waits for no live thread, outlives the connection the session may be the last to hold.
+  std::thread([self = shared_from_this()]() mutable {
+    self->render_loop();
+    ServiceContext& ctx = self->ctx_;
+    self.reset();
+    std::lock_guard tl(ctx.threads_mutex);
+    --ctx.live_threads;
+    ctx.threads_cv.notify_all();
+  }).detach();
 }
 
 bool Session::welcomed() {
@@ -425,10 +434,6 @@ void Session::render_loop() {
     transport_->close(hp::close_code(ErrorCode::ShuttingDown), "shutting_down");
   }
   release_slot();
-  lock.unlock();
-  std::lock_guard tl(ctx_.threads_mutex);
-  --ctx_.live_threads;
-  ctx_.threads_cv.notify_all();
 }
 
 }  // namespace hardline

@@ -1046,6 +1046,22 @@ TEST(Server, APortInUseExitsWithAnErrorAndTheHolderKeepsServing) {
   EXPECT_EQ(hc::http_request(holder.url(), "GET", "/healthz").status, 200);
 }
 
+// A client that stopped reading keeps its frame in flight through SIGTERM: the server still
+// exits 0, its teardown waiting for the session's thread before the connections' io_context
+// goes (the thread used to outlive it; scripts/test.sh --sanitize address checks the order).
+TEST(Server, SigtermWithAClientThatStoppedReadingExitsCleanly) {
+  Server s({"--no-feature-cache"});
+  wait_ready(s, "builtin:default");
+  hc::WsClient stalled;
+  open_session(stalled, s, hello("builtin:default", 1024, 768, 30, R"(,"settings":{"shading":"primary","encoding":"png"})"));
+  auto w = next_text(stalled);
+  ASSERT_TRUE(w && std::holds_alternative<hp::Welcome>(*w));
+  for (int i = 0; i < 200; ++i) ASSERT_TRUE(stalled.send_text(camera(uint64_t(i + 1), i * 1.5)));  // new views, never read
+  std::this_thread::sleep_for(3s);  // the socket's buffers fill with frames nobody reads
+  kill(s.pid(), SIGTERM);
+  EXPECT_EQ(s.wait_exit(40s), 0);
+}
+
 TEST(Server, SigtermFinishesFramesClosesSessionsWithGoingAwayAndExitsZero) {
   Server s({"--no-feature-cache"});
   wait_ready(s, "builtin:default");
