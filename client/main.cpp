@@ -18,6 +18,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "abuse.h"
 #include "net.h"
 #include "protocol/messages.h"
 
@@ -34,7 +35,7 @@ const char* kUsage =
     "         [--fov DEG] --width W --height H [--deadline-ms D] [--mode M] [--shading S]\n"
     "         -o FILE.png|.jpg        a still over POST /api/render; prints its stats (JSON)\n"
     "  load   --url URL --scene NAME --sessions N --fps F --duration S [--width W --height H]\n"
-    "         [--deadline-ms D] [--mode M] [--shading S]\n"
+    "         [--deadline-ms D] [--mode M] [--shading S] [--report-rss]\n"
     "                                 N streaming sessions, each an orbiting camera; prints a\n"
     "                                 JSON report (achieved fps, server frame time, share\n"
     "                                 within deadline + 1 ms, latency, bytes/s, refusals)\n"
@@ -45,6 +46,9 @@ const char* kUsage =
     "                                 by the server's frame time and by the client's request to\n"
     "                                 last byte, percentiles, traced share, refusals)\n"
     "  scenes --url URL               the server's scenes and their state (JSON)\n"
+    "  abuse  --url URL --duration S  the attacks of issue #25 in a loop, each round from\n"
+    "                                 another loopback address; prints a JSON report and\n"
+    "                                 exits 1 if any answer was not the refusal it expects\n"
     "\n"
     "  --token-file F                 bearer token for servers that want one\n"
     "  --wait-s S                     wait up to S seconds for the scene to be ready (default 60)\n";
@@ -62,6 +66,10 @@ class Args {
       if (a.rfind("--", 0) != 0) throw UsageError("unexpected argument '" + a + "'");
       a = a.substr(2);
       if (!options.count(a)) throw UsageError("unknown option --" + a);
+      if (a == "report-rss") {  // the one flag: no value
+        values_[a] = "1";
+        continue;
+      }
       if (i + 1 >= argc) throw UsageError("--" + a + " needs a value");
       values_[a] = argv[++i];
     }
@@ -231,6 +239,15 @@ json figures(const std::vector<const hc::FrameRecord*>& frames, double active_s,
           {"bytes_per_s", active_s > 0 ? std::round(double(bytes) / active_s) : 0.0}};
 }
 
+// The server's resident memory from its /metrics (process_resident_memory_bytes).
+double server_rss(const hc::Url& url, const std::optional<std::string>& token) {
+  const hc::HttpResult r = hc::http_request(url, "GET", "/metrics", "", token);
+  const std::string key = "\nprocess_resident_memory_bytes ";
+  const size_t at = r.body.find(key);
+  if (r.status != 200 || at == std::string::npos) throw std::runtime_error("no process_resident_memory_bytes in /metrics");
+  return std::strtod(r.body.c_str() + at + key.size(), nullptr);
+}
+
 int load(const Args& args) {
   hc::LoadOptions o;
   o.url = hc::parse_url(args.need("url"));
@@ -244,7 +261,10 @@ int load(const Args& args) {
   if (args.has("deadline-ms")) o.deadline_ms = args.number("deadline-ms", 0, 0, 1e9);
   o.settings = settings_of(args);
   wait_for_scene(o.url, o.scene, o.token, args.number("wait-s", 60, 0, 3600));
+  const bool report_rss = args.has("report-rss");
+  const double rss_start = report_rss ? server_rss(o.url, o.token) : 0.0;
   const std::vector<hc::SessionRecord> records = hc::run_load(o);
+  const double rss_end = report_rss ? server_rss(o.url, o.token) : 0.0;
 
   json per = json::array();
   std::vector<const hc::FrameRecord*> all;
@@ -294,6 +314,11 @@ int load(const Args& args) {
            {"errors", errors},
            {"error_kinds", error_kinds}};
   for (auto it = report.begin(); it != report.end(); ++it) out[it.key()] = it.value();
+  if (report_rss) {
+    out["rss_start_bytes"] = rss_start;
+    out["rss_end_bytes"] = rss_end;
+    out["rss_growth"] = rss_start > 0 ? round3(rss_end / rss_start - 1.0) : 0.0;
+  }
   out["per_session"] = per;
   std::printf("%s\n", out.dump(2).c_str());
   return errors == 0 ? 0 : 1;
@@ -437,6 +462,16 @@ int scenes(const Args& args) {
   return 0;
 }
 
+int abuse(const Args& args) {
+  hc::AbuseOptions o;
+  o.url = hc::parse_url(args.need("url"));
+  o.token = token_of(args);
+  o.duration_s = args.number("duration", 60, 1, 86400);
+  const json report = hc::run_abuse(o);
+  std::printf("%s\n", report.dump(2).c_str());
+  return report["unexpected"].empty() ? 0 : 1;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -456,11 +491,12 @@ int main(int argc, char** argv) {
                                            "mode", "shading"})));
     if (command == "load")
       return load(Args(argc, argv, with({"scene", "sessions", "fps", "duration", "width", "height", "deadline-ms",
-                                         "mode", "shading"})));
+                                         "mode", "shading", "report-rss"})));
     if (command == "stills")
       return stills(Args(argc, argv, with({"scene", "deadline-ms", "count", "concurrency", "format", "width", "height",
                                            "seed", "mode", "shading"})));
     if (command == "scenes") return scenes(Args(argc, argv, common));
+    if (command == "abuse") return abuse(Args(argc, argv, with({"duration"})));
     std::fprintf(stderr, "hardline-client: unknown command '%s'\n\n%s", command.c_str(), kUsage);
     return 2;
   } catch (const UsageError& e) {

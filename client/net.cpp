@@ -40,6 +40,24 @@ Url parse_url(const std::string& url) {
   return u;
 }
 
+// The endpoint to connect to (the first of `results`), with `socket` opened and bound to
+// url.local_address when one is given (the abuse harness comes from many loopback addresses,
+// as many clients would).
+tcp::endpoint bound_for(tcp::socket& socket, const Url& url, const tcp::resolver::results_type& results,
+                        beast::error_code& ec) {
+  if (results.empty()) {
+    ec = net::error::host_not_found;
+    return {};
+  }
+  const tcp::endpoint to = *results.begin();
+  if (!url.local_address.empty()) {
+    const auto from = net::ip::make_address(url.local_address, ec);
+    if (!ec) socket.open(to.protocol(), ec);
+    if (!ec) socket.bind(tcp::endpoint(from, 0), ec);
+  }
+  return to;
+}
+
 HttpResult http_request(const Url& url, const std::string& method, const std::string& target, const std::string& body,
                         const std::optional<std::string>& token, const std::string& content_type,
                         std::chrono::milliseconds timeout) {
@@ -49,10 +67,12 @@ HttpResult http_request(const Url& url, const std::string& method, const std::st
   beast::error_code ec;
   auto results = resolver.resolve(url.host, url.port, ec);
   if (ec) throw std::runtime_error("cannot resolve " + url.host + ": " + ec.message());
+  const tcp::endpoint to = bound_for(stream.socket(), url, results, ec);
+  if (ec) throw std::runtime_error("cannot connect from " + url.local_address + ": " + ec.message());
   stream.expires_after(timeout);
   HttpResult out;
   std::string failure;
-  stream.async_connect(results, [&](beast::error_code e, const tcp::endpoint&) {
+  stream.async_connect(to, [&](beast::error_code e) {
     if (e) {
       failure = "cannot connect to " + url.host + ":" + url.port + ": " + e.message();
       return;
@@ -117,7 +137,9 @@ bool WsClient::connect(const Url& url, const std::string& target, const std::opt
   beast::error_code ec;
   tcp::resolver resolver(m.ioc);
   auto results = resolver.resolve(url.host, url.port, ec);
-  if (!ec) beast::get_lowest_layer(m.ws).connect(results, ec);
+  tcp::endpoint to;
+  if (!ec) to = bound_for(beast::get_lowest_layer(m.ws).socket(), url, results, ec);
+  if (!ec) beast::get_lowest_layer(m.ws).connect(to, ec);
   if (ec) {
     if (error) *error = ec.message();
     return false;

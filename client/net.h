@@ -19,6 +19,7 @@ namespace hardline::client {
 struct Url {
   std::string host;
   std::string port;
+  std::string local_address;  // the address to connect from (an IP; empty: the system's pick)
 };
 Url parse_url(const std::string& url);
 

@@ -4,7 +4,21 @@
 #include <cstdio>
 #include <map>
 
+#include <unistd.h>
+
 namespace hardline {
+
+namespace {
+// The second field of /proc/self/statm, in pages (Prometheus's process collector reads the same).
+uint64_t resident_bytes() {
+  std::FILE* f = std::fopen("/proc/self/statm", "r");
+  if (!f) return 0;
+  unsigned long long size = 0, resident = 0;
+  const int got = std::fscanf(f, "%llu %llu", &size, &resident);
+  std::fclose(f);
+  return got == 2 ? resident * uint64_t(sysconf(_SC_PAGESIZE)) : 0;
+}
+}  // namespace
 
 void Metrics::frame(bool stream, double frame_ms, bool late, uint64_t rays, uint64_t bytes) {
   std::lock_guard lock(mutex_);
@@ -80,6 +94,9 @@ std::string Metrics::prometheus(const std::vector<SceneListing>& scenes) const {
   std::map<std::string, int> by_state{{"queued", 0}, {"loading", 0}, {"ready", 0}, {"error", 0}};
   for (const auto& s : scenes) ++by_state[s.state];
   for (const auto& [state, n] : by_state) add("hardline_scenes{state=\"%s\"} %d\n", state.c_str(), n);
+  out += "# HELP process_resident_memory_bytes Resident memory size in bytes.\n";
+  out += "# TYPE process_resident_memory_bytes gauge\n";
+  add("process_resident_memory_bytes %llu\n", (unsigned long long)resident_bytes());
   return out;
 }
 

@@ -22,6 +22,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "abuse.h"
 #include "net.h"
 #include "protocol/errors.h"
 #include "protocol/frame.h"
@@ -1033,6 +1034,32 @@ TEST(Server, BehindATrustedProxyTheForwardedClientIsLockedOutNotEveryone) {
     ASSERT_TRUE(held.back()->connect(s.url(), "/api/stream", good, &status, &error)) << i << " " << status << " " << error;
   }
   EXPECT_EQ(get("198.51.100.7", good), "200");
+  fs::remove_all(dir);
+}
+
+// Every attack of the abuse harness (hardline-client abuse, the soak test's second client)
+// gets the refusal it expects, while a real session on the same server goes on streaming.
+TEST(Server, EveryAttackOfTheAbuseHarnessIsRefusedAndASessionGoesOn) {
+  const fs::path dir = temp_dir("abuse");
+  const std::string token = "correct-horse-battery-staple-0123456789";
+  std::ofstream(dir / "token") << token << "\n";
+  Server s({"--token-file", (dir / "token").string(), "--no-feature-cache"});
+  wait_ready(s, "builtin:default", token);
+  hc::WsClient real;
+  open_session(real, s, hello("builtin:default", 32, 24, 10, R"(,"settings":{"shading":"primary"})"), token);
+  auto w = next_text(real);
+  ASSERT_TRUE(w && std::holds_alternative<hp::Welcome>(*w));
+  hc::AbuseOptions o;
+  o.url = s.url();
+  o.token = token;
+  o.duration_s = 1.0;  // one round of every attack
+  const json report = hc::run_abuse(o);
+  EXPECT_GE(report["rounds"].get<int>(), 1);
+  EXPECT_EQ(report["attacks"].size(), 13u) << report.dump(2);
+  EXPECT_TRUE(report["unexpected"].empty()) << report.dump(2);
+  ASSERT_TRUE(real.send_text(camera(1, 75.0)));
+  EXPECT_TRUE(next_frame(real)) << "the real session goes on";
+  EXPECT_TRUE(s.alive());
   fs::remove_all(dir);
 }
 
