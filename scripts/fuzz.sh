@@ -46,7 +46,14 @@ run_one() {
   local log="$BUILD_DIR/logs/$1.log"
   mkdir -p "$work" "$artifacts" "$(dirname "$log")"
   # The working corpus keeps what earlier runs found; the seeds are copied in each time.
-  if [ -d "$seeds" ]; then cp -n "$seeds"/* "$work"/ 2>/dev/null || true; fi
+  # HARDLINE_FUZZ_SKIP_REGRESS=1 leaves out the regress-* inputs (crashes found and not fixed
+  # yet stop a run at its first pass over the corpus).
+  if [ -d "$seeds" ]; then
+    for f in "$seeds"/*; do
+      case "$(basename "$f")" in regress-*) [ -n "${HARDLINE_FUZZ_SKIP_REGRESS:-}" ] && continue ;; esac
+      cp -n "$f" "$work"/ 2>/dev/null || true
+    done
+  fi
   local inputs=("$work")
   local extra=()
   if [ "$SECONDS_EACH" -eq 0 ]; then  # run the given inputs (or the corpus) once, no fuzzing
