@@ -334,7 +334,13 @@ void check_obj(const std::string& path, const std::string& file, const LoadOptio
     uint64_t corners = 0;
     while (true) {
       while (!line.empty() && is_space(line.front())) line.remove_prefix(1);
-      if (line.empty() || line.front() == '#') break;
+      if (line.empty()) break;
+      if (line.front() == '#') {
+        // OpenMesh reads on past a comment in a face line (and asserts on a face it found no
+        // vertex in): refused rather than read two ways.
+        if (!vertex) throw SceneError(path, where + ": a comment inside a face line is not supported");
+        break;
+      }
       size_t len = 0;
       while (len < line.size() && !is_space(line[len])) ++len;
       const std::string_view token = line.substr(0, len);
@@ -363,6 +369,7 @@ void check_obj(const std::string& path, const std::string& file, const LoadOptio
       ++vertices;
       count.vertices(1);
     } else {
+      if (corners < 3) throw SceneError(path, where + ": a face needs at least 3 vertices");
       count.polygon(corners);
     }
   }
@@ -402,7 +409,9 @@ std::optional<uint64_t> check_off(const std::string& path, const std::string& fi
     throw SceneError(path, "cannot read as OFF (file is truncated, corrupt or not a OFF file): no OFF keyword");
   // OpenMesh reserves for a binary OFF's counts before reading a face; there is no scan here
   // that would bound them, and the format is rare.
-  if (t.size() > 1 && t[1] == "BINARY") throw SceneError(path, "binary OFF is not supported; use ASCII OFF or PLY");
+  // OpenMesh takes "BINARY" anywhere on the first line, whatever separates it.
+  if (file.substr(0, file.find('\n')).find("BINARY") != std::string::npos)
+    throw SceneError(path, "binary OFF is not supported; use ASCII OFF or PLY");
   // "4OFF" / "nOFF" change the vertex layout: an OFF variant whose body is left to OpenMesh
   // once its counts are within the limits.
   const bool variant = t[0].find("4OFF") != std::string_view::npos || t[0].find("nOFF") != std::string_view::npos;

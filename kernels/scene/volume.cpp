@@ -195,7 +195,9 @@ void finish_volume(VolumeData& v, bool values_are_active_only) {
   v.active_voxels = active;
   v.tf_lo = std::min(lo, v.background);
   v.tf_hi = std::max(hi, v.background);
-  if (!(v.tf_hi > v.tf_lo)) v.tf_hi = v.tf_lo + 1.0f;
+  // A range so narrow that 1/(hi - lo) overflows normalises as an empty one.
+  if (!(v.tf_hi > v.tf_lo) || !std::isfinite(1.0f / (v.tf_hi - v.tf_lo)))
+    v.tf_hi = v.tf_lo + std::max(1.0f, std::abs(v.tf_lo) * 1e-6f);
   v.histogram.assign(kVolumeHistogramBins, 0);
   const float scale = float(kVolumeHistogramBins) / (v.tf_hi - v.tf_lo);
   for (float x : v.values)
@@ -281,6 +283,11 @@ std::shared_ptr<const VolumeData> load_vdb(const std::string& path, const Volume
           for (int i = tb.min().x(); i <= tb.max().x(); ++i) v->values[v->index(i - o.x, j - o.y, k - o.z)] = x;
     }
   }
+  // Past this, the value range (hi - lo) and the transfer function's normalisation overflow.
+  constexpr float kMaxMagnitude = 1e30f;
+  for (float x : v->values)
+    if (!(std::abs(x) <= kMaxMagnitude))
+      throw SceneError(path, "grid '" + grid->getName() + "' holds a value beyond +/-1e30, which is not supported");
   finish_volume(*v);
   v->native = std::shared_ptr<const void>(openvdb::FloatGrid::ConstPtr(grid));
   return v;

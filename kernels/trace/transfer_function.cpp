@@ -83,7 +83,11 @@ glm::vec4 TransferFunction::eval(float u) const {
 
 float TransferFunction::max_opacity(float u0, float u1) const {
   if (lut_.empty()) return 0.0f;
-  const auto index = [](float u) { return std::clamp(u * float(kLutSize - 1), 0.0f, float(kLutSize - 1)); };
+  // NaN goes to 0 (std::clamp would pass it on, and int(NaN) is undefined).
+  const auto index = [](float u) {
+    const float i = u * float(kLutSize - 1);
+    return i >= 0.0f ? std::min(i, float(kLutSize - 1)) : 0.0f;
+  };
   const int i0 = int(std::floor(index(std::min(u0, u1))));
   const int i1 = int(std::ceil(index(std::max(u0, u1))));
   float m = 0.0f;

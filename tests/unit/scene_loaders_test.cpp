@@ -808,6 +808,18 @@ TEST(HostileFiles, APlyElementOfNoBytesCannotSpinTheScan) {
   EXPECT_THAT(load_error(path), HasSubstr("element 'junk' has a count but no properties"));
 }
 
+// Fuzzers' finds (tests/fuzz/corpus/obj, off: regress-*): OpenMesh asserted on a face whose
+// line held a comment, and read "OFF\x12BINARY" as binary.
+TEST(HostileFiles, ObjFaceLinesOpenMeshWouldMisreadAreRefused) {
+  ScratchDir dir("objface");
+  write_text(dir.file("comment.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf\t# /1\n");
+  EXPECT_THAT(load_error(dir.file("comment.obj")), HasSubstr("a comment inside a face line"));
+  write_text(dir.file("short.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2\n");
+  EXPECT_THAT(load_error(dir.file("short.obj")), HasSubstr("a face needs at least 3 vertices"));
+  write_text(dir.file("binary.off"), std::string("OFF\x12" "BINARY\n4 4 6\n"));
+  EXPECT_THAT(load_error(dir.file("binary.off")), HasSubstr("binary OFF is not supported"));
+}
+
 TEST(HostileFiles, BinaryOffIsRefusedBeforeOpenMeshReservesItsCounts) {
   ScratchDir dir("boff");
   std::string off = "OFF BINARY\n";

@@ -2,6 +2,7 @@
 // wrapped and let the dense copy write past its buffer, and boxes past the voxel limit,
 // refused before the dense samples are allocated.
 #include <climits>
+#include <cmath>
 #include <string>
 
 #include <gmock/gmock.h>
@@ -65,6 +66,28 @@ TEST(HostileVdb, TheVoxelLimitIsTheCallersAndABoxWithinItLoads) {
   ASSERT_TRUE(data.volume);
   EXPECT_EQ(data.volume->dims, glm::ivec3(12));
   EXPECT_EQ(data.volume->active_voxels, 2u);
+}
+
+// A fuzzer's find (tests/fuzz/corpus/vdb/regress-histogram-int-of-inf.vdb): values so large
+// that the range overflowed, and the transfer function's lookup indexed with NaN.
+TEST(HostileVdb, ValuesBeyondTheNormalisableRangeAreRefused) {
+  test::ScratchDir dir("vdb_huge");
+  openvdb::initialize();
+  auto grid = openvdb::FloatGrid::create(0.0f);
+  grid->setName("density");
+  grid->getAccessor().setValueOn(openvdb::Coord(0, 0, 0), -3e38f);
+  grid->getAccessor().setValueOn(openvdb::Coord(1, 0, 0), 3e38f);
+  openvdb::io::File(dir.file("huge.vdb")).write({grid});
+  EXPECT_THAT(load_error(dir.file("huge.vdb")), HasSubstr("beyond +/-1e30"));
+}
+
+TEST(HostileVdb, ARangeTooNarrowToNormaliseIsWidened) {
+  VolumeData v;
+  v.dims = glm::ivec3(2, 1, 1);
+  v.values = {1e-44f, 2e-44f};
+  finish_volume(v, false);
+  EXPECT_TRUE(std::isfinite(1.0f / (v.tf_hi - v.tf_lo)));
+  EXPECT_TRUE(std::isfinite(v.normalized(2e-44f)));
 }
 
 }  // namespace
