@@ -1,7 +1,36 @@
 #!/usr/bin/env bash
 # The README's second command (and CI's): install what is missing, build, run every test.
+# scripts/test.sh --sanitize address|thread instead builds into build-asan (ASan + UBSan) or
+# build-tsan (TSan), gcc RelWithDebInfo, and runs the unit and server tests there (ctest -LE
+# web: not the browser viewer's, which test the page, not the C++).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+if [ $# -gt 0 ]; then
+  if [ $# -ne 2 ] || [ "$1" != "--sanitize" ] || { [ "$2" != address ] && [ "$2" != thread ]; }; then
+    echo "usage: scripts/test.sh [--sanitize address|thread]" >&2
+    exit 2
+  fi
+  scripts/install-deps.sh
+  if [ "$2" = address ]; then
+    SAN_DIR=build-asan
+    # UBSan findings fail the test (they only print otherwise).
+    SAN_FLAGS="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer"
+    export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1:strict_string_checks=1}"
+    export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}"
+    export LSAN_OPTIONS="${LSAN_OPTIONS:-suppressions=$PWD/tests/sanitize/lsan.supp}"
+  else
+    SAN_DIR=build-tsan
+    SAN_FLAGS="-fsanitize=thread -fno-omit-frame-pointer"
+    export TSAN_OPTIONS="${TSAN_OPTIONS:-halt_on_error=1:second_deadlock_stack=1}"
+  fi
+  if [ ! -f "$SAN_DIR/build.ninja" ]; then
+    cmake -S . -B "$SAN_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+      -DCMAKE_C_FLAGS="$SAN_FLAGS" -DCMAKE_CXX_FLAGS="$SAN_FLAGS" \
+      -DCMAKE_EXE_LINKER_FLAGS="$SAN_FLAGS" -DCMAKE_SHARED_LINKER_FLAGS="$SAN_FLAGS"
+  fi
+  cmake --build "$SAN_DIR" --target hardline hardline-tests hardline-server-tests -j "$(nproc)"
+  exec ctest --test-dir "$SAN_DIR" --output-on-failure -j "$(nproc)" -LE web
+fi
 scripts/install-deps.sh --test
 # playwright-core for the browser viewer's end-to-end test (tests/web; it drives /usr/bin/chromium
 # and downloads no browser).

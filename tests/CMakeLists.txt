@@ -13,7 +13,9 @@ get_filename_component(HARDLINE_SHARED_DATA ${CMAKE_SOURCE_DIR}/../shared/data A
 target_compile_definitions(hardline-tests PRIVATE HARDLINE_SHARED_DATA="${HARDLINE_SHARED_DATA}"
                                                   HARDLINE_CLI="$<TARGET_FILE:hardline>")
 include(GoogleTest)
-gtest_discover_tests(hardline-tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+# Labels: unit here, web below; the server tests (server/CMakeLists.txt) have none. The
+# sanitizer runs (scripts/test.sh --sanitize) take all but web.
+gtest_discover_tests(hardline-tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 LABELS unit)
 add_dependencies(hardline-tests hardline)
 
 # The browser viewer (client/web): its protocol module against the golden vectors (node's own
@@ -22,10 +24,10 @@ add_dependencies(hardline-tests hardline)
 find_program(HARDLINE_NODE node)
 if(HARDLINE_NODE)
   add_test(NAME web.protocol COMMAND ${HARDLINE_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/web/protocol.test.mjs)
-  set_tests_properties(web.protocol PROPERTIES TIMEOUT 60)
+  set_tests_properties(web.protocol PROPERTIES TIMEOUT 60 LABELS web)
   add_test(NAME web.viewer_e2e COMMAND ${HARDLINE_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/web/viewer.e2e.mjs $<TARGET_FILE:hardline>)
   # Alone, so the pacing it checks is not disturbed by other tests on the same cores.
-  set_tests_properties(web.viewer_e2e PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
+  set_tests_properties(web.viewer_e2e PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE LABELS web)
 else()
   message(STATUS "node not found: the web viewer tests are not registered")
 endif()
