@@ -5,6 +5,7 @@ made here. Nothing is read from shared/ or downloaded. The .vdb seeds come from
 fuzz_make_vdb_seeds, built in the fuzz build (pass its path, or they are left as they are).
 Files named regress-* (minimised crash inputs) are never touched.
 
+    cmake --build build-fuzz --target fuzz_make_vdb_seeds   # after scripts/fuzz.sh configured it
     python3 tests/fuzz/make_corpus.py [build-fuzz/bin/fuzz_make_vdb_seeds]
 """
 import base64
