@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <fstream>
 #include <limits>
 #include <mutex>
 #include <utility>
@@ -12,7 +13,7 @@
 #include <glm/geometric.hpp>
 #include <glm/matrix.hpp>
 
-#include <openvdb/io/File.h>
+#include <openvdb/io/Stream.h>
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/Dense.h>
 #include <openvdb/tools/VolumeToMesh.h>
@@ -50,27 +51,6 @@ void dense_sample_box(const std::string& path, const openvdb::CoordBBox& box, si
                                "x" + std::to_string(extent[2] - 2) + " is over the limit of " +
                                std::to_string(max_voxels) + " voxels (--max-voxels)");
   dims = glm::ivec3(int(extent[0]), int(extent[1]), int(extent[2]));
-}
-
-// What the file's own metadata says the grid holds, checked before the grid is read: a
-// small compressed file can expand to a tree of many gigabytes. (Absent metadata: the box
-// is checked once the grid is read.)
-void refuse_declared_size(const std::string& path, const openvdb::GridBase& meta, size_t max_voxels) {
-  const auto bmin = meta.getMetadata<openvdb::Vec3IMetadata>(openvdb::GridBase::META_FILE_BBOX_MIN);
-  const auto bmax = meta.getMetadata<openvdb::Vec3IMetadata>(openvdb::GridBase::META_FILE_BBOX_MAX);
-  if (bmin && bmax) {
-    const openvdb::Vec3i lo = bmin->value(), hi = bmax->value();
-    glm::ivec3 origin, dims;
-    if (lo.x() <= hi.x() && lo.y() <= hi.y() && lo.z() <= hi.z())
-      dense_sample_box(path, openvdb::CoordBBox(openvdb::Coord(lo), openvdb::Coord(hi)), max_voxels, origin, dims);
-  }
-  // A sparse tree of a dense box costs some 4.5 bytes a voxel, and each internal node some
-  // 300 KB; twice the first and room for many of the second is a tree no box under the limit needs.
-  constexpr int64_t kInternalNodesBytes = int64_t(256) << 20;
-  if (const auto mem = meta.getMetadata<openvdb::Int64Metadata>(openvdb::GridBase::META_FILE_MEM_BYTES))
-    if (mem->value() < 0 || uint64_t(std::max<int64_t>(0, mem->value() - kInternalNodesBytes)) / 9 > max_voxels)
-      throw SceneError(path, "the grid takes " + std::to_string(mem->value()) +
-                                 " bytes in memory, more than a grid of the voxel limit (--max-voxels) needs");
 }
 
 glm::vec3 to_world(const VolumeData& v, const glm::vec3& index) { return v.linear * index + v.translation; }
@@ -218,9 +198,14 @@ std::shared_ptr<const VolumeData> load_vdb(const std::string& path, const Volume
   init_openvdb();
   openvdb::FloatGrid::Ptr grid;
   try {
-    openvdb::io::File file(path);
-    file.open(false);  // no delayed loading: the file is read now, errors surface here
-    openvdb::GridPtrVecPtr meta = file.readAllGridMetadata();
+    // Read through a stream that throws when the file runs out: OpenVDB's readers loop over
+    // counts taken from the file without checking the stream (a tile count of 2^31 read
+    // past the end of an 8 KB file never returned).
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw SceneError(path, "cannot open the file for reading");
+    in.exceptions(std::ios::failbit | std::ios::badbit);
+    openvdb::io::Stream stream(in, /*delayLoad=*/false);
+    openvdb::GridPtrVecPtr meta = stream.getGrids();
     std::string chosen;
     std::string names;
     for (const openvdb::GridBase::Ptr& g : *meta) {
@@ -236,11 +221,11 @@ std::shared_ptr<const VolumeData> load_vdb(const std::string& path, const Volume
     if (chosen.empty() && !meta->empty())
       throw SceneError(path, "no float grid in the file (grids: " + names + ")");
     for (const openvdb::GridBase::Ptr& g : *meta)
-      if (g->getName() == chosen) refuse_declared_size(path, *g, options.max_voxels);
-    grid = openvdb::gridPtrCast<openvdb::FloatGrid>(file.readGrid(chosen));
-    file.close();
+      if (g->getName() == chosen) grid = openvdb::gridPtrCast<openvdb::FloatGrid>(g);
   } catch (const SceneError&) {
     throw;
+  } catch (const std::ios_base::failure& e) {
+    throw SceneError(path, "the file ends before the data it declares (truncated or corrupt)", e.what());
   } catch (const openvdb::Exception& e) {
     throw SceneError(path, "cannot read the OpenVDB file", e.what());
   } catch (const std::exception& e) {

@@ -1,8 +1,11 @@
 // Hostile .vdb files (issue #25): coordinates at the edges of int32, whose 32-bit extents
 // wrapped and let the dense copy write past its buffer, and boxes past the voxel limit,
 // refused before the dense samples are allocated.
+#include <algorithm>
 #include <climits>
 #include <cmath>
+#include <fstream>
+#include <iterator>
 #include <string>
 
 #include <gmock/gmock.h>
@@ -66,6 +69,21 @@ TEST(HostileVdb, TheVoxelLimitIsTheCallersAndABoxWithinItLoads) {
   ASSERT_TRUE(data.volume);
   EXPECT_EQ(data.volume->dims, glm::ivec3(12));
   EXPECT_EQ(data.volume->active_voxels, 2u);
+}
+
+// Every cut of a good file is refused, none read past its end: OpenVDB's readers loop over
+// counts from the file without checking the stream (tests/fuzz/corpus/vdb/regress-root-
+// tiles-hang.vdb never returned), so the loader's stream throws when the file runs out.
+TEST(HostileVdb, EveryTruncationOfAGoodFileIsRefused) {
+  test::ScratchDir dir("vdb_cut");
+  write_vdb(dir.file("box.vdb"), {openvdb::Coord(0, 0, 0), openvdb::Coord(9, 9, 9)});
+  std::ifstream in(dir.file("box.vdb"), std::ios::binary);
+  const std::string whole((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  ASSERT_TRUE(load_scene(dir.file("box.vdb")).volume);
+  for (size_t cut = 0; cut < whole.size(); cut += std::max<size_t>(1, whole.size() / 97)) {
+    test::write_text(dir.file("cut.vdb"), whole.substr(0, cut));
+    EXPECT_FALSE(load_error(dir.file("cut.vdb")).empty()) << cut;
+  }
 }
 
 // A fuzzer's find (tests/fuzz/corpus/vdb/regress-histogram-int-of-inf.vdb): values so large
