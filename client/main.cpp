@@ -262,8 +262,20 @@ int load(const Args& args) {
   o.settings = settings_of(args);
   wait_for_scene(o.url, o.scene, o.token, args.number("wait-s", 60, 0, 3600));
   const bool report_rss = args.has("report-rss");
-  const double rss_start = report_rss ? server_rss(o.url, o.token) : 0.0;
+  // "Start" is once the sessions stream (a tenth of the run, at most 30 s): their buffers and
+  // warm caches are what a session costs, not growth.
+  double rss_start = 0.0;
+  std::thread rss_sampler;
+  if (report_rss)
+    rss_sampler = std::thread([&] {
+      std::this_thread::sleep_for(std::chrono::duration<double>(std::min(30.0, o.duration_s / 10.0)));
+      try {
+        rss_start = server_rss(o.url, o.token);
+      } catch (const std::exception&) {
+      }
+    });
   const std::vector<hc::SessionRecord> records = hc::run_load(o);
+  if (rss_sampler.joinable()) rss_sampler.join();
   const double rss_end = report_rss ? server_rss(o.url, o.token) : 0.0;
 
   json per = json::array();

@@ -15,7 +15,9 @@ if [ $# -gt 0 ]; then
     SAN_DIR=build-asan
     # UBSan findings fail the test (they only print otherwise).
     SAN_FLAGS="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer"
-    export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1:strict_string_checks=1}"
+    # allocator_may_return_null: a size read from a hostile file (OpenVDB's blosc) fails as
+    # bad_alloc, which the loaders turn into a refusal, as in a normal build.
+    export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1:strict_string_checks=1:allocator_may_return_null=1}"
     export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}"
     export LSAN_OPTIONS="${LSAN_OPTIONS:-suppressions=$PWD/tests/sanitize/lsan.supp}"
   else

@@ -193,6 +193,13 @@ class WsConnection final : public SessionTransport, public std::enable_shared_fr
   void shutdown() {
     if (auto s = session()) s->shutdown();
   }
+  // The connection and its session hold each other until the socket ends (finish()); when
+  // the server stops first, this lets go of the session so neither outlives the other.
+  void detach_session() {
+    std::shared_ptr<Session> s;
+    std::lock_guard lock(session_mutex_);
+    s.swap(session_);
+  }
 
   void send_text(std::string text) override {
     auto data = std::make_shared<std::string>(std::move(text));
@@ -904,6 +911,13 @@ int ServerCore::run() {
   jobs_.stop();
   still_jobs_.stop();
   wait_for_session_threads();
+  std::vector<std::shared_ptr<WsConnection>> live;
+  {
+    std::lock_guard lock(ws_mutex_);
+    for (auto& [id, weak] : ws_)
+      if (auto ws = weak.lock()) live.push_back(ws);
+  }
+  for (auto& ws : live) ws->detach_session();
   return 0;
 }
 

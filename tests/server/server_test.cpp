@@ -726,6 +726,9 @@ size_t peak_rss(pid_t pid) {
 // part of that (the whole body was held, and copied, before), one over the limit is cut off
 // as it streams with nothing left on disk, and a failed load leaves no file behind.
 TEST(Server, AnUploadStreamsToDiskInBoundedMemoryAndLeavesNothingWhenItFails) {
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+  GTEST_SKIP() << "a sanitizer's shadow memory makes the peak RSS say nothing of the body";
+#endif
   const fs::path dir = temp_dir("upload-stream");
   Server s({"--scenes", dir.string(), "--max-upload-mb", "80", "--no-feature-cache"});
   wait_ready(s, "builtin:default");
