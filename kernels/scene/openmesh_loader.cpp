@@ -415,11 +415,13 @@ std::optional<uint64_t> check_off(const std::string& path, const std::string& fi
   // "4OFF" / "nOFF" change the vertex layout: an OFF variant whose body is left to OpenMesh
   // once its counts are within the limits.
   const bool variant = t[0].find("4OFF") != std::string_view::npos || t[0].find("nOFF") != std::string_view::npos;
-  const bool counts_inline = t.size() > 1 && !variant;  // "OFF 4 4 6"
-  if (!counts_inline && !next_line(file, pos, t)) throw SceneError(path, "truncated: no vertex and face counts");
-  const size_t first = counts_inline ? 1 : 0;
+  // "OFF 4 4 6": OpenMesh reads no vertex after counts on the keyword's line, and the file
+  // would be refused as truncated, which it is not.
+  if (t.size() > 1 && !variant)
+    throw SceneError(path, "counts on the OFF line itself are not supported; put them on the next line");
+  if (!next_line(file, pos, t)) throw SceneError(path, "truncated: no vertex and face counts");
   uint64_t nv = 0, nf = 0;
-  if (t.size() < first + 2 || !parse_number(t[first], nv) || !parse_number(t[first + 1], nf))
+  if (t.size() < 2 || !parse_number(t[0], nv) || !parse_number(t[1], nf))
     throw SceneError(path, "cannot read as OFF (file is truncated, corrupt or not a OFF file): bad vertex/face counts");
   if (nf > options.max_triangles) throw SceneError(path, triangle_limit(nf, options.max_triangles));
   GeometryCount count(path, options);

@@ -655,6 +655,12 @@ TEST(SceneErrors, OffFaceIndexOutOfRange) {
   EXPECT_THAT(msg, HasSubstr("face 1 refers to vertex 9 but the file has 3 vertices"));
 }
 
+TEST(SceneErrors, OffCountsOnTheKeywordLineAreNamedNotCalledTruncated) {
+  ScratchDir dir("offinline");
+  write_text(dir.file("inline.off"), "OFF 3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+  EXPECT_THAT(load_error(dir.file("inline.off")), HasSubstr("counts on the OFF line itself are not supported"));
+}
+
 TEST(SceneErrors, TruncatedOff) {
   ScratchDir dir("err");
   const std::string path = dir.file("short.off");
