@@ -186,6 +186,9 @@ PlyHeader parse_ply_header(const std::string& path, const std::string& file) {
     }
   }
   if (!saw_format) throw bad("no format line");
+  // OpenMesh's own header reader crashes on a file with faces and no vertex element.
+  if (std::none_of(h.elements.begin(), h.elements.end(), [](const PlyElement& e) { return e.name == "vertex"; }))
+    throw bad("no vertex element");
   for (const PlyElement& e : h.elements) {
     const auto has = [&e](const char* name, bool list) {
       return std::any_of(e.properties.begin(), e.properties.end(), [&](const PlyProperty& p) {
@@ -301,6 +304,7 @@ PlyCounts check_ply(const std::string& path, const std::string& file, const Load
         if (!(n >= 0 && n <= 4294967295.0) || n != std::floor(n))
           throw bad("list length " + std::to_string(n) + " is not a count");
         const bool indices = is_face && (p.name == "vertex_indices" || p.name == "vertex_index");
+        if (indices && n < 3) throw bad("a face of " + number_text(n) + " vertices (at least 3)");
         if (indices) count.polygon(static_cast<uint64_t>(n));
         for (uint64_t k = 0; k < static_cast<uint64_t>(n); ++k) {
           if (!cursor.next(p.type, v, bad)) throw truncated();

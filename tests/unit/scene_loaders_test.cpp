@@ -826,6 +826,19 @@ TEST(HostileFiles, ObjFaceLinesOpenMeshWouldMisreadAreRefused) {
   EXPECT_THAT(load_error(dir.file("binary.off")), HasSubstr("binary OFF is not supported"));
 }
 
+// A fuzzer's find (tests/fuzz/corpus/ply/regress-faces-without-vertices.ply): OpenMesh's
+// header reader segfaults on faces with no vertex element.
+TEST(HostileFiles, APlyWithoutVerticesOrWithEmptyFacesIsRefused) {
+  ScratchDir dir("plyfaces");
+  write_text(dir.file("novertex.ply"),
+             "ply\nformat ascii 1.0\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0\n");
+  EXPECT_THAT(load_error(dir.file("novertex.ply")), HasSubstr("no vertex element"));
+  write_text(dir.file("empty.ply"), "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                                    "property float z\nelement face 1\nproperty list uchar int vertex_indices\n"
+                                    "end_header\n0 0 0\n1 0 0\n0 1 0\n2 0 1\n");
+  EXPECT_THAT(load_error(dir.file("empty.ply")), HasSubstr("a face of 2 vertices"));
+}
+
 TEST(HostileFiles, BinaryOffIsRefusedBeforeOpenMeshReservesItsCounts) {
   ScratchDir dir("boff");
   std::string off = "OFF BINARY\n";
