@@ -94,6 +94,17 @@ std::string ending(WsClient& ws, std::chrono::milliseconds wait) {
   return "timeout";
 }
 
+// An attack inside a session upgraded with the token: `attack`'s answer, or the upgrade's
+// HTTP status when it is refused.
+template <typename Attack>
+std::string in_session(const Url& url, const std::optional<std::string>& token, Attack attack) {
+  WsClient ws;
+  int status = 0;
+  std::string error;
+  if (!ws.connect(url, "/api/stream", token, &status, &error)) return std::to_string(status);
+  return attack(ws);
+}
+
 std::string hello(int width, int height, const std::optional<std::string>& token) {
   json h{{"type", "hello"}, {"protocol", 1}, {"scene", "builtin:default"}, {"width", width}, {"height", height},
          {"fps", 10}, {"settings", {{"shading", "primary"}}}};
@@ -186,60 +197,50 @@ std::vector<Attack> attacks() {
        }},
       {"malformed_json_in_a_session", {"close 4001"},
        [](const Url& url, const auto& token, int) {
-         WsClient ws;
-         int status = 0;
-         std::string error;
-         if (!ws.connect(url, "/api/stream", token, &status, &error)) return std::to_string(status);
-         ws.send_text(hello(32, 24, std::nullopt));
-         ws.read(10s);
-         ws.send_text("{\"type\":\"camera\",");
-         return ending(ws, 10s);
+         return in_session(url, token, [](WsClient& ws) {
+           ws.send_text(hello(32, 24, std::nullopt));
+           ws.read(10s);
+           ws.send_text("{\"type\":\"camera\",");
+           return ending(ws, 10s);
+         });
        }},
       {"deep_nesting_in_a_session", {"close 4001"},
        [](const Url& url, const auto& token, int) {
-         WsClient ws;
-         int status = 0;
-         std::string error;
-         if (!ws.connect(url, "/api/stream", token, &status, &error)) return std::to_string(status);
-         ws.send_text(std::string(20000, '[') + std::string(20000, ']'));
-         return ending(ws, 10s);
+         return in_session(url, token, [](WsClient& ws) {
+           ws.send_text(std::string(20000, '[') + std::string(20000, ']'));
+           return ending(ws, 10s);
+         });
        }},
       {"binary_message_in_a_session", {"close 4005"},
        [](const Url& url, const auto& token, int) {
-         WsClient ws;
-         int status = 0;
-         std::string error;
-         if (!ws.connect(url, "/api/stream", token, &status, &error)) return std::to_string(status);
-         ws.send_binary(std::string(1000, '\0'));
-         return ending(ws, 10s);
+         return in_session(url, token, [](WsClient& ws) {
+           ws.send_binary(std::string(1000, '\0'));
+           return ending(ws, 10s);
+         });
        }},
       {"viewport_bomb", {"refused, not fatal"},
        [](const Url& url, const auto& token, int) {
-         WsClient ws;
-         int status = 0;
-         std::string error;
-         if (!ws.connect(url, "/api/stream", token, &status, &error)) return std::to_string(status);
-         ws.send_text(hello(32, 24, std::nullopt));
-         if (ws.read(10s).kind != Kind::Text) return std::string("no welcome");
-         ws.send_text(R"({"type":"viewport","width":4096,"height":4096})");
-         for (const auto until = Clock::now() + 10s; Clock::now() < until;) {
-           const auto m = ws.read(2s);
-           if (m.kind == Kind::Text && m.data.find("\"error\"") != std::string::npos)
-             return std::string(m.data.find("\"fatal\":false") != std::string::npos ? "refused, not fatal" : "fatal");
-           if (m.kind != Kind::Text && m.kind != Kind::Binary) break;
-         }
-         return std::string("taken");
+         return in_session(url, token, [](WsClient& ws) {
+           ws.send_text(hello(32, 24, std::nullopt));
+           if (ws.read(10s).kind != Kind::Text) return std::string("no welcome");
+           ws.send_text(R"({"type":"viewport","width":4096,"height":4096})");
+           for (const auto until = Clock::now() + 10s; Clock::now() < until;) {
+             const auto m = ws.read(2s);
+             if (m.kind == Kind::Text && m.data.find("\"error\"") != std::string::npos)
+               return std::string(m.data.find("\"fatal\":false") != std::string::npos ? "refused, not fatal" : "fatal");
+             if (m.kind != Kind::Text && m.kind != Kind::Binary) break;
+           }
+           return std::string("taken");
+         });
        }},
       {"disconnect_mid_frame", {"gone"},
        [](const Url& url, const auto& token, int) {
-         WsClient ws;
-         int status = 0;
-         std::string error;
-         if (!ws.connect(url, "/api/stream", token, &status, &error)) return std::to_string(status);
-         ws.send_text(hello(640, 480, std::nullopt));
-         ws.read(10s);
-         ws.abort();
-         return std::string("gone");
+         return in_session(url, token, [](WsClient& ws) {
+           ws.send_text(hello(640, 480, std::nullopt));
+           ws.read(10s);
+           ws.abort();
+           return std::string("gone");
+         });
        }},
       {"gltf_reading_etc_hostname", {"error entry"},
        [](const Url& url, const auto& token, int round) {
