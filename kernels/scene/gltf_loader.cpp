@@ -26,6 +26,7 @@
 #include <glm/mat4x4.hpp>
 
 #include "common/stopwatch.h"
+#include "scene/geometry_budget.h"
 #include "scene/load_scene.h"
 
 namespace hardline {
@@ -95,7 +96,6 @@ class Converter {
   void visit(int node_index, const glm::dmat4& parent, int depth);
   void add_mesh(int mesh_index, const glm::dmat4& world);
   void add_primitive(const tinygltf::Mesh& mesh, int mesh_index, int prim_index, const glm::dmat4& world);
-  void count_geometry(size_t vertices, size_t triangles);  // fails past the limits
   int material_for(int gltf_material);
   int texture_for(int gltf_texture);
 
@@ -106,7 +106,7 @@ class Converter {
   std::map<int, int> material_map_;  // glTF material -> SceneData material
   std::map<int, int> texture_map_;   // glTF image -> SceneData texture
   int default_material_ = -1;
-  size_t triangles_ = 0, vertices_ = 0;  // over all instances so far
+  GeometryBudget budget_{path_, options_, " (instances counted)", " (instances counted)"};  // all instances so far
   size_t visits_ = 0;
 };
 
@@ -366,7 +366,8 @@ void Converter::add_primitive(const tinygltf::Mesh& mesh, int mesh_index, int pr
   // a big mesh on many nodes is refused before it costs the memory.
   const size_t nv = view(pos_it->second, label + " POSITION").count;
   const size_t corners = prim.indices >= 0 ? view(prim.indices, label + " indices").count : nv;
-  count_geometry(nv, mode == TINYGLTF_MODE_TRIANGLES ? corners / 3 : corners >= 3 ? corners - 2 : 0);
+  budget_.add_triangles(mode == TINYGLTF_MODE_TRIANGLES ? corners / 3 : corners >= 3 ? corners - 2 : 0);
+  budget_.add_vertices(nv);
   const std::vector<float> pos = read_floats(pos_it->second, label + " POSITION", 3, false);
   std::vector<uint32_t> idx;
   if (prim.indices >= 0) {
@@ -413,17 +414,6 @@ void Converter::add_primitive(const tinygltf::Mesh& mesh, int mesh_index, int pr
   }
   out.material = material_for(prim.material);
   data_.meshes.push_back(std::move(out));
-}
-
-void Converter::count_geometry(size_t vertices, size_t triangles) {
-  vertices_ += vertices;
-  triangles_ += triangles;
-  if (triangles_ > options_.max_triangles)
-    fail("has at least " + std::to_string(triangles_) + " triangles (instances counted), over the limit of " +
-         std::to_string(options_.max_triangles) + " (--max-triangles)");
-  if (vertices_ > options_.max_vertices)
-    fail("has at least " + std::to_string(vertices_) + " vertices (instances counted), over the limit of " +
-         std::to_string(options_.max_vertices) + " (--max-vertices)");
 }
 
 void Converter::add_mesh(int mesh_index, const glm::dmat4& world) {

@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "common/stopwatch.h"
+#include "scene/geometry_budget.h"
 #include "scene/load_scene.h"
 
 namespace hardline {
@@ -61,31 +62,6 @@ std::string triangle_limit(uint64_t faces, size_t limit) {
   return "declares " + std::to_string(faces) + " faces, over the limit of " + std::to_string(limit) +
          " triangles (LoadOptions::max_triangles / --max-triangles)";
 }
-
-// What the file's vertices and faces will cost once read, each polygon as its fan of
-// triangles, checked against the limits as the scan counts them, before OpenMesh allocates.
-class GeometryCount {
- public:
-  GeometryCount(const std::string& path, const LoadOptions& options) : path_(path), options_(options) {}
-  void vertices(uint64_t n) {
-    vertices_ += n;
-    if (vertices_ > options_.max_vertices)
-      throw SceneError(path_, "has at least " + std::to_string(vertices_) + " vertices, over the limit of " +
-                                  std::to_string(options_.max_vertices) + " (--max-vertices)");
-  }
-  void polygon(uint64_t corners) {
-    triangles_ += corners >= 3 ? corners - 2 : 0;
-    if (triangles_ > options_.max_triangles)
-      throw SceneError(path_, "has at least " + std::to_string(triangles_) +
-                                  " triangles (polygons split into fans), over the limit of " +
-                                  std::to_string(options_.max_triangles) + " (--max-triangles)");
-  }
-
- private:
-  const std::string& path_;
-  const LoadOptions& options_;
-  uint64_t vertices_ = 0, triangles_ = 0;
-};
 
 // ---- PLY: the header's promises, checked against the body ----------------------------
 
@@ -275,8 +251,8 @@ PlyCounts check_ply(const std::string& path, const std::string& file, const Load
     if (e.name == "face") declared.faces = e.count;
   }
   if (declared.faces > options.max_triangles) throw SceneError(path, triangle_limit(declared.faces, options.max_triangles));
-  GeometryCount count(path, options);
-  count.vertices(declared.vertices);
+  GeometryBudget count(path, options, "", " (polygons split into fans)");
+  count.add_vertices(declared.vertices);
 
   PlyCursor cursor(file, h);
   for (const PlyElement& e : h.elements) {
@@ -305,7 +281,7 @@ PlyCounts check_ply(const std::string& path, const std::string& file, const Load
           throw bad("list length " + std::to_string(n) + " is not a count");
         const bool indices = is_face && (p.name == "vertex_indices" || p.name == "vertex_index");
         if (indices && n < 3) throw bad("a face of " + number_text(n) + " vertices (at least 3)");
-        if (indices) count.polygon(static_cast<uint64_t>(n));
+        if (indices) count.add_polygon(static_cast<uint64_t>(n));
         for (uint64_t k = 0; k < static_cast<uint64_t>(n); ++k) {
           if (!cursor.next(p.type, v, bad)) throw truncated();
           if (indices && !(v >= 0 && v < static_cast<double>(declared.vertices)))
@@ -321,7 +297,7 @@ PlyCounts check_ply(const std::string& path, const std::string& file, const Load
 // ---- OBJ: vertices OpenMesh would drop, face indices it would skip -------------------
 
 void check_obj(const std::string& path, const std::string& file, const LoadOptions& options) {
-  GeometryCount count(path, options);
+  GeometryBudget count(path, options, "", " (polygons split into fans)");
   uint64_t vertices = 0;
   size_t pos = 0;
   for (uint64_t line_no = 1; pos < file.size(); ++line_no) {
@@ -371,10 +347,10 @@ void check_obj(const std::string& path, const std::string& file, const LoadOptio
     if (vertex) {
       if (coords < 3) throw SceneError(path, where + ": a vertex needs 3 coordinates");
       ++vertices;
-      count.vertices(1);
+      count.add_vertices(1);
     } else {
       if (corners < 3) throw SceneError(path, where + ": a face needs at least 3 vertices");
-      count.polygon(corners);
+      count.add_polygon(corners);
     }
   }
 }
@@ -428,8 +404,8 @@ std::optional<uint64_t> check_off(const std::string& path, const std::string& fi
   if (t.size() < 2 || !parse_number(t[0], nv) || !parse_number(t[1], nf))
     throw SceneError(path, "cannot read as OFF (file is truncated, corrupt or not a OFF file): bad vertex/face counts");
   if (nf > options.max_triangles) throw SceneError(path, triangle_limit(nf, options.max_triangles));
-  GeometryCount count(path, options);
-  count.vertices(nv);
+  GeometryBudget count(path, options, "", " (polygons split into fans)");
+  count.add_vertices(nv);
   if (variant) return std::nullopt;
   for (uint64_t i = 0; i < nv; ++i) {
     if (!next_line(file, pos, t))
@@ -447,7 +423,7 @@ std::optional<uint64_t> check_off(const std::string& path, const std::string& fi
     uint64_t n = 0;
     if (!parse_number(t[0], n) || n >= t.size())
       throw SceneError(path, "corrupt OFF: face " + std::to_string(f) + " lists fewer vertices than it says");
-    count.polygon(n);
+    count.add_polygon(n);
     for (size_t k = 1; k <= n; ++k) {
       int64_t index = -1;
       if (!parse_number(t[k], index) || index < 0 || static_cast<uint64_t>(index) >= nv)
