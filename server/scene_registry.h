@@ -34,7 +34,6 @@ class SceneRegistry {
  public:
   struct Options {
     std::string dir;                      // --scenes DIR ("" : none; uploads go to a temp dir)
-    size_t max_upload_bytes = size_t(256) << 20;
     size_t max_scenes = 64;
     LoadOptions limits;                   // the loader's limits (resource_root is set per scene)
     bool feature_cache = true;            // build the lines for adaptive sampling
@@ -57,8 +56,9 @@ class SceneRegistry {
   // memory: begin_upload checks the name, format and room and reserves the name (state
   // "receiving"), returning where the body goes; finish_upload moves the written file to
   // DIR/NAME.EXT and queues its load; abandon_upload removes the file and the reservation.
+  // The body's size limit is the caller's (the HTTP parser enforces it as bytes arrive).
   // Throw ProtocolError: InvalidSceneName, InvalidField (extension), SceneExists,
-  // MessageTooLarge, LimitExceeded (scene count), ShuttingDown, Internal (cannot write).
+  // LimitExceeded (scene count), ShuttingDown, UnknownScene (deleted meanwhile), Internal.
   struct UploadTicket {
     std::string name, extension;
     std::string part_path;  // DIR/.NAME.EXT.part

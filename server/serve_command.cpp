@@ -119,7 +119,6 @@ int run(const CliArgs& args) {
   EmbreeDevice device;
   SceneRegistry::Options so;
   so.dir = args.get_or("scenes", "");
-  so.max_upload_bytes = options.max_upload_bytes;
   so.max_scenes = size_t(args.get_int("max-scenes", 64, 1, 100000));
   so.limits = load_limits_from_args(args);
   so.feature_cache = !args.has("no-feature-cache");
