@@ -13,6 +13,7 @@ add_library(hardline_kernels STATIC
   scene/builtin_scenes.cpp
   scene/scene.cpp
   scene/volume.cpp
+  scene/volume_reader.cpp
   trace/camera.cpp
   trace/shading.cpp
   trace/surface.cpp

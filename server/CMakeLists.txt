@@ -30,6 +30,12 @@ add_executable(hardline main.cpp render_command.cpp lines_command.cpp cli_args.c
 target_link_libraries(hardline PRIVATE hardline_kernels hardline_protocol nlohmann_json::nlohmann_json
                                        Boost::headers Threads::Threads)
 
+# Reads .vdb files for hardline in a process of its own (kernels/scene/volume_reader.h); built
+# beside it, where hardline looks for it.
+add_executable(hardline-vdb-reader vdb_reader_main.cpp)
+target_link_libraries(hardline-vdb-reader PRIVATE hardline_kernels)
+add_dependencies(hardline hardline-vdb-reader)
+
 # Integration tests: the real `hardline serve` on an ephemeral loopback port, driven by the
 # client library (tests/server).
 add_executable(hardline-server-tests ${CMAKE_SOURCE_DIR}/tests/server/server_test.cpp)

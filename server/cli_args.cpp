@@ -1,5 +1,7 @@
 #include "cli_args.h"
 
+#include "scene/volume_reader.h"
+
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -165,6 +167,7 @@ LoadOptions load_limits_from_args(const CliArgs& args) {
   o.max_vertices = limit("max-vertices", o.max_vertices);
   o.max_texture_pixels = limit("max-texture-pixels", o.max_texture_pixels);
   o.max_voxels = limit("max-voxels", o.max_voxels);
+  o.volume_reader = sibling_program("hardline-vdb-reader");  // .vdb files: in a process of their own
   return o;
 }
 

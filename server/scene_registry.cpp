@@ -84,6 +84,7 @@ void SceneRegistry::stop() {
     stopping_ = true;
     jobs_.clear();
   }
+  cancel_loads_ = true;
   cv_.notify_all();
   if (thread_.joinable()) thread_.join();
   std::error_code ec;
@@ -305,6 +306,7 @@ void SceneRegistry::load(const std::string& name, uint64_t generation) {
   };
   try {
     LoadOptions lo = options_.limits;
+    lo.cancel = &cancel_loads_;
     // An upload must be self-contained; a file of the scenes folder may name files in it.
     lo.resource_root = origin == "upload" || options_.dir.empty() ? std::string() : options_.dir;
     const std::string source = path.empty() ? name : path;

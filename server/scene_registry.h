@@ -2,6 +2,7 @@
 // The resident scenes of a server: builtin:default and every mesh file in --scenes DIR,
 // loaded in the background at start and kept; uploads join them. A file that fails to
 // load leaves an error entry, never a crash, and nothing resident is lost.
+#include <atomic>
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
@@ -41,7 +42,7 @@ class SceneRegistry {
   };
 
   SceneRegistry(const EmbreeDevice& device, Options options);
-  ~SceneRegistry();  // stops the loader (a load in progress finishes first)
+  ~SceneRegistry();  // stops the loader (a load in progress stops at its next step)
   SceneRegistry(const SceneRegistry&) = delete;
   SceneRegistry& operator=(const SceneRegistry&) = delete;
 
@@ -107,6 +108,7 @@ class SceneRegistry {
   bool own_upload_dir_ = false;  // a temporary folder, removed at exit
   bool busy_ = false;
   bool stopping_ = false;
+  std::atomic<bool> cancel_loads_{false};  // set by stop(): the load in progress gives up
   std::thread thread_;
 };
 

@@ -11,7 +11,9 @@ target_link_libraries(hardline-tests PRIVATE OpenVDB::openvdb)
 # Tests that use ../shared/data skip with a message when it is absent.
 get_filename_component(HARDLINE_SHARED_DATA ${CMAKE_SOURCE_DIR}/../shared/data ABSOLUTE)
 target_compile_definitions(hardline-tests PRIVATE HARDLINE_SHARED_DATA="${HARDLINE_SHARED_DATA}"
-                                                  HARDLINE_CLI="$<TARGET_FILE:hardline>")
+                                                  HARDLINE_CLI="$<TARGET_FILE:hardline>"
+                                                  HARDLINE_VDB_READER="$<TARGET_FILE:hardline-vdb-reader>"
+                                                  HARDLINE_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 include(GoogleTest)
 # Labels: unit here, web below; the server tests (server/CMakeLists.txt) have none. The
 # sanitizer runs (scripts/test.sh --sanitize) take all but web.

@@ -1,5 +1,6 @@
 // load_scene: picks the loader for a source, then validates, timing each step.
 #include "scene/load_scene.h"
+#include "scene/volume_reader.h"
 
 #include "scene/volume.h"
 
@@ -45,7 +46,15 @@ SceneData load_by_kind(const std::string& source, const LoadOptions& options, co
   if (ext == ".vdb") {  // a volume scene: the float grid, no meshes
     const auto start = std::chrono::steady_clock::now();
     SceneData data;
-    data.volume = load_vdb(source, VolumeLoadOptions{options.max_voxels});
+    if (options.volume_reader.empty()) {
+      data.volume = load_vdb(source, VolumeLoadOptions{options.max_voxels});
+    } else {
+      VolumeReaderOptions reader;
+      reader.program = options.volume_reader;
+      reader.max_voxels = options.max_voxels;
+      reader.cancel = options.cancel;
+      data.volume = load_vdb_isolated(source, reader);
+    }
     const std::chrono::duration<double, std::milli> ms = std::chrono::steady_clock::now() - start;
     if (progress) progress({"read", ms.count()});
     return data;
@@ -58,12 +67,18 @@ SceneData load_by_kind(const std::string& source, const LoadOptions& options, co
 }  // namespace
 
 SceneData load_scene(const std::string& source, const LoadOptions& options, const LoadProgress& progress) {
-  SceneData data = load_by_kind(source, options, progress);
+  // A cancelled load stops at the end of its current step.
+  const LoadProgress step = [&](const LoadStep& s) {
+    if (options.cancel && options.cancel->load()) throw SceneError(source, "loading was cancelled");
+    if (progress) progress(s);
+  };
+  if (options.cancel && options.cancel->load()) throw SceneError(source, "loading was cancelled");
+  SceneData data = load_by_kind(source, options, step);
   data.source = source;
   const auto start = std::chrono::steady_clock::now();
   validate_and_complete(data, options);
   const std::chrono::duration<double, std::milli> ms = std::chrono::steady_clock::now() - start;
-  if (progress) progress({"validate", ms.count()});
+  step({"validate", ms.count()});
   return data;
 }
 

@@ -1,6 +1,7 @@
 #pragma once
 // Loading a scene from a file (glTF via tinygltf; PLY/OBJ/OFF/STL via OpenMesh) or from
 // the procedural builtins. Every failure is a SceneError naming the source and the problem.
+#include <atomic>
 #include <cstddef>
 #include <functional>
 #include <stdexcept>
@@ -18,11 +19,14 @@ namespace hardline {
 class SceneError : public std::runtime_error {
  public:
   SceneError(const std::string& source, const std::string& problem, const std::string& detail = "")
-      : std::runtime_error(source + ": " + problem + (detail.empty() ? "" : " (" + detail + ")")), problem_(problem) {}
+      : std::runtime_error(source + ": " + problem + (detail.empty() ? "" : " (" + detail + ")")),
+        problem_(problem), detail_(detail) {}
   const std::string& problem() const { return problem_; }
+  const std::string& detail() const { return detail_; }  // the library's own words, for logs
 
  private:
   std::string problem_;
+  std::string detail_;
 };
 
 struct LoadOptions {
@@ -37,6 +41,12 @@ struct LoadOptions {
   // self-contained (a .glb with its buffers, data: URIs), as an upload must be. Unset: the
   // file's own folder (a file on the command line).
   std::optional<std::string> resource_root;
+  // A .vdb is read by this program in a process of its own (volume_reader.h) when set (the
+  // server and the CLI set hardline-vdb-reader), else here.
+  std::string volume_reader;
+  // Set while a load runs: the load stops at its next step (a volume reader is killed) and
+  // throws SceneError.
+  const std::atomic<bool>* cancel = nullptr;
 };
 
 // One finished step of loading, with its wall time; reported as it completes.

@@ -194,6 +194,20 @@ void finish_volume(VolumeData& v, bool values_are_active_only) {
   neighbourhood_ranges(v, kStepBlock, v.step_blocks, v.step_block_min, v.step_block_max);
 }
 
+void check_volume_samples(const std::string& path, const VolumeData& v) {
+  if (!(std::abs(glm::determinant(v.linear)) > 1e-20f) || !std::isfinite(glm::determinant(v.linear)))
+    throw SceneError(path, "grid '" + v.name + "' has a singular transform");
+  for (int c = 0; c < 3; ++c)
+    if (!std::isfinite(v.translation[c])) throw SceneError(path, "grid '" + v.name + "' has a singular transform");
+  constexpr float kMaxMagnitude = 1e30f;
+  for (float x : v.values) {
+    if (!std::isfinite(x))
+      throw SceneError(path, "grid '" + v.name + "' holds a value that is not finite (NaN or Inf)");
+    if (!(std::abs(x) <= kMaxMagnitude))
+      throw SceneError(path, "grid '" + v.name + "' holds a value beyond +/-1e30, which is not supported");
+  }
+}
+
 std::shared_ptr<const VolumeData> load_vdb(const std::string& path, const VolumeLoadOptions& options) {
   init_openvdb();
   openvdb::FloatGrid::Ptr grid;
@@ -247,8 +261,6 @@ std::shared_ptr<const VolumeData> load_vdb(const std::string& path, const Volume
   for (int c = 0; c < 3; ++c)
     for (int r = 0; r < 3; ++r) v->linear[c][r] = float(m(c, r));
   for (int r = 0; r < 3; ++r) v->translation[r] = float(m(3, r));
-  if (!(std::abs(glm::determinant(v->linear)) > 1e-20f))
-    throw SceneError(path, "grid '" + grid->getName() + "' has a singular transform");
 
   v->values.assign(samples, v->background);
   const glm::ivec3 o = v->origin;
@@ -268,11 +280,7 @@ std::shared_ptr<const VolumeData> load_vdb(const std::string& path, const Volume
           for (int i = tb.min().x(); i <= tb.max().x(); ++i) v->values[v->index(i - o.x, j - o.y, k - o.z)] = x;
     }
   }
-  // Past this, the value range (hi - lo) and the transfer function's normalisation overflow.
-  constexpr float kMaxMagnitude = 1e30f;
-  for (float x : v->values)
-    if (!(std::abs(x) <= kMaxMagnitude))
-      throw SceneError(path, "grid '" + grid->getName() + "' holds a value beyond +/-1e30, which is not supported");
+  check_volume_samples(path, *v);
   finish_volume(*v);
   v->native = std::shared_ptr<const void>(openvdb::FloatGrid::ConstPtr(grid));
   return v;

@@ -68,6 +68,11 @@ struct VolumeData {
 // the samples.
 void finish_volume(VolumeData& v, bool values_are_active_only = true);
 
+// Refuses (SceneError) samples the renderer cannot take: a value that is not finite or past
+// +/-1e30 (the value range and the transfer function's normalisation overflow), a singular
+// transform.
+void check_volume_samples(const std::string& path, const VolumeData& v);
+
 // Loads a .vdb: the FloatGrid named "density", else the first FloatGrid. Throws SceneError
 // (missing/corrupt file, no float grid, empty grid, non-affine transform, too large).
 struct VolumeLoadOptions {

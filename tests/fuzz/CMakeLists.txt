@@ -15,6 +15,7 @@ add_library(hardline_fuzz_loaders STATIC
   ${_k}/scene/openmesh_loader.cpp
   ${_k}/scene/builtin_scenes.cpp
   ${_k}/scene/volume.cpp
+  ${_k}/scene/volume_reader.cpp
   ${_k}/trace/transfer_function.cpp
 )
 target_include_directories(hardline_fuzz_loaders PUBLIC ${_k})

@@ -2,8 +2,10 @@
 // wrapped and let the dense copy write past its buffer, and boxes past the voxel limit,
 // refused before the dense samples are allocated.
 #include <algorithm>
+#include <atomic>
 #include <climits>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <string>
@@ -15,6 +17,7 @@
 
 #include "scene/load_scene.h"
 #include "scene/volume.h"
+#include "scene/volume_reader.h"
 #include "test_support.h"
 
 namespace hardline {
@@ -97,6 +100,109 @@ TEST(HostileVdb, ValuesBeyondTheNormalisableRangeAreRefused) {
   grid->getAccessor().setValueOn(openvdb::Coord(1, 0, 0), 3e38f);
   openvdb::io::File(dir.file("huge.vdb")).write({grid});
   EXPECT_THAT(load_error(dir.file("huge.vdb")), HasSubstr("beyond +/-1e30"));
+}
+
+// The server reads .vdb files in a process of its own (volume_reader.h).
+VolumeReaderOptions reader(size_t max_voxels = size_t(1) << 28) {
+  VolumeReaderOptions o;
+  o.program = HARDLINE_VDB_READER;
+  o.max_voxels = max_voxels;
+  return o;
+}
+
+std::string isolated_error(const std::string& path, const VolumeReaderOptions& o) {
+  try {
+    load_vdb_isolated(path, o);
+  } catch (const SceneError& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << path << " loaded";
+  return "";
+}
+
+TEST(VolumeReader, AFileReadApartGivesTheSamplesOfOneReadHere) {
+  test::ScratchDir dir("vdb_apart");
+  openvdb::initialize();
+  auto grid = openvdb::FloatGrid::create(-0.5f);
+  grid->setName("density");
+  grid->setTransform(openvdb::math::Transform::createLinearTransform(0.25));
+  grid->transform().postTranslate(openvdb::Vec3d(1.0, -2.0, 3.0));
+  auto acc = grid->getAccessor();
+  for (int i = 0; i < 7; ++i) acc.setValueOn(openvdb::Coord(i - 3, 2 * i, -i), float(i) * 0.75f);
+  grid->tree().addTile(1, openvdb::Coord(64, 64, 64), 2.0f, true);  // an active 8^3 tile
+  openvdb::io::File(dir.file("v.vdb")).write({grid});
+
+  const std::shared_ptr<const VolumeData> here = load_vdb(dir.file("v.vdb"));
+  const std::shared_ptr<const VolumeData> apart = load_vdb_isolated(dir.file("v.vdb"), reader());
+  EXPECT_EQ(apart->name, here->name);
+  EXPECT_EQ(apart->origin, here->origin);
+  EXPECT_EQ(apart->dims, here->dims);
+  EXPECT_EQ(apart->background, here->background);
+  EXPECT_EQ(apart->linear, here->linear);
+  EXPECT_EQ(apart->translation, here->translation);
+  EXPECT_TRUE(apart->values == here->values);
+  EXPECT_EQ(apart->active_voxels, here->active_voxels);
+  EXPECT_EQ(apart->histogram, here->histogram);
+  EXPECT_EQ(apart->brick_max, here->brick_max);
+  // And through load_scene, as the server and `hardline render` call it.
+  LoadOptions o;
+  o.volume_reader = HARDLINE_VDB_READER;
+  EXPECT_TRUE(load_scene(dir.file("v.vdb"), o).volume->values == here->values);
+}
+
+TEST(VolumeReader, WhatTheReaderRefusesComesBackWithItsReason) {
+  test::ScratchDir dir("vdb_apart_refused");
+  write_vdb(dir.file("far.vdb"), {openvdb::Coord(0, 0, 0), openvdb::Coord(1 << 30, 1 << 30, 1 << 30)});
+  EXPECT_THAT(isolated_error(dir.file("far.vdb"), reader()), HasSubstr("over the limit of"));
+  write_vdb(dir.file("box.vdb"), {openvdb::Coord(0, 0, 0), openvdb::Coord(9, 9, 9)});
+  EXPECT_THAT(isolated_error(dir.file("box.vdb"), reader(12 * 12 * 12 - 1)), HasSubstr("over the limit of 1727"));
+  test::write_text(dir.file("text.vdb"), "not a volume");
+  EXPECT_THAT(isolated_error(dir.file("text.vdb"), reader()), HasSubstr("cannot read the OpenVDB file"));
+  // The fuzzer's finds that OpenVDB itself mishandles: a tree node leaked on a refused file,
+  // and a metadata string of 4 GiB declared just before the end. Here they cost the reader.
+  // (The two strings are no fuzzing seeds: under ASan an allocation that large is a report
+  // whatever the code does with it; the reader's cap turns it into a refusal.)
+  for (const char* name : {"fuzz/corpus/vdb/regress-truncated-read-leaks-node.vdb",
+                           "unit/data/vdb/metadata-string-4gib-before-eof.vdb", "unit/data/vdb/metadata-string-oom.vdb"}) {
+    const std::string path = std::string(HARDLINE_SOURCE_DIR) + "/tests/" + name;
+    ASSERT_TRUE(std::filesystem::exists(path)) << path;
+    EXPECT_FALSE(isolated_error(path, reader()).empty()) << name;
+  }
+}
+
+TEST(VolumeReader, AReaderThatDiesLiesOrIsMissingIsRefused) {
+  test::ScratchDir dir("vdb_liar");
+  write_vdb(dir.file("box.vdb"), {openvdb::Coord(0, 0, 0)});
+  VolumeReaderOptions o = reader();
+  o.program = "/bin/false";
+  EXPECT_THAT(isolated_error(dir.file("box.vdb"), o), HasSubstr("the volume reader failed (exit status 1)"));
+  o.program = "/bin/echo";  // prints its arguments: no header
+  EXPECT_THAT(isolated_error(dir.file("box.vdb"), o), HasSubstr("malformed answer"));
+  test::write_text(dir.file("zeros.sh"), "#!/bin/sh\nprintf HLVOL001\nhead -c 200 /dev/zero\n");
+  std::filesystem::permissions(dir.file("zeros.sh"), std::filesystem::perms::owner_all);
+  o.program = dir.file("zeros.sh");  // the magic, then dimensions of 0
+  EXPECT_THAT(isolated_error(dir.file("box.vdb"), o), HasSubstr("malformed answer"));
+  test::write_text(dir.file("crash.sh"), "#!/bin/sh\nkill -SEGV $$\n");
+  std::filesystem::permissions(dir.file("crash.sh"), std::filesystem::perms::owner_all);
+  o.program = dir.file("crash.sh");
+  EXPECT_THAT(isolated_error(dir.file("box.vdb"), o), HasSubstr("the volume reader died (signal 11)"));
+  o.program = dir.file("missing");
+  EXPECT_THAT(isolated_error(dir.file("box.vdb"), o), HasSubstr("cannot start the volume reader"));
+}
+
+TEST(VolumeReader, ACancelledOrSlowReaderIsKilled) {
+  test::ScratchDir dir("vdb_slow");
+  write_vdb(dir.file("box.vdb"), {openvdb::Coord(0, 0, 0)});
+  test::write_text(dir.file("slow.sh"), "#!/bin/sh\nexec sleep 60\n");
+  std::filesystem::permissions(dir.file("slow.sh"), std::filesystem::perms::owner_all);
+  VolumeReaderOptions o = reader();
+  o.program = dir.file("slow.sh");
+  const std::atomic<bool> cancel{true};
+  o.cancel = &cancel;
+  EXPECT_THAT(isolated_error(dir.file("box.vdb"), o), HasSubstr("loading was cancelled"));
+  o.cancel = nullptr;
+  o.timeout_s = 0.2;
+  EXPECT_THAT(isolated_error(dir.file("box.vdb"), o), HasSubstr("took longer than"));
 }
 
 TEST(HostileVdb, ARangeTooNarrowToNormaliseIsWidened) {
