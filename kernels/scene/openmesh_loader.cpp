@@ -13,6 +13,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <mutex>
 #include <optional>
 #include <sstream>
@@ -134,7 +135,9 @@ PlyHeader parse_ply_header(const std::string& path, const std::string& file) {
     if (key == "comment" || key == "obj_info") continue;
     if (key == "format") {
       double version = 0.0;
-      if (saw_format || w.size() != 3 || !parse_number(w[2], version)) throw bad(where + "expected 'format TYPE 1.0'");
+      // PLY has one version; OpenMesh reads it as a float and loops for ever on one that overflows.
+      if (saw_format || w.size() != 3 || !parse_number(w[2], version) || version != 1.0)
+        throw bad(where + "expected 'format TYPE 1.0'");
       if (w[1] == "ascii") h.format = PlyHeader::Format::Ascii;
       else if (w[1] == "binary_little_endian") h.format = PlyHeader::Format::BinaryLittle;
       else if (w[1] == "binary_big_endian") h.format = PlyHeader::Format::BinaryBig;
@@ -143,6 +146,8 @@ PlyHeader parse_ply_header(const std::string& path, const std::string& file) {
     } else if (key == "element") {
       PlyElement e;
       if (w.size() != 3 || !parse_number(w[2], e.count)) throw bad(where + "expected 'element NAME COUNT'");
+      // OpenMesh reads counts as unsigned int, and loops for ever on one past it.
+      if (e.count > std::numeric_limits<int32_t>::max()) throw bad(where + "an element count past 2^31 - 1");
       e.name = w[1];
       h.elements.push_back(std::move(e));
     } else if (key == "property") {

@@ -809,9 +809,23 @@ TEST(HostileFiles, VerticesPastTheLimitAreRefusedInEveryFormat) {
 TEST(HostileFiles, APlyElementOfNoBytesCannotSpinTheScan) {
   ScratchDir dir("spin");
   const std::string path = dir.file("spin.ply");
-  write_text(path, "ply\nformat binary_little_endian 1.0\nelement junk 18446744073709551615\n" +
+  write_text(path, "ply\nformat binary_little_endian 1.0\nelement junk 2000000000\n" +
                        tetra_ply_binary().substr(std::string("ply\nformat binary_little_endian 1.0\n").size()));
   EXPECT_THAT(load_error(path), HasSubstr("element 'junk' has a count but no properties"));
+}
+
+// A fuzzer's find (tests/fuzz/corpus/ply/regress-version-overflows-float.ply): OpenMesh reads
+// the version and the counts into float and unsigned int, and its header loop never ends once
+// one overflows.
+TEST(HostileFiles, APlyHeaderNumberOpenMeshCannotHoldIsRefused) {
+  ScratchDir dir("plynumbers");
+  const std::string rest = tetra_ply_binary().substr(std::string("ply\nformat binary_little_endian 1.0\n").size());
+  write_text(dir.file("version.ply"), "ply\nformat binary_little_endian " + std::string(90, '6') + "1.0\n" + rest);
+  EXPECT_THAT(load_error(dir.file("version.ply")), HasSubstr("expected 'format TYPE 1.0'"));
+  write_text(dir.file("two.ply"), "ply\nformat binary_little_endian 2.0\n" + rest);
+  EXPECT_THAT(load_error(dir.file("two.ply")), HasSubstr("expected 'format TYPE 1.0'"));
+  write_text(dir.file("count.ply"), "ply\nformat binary_little_endian 1.0\nelement junk 4294967296\nproperty uchar a\n" + rest);
+  EXPECT_THAT(load_error(dir.file("count.ply")), HasSubstr("an element count past 2^31 - 1"));
 }
 
 // Fuzzers' finds (tests/fuzz/corpus/obj, off: regress-*): OpenMesh asserted on a face whose
