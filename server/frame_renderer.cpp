@@ -72,13 +72,15 @@ class DeadlineFrameRenderer final : public FrameRenderer {
   }
 
   std::optional<std::string> admit(SessionState& base, const ResidentScene& scene, int width, int height, double fps,
-                                   double deadline_ms) override {
+                                   double deadline_ms, const protocol::RenderSettings& settings) override {
     auto& state = static_cast<DeadlineSessionState&>(base);
     SessionDemand d;
     d.width = width;
     d.height = height;
     d.fps = fps;
     d.deadline_ms = deadline_ms;
+    d.full_frames = settings.mode.value_or("") == "full";
+    d.pixel_cost = pixel_cost(settings, scene);
     {  // a scene's lines and feature buffer cost what they cost: the bunny's twice the default's
       std::lock_guard<std::mutex> lock(learn_mutex_);
       if (auto it = scene_cost_.find(scene.name); it != scene_cost_.end()) {
@@ -91,6 +93,17 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     if (!decision.admitted) return decision.reason;
     state.admission = &admission_;
     return std::nullopt;
+  }
+
+  // A traced pixel of `settings`' look against the fast look the cost model is measured in
+  // (primary + shadow): its rays. A volume's DVR ray costs what it costs whatever the look.
+  static double pixel_cost(const protocol::RenderSettings& settings, const ResidentScene& scene) {
+    if (scene.scene->data().volume) return 1.0;
+    ShadingSettings look = shading_preset(parse_shading_preset(settings.shading.value_or("fast")));
+    if (settings.ao_samples) look.ao_samples = *settings.ao_samples;
+    const ShadingSettings fast = shading_preset(ShadingPreset::Fast);
+    const auto rays = [](const ShadingSettings& l) { return 1.0 + (l.shadows ? 1.0 : 0.0) + double(l.ao_samples); };
+    return rays(look) / rays(fast);
   }
 
   std::string calibrate(const ResidentScene& scene, int width, int height) override {
@@ -204,7 +217,9 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     fr.view = view == "mask" ? FrameView::Mask : view == "featurebuf" ? FrameView::FeatureBuffer : FrameView::Color;
     if (s.ray_fraction) fr.max_rays = size_t(std::ceil(*s.ray_fraction * double(req.width) * double(req.height)));
     fr.arrival_ns = req.arrival_ns > 0 ? req.arrival_ns : steady_now_ns();
-    const RenderedFrame f = scheduler_.submit_frame(*state.session, fr).get();
+    // A full frame goes in parts, so the sessions' frames due sooner run between them.
+    const RenderedFrame f = fr.mode == SamplingMode::Full ? scheduler_.render_full_frame(*state.session, fr)
+                                                          : scheduler_.submit_frame(*state.session, fr).get();
     if (learn_costs) learn(f.stats, req.scene ? req.scene->name : std::string(), req.width, req.height);
     remember_costs(req, *state.session);
     if (f.stats.missed && learn_costs) {  // an operator's first question about a late frame: which stage took the time

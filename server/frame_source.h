@@ -95,8 +95,9 @@ class FrameRenderer {
   virtual std::unique_ptr<SessionState> new_session_state() { return std::make_unique<SessionState>(); }
   // Admission control at hello: a reason to refuse the session, or nothing to admit it.
   // An admitted session's share is released when its state is destroyed.
+  // `settings`: the look and mode asked for (a full-quality mode or more AO costs more).
   virtual std::optional<std::string> admit(SessionState& state, const ResidentScene& scene, int width, int height,
-                                           double fps, double deadline_ms) {
+                                           double fps, double deadline_ms, const protocol::RenderSettings& settings) {
     return std::nullopt;
   }
   // Measures this machine's costs on a resident scene (a frame size viewers typically ask

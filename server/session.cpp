@@ -170,11 +170,14 @@ void Session::check_hello_token(const std::optional<std::string>& token) {
 // A new size or rate costs what admission control reckons it costs: a session admitted at
 // 64x64 does not become 4096x4096 unasked. A refusal keeps the session as it was and tells
 // the client why (not fatal).
-bool Session::readmitted(int width, int height, double fps, double deadline_ms) {
-  if (width == width_ && height == height_ && fps == fps_ && deadline_ms == deadline_ms_) return true;
+bool Session::readmitted(int width, int height, double fps, double deadline_ms, const hp::RenderSettings& settings) {
+  // What admission reckons with of the settings: the mode and the look's rays.
+  const bool same_cost = settings.mode == settings_.mode && settings.shading == settings_.shading &&
+                         settings.ao_samples == settings_.ao_samples;
+  if (width == width_ && height == height_ && fps == fps_ && deadline_ms == deadline_ms_ && same_cost) return true;
   const bool cheaper = size_t(width) * size_t(height) <= size_t(width_) * size_t(height_) && fps <= fps_ &&
-                       deadline_ms >= deadline_ms_;
-  if (auto refused = ctx_.renderer.admit(*render_state_, *scene_, width, height, fps, deadline_ms)) {
+                       deadline_ms >= deadline_ms_ && same_cost;
+  if (auto refused = ctx_.renderer.admit(*render_state_, *scene_, width, height, fps, deadline_ms, settings)) {
     if (cheaper) return true;  // the larger admitted demand stays reserved
     ctx_.metrics.session_refused();
     transport_->send_text(hp::to_json(hp::ServerMessage{hp::ErrorMessage{
@@ -195,7 +198,8 @@ void Session::handle(const hp::ClientMessage& message) {
     fps_ = hello->fps.value_or(hello->deadline_ms ? std::clamp(1000.0 / *hello->deadline_ms, ctx_.limits.min_fps, ctx_.limits.max_fps) : 30.0);
     deadline_ms_ = hello->deadline_ms.value_or(1000.0 / fps_);
     take_slot();
-    if (auto refused = ctx_.renderer.admit(*render_state_, *scene, hello->width, hello->height, fps_, deadline_ms_)) {
+    if (auto refused =
+            ctx_.renderer.admit(*render_state_, *scene, hello->width, hello->height, fps_, deadline_ms_, hello->settings)) {
       release_slot();
       ctx_.metrics.session_refused();
       throw hp::ProtocolError(ErrorCode::TooManySessions, "admission control refused this session: " + *refused);
@@ -238,16 +242,18 @@ void Session::handle(const hp::ClientMessage& message) {
     }
     last_camera_at_ = now;
   } else if (const auto* v = std::get_if<hp::ViewportUpdate>(&message)) {
-    if (!readmitted(v->width, v->height, fps_, deadline_ms_)) return;
+    if (!readmitted(v->width, v->height, fps_, deadline_ms_, settings_)) return;
     width_ = v->width;
     height_ = v->height;
   } else if (const auto* s = std::get_if<hp::SettingsUpdate>(&message)) {
     const double fps = s->fps.value_or(fps_);
     const double deadline_ms = s->deadline_ms ? *s->deadline_ms : s->fps ? 1000.0 / fps : deadline_ms_;
-    if (!readmitted(width_, height_, fps, deadline_ms)) return;
+    hp::RenderSettings settings = settings_;
+    merge(settings, s->settings);
+    if (!readmitted(width_, height_, fps, deadline_ms, settings)) return;
     fps_ = fps;
     deadline_ms_ = deadline_ms;
-    merge(settings_, s->settings);
+    settings_ = std::move(settings);
   }
   changed_ = true;
   last_change_ = Clock::now();

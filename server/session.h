@@ -75,7 +75,8 @@ class Session : public std::enable_shared_from_this<Session> {
   void fail(protocol::ErrorCode code, const std::string& message);  // error + close, with mutex_ held
   void handle(const protocol::ClientMessage& message);               // with mutex_ held
   void check_hello_token(const std::optional<std::string>& token);   // throws unauthorized, rate_limited
-  bool readmitted(int width, int height, double fps, double deadline_ms);  // with mutex_ held
+  bool readmitted(int width, int height, double fps, double deadline_ms,
+                  const protocol::RenderSettings& settings);  // with mutex_ held
   void render_loop();
   void take_slot();            // at hello; throws too_many_sessions; with mutex_ held
   void release_slot();         // gives the slot back (once)

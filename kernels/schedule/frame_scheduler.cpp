@@ -51,13 +51,21 @@ static double frame_ns_at(const CostModel& m, const SessionDemand& d, double fix
 }
 
 double CostModel::frame_ns(const SessionDemand& d) const {
+  if (d.full_frames) return full_frame_ns(d);
   double fixed_ns = d.fixed_ns_per_pixel;
   if (!(fixed_ns > 0.0)) fixed_ns = fixed.ns_per_pixel(d.width, d.height, d.deadline_ms);
   if (!(fixed_ns > 0.0)) fixed_ns = fixed_ns_per_pixel;
-  return frame_ns_at(*this, d, fixed_ns, ns_per_ray);
+  return frame_ns_at(*this, d, fixed_ns, ns_per_ray * std::max(1.0, d.pixel_cost));
+}
+
+double CostModel::full_frame_ns(const SessionDemand& d) const {
+  const double pixels = double(d.width) * double(d.height);
+  const double post = fixed.post_ns_per_pixel > 0.0 ? fixed.post_ns_per_pixel : fixed_ns_per_pixel;
+  return pixels * post + pixels * ns_per_ray * std::max(1.0, d.pixel_cost);
 }
 
 double CostModel::least_frame_ns(const SessionDemand& d) const {
+  if (d.full_frames) return full_frame_ns(d);
   const double coarsest = d.coarsest_fixed_ns_per_pixel > 0.0 ? d.coarsest_fixed_ns_per_pixel : coarsest_fixed_ns_per_pixel;
   if (!(coarsest > 0.0)) return frame_ns(d);
   const double coarse = d.coarse_ns_per_ray > 0.0 ? d.coarse_ns_per_ray : coarse_ns_per_ray;
@@ -170,8 +178,9 @@ AdmissionDecision AdmissionControl::admit(uint64_t session, const SessionDemand&
   std::ostringstream why;
   why.precision(3);
   if (need_ms > d.deadline_ms) {
-    why << "a " << d.width << "x" << d.height << " frame needs at least " << need_ms << " ms here, over the "
-        << d.deadline_ms << " ms deadline; ask for a smaller frame or a longer deadline";
+    why << "a " << d.width << "x" << d.height << (d.full_frames ? " full-quality" : "") << " frame needs at least "
+        << need_ms << " ms here, over the " << d.deadline_ms << " ms deadline; ask for a smaller frame or a longer deadline"
+        << (d.full_frames ? ", or the adaptive mode" : "");
     out.reason = why.str();
   } else if (others && before + share > model_.utilization) {
     // The utilization cap keeps headroom between sessions; a lone session that fits its
@@ -234,6 +243,11 @@ std::future<RenderedFrame> FrameScheduler::submit_frame(FrameSession& session, c
   }, need, post);
   (void)ran;
   return f;
+}
+
+RenderedFrame FrameScheduler::render_full_frame(FrameSession& session, const FrameRequest& request) {
+  const int64_t due = request.arrival_ns + ms_to_ns(request.deadline_ms);
+  return session.render_full_in_parts(request, [&](const std::function<void()>& part) { submit(due, part).get(); });
 }
 
 size_t FrameScheduler::pending() const {

@@ -51,6 +51,11 @@ struct SessionDemand {
   double fixed_ns_per_pixel = 0;   // this session's scene's at its plan scale, where measured (0: the model's)
   double coarsest_fixed_ns_per_pixel = 0;  // the same at the coarsest plan (0: the model's)
   double coarse_ns_per_ray = 0;  // its base lattice in the coarse look (0: the model's)
+  // Every frame traces every pixel (SamplingMode::Full): no plan, no lattice, no deadline cut.
+  bool full_frames = false;
+  // A traced pixel of this session's look against one of the look ns_per_ray was measured
+  // in (its rays per pixel: 9 for 16 AO samples against primary + shadow).
+  double pixel_cost = 1.0;
 };
 
 // Per-frame cost of a session as the machine measures it: fixed per-pixel work (lines,
@@ -84,6 +89,9 @@ struct CostModel {
   // session short of time falls back to), its base lattice in the coarse look.
   double least_frame_ns(const SessionDemand& d) const;
   double min_rays(const SessionDemand& d) const;        // per pixel
+  // A frame that traces every pixel (SessionDemand::full_frames): the post-trace stages and
+  // each pixel's rays.
+  double full_frame_ns(const SessionDemand& d) const;
 };
 
 // The cost model measured on this machine: new views of `scene` at width x height through
@@ -132,6 +140,9 @@ class FrameScheduler {
   std::future<void> submit(int64_t due_ns, std::function<void()> job, int64_t need_ns = 0, int64_t post_ns = 0);
   // A frame of `session` (which the caller keeps alive until the future is ready).
   std::future<RenderedFrame> submit_frame(FrameSession& session, const FrameRequest& request);
+  // A full-quality frame (SamplingMode::Full), each part of it a job due at its deadline, so
+  // frames due sooner run between the parts; blocks until it is done.
+  RenderedFrame render_full_frame(FrameSession& session, const FrameRequest& request);
   size_t pending() const;
   // When the running frame's trace must stop for the most urgent waiting one (INT64_MAX: none).
   int64_t yield_ns() const { return yield_ns_.load(std::memory_order_relaxed); }

@@ -247,6 +247,41 @@ RenderedFrame FrameSession::finish(const FrameRequest& request, const ImageRGBf*
   return out;
 }
 
+RenderedFrame FrameSession::render_full_in_parts(const FrameRequest& req, const PartRunner& run) {
+  validate(req);
+  state_.reset();
+  const int64_t due = req.arrival_ns + ms_to_ns(req.deadline_ms);
+  const TraceContext ctx(*scene_, req.camera, shading_, req.width, req.height);
+  ImageRGBf image(req.width, req.height);
+  FrameStats st;
+  st.deadline_ms = req.deadline_ms;
+  const int tiles = full_frame_tiles(req.width, req.height);
+  int64_t traced_ns = 0;
+  for (int first = 0; first < tiles;) {
+    // By the last parts' cost per tile; 16 tiles (4096 pixels) before one is known.
+    const int n = full_ns_per_tile_ > 0.0 ? std::clamp(int(double(kFullPartNs) / full_ns_per_tile_), 1, tiles) : 16;
+    const int end = std::min(tiles, first + n);
+    run([&] {
+      const int64_t t0 = clock_();
+      st.rays += render_full_tiles(ctx, image, first, end);
+      const int64_t took = clock_() - t0;
+      traced_ns += took;
+      full_ns_per_tile_ = running_mean(full_ns_per_tile_, double(took) / double(end - first));
+    });
+    first = end;
+  }
+  st.trace_ms = ns_to_ms(traced_ns);
+  st.pixels_traced = st.rays_this_frame = size_t(req.width) * size_t(req.height);
+  st.traced_fraction = 1.0;
+  st.converged = true;
+  RenderedFrame out;
+  run([&] {
+    const int64_t post = clock_();
+    out = finish(req, &image, st, due, post, post);
+  });
+  return out;
+}
+
 RenderedFrame FrameSession::render(const FrameRequest& req) {
   validate(req);
   const PostTraceReserve& reserve = costs_.post_trace[encoding_index(req.encoding)];
@@ -256,18 +291,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   FrameStats st;
   st.deadline_ms = req.deadline_ms;
 
-  if (req.mode == SamplingMode::Full) {  // full quality on request: no deadline cut
-    state_.reset();
-    ImageRGBf image;
-    const int64_t t0 = clock_();
-    st.rays = render_full(ctx, image);
-    st.trace_ms = ns_to_ms(clock_() - t0);
-    st.pixels_traced = st.rays_this_frame = size_t(frame_pixels);
-    st.traced_fraction = 1.0;
-    st.converged = true;
-    const int64_t post = clock_();
-    return finish(req, &image, st, due, post, post);
-  }
+  if (req.mode == SamplingMode::Full) return render_full_in_parts(req, [](const std::function<void()>& part) { part(); });
 
   if (req.mode == SamplingMode::Subsample) {  // the paper's baseline: the largest k that fits
     state_.reset();

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <optional>
@@ -159,6 +160,14 @@ class FrameSession {
 
   RenderedFrame render(const FrameRequest& request);
 
+  // A frame in SamplingMode::Full (every pixel, no deadline cut; render() calls this with
+  // parts run in place) traced in parts of about kFullPartNs, each handed to `run`, which may
+  // run other frames between them: the server's scheduler does, so a full frame never holds
+  // the cores for longer than a part. The display transform and encoding are the last part.
+  using PartRunner = std::function<void(const std::function<void()>& part)>;
+  static constexpr int64_t kFullPartNs = 4'000'000;
+  RenderedFrame render_full_in_parts(const FrameRequest& request, const PartRunner& run);
+
   // Measures reconstruction + display + `encoding` of a frame of this size once, so the
   // first deadline frame in that encoding already has a realistic reserve.
   void calibrate(int width, int height, ImageFormat encoding);
@@ -243,6 +252,7 @@ class FrameSession {
   std::shared_ptr<Progressive> state_;
   RayQueueScratch queue_scratch_;  // the queue's block order and bucket store, between views
   std::optional<float> reactive_a00_;
+  double full_ns_per_tile_ = 0;  // a full-quality tile's trace on all cores (render_full_in_parts)
   double subsample_ns_per_pixel_ = 0;  // measured cost of a full-quality pixel (subsample mode) ...
   std::array<double, 8> subsample_recent_{};  // ... and of the last frames'
   size_t subsample_next_ = 0;

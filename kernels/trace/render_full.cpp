@@ -18,12 +18,14 @@ void render_tile(const TraceContext& ctx, int tx0, int ty0, ImageRGBf& image, Ra
 
 }  // namespace
 
-RayCounters render_full(const TraceContext& ctx, ImageRGBf& image) {
-  if (image.width != ctx.width || image.height != ctx.height) image = ImageRGBf(ctx.width, ctx.height);
+int full_frame_tiles(int width, int height) {
+  return ((width + kTileSize - 1) / kTileSize) * ((height + kTileSize - 1) / kTileSize);
+}
+
+RayCounters render_full_tiles(const TraceContext& ctx, ImageRGBf& image, int first, int end) {
   const int tiles_x = (ctx.width + kTileSize - 1) / kTileSize;
-  const int tiles_y = (ctx.height + kTileSize - 1) / kTileSize;
   tbb::combinable<RayCounters> counters;
-  tbb::parallel_for(tbb::blocked_range<int>(0, tiles_x * tiles_y), [&](const tbb::blocked_range<int>& r) {
+  tbb::parallel_for(tbb::blocked_range<int>(first, end), [&](const tbb::blocked_range<int>& r) {
     RayCounters& local = counters.local();
     for (int t = r.begin(); t != r.end(); ++t)
       render_tile(ctx, (t % tiles_x) * kTileSize, (t / tiles_x) * kTileSize, image, local);
@@ -31,6 +33,11 @@ RayCounters render_full(const TraceContext& ctx, ImageRGBf& image) {
   RayCounters total;
   counters.combine_each([&](const RayCounters& c) { total += c; });
   return total;
+}
+
+RayCounters render_full(const TraceContext& ctx, ImageRGBf& image) {
+  if (image.width != ctx.width || image.height != ctx.height) image = ImageRGBf(ctx.width, ctx.height);
+  return render_full_tiles(ctx, image, 0, full_frame_tiles(ctx.width, ctx.height));
 }
 
 }  // namespace hardline

@@ -13,4 +13,9 @@ constexpr int kPacketSide = 4;
 // size changed: a real-time caller reuses one framebuffer instead of faulting in a new one.
 RayCounters render_full(const TraceContext& ctx, ImageRGBf& image);
 
+// The tiles [first, end) of that frame (row-major, kTileSize square), into an image already of
+// the frame's size: a caller that must let other work in between traces the frame in parts.
+int full_frame_tiles(int width, int height);
+RayCounters render_full_tiles(const TraceContext& ctx, ImageRGBf& image, int first, int end);
+
 }  // namespace hardline

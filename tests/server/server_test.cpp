@@ -508,8 +508,9 @@ TEST(Server, AClientThatDisconnectsMidFrameCostsNothing) {
   wait_ready(s, "builtin:default");
   for (int i = 0; i < 3; ++i) {
     hc::WsClient ws;
-    // A frame that takes a while (full SciVis), so the drop lands while it renders.
-    open_session(ws, s, hello("builtin:default", 320, 240, 30, R"(,"settings":{"mode":"full","shading":"scivis"})"));
+    // A frame that takes a while (full SciVis, at a rate admission lets it in at), so the
+    // drop lands while it renders.
+    open_session(ws, s, hello("builtin:default", 320, 240, 1, R"(,"settings":{"mode":"full","shading":"scivis"})"));
     auto w = next_text(ws);
     ASSERT_TRUE(w && std::holds_alternative<hp::Welcome>(*w));
     ws.abort();
@@ -920,6 +921,51 @@ TEST(Server, AViewportOrRateChangeIsAdmittedLikeAHello) {
   ASSERT_TRUE(f);
   EXPECT_EQ(f->width, 48u) << "an admissible change takes effect";
   EXPECT_EQ(f->height, 32u);
+}
+
+// A full-quality mode traces every pixel of every frame, and AO samples multiply a pixel's
+// rays: a settings change to either is admitted like a hello (refused, not fatal, when its
+// frames cannot fit), and a frame rate that affords it lets the mode in.
+TEST(Server, AFullQualityModeOrMoreAOIsAdmittedLikeAHello) {
+  Server s({"--no-feature-cache"});
+  wait_ready(s, "builtin:default");
+  hc::WsClient ws;
+  open_session(ws, s, hello("builtin:default", 320, 240, 60, R"(,"settings":{"shading":"primary"})"));
+  auto w = next_text(ws);
+  ASSERT_TRUE(w && std::holds_alternative<hp::Welcome>(*w));
+  ASSERT_TRUE(next_frame(ws));
+  // The first error message after `change`, skipping stats.
+  const auto refusal = [&](const std::string& change) -> std::optional<hp::ErrorMessage> {
+    if (!ws.send_text(change)) return std::nullopt;
+    for (auto m = next_text(ws); m; m = next_text(ws))
+      if (const auto* e = std::get_if<hp::ErrorMessage>(&*m)) return *e;
+    return std::nullopt;
+  };
+  auto e = refusal(R"({"type":"settings","mode":"full","shading":"scivis","ao_samples":256})");
+  ASSERT_TRUE(e);
+  EXPECT_EQ(e->code, hp::ErrorCode::LimitExceeded) << e->message;
+  EXPECT_FALSE(e->fatal);
+  EXPECT_NE(e->message.find("full-quality frame needs"), std::string::npos) << e->message;
+  e = refusal(R"({"type":"settings","shading":"scivis","ao_samples":256})");
+  ASSERT_TRUE(e);
+  EXPECT_EQ(e->code, hp::ErrorCode::LimitExceeded) << e->message;
+  ASSERT_TRUE(ws.send_text(camera(1, 75.0)));
+  ASSERT_TRUE(next_frame(ws)) << "the session goes on as it was";
+  // At 2 fps a 320x240 full frame of the primary look fits its 500 ms: no refusal, frames.
+  ASSERT_TRUE(ws.send_text(R"({"type":"settings","mode":"full","fps":2})"));
+  ASSERT_TRUE(ws.send_text(camera(2, 80.0)));
+  const auto until = Clock::now() + 3s;
+  int frames = 0;
+  while (Clock::now() < until) {
+    auto m = ws.read(std::chrono::duration_cast<std::chrono::milliseconds>(until - Clock::now()));
+    if (m.kind == Kind::Binary) ++frames;
+    if (m.kind == Kind::Text) {
+      auto parsed = hp::parse_server_message(m.data);
+      EXPECT_FALSE(std::holds_alternative<hp::ErrorMessage>(parsed)) << m.data;
+    }
+    if (m.kind != Kind::Binary && m.kind != Kind::Text) break;
+  }
+  EXPECT_GT(frames, 0);
 }
 
 // Sockets that never say hello take no session slot (a stranger's idle sockets used to fill

@@ -3,6 +3,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <future>
 #include <limits>
 #include <mutex>
@@ -438,6 +439,34 @@ void still_camera_converges_to_the_full_render(TraceCrew* crew) {
   }
   render_full(TraceContext(*scene, req.camera, shading, req.width, req.height), full);
   EXPECT_TRUE(session.progressive_image().value().rgb == full.rgb);
+}
+
+// A full-quality frame traced in parts (the server's scheduler runs frames between them) is
+// the full render, bit for bit, and each part after the first is sized by the measured cost
+// of a tile to about kFullPartNs.
+TEST(FrameSession, AFullFrameInPartsIsTheFullRenderBitForBit) {
+  EmbreeDevice device;
+  auto scene = Scene::build(device, load_scene("builtin:default"));
+  ShadingSettings shading = shading_preset(ShadingPreset::SciVis);
+  shading.ao_samples = 2;
+  SteppingClock clock(100'000);  // 0.1 ms per reading: a part of 16 tiles measures 6.25 us a tile
+  FrameSession session(scene, nullptr, shading, clock.source());
+  FrameRequest req = pattern_request(160, 128, 100.0);  // 10 x 8 tiles
+  req.mode = SamplingMode::Full;
+  req.camera = orbit_camera(scene->bounds(), Orbit{30.0f, 25.0f, 1.6f});
+  int parts = 0;
+  const RenderedFrame f = session.render_full_in_parts(req, [&](const std::function<void()>& part) {
+    ++parts;
+    part();
+  });
+  // 16 tiles first, then 4 ms / 6.25 us = 640 tiles a part: the other 64 in one, then the encoding.
+  EXPECT_EQ(parts, 3);
+  ImageRGBf full;
+  render_full(TraceContext(*scene, req.camera, shading, req.width, req.height), full);
+  EXPECT_TRUE(f.display.rgb == DisplayTransform().to_display(full).rgb);
+  EXPECT_TRUE(f.stats.converged);
+  EXPECT_EQ(f.stats.pixels_traced, size_t(160 * 128));
+  EXPECT_TRUE(session.render(req).display.rgb == f.display.rgb) << "render() in Full mode is the same frame";
 }
 
 TEST(FrameSession, StillCameraConvergesToTheFullRenderBitForBit) { still_camera_converges_to_the_full_render(nullptr); }
@@ -918,6 +947,32 @@ TEST(AdmissionControl, RefusesASessionBeyondCapacityAndAdmitsItWhenCapacityFrees
   SessionDemand bad = d;
   bad.fps = NAN;
   EXPECT_FALSE(ac.admit(5, bad).admitted);
+}
+
+// A session in a full-quality mode traces every pixel of every frame at its look's rays: it is
+// admitted by that frame, which no coarser plan or lattice can shorten.
+TEST(AdmissionControl, FullQualityFramesAndDearerPixelsAreReckonedAtTheirCost) {
+  CostModel model;
+  model.fixed_ns_per_pixel = 10.0;
+  model.ns_per_ray = 100.0;
+  AdmissionControl ac(model);
+  SessionDemand d;  // 1024x768 at 30 fps adaptive: 786432 * (10 + 1/64 * 100) ns = 9.1 ms a frame
+  EXPECT_TRUE(ac.admit(1, d).admitted);
+  SessionDemand full = d;
+  full.full_frames = true;  // 786432 * (10 + 100) ns = 86.5 ms, over 33.3
+  const AdmissionDecision no = ac.admit(1, full);
+  EXPECT_FALSE(no.admitted);
+  EXPECT_NE(no.reason.find("full-quality frame needs at least 86.5 ms"), std::string::npos) << no.reason;
+  EXPECT_NEAR(ac.load(), 30 * 786432 * (10 + 100.0 / 64) * 1e-9, 1e-6) << "the refusal keeps the admitted demand";
+  full.fps = 2;
+  full.deadline_ms = 500;
+  EXPECT_TRUE(ac.admit(1, full).admitted);
+  EXPECT_NEAR(ac.load(), 2 * 786432 * 110e-9, 1e-9);
+  SessionDemand ao = d;  // 16 AO samples: 9 times the rays of a primary + shadow pixel
+  ao.pixel_cost = 9.0;
+  EXPECT_NEAR(model.frame_ns(ao), 786432 * (10 + 9 * 100.0 / 64), 1e-3);
+  full.pixel_cost = 9.0;
+  EXPECT_FALSE(ac.admit(1, full).admitted) << "0.71 s a frame is over 500 ms";
 }
 
 TEST(AdmissionControl, ALoneSessionMayUseTheWholeMachineButNotShareIt) {
