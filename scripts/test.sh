@@ -1,13 +1,20 @@
 #!/usr/bin/env bash
-# The README's second command (and CI's): install what is missing, build, run every test.
-# scripts/test.sh --sanitize address|thread instead builds into build-asan (ASan + UBSan) or
-# build-tsan (TSan), gcc RelWithDebInfo, and runs the unit and server tests there (ctest -LE
-# web: not the browser viewer's, which test the page, not the C++).
+# The README's second command (and CI's): install what is missing, build, run every test: the
+# ctest suite (unit, server, browser viewer, TLS proxy), then every libFuzzer target for
+# HARDLINE_FUZZ_SECONDS (60) each (scripts/fuzz.sh), then the unit and server tests under
+# AddressSanitizer + UBSan.
+# scripts/test.sh --quick stops after the ctest suite.
+# scripts/test.sh --sanitize address|thread builds into build-asan (ASan + UBSan) or
+# build-tsan (TSan), gcc -O1 -g1, and runs the unit and server tests there (ctest -LE web:
+# not the browser viewer's, which test the page, not the C++).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-if [ $# -gt 0 ]; then
+QUICK=
+if [ $# -eq 1 ] && [ "$1" = --quick ]; then
+  QUICK=1
+elif [ $# -gt 0 ]; then
   if [ $# -ne 2 ] || [ "$1" != "--sanitize" ] || { [ "$2" != address ] && [ "$2" != thread ]; }; then
-    echo "usage: scripts/test.sh [--sanitize address|thread]" >&2
+    echo "usage: scripts/test.sh [--quick | --sanitize address|thread]" >&2
     exit 2
   fi
   scripts/install-deps.sh
@@ -26,7 +33,9 @@ if [ $# -gt 0 ]; then
     export TSAN_OPTIONS="${TSAN_OPTIONS:-halt_on_error=1:second_deadlock_stack=1}"
   fi
   if [ ! -f "$SAN_DIR/build.ninja" ]; then
+    # -O1 -g1: line tables for the reports at half the compile time of -O2 -g.
     cmake -S . -B "$SAN_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+      -DCMAKE_C_FLAGS_RELWITHDEBINFO="-O1 -g1" -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" \
       -DCMAKE_C_FLAGS="$SAN_FLAGS" -DCMAKE_CXX_FLAGS="$SAN_FLAGS" \
       -DCMAKE_EXE_LINKER_FLAGS="$SAN_FLAGS" -DCMAKE_SHARED_LINKER_FLAGS="$SAN_FLAGS"
   fi
@@ -40,3 +49,7 @@ npm ci --prefix tests/web --no-audit --no-fund
 scripts/build.sh
 BUILD_DIR="${HARDLINE_BUILD_DIR:-build}"
 ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$(nproc)"
+[ -n "$QUICK" ] && exit 0
+# Hostile input: every parser of network and scene-file bytes fuzzed, then the tests under ASan.
+scripts/fuzz.sh all "${HARDLINE_FUZZ_SECONDS:-60}"
+exec scripts/test.sh --sanitize address
