@@ -19,10 +19,16 @@ namespace hardline {
 class SceneError : public std::runtime_error {
  public:
   SceneError(const std::string& source, const std::string& problem, const std::string& detail = "")
-      : std::runtime_error(source + ": " + problem + (detail.empty() ? "" : " (" + detail + ")")),
-        problem_(problem), detail_(detail) {}
+      : std::runtime_error(source + ": " + printable(problem) + (detail.empty() ? "" : " (" + detail + ")")),
+        problem_(printable(problem)), detail_(detail) {}
   const std::string& problem() const { return problem_; }
   const std::string& detail() const { return detail_; }  // the library's own words, for logs
+  // The problem goes to clients in JSON: a byte quoted from a file that is not printable
+  // ASCII (invalid UTF-8 among them) is shown as '?'.
+  static std::string printable(std::string text) {
+    for (char& c : text) c = (c >= 0x20 && c < 0x7f) || c == '\n' ? c : '?';
+    return text;
+  }
 
  private:
   std::string problem_;

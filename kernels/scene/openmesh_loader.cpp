@@ -16,6 +16,7 @@
 #include <limits>
 #include <mutex>
 #include <optional>
+#include <regex>
 #include <sstream>
 #include <string>
 #include <string_view>
@@ -397,13 +398,17 @@ std::optional<uint64_t> check_off(const std::string& path, const std::string& fi
   // OpenMesh takes "BINARY" anywhere on the first line, whatever separates it.
   if (file.substr(0, file.find('\n')).find("BINARY") != std::string::npos)
     throw SceneError(path, "binary OFF is not supported; use ASCII OFF or PLY");
-  // "4OFF" / "nOFF" change the vertex layout: an OFF variant whose body is left to OpenMesh
-  // once its counts are within the limits.
-  const bool variant = t[0].find("4OFF") != std::string_view::npos || t[0].find("nOFF") != std::string_view::npos;
+  // The keyword is [ST][C][N]OFF, each letter adding numbers after a vertex's three. "4OFF"
+  // and "nOFF" change the layout itself, and OpenMesh read the face counts of a body laid out
+  // so unchecked (a fuzzer's "OFF4OFF" asked it for a 4 GiB face): they are refused.
+  static const std::regex keyword("(ST)?C?N?OFF");
+  if (!std::regex_match(t[0].begin(), t[0].end(), keyword)) {
+    throw SceneError(path, "the OFF keyword '" + std::string(t[0].substr(0, 16)) +
+                               "' is not supported (OFF, COFF, NOFF, CNOFF, STOFF ...; no 4OFF or nOFF)");
+  }
   // "OFF 4 4 6": OpenMesh reads no vertex after counts on the keyword's line, and the file
   // would be refused as truncated, which it is not.
-  if (t.size() > 1 && !variant)
-    throw SceneError(path, "counts on the OFF line itself are not supported; put them on the next line");
+  if (t.size() > 1) throw SceneError(path, "counts on the OFF line itself are not supported; put them on the next line");
   if (!next_line(file, pos, t)) throw SceneError(path, "truncated: no vertex and face counts");
   uint64_t nv = 0, nf = 0;
   if (t.size() < 2 || !parse_number(t[0], nv) || !parse_number(t[1], nf))
@@ -411,7 +416,6 @@ std::optional<uint64_t> check_off(const std::string& path, const std::string& fi
   if (nf > options.max_triangles) throw SceneError(path, triangle_limit(nf, options.max_triangles));
   GeometryBudget count(path, options, "", " (polygons split into fans)");
   count.add_vertices(nv);
-  if (variant) return std::nullopt;
   for (uint64_t i = 0; i < nv; ++i) {
     if (!next_line(file, pos, t))
       throw SceneError(path, "truncated: header declares " + std::to_string(nv) + " vertices, file has " + std::to_string(i));

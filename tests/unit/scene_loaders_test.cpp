@@ -853,6 +853,25 @@ TEST(HostileFiles, APlyWithoutVerticesOrWithEmptyFacesIsRefused) {
   EXPECT_THAT(load_error(dir.file("empty.ply")), HasSubstr("a face of 2 vertices"));
 }
 
+// A fuzzer's find (tests/fuzz/corpus/off/regress-4off-face-of-4gib.off): a keyword holding
+// "4OFF" let OpenMesh read a body the scan had not checked, and a face of 4 Gi corners.
+TEST(HostileFiles, OffKeywordsWhoseLayoutIsNotCheckedAreRefused) {
+  ScratchDir dir("offkeyword");
+  const std::string body = "4 1 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 1 2\n";
+  for (const char* keyword : {"4OFF", "nOFF", "OFF4OFF\xff", "OFFX"}) {
+    write_text(dir.file("k.off"), std::string(keyword) + "\n" + body);
+    EXPECT_THAT(load_error(dir.file("k.off")), HasSubstr("is not supported")) << keyword;
+  }
+  // A byte quoted from the file reaches clients as printable text.
+  write_text(dir.file("bytes.off"), "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 \xff\xfe\n");
+  EXPECT_THAT(load_error(dir.file("bytes.off")), HasSubstr("refers to vertex ?? but"));
+  write_text(dir.file("ok.off"), "OFF\n" + body);
+  EXPECT_EQ(load_scene(dir.file("ok.off")).meshes.at(0).triangles.size(), 1u);
+  for (const char* name : {"tetra_colors.off", "tetra_normals.off"})  // COFF, NOFF
+    EXPECT_EQ(load_scene(std::string(HARDLINE_SOURCE_DIR) + "/tests/fuzz/corpus/off/" + name).meshes.at(0).triangles.size(), 4u)
+        << name;
+}
+
 TEST(HostileFiles, BinaryOffIsRefusedBeforeOpenMeshReservesItsCounts) {
   ScratchDir dir("boff");
   std::string off = "OFF BINARY\n";
