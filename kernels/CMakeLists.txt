@@ -65,6 +65,9 @@ target_sources(hardline_kernels PRIVATE
   schedule/plan_scale_book.cpp
   schedule/deadline_trace.cpp
   schedule/frame_session.cpp
+  schedule/frame_plan_stage.cpp
+  schedule/frame_trace_stage.cpp
+  schedule/frame_subsample.cpp
   schedule/trace_crew.cpp
 )
 target_sources(hardline_kernels PRIVATE

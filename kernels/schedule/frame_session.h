@@ -222,6 +222,25 @@ class FrameSession {
 
  private:
   struct Progressive;  // the queue, samples and cursor of the current still view
+  struct TraceRun;     // one frame's trace window and what it traced (frame_stages.h)
+
+  // The stages of an adaptive frame, in the order render() calls them.
+  void plan_view(const FrameRequest& req, const TraceContext& ctx, TraceRun& run, FrameStats& st);
+  void plan_new_view(const FrameRequest& req, const TraceContext& ctx, const TraceRun& run, FrameStats& st);
+  AdaptiveSettings view_settings(const FrameRequest& req, bool reactive);  // the plan's scale and threshold
+  void learn_feature_costs(const FramePlan& plan, FeatureStageNs& cost, bool not_worth, FrameStats& st);
+  void begin_trace(const FrameRequest& req, TraceRun& run, FrameStats& st);
+  void trace_base_lattice_coarse(const FrameRequest& req, TraceRun& run, FrameStats& st);
+  void pick_reduced_quality(const FrameRequest& req, TraceRun& run, const FrameStats& st);
+  void trace_until_stop(const TraceContext& ctx, TraceRun& run, FrameStats& st);
+  void learn_trace_costs(const FrameRequest& req, TraceRun& run, FrameStats& st);
+  ImageRGB8 reconstruct_view(const FrameRequest& req, int64_t post, FrameStats& st) const;
+  void adapt_reactive_threshold(const FrameRequest& req, const TraceRun& run, RenderedFrame& out);
+  bool queue_the_rest(bool reactive);  // queues background and reduced pixels once the queue is done
+  RenderedFrame render_subsampled(const FrameRequest& req);  // SamplingMode::Subsample
+  const PostTraceReserve& reserve_of(const FrameRequest& req) const {
+    return costs_.post_trace[encoding_index(req.encoding)];
+  }
   // `post_start_ns`: when tracing stopped; `planned_stop_ns`: when it was told to stop. The
   // reserve learns from the earlier of the two, so a trace that overran (a worker preempted
   // inside its chunk) makes the next frames leave room for that as well.
