@@ -287,151 +287,32 @@ ServiceRequest Session::current_request() const {
   return req;
 }
 
+// One frame per period, paced and phase-locked to the client's camera updates, each rendered
+// off the lock and sent with at most one in flight.
 void Session::render_loop() {
   name_this_thread("hl-session");
   Clock::time_point next_due = Clock::now();
   interval_start_ = next_due;
   std::unique_lock lock(mutex_);
-  for (;;) {
-    cv_.wait(lock, [&] {
-      return stop_ || shutdown_ || (state_ == State::Running && !in_flight_ && (changed_ || !converged_));
-    });
-    if (stop_ || shutdown_) break;
-    // A moving camera sends an update every period: refining the old view just before the next
-    // update arrives would hold that update back a whole frame. Refine only once the camera has
-    // been still for one and a half periods.
-    if (!changed_) {
-      const auto settled = last_change_ + std::chrono::microseconds(int64_t(1.5e6 / fps_));
-      if (Clock::now() < settled) {
-        cv_.wait_until(lock, settled, [&] { return stop_ || shutdown_ || changed_; });
-        continue;
-      }
-    }
+  while (wait_for_work(lock)) {
+    if (!changed_ && !camera_settled(lock)) continue;
     if (!prepared_) {  // calibration and warm-up before the first frame, off its clock
-      ServiceRequest req = current_request();
-      const hp::CameraSpec spec = camera_;
-      lock.unlock();
-      std::string failure;
-      try {
-        req.camera = to_engine_camera(spec, *req.scene->scene);
-        ctx_.renderer.prepare(req, *render_state_);
-      } catch (const std::exception& e) {
-        failure = e.what();
-      }
-      lock.lock();
-      if (!failure.empty()) {
-        fail(ErrorCode::Internal, "preparing the session failed: " + failure);
-        break;
-      }
-      prepared_ = true;
+      if (!prepare(lock)) break;
       continue;
     }
-    // Pace: at most one frame start per period.
-    if (Clock::now() < next_due) {
-      cv_.wait_until(lock, next_due, [&] { return stop_ || shutdown_; });
-      if (stop_ || shutdown_) break;
-    }
-    const double period_ms = 1000.0 / fps_;
-    // Phase-lock to a client that moves its camera at a steady cadence: a frame started just
-    // before the next update arrives would make that update wait a whole frame, every frame.
-    // Waiting briefly for it instead skips one stale view once and then starts each frame as
-    // its update arrives, so latency stays one deadline.
-    if (changed_ && camera_interval_ms_ > 0.5 * period_ms && camera_interval_ms_ < 1.5 * period_ms) {
-      const auto now = Clock::now();
-      const auto expected = last_camera_at_ + std::chrono::microseconds(int64_t(camera_interval_ms_ * 1000.0));
-      if (ms_between(last_camera_at_, now) > 0.5 * period_ms && expected > now &&
-          ms_between(now, expected) < 0.35 * period_ms) {
-        const uint64_t seq = camera_seq_;
-        cv_.wait_until(lock, expected + std::chrono::milliseconds(2),
-                       [&] { return stop_ || shutdown_ || camera_seq_ != seq; });
-        if (stop_ || shutdown_) break;
-      }
-    }
+    if (!wait_for_start(lock, next_due)) break;
     const Clock::time_point t0 = Clock::now();
-    if (frame_id_ > 0 && ms_between(next_due, t0) > period_ms) {
-      const auto lost = uint64_t(ms_between(next_due, t0) / period_ms);
-      skipped_ += lost;
-      for (uint64_t i = 0; i < lost; ++i) ctx_.metrics.frame_skipped();
-    }
-    next_due = (ms_between(next_due, t0) < period_ms ? next_due : t0) +
-               std::chrono::microseconds(int64_t(period_ms * 1000.0));
-    // The same phase-lock from the other side: this frame's camera has waited `stale` ms, so
-    // the next start may come that much sooner (at most half a period), and within a few
-    // frames each one starts as its update arrives. Only for a client whose cadence is the
-    // session's rate, so a faster client cannot raise the frame rate.
-    if (changed_ && camera_interval_ms_ > 0.9 * period_ms && camera_interval_ms_ < 1.5 * period_ms) {
-      const double stale = std::min(ms_between(last_camera_at_, t0), 0.5 * period_ms);
-      if (stale > 0.0) next_due -= std::chrono::microseconds(int64_t(stale * 1000.0));
-    }
-    // The latest scene (its lines may have been built since), camera and settings.
-    try {
-      scene_ = ctx_.scenes.get(scene_->name);
-    } catch (const std::exception&) {
-      // keep the one we hold: resident scenes are never dropped under a session
-    }
-    ServiceRequest req = current_request();
-    req.arrival_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(t0.time_since_epoch()).count();
-    req.mode = changed_ ? FrameMode::Deadline : FrameMode::Refine;
-    pass_ = changed_ ? 0 : pass_ + 1;
-    req.pass = pass_;
-    const uint64_t seq = camera_seq_;
-    const hp::CameraSpec spec = camera_;
-    changed_ = false;
+    schedule_next_start(t0, next_due);
+    FrameJob job = take_frame_job(t0);
     lock.unlock();
-
-    ServiceFrame frame;
-    std::string failure;
-    try {
-      req.camera = to_engine_camera(spec, *req.scene->scene);
-      frame = ctx_.renderer.render(req, *render_state_);
-    } catch (const std::exception& e) {
-      failure = e.what();
-    }
-    std::vector<uint8_t> message;
-    hp::FrameHeader h;
-    if (failure.empty()) {
-      h.frame_id = ++frame_id_;
-      h.camera_seq = seq;
-      h.width = uint32_t(frame.width);
-      h.height = uint32_t(frame.height);
-      h.encoding = frame.encoding;
-      h.trace_ms = float(frame.stats.trace_ms);
-      h.encode_ms = float(frame.stats.encode_ms);
-      h.deadline_ms = req.mode == FrameMode::Deadline ? float(req.deadline_ms) : 0.0f;
-      h.traced_share = float(frame.stats.traced_share);
-      h.pass = req.pass;
-      h.flags = uint8_t((req.mode == FrameMode::Refine ? hp::kFlagRefine : 0) |
-                        (frame.stats.converged ? hp::kFlagConverged : 0));
-      h.frame_ms = float(ms_between(t0, Clock::now()));
-      if (req.mode == FrameMode::Deadline && h.frame_ms > h.deadline_ms) h.flags |= hp::kFlagLate;
-      message = hp::encode_frame(h, frame.bytes.data(), frame.bytes.size());
-    }
-
+    SentFrame sent = render_and_encode(job);
     lock.lock();
-    if (!failure.empty()) {
-      fail(ErrorCode::Internal, "rendering failed: " + failure);
+    if (!sent.failure.empty()) {
+      fail(ErrorCode::Internal, "rendering failed: " + sent.failure);
       break;
     }
     if (stop_) break;
-    const bool late = (h.flags & hp::kFlagLate) != 0;
-    in_flight_ = true;
-    converged_ = frame.stats.converged;
-    std::weak_ptr<Session> weak = weak_from_this();
-    transport_->send_frame(std::move(message), [weak](bool) {
-      if (auto self = weak.lock()) {
-        std::lock_guard l(self->mutex_);
-        self->in_flight_ = false;
-        self->cv_.notify_all();
-      }
-    });
-    ++frames_;
-    if (late) ++late_;
-    bytes_ += frame.bytes.size();
-    last_share_ = frame.stats.traced_share;
-    interval_ms_.push_back(h.frame_ms);
-    ctx_.metrics.frame(true, h.frame_ms, late, frame.stats.rays, frame.bytes.size());
-    const auto now = Clock::now();
-    if (ms_between(interval_start_, now) >= 1000.0) send_stats(now);
+    send(sent);
   }
   if (shutdown_ && !stop_) {
     // Finish the frame in flight, then say goodbye with "going away".
@@ -440,6 +321,162 @@ void Session::render_loop() {
     transport_->close(hp::close_code(ErrorCode::ShuttingDown), "shutting_down");
   }
   release_slot();
+}
+
+bool Session::wait_for_work(std::unique_lock<std::mutex>& lock) {
+  cv_.wait(lock, [&] {
+    return stop_ || shutdown_ || (state_ == State::Running && !in_flight_ && (changed_ || !converged_));
+  });
+  return !(stop_ || shutdown_);
+}
+
+// A moving camera sends an update every period: refining the old view just before the next
+// update arrives would hold that update back a whole frame. Refine only once the camera has
+// been still for one and a half periods.
+bool Session::camera_settled(std::unique_lock<std::mutex>& lock) {
+  const auto settled = last_change_ + std::chrono::microseconds(int64_t(1.5e6 / fps_));
+  if (Clock::now() >= settled) return true;
+  cv_.wait_until(lock, settled, [&] { return stop_ || shutdown_ || changed_; });
+  return false;
+}
+
+bool Session::prepare(std::unique_lock<std::mutex>& lock) {
+  ServiceRequest req = current_request();
+  const hp::CameraSpec spec = camera_;
+  lock.unlock();
+  std::string failure;
+  try {
+    req.camera = to_engine_camera(spec, *req.scene->scene);
+    ctx_.renderer.prepare(req, *render_state_);
+  } catch (const std::exception& e) {
+    failure = e.what();
+  }
+  lock.lock();
+  if (!failure.empty()) {
+    fail(ErrorCode::Internal, "preparing the session failed: " + failure);
+    return false;
+  }
+  prepared_ = true;
+  return true;
+}
+
+// Pace: at most one frame start per period. Phase-lock to a client that moves its camera at a
+// steady cadence: a frame started just before the next update arrives would make that update
+// wait a whole frame, every frame. Waiting briefly for it instead skips one stale view once and
+// then starts each frame as its update arrives, so latency stays one deadline.
+bool Session::wait_for_start(std::unique_lock<std::mutex>& lock, Clock::time_point next_due) {
+  if (Clock::now() < next_due) {
+    cv_.wait_until(lock, next_due, [&] { return stop_ || shutdown_; });
+    if (stop_ || shutdown_) return false;
+  }
+  const double period_ms = 1000.0 / fps_;
+  if (changed_ && camera_interval_ms_ > 0.5 * period_ms && camera_interval_ms_ < 1.5 * period_ms) {
+    const auto now = Clock::now();
+    const auto expected = last_camera_at_ + std::chrono::microseconds(int64_t(camera_interval_ms_ * 1000.0));
+    if (ms_between(last_camera_at_, now) > 0.5 * period_ms && expected > now &&
+        ms_between(now, expected) < 0.35 * period_ms) {
+      const uint64_t seq = camera_seq_;
+      cv_.wait_until(lock, expected + std::chrono::milliseconds(2),
+                     [&] { return stop_ || shutdown_ || camera_seq_ != seq; });
+      if (stop_ || shutdown_) return false;
+    }
+  }
+  return true;
+}
+
+void Session::schedule_next_start(Clock::time_point t0, Clock::time_point& next_due) {
+  const double period_ms = 1000.0 / fps_;
+  if (frame_id_ > 0 && ms_between(next_due, t0) > period_ms) {
+    const auto lost = uint64_t(ms_between(next_due, t0) / period_ms);
+    skipped_ += lost;
+    for (uint64_t i = 0; i < lost; ++i) ctx_.metrics.frame_skipped();
+  }
+  next_due = (ms_between(next_due, t0) < period_ms ? next_due : t0) +
+             std::chrono::microseconds(int64_t(period_ms * 1000.0));
+  // The same phase-lock from the other side: this frame's camera has waited `stale` ms, so
+  // the next start may come that much sooner (at most half a period), and within a few
+  // frames each one starts as its update arrives. Only for a client whose cadence is the
+  // session's rate, so a faster client cannot raise the frame rate.
+  if (changed_ && camera_interval_ms_ > 0.9 * period_ms && camera_interval_ms_ < 1.5 * period_ms) {
+    const double stale = std::min(ms_between(last_camera_at_, t0), 0.5 * period_ms);
+    if (stale > 0.0) next_due -= std::chrono::microseconds(int64_t(stale * 1000.0));
+  }
+}
+
+// The latest scene (its lines may have been built since), camera and settings.
+Session::FrameJob Session::take_frame_job(Clock::time_point t0) {
+  try {
+    scene_ = ctx_.scenes.get(scene_->name);
+  } catch (const std::exception&) {
+    // keep the one we hold: resident scenes are never dropped under a session
+  }
+  FrameJob job;
+  job.t0 = t0;
+  job.request = current_request();
+  job.request.arrival_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(t0.time_since_epoch()).count();
+  job.request.mode = changed_ ? FrameMode::Deadline : FrameMode::Refine;
+  pass_ = changed_ ? 0 : pass_ + 1;
+  job.request.pass = pass_;
+  job.camera_seq = camera_seq_;
+  job.camera = camera_;
+  changed_ = false;
+  return job;
+}
+
+// Off the lock: the frame, and the binary message that carries it (protocol/PROTOCOL.md).
+Session::SentFrame Session::render_and_encode(FrameJob& job) {
+  SentFrame out;
+  const ServiceRequest& req = job.request;
+  try {
+    job.request.camera = to_engine_camera(job.camera, *req.scene->scene);
+    out.frame = ctx_.renderer.render(req, *render_state_);
+  } catch (const std::exception& e) {
+    out.failure = e.what();
+    return out;
+  }
+  const ServiceFrame& frame = out.frame;
+  hp::FrameHeader& h = out.header;
+  h.frame_id = ++frame_id_;
+  h.camera_seq = job.camera_seq;
+  h.width = uint32_t(frame.width);
+  h.height = uint32_t(frame.height);
+  h.encoding = frame.encoding;
+  h.trace_ms = float(frame.stats.trace_ms);
+  h.encode_ms = float(frame.stats.encode_ms);
+  h.deadline_ms = req.mode == FrameMode::Deadline ? float(req.deadline_ms) : 0.0f;
+  h.traced_share = float(frame.stats.traced_share);
+  h.pass = req.pass;
+  h.flags = uint8_t((req.mode == FrameMode::Refine ? hp::kFlagRefine : 0) |
+                    (frame.stats.converged ? hp::kFlagConverged : 0));
+  h.frame_ms = float(ms_between(job.t0, Clock::now()));
+  if (req.mode == FrameMode::Deadline && h.frame_ms > h.deadline_ms) h.flags |= hp::kFlagLate;
+  out.message = hp::encode_frame(h, frame.bytes.data(), frame.bytes.size());
+  return out;
+}
+
+// With mutex_ held: hands the message to the transport (one in flight) and counts it.
+void Session::send(SentFrame& sent) {
+  const hp::FrameHeader& h = sent.header;
+  const ServiceFrame& frame = sent.frame;
+  const bool late = (h.flags & hp::kFlagLate) != 0;
+  in_flight_ = true;
+  converged_ = frame.stats.converged;
+  std::weak_ptr<Session> weak = weak_from_this();
+  transport_->send_frame(std::move(sent.message), [weak](bool) {
+    if (auto self = weak.lock()) {
+      std::lock_guard l(self->mutex_);
+      self->in_flight_ = false;
+      self->cv_.notify_all();
+    }
+  });
+  ++frames_;
+  if (late) ++late_;
+  bytes_ += frame.bytes.size();
+  last_share_ = frame.stats.traced_share;
+  interval_ms_.push_back(h.frame_ms);
+  ctx_.metrics.frame(true, h.frame_ms, late, frame.stats.rays, frame.bytes.size());
+  const auto now = Clock::now();
+  if (ms_between(interval_start_, now) >= 1000.0) send_stats(now);
 }
 
 }  // namespace hardline

@@ -17,6 +17,7 @@
 #include "client_limits.h"
 #include "frame_source.h"
 #include "metrics.h"
+#include "protocol/frame.h"
 #include "protocol/messages.h"
 #include "scene_registry.h"
 
@@ -78,6 +79,27 @@ class Session : public std::enable_shared_from_this<Session> {
   bool readmitted(int width, int height, double fps, double deadline_ms,
                   const protocol::RenderSettings& settings);  // with mutex_ held
   void render_loop();
+  // The loop's steps (render_loop), each with mutex_ held unless it says otherwise.
+  struct FrameJob {  // what one frame renders, taken under the lock
+    ServiceRequest request;
+    protocol::CameraSpec camera;
+    uint64_t camera_seq = 0;
+    Clock::time_point t0;
+  };
+  struct SentFrame {  // a rendered frame and its message, or why it failed
+    ServiceFrame frame;
+    protocol::FrameHeader header;
+    std::vector<uint8_t> message;
+    std::string failure;
+  };
+  bool wait_for_work(std::unique_lock<std::mutex>& lock);   // false: stop
+  bool camera_settled(std::unique_lock<std::mutex>& lock);  // false: waited instead
+  bool prepare(std::unique_lock<std::mutex>& lock);         // false: failed (reported)
+  bool wait_for_start(std::unique_lock<std::mutex>& lock, Clock::time_point next_due);  // false: stop
+  void schedule_next_start(Clock::time_point t0, Clock::time_point& next_due);
+  FrameJob take_frame_job(Clock::time_point t0);
+  SentFrame render_and_encode(FrameJob& job);  // without the lock
+  void send(SentFrame& sent);  // moves the message out
   void take_slot();            // at hello; throws too_many_sessions; with mutex_ held
   void release_slot();         // gives the slot back (once)
   void start_render_thread();
