@@ -1,7 +1,7 @@
 cmake_minimum_required(VERSION 3.25)
 project(hardline VERSION 0.1.0 LANGUAGES C CXX)
 
-# One build for the engine, the CLI, the benchmarks and the tests (DESIGN.md "Layout").
+# One build for the engine, the CLI, the benchmarks and the tests (docs/design.md "Layout").
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)

@@ -76,7 +76,7 @@ nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline
   j["frame_ms"] = {{"p50", percentile(ms, 0.5)}, {"p99", percentile(ms, 0.99)}, {"max", percentile(ms, 1.0)}};
   j["overshoot_ms"] = {{"p99", percentile(over, 0.99)}, {"max", percentile(over, 1.0)}};
   j["traced_fraction"] = {{"mean", frames.empty() ? 0.0 : mean / double(frames.size())}, {"min", lo}};
-  // The fixed per-frame costs as a share of the deadline (DESIGN.md "Measures that matter").
+  // The fixed per-frame costs as a share of the deadline (docs/design.md "Measures that matter").
   auto median_of = [&](double FrameRecord::*field) {
     std::vector<double> v;
     for (const FrameRecord& f : frames) v.push_back(f.*field);

@@ -1,5 +1,5 @@
 # client/: the CLI client and load-test harness (hardline-client); depends on
-# hardline_protocol and Boost (Beast), never on kernels (DESIGN.md "Layout").
+# hardline_protocol and Boost (Beast), never on kernels (docs/design.md "Layout").
 find_package(Boost 1.74 CONFIG REQUIRED)
 # The Beast client code, shared with the server tests (server/CMakeLists.txt).
 add_library(hardline_client_net STATIC net.cpp abuse.cpp)

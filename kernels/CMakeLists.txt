@@ -1,4 +1,4 @@
-# hardline_kernels: the render engine library, no networking (DESIGN.md "Layout").
+# hardline_kernels: the render engine library, no networking (docs/design.md "Layout").
 
 # The shipped OCIO config is compiled in, so the binary needs no data files at run time.
 file(READ ${CMAKE_CURRENT_SOURCE_DIR}/color/hardline.ocio HARDLINE_OCIO_CONFIG)

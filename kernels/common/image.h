@@ -1,5 +1,5 @@
 #pragma once
-// Plain image buffers passed between pipeline stages (DESIGN.md "One frame, end to end").
+// Plain image buffers passed between pipeline stages (docs/design.md "One frame, end to end").
 #include <cstdint>
 #include <functional>
 #include <stdexcept>

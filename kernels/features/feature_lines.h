@@ -1,5 +1,5 @@
 #pragma once
-// Object-space NPR lines (DESIGN.md "Feature lines"): the types, the segment lists they
+// Object-space NPR lines (docs/design.md "Feature lines"): the types, the segment lists they
 // come out as, and the thresholds, with the defaults of rtsc (DeCarlo & Rusinkiewicz,
 // rtsc.cc: sug_thresh, sh_thresh, rv_thresh and the 0.03 fade).
 #include <array>

@@ -1,6 +1,6 @@
 #pragma once
 // Drawing visible lines for people: anti-aliased strokes over an 8-bit image (PNG) or an
-// SVG document, one colour per type (DESIGN.md "Feature lines"; paper Fig. 2).
+// SVG document, one colour per type (docs/design.md "Feature lines"; paper Fig. 2).
 #include <string>
 
 #include <glm/vec3.hpp>

@@ -1,5 +1,5 @@
 #pragma once
-// A resident scalar volume (DESIGN.md "Feature lines", paper §7.2): a dense float grid over
+// A resident scalar volume (docs/design.md "Feature lines", paper §7.2): a dense float grid over
 // the active region of an OpenVDB FloatGrid, its index -> world affine transform, value
 // range, a 256-bin histogram of the active voxels, and a coarse min/max brick grid for
 // empty-space skipping. OpenVDB stays in volume.cpp (TOOLCHAIN.md: 12.9 s per TU); the

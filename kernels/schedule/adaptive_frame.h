@@ -1,5 +1,5 @@
 #pragma once
-// One adaptive frame, stage after stage (DESIGN.md "One frame, end to end"): visible
+// One adaptive frame, stage after stage (docs/design.md "One frame, end to end"): visible
 // feature lines -> feature buffer -> ray priorities -> trace -> reconstruct. Also the two
 // baselines at the same ray budget: the pattern alone, and regular subsampling.
 #include <cstdint>

@@ -1,5 +1,5 @@
 #pragma once
-// What a FrameSession has learnt of its frames' costs, as plain data (DESIGN.md "Deadline
+// What a FrameSession has learnt of its frames' costs, as plain data (docs/design.md "Deadline
 // accounting"): a new session of the same scene, size and look starts from it, so that its
 // first frame, a still's included, is planned and budgeted as the last one was instead of
 // from defaults (the plan at the finest scale, the whole queue written, an 8 ms reserve).

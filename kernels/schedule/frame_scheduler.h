@@ -1,5 +1,5 @@
 #pragma once
-// Several sessions on one machine (DESIGN.md "Deadline accounting"): frames run one at a
+// Several sessions on one machine (docs/design.md "Deadline accounting"): frames run one at a
 // time on all cores, earliest due first (EDF), so a frame's budget is the time really left
 // before its deadline; and admission control refuses a session the machine cannot serve at
 // its rate and a minimum quality, instead of letting every session miss.

@@ -1,5 +1,5 @@
 #pragma once
-// One viewer's stream of frames under a hard deadline (paper §5, DESIGN.md "Deadline
+// One viewer's stream of frames under a hard deadline (paper §5, docs/design.md "Deadline
 // accounting"). A frame is due at arrival + deadline; tracing gets what is left after the
 // time already spent (lines, feature buffer, queue) and a calibrated reserve for what comes
 // after it (reconstruction, display, encoding). While camera, size and settings stay the

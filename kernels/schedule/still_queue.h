@@ -1,5 +1,5 @@
 #pragma once
-// Admission of stills with deadlines (DESIGN.md "Deadline accounting"): frames run one at a
+// Admission of stills with deadlines (docs/design.md "Deadline accounting"): frames run one at a
 // time, earliest due first, so a still fits only if its own least frame, after what every
 // still due no later holds the machine for, and after the longest hold of one due later
 // (a plan or post-trace already running is not cut short: non-preemptive EDF's blocking

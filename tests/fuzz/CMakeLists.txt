@@ -1,4 +1,4 @@
-# libFuzzer targets (DESIGN.md "Trust boundaries"; scripts/fuzz.sh runs them). Configured
+# libFuzzer targets (docs/design.md "Trust boundaries"; scripts/fuzz.sh runs them). Configured
 # only with -DHARDLINE_FUZZ=ON under clang, where the top-level CMakeLists.txt instruments
 # every target with coverage, ASan and UBSan.
 #
