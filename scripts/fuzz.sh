@@ -78,6 +78,10 @@ run_one() {
   local execs speed
   execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)
   speed=$(sed -n 's/^stat::average_exec_per_sec: *//p' "$log" | tail -1)
+  if [ -z "$execs" ]; then  # fork mode (vdb): the last "#N: cov: ... exec/s S" line
+    execs=$(sed -n 's/^#\([0-9]*\): cov:.*/\1/p' "$log" | tail -1)
+    speed=$(sed -n 's/^#[0-9]*: cov:.*exec\/s \([0-9]*\).*/\1/p' "$log" | tail -1)
+  fi
   if [ "$rc" -ne 0 ]; then
     tail -n 80 "$log" >&2
     echo "fuzz $t: FAILED (exit $rc) after ${execs:-?} executions; log $log, input in $artifacts" >&2
