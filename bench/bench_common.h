@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "common/stopwatch.h"
+#include "protocol/percentile.h"
 
 namespace hardline::bench {
 
@@ -26,13 +27,7 @@ class BenchArgs {
   std::map<std::string, std::string> values_;
 };
 
-inline double percentile(std::vector<double> v, double q) {
-  if (v.empty()) return 0.0;
-  std::sort(v.begin(), v.end());
-  const double pos = q * double(v.size() - 1);
-  const size_t lo = size_t(pos), hi = std::min(lo + 1, v.size() - 1);
-  return v[lo] + (v[hi] - v[lo]) * (pos - double(lo));
-}
+using protocol::percentile;  // protocol/percentile.h: the one definition
 
 // A checksum as 16 hex digits, so two runs' outputs can be compared by eye.
 inline std::string hex64(uint64_t v) {

@@ -21,6 +21,7 @@
 #include "abuse.h"
 #include "net.h"
 #include "protocol/messages.h"
+#include "protocol/percentile.h"
 
 namespace hc = hardline::client;
 namespace hp = hardline::protocol;
@@ -166,13 +167,7 @@ void wait_for_scene(const hc::Url& url, const std::string& scene, const std::opt
   }
 }
 
-double percentile(std::vector<double> v, double p) {
-  if (v.empty()) return 0.0;
-  std::sort(v.begin(), v.end());
-  const double rank = p * double(v.size() - 1);
-  const size_t lo = size_t(std::floor(rank)), hi = size_t(std::ceil(rank));
-  return v[lo] + (v[hi] - v[lo]) * (rank - double(lo));
-}
+using hardline::protocol::percentile;
 double round3(double x) { return std::round(x * 1000.0) / 1000.0; }
 
 int render(const Args& args) {

@@ -5,6 +5,7 @@
 
 #include "auth.h"
 #include "common/threads.h"
+#include "protocol/percentile.h"
 
 namespace hardline {
 
@@ -14,12 +15,6 @@ using hp::ErrorCode;
 namespace {
 double ms_between(std::chrono::steady_clock::time_point a, std::chrono::steady_clock::time_point b) {
   return std::chrono::duration<double, std::milli>(b - a).count();
-}
-double percentile(std::vector<double> v, double p) {
-  if (v.empty()) return 0.0;
-  std::sort(v.begin(), v.end());
-  const size_t i = std::min(v.size() - 1, size_t(std::ceil(p * double(v.size()))) - (p > 0 ? 1 : 0));
-  return v[i];
 }
 void merge(hp::RenderSettings& into, const hp::RenderSettings& s) {
   if (s.mode) into.mode = s.mode;
@@ -267,8 +262,8 @@ void Session::send_stats(Clock::time_point now) {
   s.late = late_;
   s.skipped = skipped_;
   s.fps = seconds > 0 ? double(interval_ms_.size()) / seconds : 0.0;
-  s.frame_ms_p50 = percentile(interval_ms_, 0.5);
-  s.frame_ms_p99 = percentile(interval_ms_, 0.99);
+  s.frame_ms_p50 = hp::percentile(interval_ms_, 0.5);
+  s.frame_ms_p99 = hp::percentile(interval_ms_, 0.99);
   s.frame_ms_max = interval_ms_.empty() ? 0.0 : *std::max_element(interval_ms_.begin(), interval_ms_.end());
   s.bytes = bytes_;
   s.traced_share = last_share_;
