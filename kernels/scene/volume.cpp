@@ -200,6 +200,8 @@ void check_volume_samples(const std::string& path, const VolumeData& v) {
   for (int c = 0; c < 3; ++c)
     if (!std::isfinite(v.translation[c])) throw SceneError(path, "grid '" + v.name + "' has a singular transform");
   constexpr float kMaxMagnitude = 1e30f;
+  if (!(std::abs(v.background) <= kMaxMagnitude))
+    throw SceneError(path, "grid '" + v.name + "' has a background that is not finite or beyond +/-1e30");
   for (float x : v.values) {
     if (!std::isfinite(x))
       throw SceneError(path, "grid '" + v.name + "' holds a value that is not finite (NaN or Inf)");

@@ -75,13 +75,18 @@ void limit_own_resources(size_t max_voxels) {
   setrlimit(RLIMIT_CPU, &cpu);
 }
 
+// Throws SceneError once the load is cancelled or past its deadline.
+void check_time(const std::string& path, const VolumeReaderOptions& o, std::chrono::steady_clock::time_point deadline) {
+  if (o.cancel && o.cancel->load()) throw SceneError(path, "loading was cancelled");
+  if (std::chrono::steady_clock::now() > deadline)
+    throw SceneError(path, "reading the volume took longer than " + std::to_string(int(o.timeout_s)) + " s");
+}
+
 // The child's two pipes, read together: stdout's samples, stderr's reason (kept to a bound).
 class ReaderPipes {
  public:
-  ReaderPipes(int out, int err, const VolumeReaderOptions& o)
-      : out_(out), err_(err), options_(o),
-        deadline_(std::chrono::steady_clock::now() +
-                  std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(o.timeout_s))) {}
+  ReaderPipes(int out, int err, const VolumeReaderOptions& o, std::chrono::steady_clock::time_point deadline)
+      : out_(out), err_(err), options_(o), deadline_(deadline) {}
   ~ReaderPipes() {
     if (out_ >= 0) ::close(out_);
     if (err_ >= 0) ::close(err_);
@@ -124,9 +129,7 @@ class ReaderPipes {
   bool wait_readable(const std::string& path) {
     out_ready_ = false;
     for (;;) {
-      if (options_.cancel && options_.cancel->load()) throw SceneError(path, "loading was cancelled");
-      if (std::chrono::steady_clock::now() > deadline_)
-        throw SceneError(path, "reading the volume took longer than " + std::to_string(int(options_.timeout_s)) + " s");
+      check_time(path, options_, deadline_);
       pollfd fds[2] = {{out_, POLLIN, 0}, {err_, POLLIN, 0}};
       if (out_ < 0 && err_ < 0) return false;
       const int n = ::poll(fds, 2, 100);
@@ -135,6 +138,7 @@ class ReaderPipes {
       if (err_ >= 0 && (fds[1].revents & (POLLIN | POLLHUP | POLLERR))) {
         char buf[512];
         const ssize_t r = ::read(err_, buf, sizeof buf);
+        if (r < 0 && errno == EINTR) continue;
         if (r <= 0) {
           ::close(err_);
           err_ = -1;
@@ -157,22 +161,32 @@ class ReaderPipes {
   std::string errors_;
 };
 
-// A spawned reader, killed and reaped unless it was waited for.
+// A spawned reader in a process group of its own: killed with everything it started, and
+// reaped, unless it was waited for.
 class ReaderProcess {
  public:
   explicit ReaderProcess(pid_t pid) : pid_(pid) {}
   ~ReaderProcess() {
     if (pid_ > 0) {
-      ::kill(pid_, SIGKILL);
-      wait();
+      ::kill(-pid_, SIGKILL);
+      while (::waitpid(pid_, nullptr, 0) < 0 && errno == EINTR) {
+      }
     }
   }
-  int wait() {
-    int status = 0;
-    while (::waitpid(pid_, &status, 0) < 0 && errno == EINTR) {
+  // Its exit status, waiting no longer than the load may take (a reader that closed its
+  // pipes and sleeps is killed like one that keeps them open).
+  int wait(const std::string& path, const VolumeReaderOptions& o, std::chrono::steady_clock::time_point deadline) {
+    for (;;) {
+      int status = 0;
+      const pid_t r = ::waitpid(pid_, &status, WNOHANG);
+      if (r == pid_) {
+        pid_ = -1;
+        return status;
+      }
+      if (r < 0 && errno != EINTR) throw SceneError(path, "cannot wait for the volume reader", std::strerror(errno));
+      check_time(path, o, deadline);
+      ::poll(nullptr, 0, 5);
     }
-    pid_ = -1;
-    return status;
   }
 
  private:
@@ -212,19 +226,27 @@ std::shared_ptr<const VolumeData> load_vdb_isolated(const std::string& path, con
   }
   posix_spawn_file_actions_t actions;
   posix_spawn_file_actions_init(&actions);
-  posix_spawn_file_actions_addopen(&actions, 0, "/dev/null", O_RDONLY, 0);
+  // The pipes first: with the server's own 0 closed, a pipe end may be fd 0.
   posix_spawn_file_actions_adddup2(&actions, out[1], 1);
   posix_spawn_file_actions_adddup2(&actions, err[1], 2);
+  posix_spawn_file_actions_addopen(&actions, 0, "/dev/null", O_RDONLY, 0);
   posix_spawn_file_actions_addclosefrom_np(&actions, 3);  // no socket or file of the server's
+  posix_spawnattr_t attributes;
+  posix_spawnattr_init(&attributes);
+  posix_spawnattr_setflags(&attributes, POSIX_SPAWN_SETPGROUP);  // a group of its own, killed whole
+  posix_spawnattr_setpgroup(&attributes, 0);
   const std::string voxels = std::to_string(options.max_voxels);
   std::vector<char*> argv = {const_cast<char*>(options.program.c_str()), const_cast<char*>(path.c_str()),
                              const_cast<char*>(voxels.c_str()), nullptr};
   pid_t pid = -1;
-  const int spawned = ::posix_spawn(&pid, options.program.c_str(), &actions, nullptr, argv.data(), environ);
+  const int spawned = ::posix_spawn(&pid, options.program.c_str(), &actions, &attributes, argv.data(), environ);
   posix_spawn_file_actions_destroy(&actions);
+  posix_spawnattr_destroy(&attributes);
   ::close(out[1]);
   ::close(err[1]);
-  ReaderPipes pipes(out[0], err[0], options);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                                              std::chrono::duration<double>(options.timeout_s));
+  ReaderPipes pipes(out[0], err[0], options, deadline);
   if (spawned != 0)
     throw SceneError(path, "cannot start the volume reader", options.program + ": " + std::strerror(spawned));
   ReaderProcess child(pid);
@@ -235,13 +257,17 @@ std::shared_ptr<const VolumeData> load_vdb_isolated(const std::string& path, con
   bool complete = false;
   if (pipes.read_exact(path, &h, sizeof h)) {
     check_header(path, h, options.max_voxels, samples);
-    v->name.resize(h.name_bytes);
-    v->values.resize(samples);
+    try {
+      v->name.resize(h.name_bytes);
+      v->values.resize(samples);
+    } catch (const std::bad_alloc&) {
+      throw SceneError(path, "no memory for the volume's " + std::to_string(samples) + " samples");
+    }
     complete = pipes.read_exact(path, v->name.data(), h.name_bytes) &&
                pipes.read_exact(path, v->values.data(), samples * sizeof(float));
   }
   const bool ended = pipes.drain(path);
-  const int status = child.wait();
+  const int status = child.wait(path, options, deadline);
   if (WIFEXITED(status) && WEXITSTATUS(status) == 2) {  // refused: the reason, then the detail
     const std::string& e = pipes.errors();
     const size_t nl = e.find('\n');
@@ -265,6 +291,7 @@ std::shared_ptr<const VolumeData> load_vdb_isolated(const std::string& path, con
 
 int run_volume_reader(const std::string& path, size_t max_voxels, int fd) {
   ::prctl(PR_SET_PDEATHSIG, SIGKILL);  // a reader outlives no server
+  if (::getppid() == 1) return 1;     // the server died before the line above
   limit_own_resources(max_voxels);
   std::string reason, detail;
   try {

@@ -3,12 +3,15 @@
 // refused before the dense samples are allocated.
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <climits>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <limits>
 #include <string>
+#include <thread>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -203,6 +206,49 @@ TEST(VolumeReader, ACancelledOrSlowReaderIsKilled) {
   o.cancel = nullptr;
   o.timeout_s = 0.2;
   EXPECT_THAT(isolated_error(dir.file("box.vdb"), o), HasSubstr("took longer than"));
+}
+
+// A reader that closes its pipes and sleeps is killed at the time-out like one that keeps them
+// open; so is what it started (its process group), which may hold the pipes past its exit.
+TEST(VolumeReader, AReaderThatHidesOrLeavesAChildBehindIsKilledWithIt) {
+  test::ScratchDir dir("vdb_hide");
+  write_vdb(dir.file("box.vdb"), {openvdb::Coord(0, 0, 0)});
+  VolumeReaderOptions o = reader();
+  o.timeout_s = 0.3;
+  test::write_text(dir.file("hide.sh"), "#!/bin/sh\nexec >&- 2>&-\nexec sleep 60\n");
+  std::filesystem::permissions(dir.file("hide.sh"), std::filesystem::perms::owner_all);
+  o.program = dir.file("hide.sh");
+  EXPECT_THAT(isolated_error(dir.file("box.vdb"), o), HasSubstr("took longer than"));
+  test::write_text(dir.file("fork.sh"), "#!/bin/sh\nsleep 60 &\necho $! > " + dir.file("grandchild") + "\nexit 0\n");
+  std::filesystem::permissions(dir.file("fork.sh"), std::filesystem::perms::owner_all);
+  o.program = dir.file("fork.sh");
+  EXPECT_THAT(isolated_error(dir.file("box.vdb"), o), HasSubstr("took longer than"));
+  std::ifstream pid_file(dir.file("grandchild"));
+  int pid = 0;
+  ASSERT_TRUE(pid_file >> pid);
+  // Gone, or a zombie until its new parent reaps it: not sleeping on.
+  std::string state = "gone";
+  for (int i = 0; i < 50; ++i) {
+    std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
+    std::string skip;
+    if (!(stat >> skip >> skip >> state)) state = "gone";
+    if (state == "gone" || state == "Z") break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_TRUE(state == "gone" || state == "Z") << "the reader's child is still " << state;
+}
+
+TEST(HostileVdb, ABackgroundPastTheNormalisableRangeIsRefused) {
+  VolumeData v;
+  v.name = "density";
+  v.dims = glm::ivec3(2, 1, 1);
+  v.values = {0.0f, 1.0f};
+  v.background = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_THROW(check_volume_samples("x.vdb", v), SceneError);
+  v.background = 3e38f;
+  EXPECT_THROW(check_volume_samples("x.vdb", v), SceneError);
+  v.background = 0.0f;
+  EXPECT_NO_THROW(check_volume_samples("x.vdb", v));
 }
 
 TEST(HostileVdb, ARangeTooNarrowToNormaliseIsWidened) {
