@@ -220,7 +220,10 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     // A full frame goes in parts, so the sessions' frames due sooner run between them.
     const RenderedFrame f = fr.mode == SamplingMode::Full ? scheduler_.render_full_frame(*state.session, fr)
                                                           : scheduler_.submit_frame(*state.session, fr).get();
-    if (learn_costs) learn(f.stats, req.scene ? req.scene->name : std::string(), req.width, req.height);
+    // Full frames plan nothing and trace in their own look: the model learns from the others,
+    // each frame's rays counted in the fast look's units (pixel_cost), as admission reckons.
+    if (learn_costs && fr.mode != SamplingMode::Full && req.scene)
+      learn(f.stats, req.scene->name, req.width, req.height, pixel_cost(req.settings, *req.scene));
     remember_costs(req, *state.session);
     if (f.stats.missed && learn_costs) {  // an operator's first question about a late frame: which stage took the time
       const FrameStats& st = f.stats;
@@ -496,13 +499,13 @@ class DeadlineFrameRenderer final : public FrameRenderer {
 
   // Keeps the admission cost model current: fixed per-pixel work and per-ray cost, from
   // frames that planned a new view (refinement frames carry no planning cost).
-  void learn(const FrameStats& st, const std::string& scene, int width, int height) {
+  void learn(const FrameStats& st, const std::string& scene, int width, int height, double pixel_cost) {
     if (st.refined || st.rays_this_frame == 0) return;
     const double pixels = double(width) * double(height);
     CostModel m = admission_.model();
     const double plan = st.plan_ms * 1e6 / pixels;
     const double post = (st.reconstruct_ms + st.display_ms + st.encode_ms) * 1e6 / pixels;
-    const double per_ray = st.trace_ms * 1e6 / double(st.rays_this_frame);
+    const double per_ray = st.trace_ms * 1e6 / double(st.rays_this_frame) / std::max(1.0, pixel_cost);
     std::lock_guard<std::mutex> lock(learn_mutex_);
     const double weight = frames_learnt_++ == 0 ? 1.0 : 0.2;
     m.ns_per_ray += weight * (per_ray - m.ns_per_ray);

@@ -167,11 +167,12 @@ void Session::check_hello_token(const std::optional<std::string>& token) {
 // the client why (not fatal).
 bool Session::readmitted(int width, int height, double fps, double deadline_ms, const hp::RenderSettings& settings) {
   // What admission reckons with of the settings: the mode and the look's rays.
-  const bool same_cost = settings.mode == settings_.mode && settings.shading == settings_.shading &&
-                         settings.ao_samples == settings_.ao_samples;
+  const bool same_look = settings.shading == settings_.shading && settings.ao_samples == settings_.ao_samples;
+  const bool same_cost = settings.mode == settings_.mode && same_look;
+  const bool out_of_full = settings_.mode.value_or("") == "full" && settings.mode.value_or("") != "full" && same_look;
   if (width == width_ && height == height_ && fps == fps_ && deadline_ms == deadline_ms_ && same_cost) return true;
   const bool cheaper = size_t(width) * size_t(height) <= size_t(width_) * size_t(height_) && fps <= fps_ &&
-                       deadline_ms >= deadline_ms_ && same_cost;
+                       deadline_ms >= deadline_ms_ && (same_cost || out_of_full);
   if (auto refused = ctx_.renderer.admit(*render_state_, *scene_, width, height, fps, deadline_ms, settings)) {
     if (cheaper) return true;  // the larger admitted demand stays reserved
     ctx_.metrics.session_refused();
@@ -295,9 +296,10 @@ void Session::render_loop() {
       if (!prepare(lock)) break;
       continue;
     }
-    if (!wait_for_start(lock, next_due)) break;
+    double period_ms = 0.0;  // read once, after the pacing wait: the waits release the lock
+    if (!wait_for_start(lock, next_due, period_ms)) break;
     const Clock::time_point t0 = Clock::now();
-    schedule_next_start(t0, next_due);
+    schedule_next_start(t0, period_ms, next_due);
     FrameJob job = take_frame_job(t0);
     lock.unlock();
     SentFrame sent = render_and_encode(job);
@@ -359,12 +361,12 @@ bool Session::prepare(std::unique_lock<std::mutex>& lock) {
 // steady cadence: a frame started just before the next update arrives would make that update
 // wait a whole frame, every frame. Waiting briefly for it instead skips one stale view once and
 // then starts each frame as its update arrives, so latency stays one deadline.
-bool Session::wait_for_start(std::unique_lock<std::mutex>& lock, Clock::time_point next_due) {
+bool Session::wait_for_start(std::unique_lock<std::mutex>& lock, Clock::time_point next_due, double& period_ms) {
   if (Clock::now() < next_due) {
     cv_.wait_until(lock, next_due, [&] { return stop_ || shutdown_; });
     if (stop_ || shutdown_) return false;
   }
-  const double period_ms = 1000.0 / fps_;
+  period_ms = 1000.0 / fps_;
   if (changed_ && camera_interval_ms_ > 0.5 * period_ms && camera_interval_ms_ < 1.5 * period_ms) {
     const auto now = Clock::now();
     const auto expected = last_camera_at_ + std::chrono::microseconds(int64_t(camera_interval_ms_ * 1000.0));
@@ -379,8 +381,7 @@ bool Session::wait_for_start(std::unique_lock<std::mutex>& lock, Clock::time_poi
   return true;
 }
 
-void Session::schedule_next_start(Clock::time_point t0, Clock::time_point& next_due) {
-  const double period_ms = 1000.0 / fps_;
+void Session::schedule_next_start(Clock::time_point t0, double period_ms, Clock::time_point& next_due) {
   if (frame_id_ > 0 && ms_between(next_due, t0) > period_ms) {
     const auto lost = uint64_t(ms_between(next_due, t0) / period_ms);
     skipped_ += lost;

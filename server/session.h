@@ -95,8 +95,8 @@ class Session : public std::enable_shared_from_this<Session> {
   bool wait_for_work(std::unique_lock<std::mutex>& lock);   // false: stop
   bool camera_settled(std::unique_lock<std::mutex>& lock);  // false: waited instead
   bool prepare(std::unique_lock<std::mutex>& lock);         // false: failed (reported)
-  bool wait_for_start(std::unique_lock<std::mutex>& lock, Clock::time_point next_due);  // false: stop
-  void schedule_next_start(Clock::time_point t0, Clock::time_point& next_due);
+  bool wait_for_start(std::unique_lock<std::mutex>& lock, Clock::time_point next_due, double& period_ms);  // false: stop
+  void schedule_next_start(Clock::time_point t0, double period_ms, Clock::time_point& next_due);
   FrameJob take_frame_job(Clock::time_point t0);
   SentFrame render_and_encode(FrameJob& job);  // without the lock
   void send(SentFrame& sent);  // moves the message out

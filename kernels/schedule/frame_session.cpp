@@ -236,7 +236,7 @@ RenderedFrame FrameSession::render_full_in_parts(const FrameRequest& req, const 
   int64_t traced_ns = 0;
   for (int first = 0; first < tiles;) {
     // By the last parts' cost per tile; 16 tiles (4096 pixels) before one is known.
-    const int n = full_ns_per_tile_ > 0.0 ? std::clamp(int(double(kFullPartNs) / full_ns_per_tile_), 1, tiles) : 16;
+    const int n = full_ns_per_tile_ > 0.0 ? int(std::clamp(double(kFullPartNs) / full_ns_per_tile_, 1.0, double(tiles))) : 16;
     const int end = std::min(tiles, first + n);
     run([&] {
       const int64_t t0 = clock_();
@@ -261,10 +261,10 @@ RenderedFrame FrameSession::render_full_in_parts(const FrameRequest& req, const 
 
 RenderedFrame FrameSession::render(const FrameRequest& req) {
   validate_frame_request(req);
+  const TraceContext ctx(*scene_, req.camera, shading_, req.width, req.height);  // throws for a bad camera first
   if (req.mode == SamplingMode::Full) return render_full_in_parts(req, run_in_place);
   if (req.mode == SamplingMode::Subsample) return render_subsampled(req);
   // Adaptive / Pattern: plan once per view, then trace until the budget, frame after frame.
-  const TraceContext ctx(*scene_, req.camera, shading_, req.width, req.height);
   FrameStats st;
   st.deadline_ms = req.deadline_ms;
   TraceRun run;
