@@ -409,9 +409,14 @@ std::optional<uint64_t> check_off(const std::string& path, const std::string& fi
   // "OFF 4 4 6": OpenMesh reads no vertex after counts on the keyword's line, and the file
   // would be refused as truncated, which it is not.
   if (t.size() > 1) throw SceneError(path, "counts on the OFF line itself are not supported; put them on the next line");
+  // OpenMesh reads the counts, a vertex's coordinates (and normal, for N) and a face's corners
+  // as a stream of numbers, then skips the rest of the line; this scan reads line by line.
+  // Each line must hold what OpenMesh takes from it, or the two part ways (a fuzzer's NOFF
+  // whose vertex line held 3 numbers, not 6, had OpenMesh read a face of 1.1 G corners).
+  const size_t vertex_numbers = t[0].find('N') != std::string_view::npos ? 6 : 3;
   if (!next_line(file, pos, t)) throw SceneError(path, "truncated: no vertex and face counts");
-  uint64_t nv = 0, nf = 0;
-  if (t.size() < 2 || !parse_number(t[0], nv) || !parse_number(t[1], nf))
+  uint64_t nv = 0, nf = 0, ne = 0;
+  if (t.size() < 3 || !parse_number(t[0], nv) || !parse_number(t[1], nf) || !parse_number(t[2], ne))
     throw SceneError(path, "cannot read as OFF (file is truncated, corrupt or not a OFF file): bad vertex/face counts");
   if (nf > options.max_triangles) throw SceneError(path, triangle_limit(nf, options.max_triangles));
   GeometryBudget count(path, options, "", " (polygons split into fans)");
@@ -419,10 +424,11 @@ std::optional<uint64_t> check_off(const std::string& path, const std::string& fi
   for (uint64_t i = 0; i < nv; ++i) {
     if (!next_line(file, pos, t))
       throw SceneError(path, "truncated: header declares " + std::to_string(nv) + " vertices, file has " + std::to_string(i));
-    for (size_t k = 0; k < 3; ++k) {
+    for (size_t k = 0; k < vertex_numbers; ++k) {
       double v = 0.0;
       if (k >= t.size() || !parse_number(t[k], v))
-        throw SceneError(path, "corrupt OFF: vertex " + std::to_string(i) + " does not have 3 numbers");
+        throw SceneError(path, "corrupt OFF: vertex " + std::to_string(i) + " does not have " +
+                                   std::to_string(vertex_numbers) + " numbers on its line");
       if (!std::isfinite(v)) throw SceneError(path, "vertex " + std::to_string(i) + " is not finite (NaN or Inf)");
     }
   }

@@ -862,6 +862,12 @@ TEST(HostileFiles, OffKeywordsWhoseLayoutIsNotCheckedAreRefused) {
     write_text(dir.file("k.off"), std::string(keyword) + "\n" + body);
     EXPECT_THAT(load_error(dir.file("k.off")), HasSubstr("is not supported")) << keyword;
   }
+  // A line that holds less than OpenMesh reads from it (it reads numbers across lines; the
+  // fuzzer's regress-noff-vertex-line-short.off had it read a face of 1.1 G corners).
+  write_text(dir.file("short.off"), "NOFF\n4 1 0\n0 0 0\n1 0 0 0 0 1\n0 1 0 0 0 1\n0 0 1 0 0 1\n3 0 1 2\n");
+  EXPECT_THAT(load_error(dir.file("short.off")), HasSubstr("vertex 0 does not have 6 numbers on its line"));
+  write_text(dir.file("counts.off"), "OFF\n4 1\n0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 1 2\n");
+  EXPECT_THAT(load_error(dir.file("counts.off")), HasSubstr("bad vertex/face counts"));
   // A byte quoted from the file reaches clients as printable text.
   write_text(dir.file("bytes.off"), "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 \xff\xfe\n");
   EXPECT_THAT(load_error(dir.file("bytes.off")), HasSubstr("refers to vertex ?? but"));
