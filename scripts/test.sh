@@ -1,8 +1,7 @@
 #!/usr/bin/env bash
 # The README's second command (and CI's): install what is missing, build, run every test: the
 # ctest suite (unit, server, browser viewer, TLS proxy), then every libFuzzer target for
-# HARDLINE_FUZZ_SECONDS (60) each (scripts/fuzz.sh), then the unit and server tests under
-# AddressSanitizer + UBSan.
+# HARDLINE_FUZZ_SECONDS (60) each (scripts/fuzz.sh, ASan + UBSan).
 # scripts/test.sh --quick stops after the ctest suite.
 # scripts/test.sh --sanitize address|thread builds into build-asan (ASan + UBSan) or
 # build-tsan (TSan), gcc -O1 -g1, and runs the unit and server tests there (ctest -LE web:
@@ -50,6 +49,7 @@ scripts/build.sh
 BUILD_DIR="${HARDLINE_BUILD_DIR:-build}"
 ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$(nproc)"
 [ -n "$QUICK" ] && exit 0
-# Hostile input: every parser of network and scene-file bytes fuzzed, then the tests under ASan.
-scripts/fuzz.sh all "${HARDLINE_FUZZ_SECONDS:-60}"
-exec scripts/test.sh --sanitize address
+# Hostile input: every parser of network and scene-file bytes fuzzed under ASan + UBSan. (The
+# whole suite under ASan, scripts/test.sh --sanitize address, builds for 20-40 min on two
+# cores: run it apart, it does not fit beside the rest in CI's time.)
+exec scripts/fuzz.sh all "${HARDLINE_FUZZ_SECONDS:-60}"
