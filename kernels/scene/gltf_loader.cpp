@@ -540,9 +540,46 @@ struct TexelBudget {
   bool exceeded = false;
 };
 
+bool decode_image(tinygltf::Image* image, int index, std::string* err, std::string* warn, int req_width, int req_height,
+                  const unsigned char* bytes, int size, TexelBudget* budget);
+
+// An image in a bufferView is decoded after parsing (decode_view_images), once its span is
+// checked against its buffer: tinygltf hands the callback a view's span without checking it
+// against the buffer's data (a view past a 134-byte buffer read past the heap in stb_image;
+// tests/fuzz/corpus/glb/regress-image-view-past-its-buffer.glb).
 bool load_image_within(tinygltf::Image* image, int index, std::string* err, std::string* warn, int req_width,
                        int req_height, const unsigned char* bytes, int size, void* user) {
-  auto* budget = static_cast<TexelBudget*>(user);
+  if (image->bufferView >= 0) return true;
+  return decode_image(image, index, err, warn, req_width, req_height, bytes, size, static_cast<TexelBudget*>(user));
+}
+
+void decode_view_images(const std::string& path, tinygltf::Model& model, TexelBudget& budget,
+                        const LoadOptions& options) {
+  for (size_t i = 0; i < model.images.size(); ++i) {
+    tinygltf::Image& image = model.images[i];
+    if (image.bufferView < 0 || !image.image.empty()) continue;
+    const std::string which = "image " + std::to_string(i);
+    if (size_t(image.bufferView) >= model.bufferViews.size())
+      throw SceneError(path, which + " names a bufferView that does not exist");
+    const tinygltf::BufferView& view = model.bufferViews[size_t(image.bufferView)];
+    if (view.buffer < 0 || size_t(view.buffer) >= model.buffers.size())
+      throw SceneError(path, which + "'s bufferView names a buffer that does not exist");
+    const std::vector<unsigned char>& data = model.buffers[size_t(view.buffer)].data;
+    if (view.byteOffset > data.size() || view.byteLength > data.size() - view.byteOffset ||
+        view.byteLength > size_t(std::numeric_limits<int>::max()))
+      throw SceneError(path, which + "'s bufferView reaches past the end of its buffer");
+    std::string err, warn;
+    if (!decode_image(&image, int(i), &err, &warn, 0, 0, data.data() + view.byteOffset, int(view.byteLength), &budget)) {
+      if (budget.exceeded)
+        throw SceneError(path, "its textures hold more than " + std::to_string(options.max_texture_pixels) +
+                                   " pixels together, over the limit (--max-texture-pixels)");
+      throw SceneError(path, "cannot decode " + which, "tinygltf: " + one_line(err));
+    }
+  }
+}
+
+bool decode_image(tinygltf::Image* image, int index, std::string* err, std::string* warn, int req_width, int req_height,
+                  const unsigned char* bytes, int size, TexelBudget* budget) {
   int w = 0, h = 0, comp = 0;
   if (stbi_info_from_memory(bytes, size, &w, &h, &comp) && w > 0 && h > 0) {
     const size_t texels = size_t(w) * size_t(h);
@@ -601,6 +638,7 @@ SceneData load_gltf(const std::string& path, const LoadOptions& options, const L
                      "outside the files it may read)",
                      detail);
   }
+  decode_view_images(path, model, texels, options);
   if (progress) progress({"read", ms_since(start)});
 
   start = Clock::now();

@@ -878,6 +878,14 @@ TEST(HostileFiles, OffKeywordsWhoseLayoutIsNotCheckedAreRefused) {
         << name;
 }
 
+// A fuzzer's find (tests/fuzz/corpus/glb/regress-image-view-past-its-buffer.glb): an image's
+// bufferView reached past its 134-byte buffer, and tinygltf handed that span to stb_image,
+// which read past the heap (ASan: heap-buffer-overflow). Views are checked before decoding.
+TEST(HostileFiles, AnImageViewPastItsBufferIsRefusedBeforeItIsDecoded) {
+  const std::string path = std::string(HARDLINE_SOURCE_DIR) + "/tests/fuzz/corpus/glb/regress-image-view-past-its-buffer.glb";
+  EXPECT_THAT(load_error(path), HasSubstr("image 0's bufferView reaches past the end of its buffer"));
+}
+
 TEST(HostileFiles, BinaryOffIsRefusedBeforeOpenMeshReservesItsCounts) {
   ScratchDir dir("boff");
   std::string off = "OFF BINARY\n";
