@@ -385,6 +385,19 @@ bool next_line(const std::string& file, size_t& pos, std::vector<std::string_vie
   return false;
 }
 
+// Every number on a vertex or face line, colours and the rest of the line included, must be one
+// OpenMesh's stream can hold as an int or a float: one that overflows fails the stream, and
+// OpenMesh then uses counts it never read (a fuzzer's 44-digit number on a face line led to a
+// 4 GiB face; tests/fuzz/corpus/off/regress-coordinate-past-float.off).
+void check_off_numbers(const std::string& path, const std::vector<std::string_view>& t, const std::string& what) {
+  for (const std::string_view token : t) {
+    double v = 0.0;
+    if (!parse_number(token, v) || !(std::abs(v) < 2147483647.0))
+      throw SceneError(path, what + "'s line holds '" + std::string(token.substr(0, 24)) +
+                                 "', not a number below 2^31 in magnitude");
+  }
+}
+
 // ASCII OFF only (binary OFF is left to OpenMesh): truncation, non-finite vertices and face
 // indices past the vertex count, which OpenMesh would pad, keep or skip without failing.
 // Returns the declared vertex count, or nothing for the variants it leaves unchecked.
@@ -416,7 +429,8 @@ std::optional<uint64_t> check_off(const std::string& path, const std::string& fi
   const size_t vertex_numbers = t[0].find('N') != std::string_view::npos ? 6 : 3;
   if (!next_line(file, pos, t)) throw SceneError(path, "truncated: no vertex and face counts");
   uint64_t nv = 0, nf = 0, ne = 0;
-  if (t.size() < 3 || !parse_number(t[0], nv) || !parse_number(t[1], nf) || !parse_number(t[2], ne))
+  if (t.size() < 3 || !parse_number(t[0], nv) || !parse_number(t[1], nf) || !parse_number(t[2], ne) ||
+      ne > uint64_t(std::numeric_limits<int32_t>::max()))
     throw SceneError(path, "cannot read as OFF (file is truncated, corrupt or not a OFF file): bad vertex/face counts");
   if (nf > options.max_triangles) throw SceneError(path, triangle_limit(nf, options.max_triangles));
   GeometryBudget count(path, options, "", " (polygons split into fans)");
@@ -431,6 +445,7 @@ std::optional<uint64_t> check_off(const std::string& path, const std::string& fi
                                    std::to_string(vertex_numbers) + " numbers on its line");
       if (!std::isfinite(v)) throw SceneError(path, "vertex " + std::to_string(i) + " is not finite (NaN or Inf)");
     }
+    check_off_numbers(path, t, "vertex " + std::to_string(i));
   }
   for (uint64_t f = 0; f < nf; ++f) {
     if (!next_line(file, pos, t))
@@ -438,6 +453,7 @@ std::optional<uint64_t> check_off(const std::string& path, const std::string& fi
     uint64_t n = 0;
     if (!parse_number(t[0], n) || n >= t.size())
       throw SceneError(path, "corrupt OFF: face " + std::to_string(f) + " lists fewer vertices than it says");
+    check_off_numbers(path, t, "face " + std::to_string(f));
     count.add_polygon(n);
     for (size_t k = 1; k <= n; ++k) {
       int64_t index = -1;

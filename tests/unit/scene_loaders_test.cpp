@@ -868,9 +868,17 @@ TEST(HostileFiles, OffKeywordsWhoseLayoutIsNotCheckedAreRefused) {
   EXPECT_THAT(load_error(dir.file("short.off")), HasSubstr("vertex 0 does not have 6 numbers on its line"));
   write_text(dir.file("counts.off"), "OFF\n4 1\n0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 1 2\n");
   EXPECT_THAT(load_error(dir.file("counts.off")), HasSubstr("bad vertex/face counts"));
+  // A coordinate OpenMesh's float cannot hold fails its stream, and it then read a face count
+  // it had never set (regress-coordinate-past-float.off).
+  write_text(dir.file("big.off"), "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 " + std::string(44, '9') + "\n3 0 1 2\n");
+  EXPECT_THAT(load_error(dir.file("big.off")), HasSubstr("vertex 2's line holds '9999"));
+  write_text(dir.file("bigface.off"), "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2 " + std::string(44, '9') + "\n");
+  EXPECT_THAT(load_error(dir.file("bigface.off")), HasSubstr("face 0's line holds '9999"));
+  EXPECT_THAT(load_error(std::string(HARDLINE_SOURCE_DIR) + "/tests/fuzz/corpus/off/regress-coordinate-past-float.off"),
+              HasSubstr("not a number below 2^31"));
   // A byte quoted from the file reaches clients as printable text.
   write_text(dir.file("bytes.off"), "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 \xff\xfe\n");
-  EXPECT_THAT(load_error(dir.file("bytes.off")), HasSubstr("refers to vertex ?? but"));
+  EXPECT_THAT(load_error(dir.file("bytes.off")), HasSubstr("face 0's line holds '??'"));
   write_text(dir.file("ok.off"), "OFF\n" + body);
   EXPECT_EQ(load_scene(dir.file("ok.off")).meshes.at(0).triangles.size(), 1u);
   for (const char* name : {"tetra_colors.off", "tetra_normals.off"})  // COFF, NOFF
