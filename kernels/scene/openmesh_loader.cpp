@@ -402,6 +402,10 @@ void check_off_numbers(const std::string& path, const std::vector<std::string_vi
 // indices past the vertex count, which OpenMesh would pad, keep or skip without failing.
 // Returns the declared vertex count, or nothing for the variants it leaves unchecked.
 std::optional<uint64_t> check_off(const std::string& path, const std::string& file, const LoadOptions& options) {
+  // OpenMesh's OFF reader knows no comments: a "#" line before the counts failed its stream, and
+  // it reserved for counts it never read (13.7 GB for tests/fuzz/corpus/off/cube_quads_comment.off).
+  if (file.find('#') != std::string::npos)
+    throw SceneError(path, "comments ('#') are not supported in OFF files");
   size_t pos = 0;
   std::vector<std::string_view> t;
   if (!next_line(file, pos, t) || t[0].find("OFF") == std::string_view::npos)

@@ -876,6 +876,8 @@ TEST(HostileFiles, OffKeywordsWhoseLayoutIsNotCheckedAreRefused) {
   EXPECT_THAT(load_error(dir.file("bigface.off")), HasSubstr("face 0's line holds '9999"));
   EXPECT_THAT(load_error(std::string(HARDLINE_SOURCE_DIR) + "/tests/fuzz/corpus/off/regress-coordinate-past-float.off"),
               HasSubstr("not a number below 2^31"));
+  EXPECT_THAT(load_error(std::string(HARDLINE_SOURCE_DIR) + "/tests/fuzz/corpus/off/cube_quads_comment.off"),
+              HasSubstr("comments ('#') are not supported in OFF files"));
   // A byte quoted from the file reaches clients as printable text.
   write_text(dir.file("bytes.off"), "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 \xff\xfe\n");
   EXPECT_THAT(load_error(dir.file("bytes.off")), HasSubstr("face 0's line holds '??'"));
