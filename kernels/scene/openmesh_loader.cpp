@@ -433,7 +433,8 @@ std::optional<uint64_t> check_off(const std::string& path, const std::string& fi
   const size_t vertex_numbers = t[0].find('N') != std::string_view::npos ? 6 : 3;
   if (!next_line(file, pos, t)) throw SceneError(path, "truncated: no vertex and face counts");
   uint64_t nv = 0, nf = 0, ne = 0;
-  if (t.size() < 3 || !parse_number(t[0], nv) || !parse_number(t[1], nf) || !parse_number(t[2], ne) ||
+  // Exactly the three counts: OpenMesh reads on past them into the first vertex.
+  if (t.size() != 3 || !parse_number(t[0], nv) || !parse_number(t[1], nf) || !parse_number(t[2], ne) ||
       ne > uint64_t(std::numeric_limits<int32_t>::max()))
     throw SceneError(path, "cannot read as OFF (file is truncated, corrupt or not a OFF file): bad vertex/face counts");
   if (nf > options.max_triangles) throw SceneError(path, triangle_limit(nf, options.max_triangles));

@@ -868,6 +868,9 @@ TEST(HostileFiles, OffKeywordsWhoseLayoutIsNotCheckedAreRefused) {
   EXPECT_THAT(load_error(dir.file("short.off")), HasSubstr("vertex 0 does not have 6 numbers on its line"));
   write_text(dir.file("counts.off"), "OFF\n4 1\n0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 1 2\n");
   EXPECT_THAT(load_error(dir.file("counts.off")), HasSubstr("bad vertex/face counts"));
+  // Past the three counts OpenMesh reads on into the first vertex (regress-counts-line-runs-on.off).
+  write_text(dir.file("more.off"), "OFF\n4 1 0 1 1 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 1 2\n");
+  EXPECT_THAT(load_error(dir.file("more.off")), HasSubstr("bad vertex/face counts"));
   // A coordinate OpenMesh's float cannot hold fails its stream, and it then read a face count
   // it had never set (regress-coordinate-past-float.off).
   write_text(dir.file("big.off"), "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 " + std::string(44, '9') + "\n3 0 1 2\n");
