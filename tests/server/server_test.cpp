@@ -191,6 +191,14 @@ void open_session(hc::WsClient& ws, const Server& s, const std::string& hello_te
   ASSERT_TRUE(ws.send_text(hello_text));
 }
 
+// Opens a session with `hello_text` and waits for its welcome and its first frame.
+void start_streaming(hc::WsClient& ws, const Server& s, const std::string& hello_text) {
+  open_session(ws, s, hello_text);
+  auto w = next_text(ws);
+  ASSERT_TRUE(w && std::holds_alternative<hp::Welcome>(*w));
+  ASSERT_TRUE(next_frame(ws));
+}
+
 // Expects the error message with `code`, then the close with its close code.
 void expect_error_and_close(hc::WsClient& ws, hp::ErrorCode code) {
   hc::WsClient::Message last;
@@ -898,10 +906,8 @@ TEST(Server, AViewportOrRateChangeIsAdmittedLikeAHello) {
   Server s({"--no-feature-cache"});
   wait_ready(s, "builtin:default");
   hc::WsClient ws;
-  open_session(ws, s, hello("builtin:default", 32, 24, 60, R"(,"settings":{"shading":"primary"})"));
-  auto w = next_text(ws);
-  ASSERT_TRUE(w && std::holds_alternative<hp::Welcome>(*w));
-  ASSERT_TRUE(next_frame(ws));
+  ASSERT_NO_FATAL_FAILURE(
+      start_streaming(ws, s, hello("builtin:default", 32, 24, 60, R"(,"settings":{"shading":"primary"})")));
   const auto expect_refused = [&](const std::string& change) {
     ASSERT_TRUE(ws.send_text(change));
     auto m = next_text(ws);
@@ -930,10 +936,8 @@ TEST(Server, AFullQualityModeOrMoreAOIsAdmittedLikeAHello) {
   Server s({"--no-feature-cache"});
   wait_ready(s, "builtin:default");
   hc::WsClient ws;
-  open_session(ws, s, hello("builtin:default", 320, 240, 60, R"(,"settings":{"shading":"primary"})"));
-  auto w = next_text(ws);
-  ASSERT_TRUE(w && std::holds_alternative<hp::Welcome>(*w));
-  ASSERT_TRUE(next_frame(ws));
+  ASSERT_NO_FATAL_FAILURE(
+      start_streaming(ws, s, hello("builtin:default", 320, 240, 60, R"(,"settings":{"shading":"primary"})")));
   // The first error message after `change`, skipping stats.
   const auto refusal = [&](const std::string& change) -> std::optional<hp::ErrorMessage> {
     if (!ws.send_text(change)) return std::nullopt;
@@ -1142,10 +1146,8 @@ TEST(Server, SigtermFinishesFramesClosesSessionsWithGoingAwayAndExitsZero) {
   Server s({"--no-feature-cache"});
   wait_ready(s, "builtin:default");
   hc::WsClient ws;
-  open_session(ws, s, hello("builtin:default", 64, 48, 30, R"(,"settings":{"shading":"fast"})"));
-  auto w = next_text(ws);
-  ASSERT_TRUE(w && std::holds_alternative<hp::Welcome>(*w));
-  ASSERT_TRUE(next_frame(ws));
+  ASSERT_NO_FATAL_FAILURE(
+      start_streaming(ws, s, hello("builtin:default", 64, 48, 30, R"(,"settings":{"shading":"fast"})")));
   ASSERT_TRUE(ws.send_text(camera(1, 50)));
   kill(s.pid(), SIGTERM);
   hc::WsClient::Message m;

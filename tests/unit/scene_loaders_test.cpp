@@ -24,20 +24,7 @@ using ::testing::HasSubstr;
 using test::ScratchDir;
 using test::write_text;
 
-// Runs `fn`, expecting a SceneError, and returns its message ("" if none was thrown).
-template <typename Fn>
-std::string scene_error(Fn fn) {
-  try {
-    fn();
-  } catch (const SceneError& e) {
-    return e.what();
-  } catch (const std::exception& e) {
-    ADD_FAILURE() << "expected SceneError, got another exception: " << e.what();
-    return e.what();
-  }
-  ADD_FAILURE() << "expected SceneError, nothing was thrown";
-  return "";
-}
+using test::scene_error;
 
 std::string load_error(const std::string& path, const LoadOptions& options = {}) {
   return scene_error([&] { load_scene(path, options); });

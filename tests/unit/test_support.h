@@ -1,7 +1,13 @@
 #pragma once
-// Helpers shared by the unit tests: scratch directories and the shared-data location.
+// Helpers shared by the unit tests: scratch directories, the shared-data location, and the
+// refusal a loader ends in.
+#include <exception>
 #include <filesystem>
 #include <string>
+
+#include <gtest/gtest.h>
+
+#include "scene/load_scene.h"
 
 namespace hardline::test {
 
@@ -20,5 +26,20 @@ class ScratchDir {
 void write_text(const std::string& path, const std::string& text);
 // ../shared/data/<relative>, or "" when the shared data is not there.
 std::string shared_data(const std::string& relative);
+
+// Runs `fn`, expecting a SceneError, and returns its message ("" if none was thrown).
+template <typename Fn>
+std::string scene_error(Fn fn) {
+  try {
+    fn();
+  } catch (const SceneError& e) {
+    return e.what();
+  } catch (const std::exception& e) {
+    ADD_FAILURE() << "expected SceneError, got another exception: " << e.what();
+    return e.what();
+  }
+  ADD_FAILURE() << "expected SceneError, nothing was thrown";
+  return "";
+}
 
 }  // namespace hardline::test

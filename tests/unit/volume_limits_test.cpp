@@ -39,13 +39,8 @@ void write_vdb(const std::string& path, std::initializer_list<openvdb::Coord> vo
 }
 
 std::string load_error(const std::string& path, const LoadOptions& options = {}) {
-  try {
-    load_scene(path, options);
-  } catch (const SceneError& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << path << " loaded";
-  return "";
+  SCOPED_TRACE(path);
+  return test::scene_error([&] { load_scene(path, options); });
 }
 
 TEST(HostileVdb, VoxelsAtTheEdgesOfInt32AreRefusedNotWrittenPastTheBuffer) {
@@ -114,13 +109,8 @@ VolumeReaderOptions reader(size_t max_voxels = size_t(1) << 28) {
 }
 
 std::string isolated_error(const std::string& path, const VolumeReaderOptions& o) {
-  try {
-    load_vdb_isolated(path, o);
-  } catch (const SceneError& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << path << " loaded";
-  return "";
+  SCOPED_TRACE(path);
+  return test::scene_error([&] { load_vdb_isolated(path, o); });
 }
 
 TEST(VolumeReader, AFileReadApartGivesTheSamplesOfOneReadHere) {
