@@ -99,11 +99,15 @@ class DeadlineFrameRenderer final : public FrameRenderer {
   // (primary + shadow): its rays. A volume's DVR ray costs what it costs whatever the look.
   static double pixel_cost(const protocol::RenderSettings& settings, const ResidentScene& scene) {
     if (scene.scene->data().volume) return 1.0;
-    ShadingSettings look = shading_preset(parse_shading_preset(settings.shading.value_or("fast")));
-    if (settings.ao_samples) look.ao_samples = *settings.ao_samples;
-    const ShadingSettings fast = shading_preset(ShadingPreset::Fast);
-    const auto rays = [](const ShadingSettings& l) { return 1.0 + (l.shadows ? 1.0 : 0.0) + double(l.ao_samples); };
-    return rays(look) / rays(fast);
+    return covered_pixel_rays(requested_look(settings)) / covered_pixel_rays(shading_preset(ShadingPreset::Fast));
+  }
+
+  // The look a session's settings ask for (the fast look unless they name one), before a
+  // volume's style is set.
+  static ShadingSettings requested_look(const protocol::RenderSettings& s) {
+    ShadingSettings look = shading_preset(parse_shading_preset(s.shading.value_or("fast")));
+    if (s.ao_samples) look.ao_samples = *s.ao_samples;
+    return look;
   }
 
   std::string calibrate(const ResidentScene& scene, int width, int height) override {
@@ -280,8 +284,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
   // A new scene, new shading, or new lines for the scene: a new session state.
   void ensure_session(const ServiceRequest& req, DeadlineSessionState& state) {
     const protocol::RenderSettings& s = req.settings;
-    ShadingSettings shading = shading_preset(parse_shading_preset(s.shading.value_or("fast")));
-    if (s.ao_samples) shading.ao_samples = *s.ao_samples;
+    ShadingSettings shading = requested_look(s);
     std::shared_ptr<const FeatureCache> features = req.scene->features;
     if (req.scene->scene->data().volume) {
       update_volume(req, state);

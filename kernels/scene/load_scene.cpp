@@ -69,10 +69,10 @@ SceneData load_by_kind(const std::string& source, const LoadOptions& options, co
 SceneData load_scene(const std::string& source, const LoadOptions& options, const LoadProgress& progress) {
   // A cancelled load stops at the end of its current step.
   const LoadProgress step = [&](const LoadStep& s) {
-    if (options.cancel && options.cancel->load()) throw SceneError(source, "loading was cancelled");
+    throw_if_cancelled(source, options.cancel);
     if (progress) progress(s);
   };
-  if (options.cancel && options.cancel->load()) throw SceneError(source, "loading was cancelled");
+  throw_if_cancelled(source, options.cancel);
   SceneData data = load_by_kind(source, options, step);
   data.source = source;
   const auto start = std::chrono::steady_clock::now();

@@ -55,6 +55,11 @@ struct LoadOptions {
   const std::atomic<bool>* cancel = nullptr;
 };
 
+// Throws SceneError "loading was cancelled" once `cancel` is set (LoadOptions::cancel).
+inline void throw_if_cancelled(const std::string& source, const std::atomic<bool>* cancel) {
+  if (cancel && cancel->load()) throw SceneError(source, "loading was cancelled");
+}
+
 // One finished step of loading, with its wall time; reported as it completes.
 struct LoadStep {
   std::string name;  // "read", "convert", "validate", "normals", ...

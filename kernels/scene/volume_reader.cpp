@@ -77,7 +77,7 @@ void limit_own_resources(size_t max_voxels) {
 
 // Throws SceneError once the load is cancelled or past its deadline.
 void check_time(const std::string& path, const VolumeReaderOptions& o, std::chrono::steady_clock::time_point deadline) {
-  if (o.cancel && o.cancel->load()) throw SceneError(path, "loading was cancelled");
+  throw_if_cancelled(path, o.cancel);
   if (std::chrono::steady_clock::now() > deadline)
     throw SceneError(path, "reading the volume took longer than " + std::to_string(int(o.timeout_s)) + " s");
 }

@@ -55,11 +55,6 @@ inline double running_mean(double estimate, double measured) {
 // The per-ray quality knob's AO samples: half of the session's.
 inline int reduced_ao_samples(int ao_samples) { return ao_samples > 1 ? ao_samples / 2 : ao_samples; }
 
-// The rays a covered mesh pixel casts: its primary ray, the shadow ray, the AO rays.
-inline double covered_pixel_rays(bool shadows, int ao_samples) {
-  return 1.0 + (shadows ? 1.0 : 0.0) + double(ao_samples);
-}
-
 // Continue the previous frame's queue only for exactly the same view of the same frame.
 bool same_view(const FrameRequest& a, const FrameRequest& b);
 // Throws std::invalid_argument for a frame no session renders.

@@ -33,6 +33,13 @@ struct ShadingSettings {
 };
 
 ShadingSettings shading_preset(ShadingPreset preset);
+
+// The rays a covered mesh pixel casts in `shading`: its primary ray, the shadow ray, the AO
+// rays (what a pixel costs, against another look, in FrameSession's and admission's reckoning).
+inline double covered_pixel_rays(bool shadows, int ao_samples) {
+  return 1.0 + (shadows ? 1.0 : 0.0) + double(ao_samples);
+}
+inline double covered_pixel_rays(const ShadingSettings& s) { return covered_pixel_rays(s.shadows, s.ao_samples); }
 // "scivis", "fast", "primary"; throws std::invalid_argument naming the choices.
 ShadingPreset parse_shading_preset(const std::string& name);
 std::string to_string(ShadingPreset preset);
