@@ -459,6 +459,10 @@ std::optional<uint64_t> check_off(const std::string& path, const std::string& fi
     if (!parse_number(t[0], n) || n >= t.size())
       throw SceneError(path, "corrupt OFF: face " + std::to_string(f) + " lists fewer vertices than it says");
     check_off_numbers(path, t, "face " + std::to_string(f));
+    // OpenMesh reads no corner of a face of 0 and moves on to read the rest of its line as the
+    // next face (a fuzzer's "0 -10" then asked it for a face of 4 G corners).
+    if (n < 3) throw SceneError(path, "corrupt OFF: face " + std::to_string(f) + " has " + std::to_string(n) +
+                                          " vertices; a face needs at least 3");
     count.add_polygon(n);
     for (size_t k = 1; k <= n; ++k) {
       int64_t index = -1;

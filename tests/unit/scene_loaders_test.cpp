@@ -868,6 +868,12 @@ TEST(HostileFiles, OffKeywordsWhoseLayoutIsNotCheckedAreRefused) {
               HasSubstr("not a number below 2^31"));
   EXPECT_THAT(load_error(std::string(HARDLINE_SOURCE_DIR) + "/tests/fuzz/corpus/off/cube_quads_comment.off"),
               HasSubstr("comments ('#') are not supported in OFF files"));
+  // A face of no corners: OpenMesh read the rest of its line as the next face's count, here
+  // -10, a face of 4 G corners (regress-face-of-no-vertices.off).
+  write_text(dir.file("noface.off"), "OFF\n3 2 0\n0 0 0\n1 0 0\n0 1 0\n0 -10\n3 0 1 2\n");
+  EXPECT_THAT(load_error(dir.file("noface.off")), HasSubstr("face 0 has 0 vertices; a face needs at least 3"));
+  EXPECT_THAT(load_error(std::string(HARDLINE_SOURCE_DIR) + "/tests/fuzz/corpus/off/regress-face-of-no-vertices.off"),
+              HasSubstr("a face needs at least 3"));
   // A byte quoted from the file reaches clients as printable text.
   write_text(dir.file("bytes.off"), "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 \xff\xfe\n");
   EXPECT_THAT(load_error(dir.file("bytes.off")), HasSubstr("face 0's line holds '??'"));
