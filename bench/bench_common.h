@@ -41,5 +41,6 @@ int lines_bench(int argc, char** argv);
 int reconstruct_bench(int argc, char** argv);
 int featurebuf_bench(int argc, char** argv);
 int deadline_bench(int argc, char** argv);
+int reuse_bench(int argc, char** argv);
 
 }  // namespace hardline::bench

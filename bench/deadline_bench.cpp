@@ -42,6 +42,8 @@ struct FrameRecord {
   size_t reduced_rays;    // of which at reduced quality (the per-ray quality knob)
   size_t abandoned_rays;  // claimed by a stalled helper, dropped at the let-go, queued again
   size_t base_rays;       // its view's base lattice
+  double reused_fraction; // pixels shown from earlier views (sample reuse), of the frame's
+  double reuse_ms;        // reprojecting them (a part of the plan)
 };
 
 // One frame's record for --per-frame: what a bad run's frames did, one by one.
@@ -53,7 +55,8 @@ nlohmann::json frame_json(size_t session, size_t index, const FrameRecord& f) {
           {"rays_this_frame", f.rays_this_frame}, {"features_skipped", f.features_skipped},
           {"lines_not_worth", f.lines_not_worth}, {"coverage_only", f.coverage_only}, {"coarse_base", f.coarse_base}, {"reduced", f.reduced_rays > 0},
           {"reduced_rays", f.reduced_rays}, {"abandoned_rays", f.abandoned_rays}, {"base_rays", f.base_rays},
-          {"queue_ms", f.queue_ms}, {"samples_ms", f.samples_ms}, {"depth_ms", f.depth_ms}};
+          {"queue_ms", f.queue_ms}, {"samples_ms", f.samples_ms}, {"depth_ms", f.depth_ms},
+          {"reused_fraction", f.reused_fraction}, {"reuse_ms", f.reuse_ms}};
 }
 
 nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline_ms, SamplingMode mode) {
@@ -89,6 +92,7 @@ nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline
                        {"plan.featurebuf", median_of(&FrameRecord::featurebuf_ms)},
                        {"plan.queue", median_of(&FrameRecord::queue_ms)},
                        {"plan.samples", median_of(&FrameRecord::samples_ms)},
+                       {"plan.reuse", median_of(&FrameRecord::reuse_ms)},
                        {"trace", median_of(&FrameRecord::trace_ms)},
                        {"reconstruct", median_of(&FrameRecord::reconstruct_ms)},
                        {"display", median_of(&FrameRecord::display_ms)},
@@ -107,6 +111,7 @@ nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline
       if (f.trace_ms >= f.budget_ms && f.budget_ms > 0.0 && !f.coarse_base) past.push_back(f.trace_ms - f.budget_ms);
     j["trace_past_stop_ms"] = {{"frames", past.size()}, {"p50", percentile(past, 0.5)}, {"p99", percentile(past, 0.99)}};
   }
+  j["reused_fraction_p50"] = median_of(&FrameRecord::reused_fraction);
   j["plan_scale_p50"] = median_of(&FrameRecord::plan_scale);  // what the session chose (featurebuf_scale: asked)
   auto count_of = [&](bool FrameRecord::*flag) {
     return size_t(std::count_if(frames.begin(), frames.end(), [&](const FrameRecord& f) { return f.*flag; }));
@@ -130,7 +135,7 @@ int deadline_bench(int argc, char** argv) {
   const BenchArgs args(argc, argv, 2,
                        {"scene", "width", "height", "deadline-ms", "frames", "sessions", "mode", "save-frames",
                         "threads", "fps", "ao-samples", "save-every", "tf", "admission", "reduced-bucket",
-                        "featurebuf-scale", "per-frame", "queue-group"});
+                        "featurebuf-scale", "per-frame", "queue-group", "reuse"});
   const std::string source = args.get("scene", "builtin:default");
   const int width = args.get_int("width", 1024), height = args.get_int("height", 768);
   const double deadline_ms = std::stod(args.get("deadline-ms", "33.3"));
@@ -184,6 +189,9 @@ int deadline_bench(int argc, char** argv) {
   const int reduced_bucket = args.get_int("reduced-bucket", FrameRequest{}.reduced_quality_bucket);
   const int featurebuf_scale = args.get_int("featurebuf-scale", FeatureBufferOptions{}.scale);
   const int queue_group = args.get_int("queue-group", AdaptiveSettings{}.queue_group_px);
+  // Sample reuse across views, as served streams have it (on) or not.
+  const std::string reuse = args.get("reuse", "on");
+  if (reuse != "on" && reuse != "off") throw std::invalid_argument("--reuse must be on or off");
   const std::string save_dir = args.get("save-frames", "");
   const std::string per_frame_path = args.get("per-frame", "");
   if (!per_frame_path.empty()) write_file(per_frame_path, {});  // a path it cannot write fails now, not after the run
@@ -203,6 +211,7 @@ int deadline_bench(int argc, char** argv) {
   for (size_t v = 0; v < admitted.size(); ++v) {
     SessionOptions options;  // seeded with the calibration's plan costs, as served sessions are
     options.initial_plan_ns = model.fixed.plan_ns(width, height);
+    options.reuse_samples = reuse == "on";
     sessions_of.push_back(std::make_unique<FrameSession>(scene, cache, shading, steady_clock_source(), options));
     FrameSession& s = *sessions_of.back();
     s.calibrate(width, height, ImageFormat::Jpeg);
@@ -248,7 +257,12 @@ int deadline_bench(int argc, char** argv) {
                               f.stats.samples_ms, double(f.stats.featurebuf_scale), f.stats.features_skipped, f.stats.lines_not_worth,
                               f.stats.coverage_only, f.stats.coarse_base, f.stats.queue_completed,
                               f.stats.pixels_traced, f.stats.rays_this_frame, f.stats.reduced_rays, f.stats.abandoned_rays,
-                              f.stats.base_rays});
+                              f.stats.base_rays,
+                              double(f.stats.reused_pixels) / (double(width) * double(height)), f.stats.reuse_ms});
+        if (std::getenv("HARDLINE_REUSE_TRACE"))
+          std::fprintf(stderr, "reuse: frame %d kept %zu landed %zu reused %zu occluded %zu background %zu ms %.2f\n", i,
+                       f.stats.reuse.kept, f.stats.reuse.landed, f.stats.reuse.reused, f.stats.reuse.occluded,
+                       f.stats.reuse.background, f.stats.reuse_ms);
         if (f.stats.frame_ms > deadline_ms + 1.0)  // say why a frame was late, on stderr
           std::fprintf(stderr,
                        "late: session %zu frame %d: %.2f ms (plan %.2f, budget %.2f, trace %.2f, reconstruct %.2f, "

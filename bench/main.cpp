@@ -46,7 +46,9 @@ int main(int argc, char** argv) {
       "  trace --scene PATH [--width W --height H --threads N --frames N --orbit AZ,EL,DIST]\n"
       "        hardline's full-quality path (primary + Lambert) against bare Embree loops\n"
       "  featurebuf --scene PATH [--width W --height H --threads N --views N --scale S]\n"
-      "        the feature-buffer path per view: depth buffer, lines, visibility, feature buffer\n";
+      "        the feature-buffer path per view: depth buffer, lines, visibility, feature buffer\n"
+      "  reuse --scene PATH [--width W --height H --threads N --views N --stride K --step-deg D --scale S]\n"
+      "        sample reuse alone: keeping a view's samples and reprojecting them into the next\n";
   if (argc < 2 || !std::strcmp(argv[1], "--help")) {
     std::fputs(usage, argc < 2 ? stderr : stdout);
     return argc < 2 ? 2 : 0;
@@ -58,6 +60,7 @@ int main(int argc, char** argv) {
     if (which == "reconstruct") return hardline::bench::reconstruct_bench(argc, argv);
     if (which == "featurebuf") return hardline::bench::featurebuf_bench(argc, argv);
     if (which == "deadline") return hardline::bench::deadline_bench(argc, argv);
+    if (which == "reuse") return hardline::bench::reuse_bench(argc, argv);
     std::fprintf(stderr, "hardline-bench: unknown benchmark '%s'\n%s", which.c_str(), usage);
     return 2;
   } catch (const std::exception& e) {

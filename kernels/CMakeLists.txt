@@ -57,6 +57,7 @@ target_sources(hardline_kernels PRIVATE
 target_sources(hardline_kernels PRIVATE
   reconstruct/subsample.cpp
   schedule/adaptive_frame.cpp
+  reuse/reproject.cpp
 )
 target_sources(hardline_kernels PRIVATE
   schedule/post_trace_reserve.cpp

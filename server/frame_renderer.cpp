@@ -300,6 +300,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
       // Calibrate once per viewer; a replacement session (new lines, new shading) starts
       // from what the last one learnt, so the switch costs no frame its deadline.
       SessionOptions options;
+      options.reuse_samples = !state.still;  // a stream's next view starts from its last (reuse/reproject.h)
       if (state.still) {
         options.reserve_margin = kStillReserveMargin;
         options.reserve_min_margin_ns = kStillMinMarginNs;

@@ -12,11 +12,14 @@ import matplotlib.pyplot as plt  # noqa: E402
 from metrics import HIGHER_IS_BETTER, METRICS  # noqa: E402
 
 TITLES = {"ssim": "SSIM (higher is better)", "aapd": "AAPD, 0-255 (lower is better)",
-          "flip": "mean FLIP error (lower is better)"}
+          "flip": "mean FLIP error (lower is better)",
+          "ssim_object": "object-only SSIM (higher is better)",
+          "flip_object": "object-only mean FLIP error (lower is better)"}
 STYLE = {
     "subsample": dict(color="black", linestyle="--", marker="s", linewidth=2.2),
     "pattern": dict(color="grey", linestyle=":", marker="D", linewidth=2.0),
     "adaptive": dict(color="tab:red", linestyle="-", marker="o", linewidth=2.6),
+    "reuse": dict(color="tab:green", linestyle="-.", marker="^", linewidth=2.6),
     **{t: dict(color=c, marker=".", linewidth=1.3) for t, c in [
         ("contours", "tab:blue"), ("silhouettes", "tab:orange"), ("suggestive", "tab:green"),
         ("highlights", "tab:purple"), ("ridges", "tab:brown"), ("valleys", "tab:olive")]},

@@ -41,7 +41,7 @@ import streams  # noqa: E402
 from run_quality import DEFAULT_MESHES, DEFAULT_SCENES, resolve_scenes  # noqa: E402
 
 FIG = streams.Figure(name="fig6", label="Fig. 6", kind="meshes", noun="mesh(es)", fps="10,15,20,30,45,60",
-                     ssim_min=0.95, plot_metrics=metrics.METRICS)  # SSIM, AAPD and FLIP, as before
+                     ssim_min=0.95, plot_metrics=metrics.METRICS)  # whole-frame SSIM, AAPD, FLIP and the object-only two
 
 
 def scene_options(ap) -> None:

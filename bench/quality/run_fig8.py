@@ -41,7 +41,7 @@ DEFAULT_VOLUMES = os.path.normpath(os.path.join(REPO, "..", "shared", "data", "v
 DEFAULT_SCENES = ("ct_head_pitch.vdb", "ct_engine.vdb", "ct_bonsai.vdb")
 TF_PRESETS = ("ct-bone", "ct-skin", "ct-soft-tissue")  # hardline's; --tf also takes a JSON file
 FIG = streams.Figure(name="fig8", label="Fig. 8", kind="volumes", noun="volume(s)", fps="10,20,30",
-                     ssim_min=0.90, plot_metrics=("ssim", "flip"))  # the two the summary judges by
+                     ssim_min=0.90, plot_metrics=("ssim", "flip", "ssim_object", "flip_object"))
 
 
 def scene_options(ap) -> None:

@@ -36,7 +36,16 @@ import metrics  # noqa: E402
 from render import snapshot_binary  # noqa: E402
 from run_quality import REPO, slug_of  # noqa: E402
 
-MODES = ("adaptive", "subsample")
+# The streams of each scene and rate: "reuse" is the adaptive method with sample reuse across
+# frames (hardline-bench deadline --reuse on, what served streams do), "adaptive" the same
+# without (each frame from nothing), "subsample" regular subsampling at the same deadline.
+MODES = ("reuse", "adaptive", "subsample")
+BENCH_MODE = {"reuse": ("adaptive", "on"), "adaptive": ("adaptive", "off"), "subsample": ("subsample", "off")}
+
+
+def modes_of(args) -> tuple[str, ...]:
+    """The modes a run compares: all of MODES, or without "reuse" for --reuse off."""
+    return MODES if getattr(args, "reuse", "on") == "on" else tuple(m for m in MODES if m != "reuse")
 # hardline-bench deadline's camera path (bench/deadline_bench.cpp): session 0, frame i of N at
 # azimuth 360 i / N, elevation 20, distance 2.5 bounding radii.
 ORBIT = "azimuth 360*i/frames, elevation 20, distance 2.5"
@@ -87,6 +96,9 @@ def parser(fig: Figure, doc: str, scene_options: Callable[[argparse.ArgumentPars
                          "median over the runs: on a machine whose speed drifts, one slow moment then "
                          "does not decide a cell (default %(default)s)")
     ap.add_argument("--fresh", action="store_true", help="run every stream again, reusing nothing")
+    ap.add_argument("--reuse", default="on", choices=["on", "off"],
+                    help="on: also the streams with sample reuse across frames (mode 'reuse'), beside "
+                         "today's adaptive and subsampling (default %(default)s)")
     ap.add_argument("--out", default=os.path.join(REPO, "build", f"quality-{fig.name}"),
                     help="output folder (default %(default)s)")
     return ap
@@ -100,8 +112,10 @@ def tf_of(scene: str, args) -> str | None:
 
 def bench_argv(binary: str, scene: str, fps: float, mode: str, args, run_dir: str) -> list[str]:
     tf = tf_of(scene, args)
+    bench_mode, reuse = BENCH_MODE[mode]
     argv = [binary, "deadline", "--scene", scene, "--width", str(args.width), "--height", str(args.height),
-            "--deadline-ms", f"{1000.0 / fps:.3f}", "--frames", str(args.frames), "--mode", mode,
+            "--deadline-ms", f"{1000.0 / fps:.3f}", "--frames", str(args.frames), "--mode", bench_mode,
+            "--reuse", reuse,
             *(["--tf", tf] if tf else []), "--ao-samples", str(args.ao_samples), "--admission", args.admission,
             "--save-frames", run_dir, "--save-every", str(args.save_every)]
     if args.threads > 0:
@@ -218,6 +232,7 @@ def run_cell(binary: str, sha: str, scene: str, fps: float, mode: str, args, log
     })
     took = "reused" if r["reused"] else f"bench {r['wall_s']:.0f} s"
     log(f"  {slug} {fps:g} fps {mode:>9}: SSIM {cell['ssim']:.4f} FLIP {cell['flip']:.4f}, "
+        f"object SSIM {cell['ssim_object']:.4f} FLIP {cell['flip_object']:.4f}, "
         f"{100 * cell['within_deadline_1ms']:.0f} % in time, p99 {cell['frame_ms']['p99']:.1f} ms, "
         f"traced {cell['traced_fraction']:.3f}, full {(cell['full_frame_ms'] or {}).get('p50', float('nan')):.1f} ms "
         f"({took})")
@@ -265,13 +280,14 @@ def run_scene(binary: str, sha: str, scene: str, args, rates: list[float], log) 
     """All streams of one scene, one after another (the deadline is real time); with --repeats
     the modes take turns, so that both see the machine's slow and fast moments alike."""
     repeats = max(1, args.repeats)
+    modes = modes_of(args)
     cells = {}
     for f in rates:
-        runs = {m: [] for m in MODES}
+        runs = {m: [] for m in modes}
         for k in range(repeats):
-            for m in MODES:
+            for m in modes:
                 runs[m].append(run_cell(binary, sha, scene, f, m, args, log, k))
-        cells[f"{f:g}"] = {m: median_cell(runs[m]) for m in MODES}
+        cells[f"{f:g}"] = {m: median_cell(runs[m]) for m in modes}
     flat = [c for cell in cells.values() for c in cell.values()]
     full = [c["full_frame_ms"]["p50"] for c in flat if c["full_frame_ms"]]
     return {
@@ -303,18 +319,31 @@ def beats(cell: dict) -> dict:
             "full_render_tie": full_tie}
 
 
+def reuse_gain(cell: dict) -> dict | None:
+    """Sample reuse against today's adaptive frames at one frame rate, on the object alone:
+    the object-only SSIM gained and the object-only FLIP's ratio. None without both modes."""
+    r, a = cell.get("reuse"), cell.get("adaptive")
+    if not r or not a or r["ssim_object"] is None or a["ssim_object"] is None:
+        return None
+    return {"ssim_object_gain": r["ssim_object"] - a["ssim_object"],
+            "flip_object_ratio": r["flip_object"] / a["flip_object"] if a["flip_object"] > 0 else None}
+
+
 def summarize(scenes: dict, rates: list[float], target_fps: float, ssim_min: float) -> dict:
     """The two checks: SSIM >= ssim_min at target_fps, and adaptive beating subsampling at every fps."""
     key = f"{target_fps:g}"
     per_scene = {}
+    modes = [m for m in MODES if any(m in cell for s in scenes.values() for cell in s["fps"].values())]
     for slug, s in scenes.items():
         at = s["fps"].get(key)  # None: --target-fps is not among --fps
         per_fps = {f: beats(cell) for f, cell in s["fps"].items()}
         per_scene[slug] = {
-            "ssim_at_target": {m: at[m]["ssim"] for m in MODES} if at else None,
-            "ssim_pass": {m: at[m]["ssim"] is not None and bool(at[m]["ssim"] >= ssim_min) for m in MODES}
+            "ssim_at_target": {m: at[m]["ssim"] for m in modes} if at else None,
+            "ssim_object_at_target": {m: at[m]["ssim_object"] for m in modes} if at else None,
+            "ssim_pass": {m: at[m]["ssim"] is not None and bool(at[m]["ssim"] >= ssim_min) for m in modes}
             if at else None,
             "adaptive_vs_subsample": per_fps,
+            "reuse_vs_adaptive": {f: reuse_gain(cell) for f, cell in s["fps"].items()},
             "adaptive_beats_subsample": all(b["pass"] for b in per_fps.values()),
         }
     measured = [p for p in per_scene.values() if p["ssim_pass"] is not None]
@@ -323,7 +352,8 @@ def summarize(scenes: dict, rates: list[float], target_fps: float, ssim_min: flo
         "ssim_min": ssim_min,
         "fps": rates,
         "scenes": per_scene,
-        "all_ssim_pass": {m: all(p["ssim_pass"][m] for p in measured) for m in MODES} if measured else None,
+        "modes": modes,
+        "all_ssim_pass": {m: all(p["ssim_pass"][m] for p in measured) for m in modes} if measured else None,
         "all_adaptive_beats_subsample": all(p["adaptive_beats_subsample"] for p in per_scene.values()),
     }
 
@@ -338,11 +368,12 @@ def report(fig: Figure, result: dict) -> str:
              f"{len(cfg['saved_frames'])} frames scored (every {cfg['save_every']}), "
              f"{tf}admission {cfg['admission']}, wall {result['wall_s']:.0f} s", "",
              f"{'scene':<{w}} {'full ms':>8} {'fps':>5} {'mode':>10} {'SSIM':>7} {'AAPD':>7} {'FLIP':>7} "
-             f"{'traced':>7} {'in 1ms':>7} {'p99 ms':>7}"]
+             f"{'objSSIM':>7} {'objFLIP':>7} {'traced':>7} {'reused':>7} {'in 1ms':>7} {'p99 ms':>7}"]
+    modes = summ["modes"]
     for slug, s in result["scenes"].items():
         first = True
         for f, cell in s["fps"].items():
-            for mode in MODES:
+            for mode in modes:
                 c = cell[mode]
                 full = f"{s['full_frame_ms']:8.1f}" if s["full_frame_ms"] is not None else f"{'-':>8}"
                 head = f"{slug:<{w}} {full}" if first else f"{'':<{w}} {'':>8}"
@@ -350,8 +381,11 @@ def report(fig: Figure, result: dict) -> str:
                 if c["refused"] is not None:
                     lines.append(f"{head} {f:>5} {mode:>10} refused by admission control: {c['refused']}")
                     continue
+                reused = c["bench"].get("reused_fraction_p50", 0.0)
                 lines.append(f"{head} {f:>5} {mode:>10} {c['ssim']:7.4f} {c['aapd']:7.3f} {c['flip']:7.4f} "
-                             f"{c['traced_fraction']:7.3f} {c['within_deadline_1ms']:7.2f} {c['frame_ms']['p99']:7.1f}")
+                             f"{c['ssim_object']:7.4f} {c['flip_object']:7.4f} "
+                             f"{c['traced_fraction']:7.3f} {reused:7.3f} {c['within_deadline_1ms']:7.2f} "
+                             f"{c['frame_ms']['p99']:7.1f}")
         if not s["references"]["identical"]:
             lines.append(f"   warning: {slug}'s references differ between runs: {', '.join(s['references']['differ'])}")
     ok = lambda b: "PASS" if b else "FAIL"  # noqa: E731
@@ -363,9 +397,9 @@ def report(fig: Figure, result: dict) -> str:
             continue
         lines.append(f"   {slug:<{w}} " + "   ".join(
             f"{m} {p['ssim_at_target'][m]:.4f} {ok(p['ssim_pass'][m])}" if p["ssim_at_target"][m] is not None
-            else f"{m} refused FAIL" for m in MODES))
+            else f"{m} refused FAIL" for m in modes))
     if summ["all_ssim_pass"] is not None:
-        lines.append(f"   {'all scenes':<{w}} " + "   ".join(f"{m} {ok(summ['all_ssim_pass'][m])}" for m in MODES))
+        lines.append(f"   {'all scenes':<{w}} " + "   ".join(f"{m} {ok(summ['all_ssim_pass'][m])}" for m in modes))
     lines += ["", "== adaptive beats subsample at every fps (SSIM higher and FLIP lower; where both show the "
               "full render itself, nothing can be higher: 'full render in both')"]
     for slug, p in summ["scenes"].items():
@@ -375,6 +409,12 @@ def report(fig: Figure, result: dict) -> str:
                            for f, b in p["adaptive_vs_subsample"].items())
         lines.append(f"   {slug:<{w}} {ok(p['adaptive_beats_subsample'])}  ({detail})")
     lines.append(f"   {'all scenes':<{w}} {ok(summ['all_adaptive_beats_subsample'])}")
+    if "reuse" in modes:
+        lines += ["", "== sample reuse against today's adaptive frames, on the object alone"]
+        for slug, p in summ["scenes"].items():
+            lines.append(f"   {slug:<{w}} " + "; ".join(
+                f"{f} fps: SSIM {g['ssim_object_gain']:+.4f}, FLIP x{g['flip_object_ratio']:.3f}" if g and
+                g["flip_object_ratio"] is not None else f"{f} fps: -" for f, g in p["reuse_vs_adaptive"].items()))
     return "\n".join(lines) + "\n"
 
 
@@ -388,7 +428,7 @@ def plot(result: dict, metric: str, path: str) -> None:
     fig, ax = plt.subplots(figsize=(7.5, 4.8), dpi=110)
     for i, (slug, s) in enumerate(result["scenes"].items()):
         colour = f"C{i}"  # one colour per scene, the mode's line style from Fig. 5
-        for j, mode in enumerate(MODES):
+        for j, mode in enumerate(result["summary"]["modes"]):
             pts = [(float(f), cell[mode][metric]) for f, cell in s["fps"].items() if cell[mode][metric] is not None]
             if not pts:
                 continue
@@ -416,10 +456,12 @@ def config_of(args, rates: list[float], sha: str) -> dict:
     return {"width": args.width, "height": args.height, "frames": args.frames, "save_every": args.save_every,
             "saved_frames": saved_frames(args), "orbit": ORBIT, "fps": rates, "tf": args.tf,
             "ao_samples": args.ao_samples, "threads": args.threads, "admission": args.admission,
+            "reuse": args.reuse, "modes": list(modes_of(args)),
             "bench": args.bench, "bench_sha256": sha, "repeats": max(1, args.repeats),
             "deadline_ms": {f"{f:g}": 1000.0 / f for f in rates},
             "metrics": "mean over the saved frames of SSIM/AAPD/FLIP of the displayed frame (PNG) "
-                       "against the full render of the same camera",
+                       "against the full render of the same camera; ssim_object and flip_object over the "
+                       "object alone (metrics.object_mask)",
             "full_frame_ms": "render_full of the saved frames' cameras after the timed run; per scene "
                              "the median of the runs' full_frame_ms.p50",
             "within_deadline_1ms": "share of the stream's frames done within deadline + 1 ms "
@@ -451,7 +493,7 @@ def main(fig: Figure, args, resolve: Callable[[argparse.Namespace], tuple[list[s
     binary, sha = snapshot_binary(args.bench, args.out, "hardline-bench")
     log = lambda s: print(s, file=sys.stderr, flush=True)  # noqa: E731
     tf = f"tf {args.tf}, " if args.tf else ""
-    log(f"{fig.prog}: {len(scenes)} {fig.noun} x {len(rates)} fps x {len(MODES)} modes, streams of {args.frames} "
+    log(f"{fig.prog}: {len(scenes)} {fig.noun} x {len(rates)} fps x {len(modes_of(args))} modes, streams of {args.frames} "
         f"frames at {args.width}x{args.height}, {tf}admission {args.admission}, into {args.out}")
     t0 = time.monotonic()
     result = {

@@ -34,3 +34,19 @@ def test_a_refused_mode_fails():
     c = cell((0.99, 0.2, 0.01), (0.98, 0.3, 0.02))
     c["subsample"]["ssim"] = None
     assert not streams.beats(c)["pass"]
+
+
+def test_reuse_is_weighed_against_adaptive_on_the_object():
+    mode = lambda so, fo: {"ssim_object": so, "flip_object": fo}  # noqa: E731
+    g = streams.reuse_gain({"reuse": mode(0.95, 0.04), "adaptive": mode(0.90, 0.08)})
+    assert abs(g["ssim_object_gain"] - 0.05) < 1e-12 and abs(g["flip_object_ratio"] - 0.5) < 1e-12
+    assert streams.reuse_gain({"adaptive": mode(0.9, 0.08)}) is None, "--reuse off: nothing to weigh"
+
+
+def test_reuse_off_leaves_the_reuse_streams_out():
+    class Args:
+        reuse = "off"
+    assert streams.modes_of(Args) == ("adaptive", "subsample")
+    Args.reuse = "on"
+    assert streams.modes_of(Args) == ("reuse", "adaptive", "subsample")
+    assert streams.BENCH_MODE["reuse"] == ("adaptive", "on") and streams.BENCH_MODE["adaptive"] == ("adaptive", "off")

@@ -341,7 +341,9 @@ FeatureLines split_visible_buffer(const ScreenProjection& proj, const DepthBuffe
 
 }  // namespace
 
-ScreenProjection::ScreenProjection(const Camera& camera, int w, int h) : rays(camera, w, h), width(w), height(h) {
+ScreenProjection::ScreenProjection(const Camera& camera, int w, int h) : ScreenProjection(PinholeRays(camera, w, h), w, h) {}
+
+ScreenProjection::ScreenProjection(const PinholeRays& r, int w, int h) : rays(r), width(w), height(h) {
   right_n = rays.right / glm::dot(rays.right, rays.right);
   down_n = rays.down / glm::dot(rays.down, rays.down);
 }

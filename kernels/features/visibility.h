@@ -24,6 +24,7 @@ struct ScreenProjection {
   int width, height;
   glm::vec3 right_n, down_n;  // right / |right|^2, down / |down|^2
   ScreenProjection(const Camera& camera, int width, int height);
+  ScreenProjection(const PinholeRays& rays, int width, int height);
   // Returns false for points behind the eye; px in pixel units ((0.5, 0.5) = centre of pixel 0).
   bool project(const glm::vec3& p, glm::vec2& px, float& depth) const;
 };

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "common/image.h"
+#include "reuse/surface_sample.h"
 
 namespace hardline {
 
@@ -25,6 +26,12 @@ struct SampleSet {
   // must give it this colour, or leave this NaN.
   float background[3] = {std::numeric_limits<float>::quiet_NaN(), 0.0f, 0.0f};
 
+  // Sample reuse (reuse/reproject.h), both empty when the session keeps none: per pixel, the
+  // surface its sample shows (meaningful where the state is Traced and the surface is
+  // reusable), and 1 where that sample came from an earlier frame, not from this view's rays.
+  std::vector<SurfaceSample> surfaces;
+  std::vector<uint8_t> reused;
+
   SampleSet() = default;
   SampleSet(int width, int height)
       : values(width, height), state(size_t(width) * size_t(height), SampleState::Missing) {}
@@ -36,13 +43,24 @@ struct SampleSet {
     p[0] = rgb[0]; p[1] = rgb[1]; p[2] = rgb[2];
     state[size_t(y) * size_t(values.width) + size_t(x)] = s;
   }
+  bool keeps_surfaces() const { return !surfaces.empty(); }
+  void keep_surfaces() {
+    surfaces.resize(state.size());
+    reused.resize(state.size(), 0);
+  }
   // The Traced states, eight at a time: a frame counts them between its trace's stop and
   // the reconstruction, where std::count's byte loop took 0.33 ms at 1024x768.
   size_t traced_count() const {
     static_assert(uint8_t(SampleState::Traced) == 1 && uint8_t(SampleState::Background) == 2);
+    return count_ones(reinterpret_cast<const uint8_t*>(state.data()), state.size());
+  }
+  // The samples that came from an earlier frame (0 without reuse).
+  size_t reused_count() const { return count_ones(reused.data(), reused.size()); }
+
+  // The bytes of value 1 in s[0, n) whose others are 0 or 2, eight at a time.
+  static size_t count_ones(const uint8_t* s, size_t n) {
     constexpr uint64_t kLow = 0x0101010101010101ull;
-    const uint8_t* s = reinterpret_cast<const uint8_t*>(state.data());
-    const size_t n = state.size(), words = n / 8;
+    const size_t words = n / 8;
     size_t count = 0;
     for (size_t i = 0; i < words;) {
       uint64_t lanes = 0;  // per byte lane, up to 255 words' ones

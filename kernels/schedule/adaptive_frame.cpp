@@ -108,8 +108,8 @@ FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const Featur
   const bool lines_wanted = settings.mode == SamplingMode::Adaptive && types != 0;
   // Volume scenes: coverage from the volume's occupied box, depth from its iso-surfaces.
   // Meshes without lines need coverage alone.
-  plan.coverage_only = !volume && (!lines_wanted || late(PlanStage::Coverage));
-  const DepthBuffer depth = volume               ? volume_depth_buffer(ctx.scene, ctx.shading, cache, camera, bw, bh)
+  plan.coverage_only = !volume && !settings.keep_depth && (!lines_wanted || late(PlanStage::Coverage));
+  DepthBuffer depth = volume               ? volume_depth_buffer(ctx.scene, ctx.shading, cache, camera, bw, bh)
                             : plan.coverage_only ? cast_coverage_buffer(ctx.scene, camera, bw, bh)
                                                  : cast_depth_buffer(ctx.scene, camera, bw, bh);
   plan.depth_ms = ms_since(t0);
@@ -162,6 +162,7 @@ FramePlan plan_frame(const TraceContext& ctx, const Camera& camera, const Featur
   plan.queue_input = in;
   plan.queue_input.p_feat = nullptr;  // the buffer's, which moves with the plan
   plan.queue_ms = ms_since(t0);
+  if (settings.keep_depth) plan.depth = std::move(depth);
   return plan;
 }
 
@@ -225,11 +226,16 @@ void reset_samples(SampleSet& samples, const FramePlan& plan, const TraceContext
 
 ImageRGB8 traced_mask_image(const SampleSet& samples) {
   ImageRGB8 img(samples.width(), samples.height());
+  const bool reuse = !samples.reused.empty();
   for (int y = 0; y < samples.height(); ++y)
     for (int x = 0; x < samples.width(); ++x) {
       uint8_t* p = img.pixel(x, y);
+      const bool reused = reuse && samples.reused[size_t(y) * size_t(samples.width()) + size_t(x)];
       switch (samples.at(x, y)) {
-        case SampleState::Traced: p[0] = p[1] = p[2] = 255; break;
+        case SampleState::Traced:
+          if (reused) { p[0] = 40; p[1] = 120; p[2] = 255; }
+          else { p[0] = p[1] = p[2] = 255; }
+          break;
         case SampleState::Background: p[0] = 160; p[1] = 0; p[2] = 0; break;
         case SampleState::Missing: p[0] = p[1] = p[2] = 0; break;
       }

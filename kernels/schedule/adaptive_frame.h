@@ -38,6 +38,9 @@ struct AdaptiveSettings {
   // The queue's shuffled groups (RayQueueInput::group_px); -1: kVolumeQueueGroup on a volume
   // scene, single blocks on a mesh.
   int queue_group_px = -1;
+  // The plan keeps its depth pass (FramePlan::depth) and never casts coverage alone, which has
+  // no depths: sample reuse tests reprojected samples for occlusion against it.
+  bool keep_depth = false;
 };
 
 struct AdaptiveFrame {
@@ -59,6 +62,7 @@ struct FramePlan {
   // tracing stops at queue_filled until complete_queue(). SIZE_MAX: the queue is whole.
   size_t queue_filled = SIZE_MAX;
   RayQueueInput queue_input;      // what the queue was built from (p_feat: featurebuf's, set at use)
+  DepthBuffer depth;              // the coverage pass, at the feature buffer's size (AdaptiveSettings::keep_depth)
   size_t visible_segments = 0;
   bool features_skipped = false;  // out of time: planned from coverage alone
   bool coverage_only = false;     // cast by occlusion rays (no lines were to be drawn): no depth
@@ -91,7 +95,8 @@ void reset_samples(SampleSet& samples, const FramePlan& plan, const TraceContext
 AdaptiveFrame render_adaptive(const TraceContext& ctx, const Camera& camera, const FeatureCache* cache,
                               const AdaptiveSettings& settings);
 
-// The traced-pixel mask for a person to look at: traced white, background red, rest black.
+// The traced-pixel mask for a person to look at: traced in this view white, reused from an
+// earlier view blue, background red, reconstructed black.
 ImageRGB8 traced_mask_image(const SampleSet& samples);
 
 }  // namespace hardline

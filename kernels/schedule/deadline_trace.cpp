@@ -30,9 +30,10 @@ namespace {
 
 // The next claim from the front of the queue: [start, start + n), n = 0 once it is all
 // claimed. Sized by the time to the stop (claim_size); one that would straddle the start
-// of the reduced-quality part (`split`) ends there, so each claim is wholly one quality.
+// of the reduced-quality part (`split`) or the end of the skipping part (`skip_end`) ends
+// there, so each claim is wholly one quality and skips wholly or not at all.
 std::pair<size_t, size_t> claim(std::atomic<size_t>& cursor, size_t count, const DeadlineTraceOptions& options,
-                                int64_t to_stop_ns, size_t split) {
+                                int64_t to_stop_ns, size_t split, size_t skip_end) {
   const size_t want = claim_size(options, to_stop_ns);
   size_t start = cursor.load();
   size_t n = 0;
@@ -40,8 +41,14 @@ std::pair<size_t, size_t> claim(std::atomic<size_t>& cursor, size_t count, const
     if (start >= count) return {start, 0};
     n = std::min(want, count - start);
     if (start < split && start + n > split) n = split - start;
+    if (start < skip_end && start + n > skip_end) n = skip_end - start;
   } while (!cursor.compare_exchange_weak(start, start + n));
   return {start, n};
+}
+
+// The skip mask for the claim at `start` (null past DeadlineTraceOptions::skip_before).
+const uint8_t* skip_for(const DeadlineTraceOptions& options, size_t start) {
+  return options.skip && start < options.skip_before ? options.skip : nullptr;
 }
 
 // A crew helper's progress through its current chunk. The frame's thread and the helper
@@ -65,7 +72,7 @@ struct CrewTrace {
   Clock clock;
   int64_t stop_ns;
   const std::atomic<int64_t>* yield_ns;
-  DeadlineTraceOptions claims;  // only what sizes the claims: chunk, worker_ns_per_ray, claim_step
+  DeadlineTraceOptions claims;  // only what sizes and filters the claims: chunk, worker_ns_per_ray, claim_step, skip
   std::function<void(int, size_t)> on_claim;
   const uint32_t* pixels;
   size_t count;
@@ -90,6 +97,8 @@ struct CrewTrace {
     claims.chunk = o.chunk;
     claims.worker_ns_per_ray = o.worker_ns_per_ray;
     claims.claim_step = o.claim_step;
+    claims.skip = o.skip;
+    claims.skip_before = o.skip_before;
   }
   // The earlier of the stop and the yield to another frame.
   int64_t until() const {
@@ -110,10 +119,12 @@ struct CrewTrace {
       if (closed.load()) break;
       const int64_t to_stop = until() - clock();
       if (to_stop <= 0) break;
-      const auto [start, n] = claim(cursor, count, claims, to_stop, reduced ? reduced_from : SIZE_MAX);
+      const auto [start, n] =
+          claim(cursor, count, claims, to_stop, reduced ? reduced_from : SIZE_MAX, claims.skip ? claims.skip_before : 0);
       if (n == 0) break;
       if (start + n >= count) wake_frame();  // the queue is claimed to the end
-      gather_chunk(pixels + start, n, ctx.width, local);
+      local.record = samples->keeps_surfaces();
+      gather_chunk(pixels + start, n, ctx.width, local, skip_for(claims, start));
       slot.start = start;
       slot.n = n;
       slot.state.store(kTracing);
@@ -213,11 +224,12 @@ DeadlineTraceResult trace_until(const TraceContext& ctx, const uint32_t* pixels,
       if (now >= stop_ns) break;  // the only exit before the queue ends: never late to get better
       const int64_t yield = options.yield_ns ? options.yield_ns->load(std::memory_order_relaxed) : stop_ns;
       if (now >= yield) break;
-      const auto [start, n] =
-          claim(cursor, count, options, std::min(stop_ns, yield) - now, options.reduced ? options.reduced_from : SIZE_MAX);
+      const auto [start, n] = claim(cursor, count, options, std::min(stop_ns, yield) - now,
+                                    options.reduced ? options.reduced_from : SIZE_MAX,
+                                    options.skip ? options.skip_before : 0);
       if (n == 0) break;
       const bool reduced = options.reduced && start >= options.reduced_from;
-      trace_chunk(reduced ? *options.reduced : ctx, pixels + start, n, samples, local);
+      trace_chunk(reduced ? *options.reduced : ctx, pixels + start, n, samples, local, skip_for(options, start));
       chunks.fetch_add(1, std::memory_order_relaxed);
     }
     std::lock_guard<std::mutex> lock(merge);

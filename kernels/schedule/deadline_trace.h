@@ -36,6 +36,11 @@ struct DeadlineTraceOptions {
   // no claim straddles it.
   const TraceContext* reduced = nullptr;
   size_t reduced_from = SIZE_MAX;
+  // Sample reuse: claims before queue position `skip_before` leave out the pixels p with
+  // skip[p] != 0 (SampleSet::reused: shown from an earlier frame); the positions after it
+  // (a still view tracing its reused pixels again) trace every pixel. No claim straddles it.
+  const uint8_t* skip = nullptr;
+  size_t skip_before = 0;
   // Stall tolerance: with a crew, the crew's threads trace and the calling thread only keeps
   // time; it does not join them. A chunk still in flight `abandon_after_ns` after the stop
   // (the OS descheduled its helper) is dropped and reported in `abandoned`, to queue again;

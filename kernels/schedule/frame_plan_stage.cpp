@@ -28,9 +28,15 @@ void FrameSession::plan_view(const FrameRequest& req, const TraceContext& ctx, T
   }
 }
 
+bool FrameSession::reuses(const FrameRequest& req) const {
+  return options_.reuse_samples && !scene_->data().volume && req.control == ControlMode::HardDeadline &&
+         size_t(req.width) * size_t(req.height) <= options_.reuse_max_pixels;
+}
+
 AdaptiveSettings FrameSession::view_settings(const FrameRequest& req, bool reactive) {
   AdaptiveSettings settings = req.settings;
   settings.mode = req.mode;
+  settings.keep_depth = reuses(req);
   if (reactive) {
     if (!reactive_a00_) reactive_a00_ = req.settings.alpha.a00;
     settings.threshold = -*reactive_a00_;
@@ -91,10 +97,22 @@ void FrameSession::plan_new_view(const FrameRequest& req, const TraceContext& ct
     if (state_) {  // reuse the last view's buffers: no new pages to fault in every frame
       p->samples = std::move(state_->samples);
     }
+    const bool reuse = reuses(req);
+    if (reuse) reuse_.keep_last_view(p->samples);
     reset_samples(p->samples, p->plan, ctx);
     st.samples_ms = ns_to_ms(clock_() - t_samples);
+    if (reuse) {
+      const int64_t t_reuse = clock_();
+      st.reuse = reuse_.reproject(ctx, p->plan.depth, p->plan.featurebuf.scale, p->samples, options_.reuse);
+      p->first_pass_end = p->plan.order.size();
+      st.reuse_ms = ns_to_ms(clock_() - t_reuse);
+    } else {
+      reuse_.clear();
+      p->samples.surfaces = {};
+      p->samples.reused = {};
+    }
   }
-  costs_.queue_ns = ms_to_ns(p->plan.queue_ms + st.samples_ms);
+  costs_.queue_ns = ms_to_ns(p->plan.queue_ms + st.samples_ms + st.reuse_ms);
   st.depth_ms = p->plan.depth_ms;
   st.lines_ms = p->plan.lines_ms;
   st.visibility_ms = p->plan.visibility_ms;

@@ -117,6 +117,12 @@ const ShadingSettings& FrameSession::reduced_shading() {
   return *reduced_shading_;
 }
 
+size_t FrameSession::reuse_bytes() const {
+  size_t bytes = reuse_.bytes();
+  if (state_) bytes += state_->samples.surfaces.capacity() * sizeof(SurfaceSample) + state_->samples.reused.capacity();
+  return bytes;
+}
+
 std::optional<ImageRGBf> FrameSession::progressive_image() const {
   if (!state_) return std::nullopt;
   ImageRGBf image;

@@ -25,6 +25,7 @@
 #include "schedule/frame_clock.h"
 #include "schedule/plan_scale_book.h"
 #include "schedule/post_trace_reserve.h"
+#include "reuse/reproject.h"
 
 namespace hardline {
 
@@ -70,7 +71,10 @@ struct FrameStats {
   double plan_ms = 0, trace_ms = 0, reconstruct_ms = 0, display_ms = 0, encode_ms = 0;
   // The parts of plan_ms for a newly planned view (0 when the frame refined the last one).
   double depth_ms = 0, lines_ms = 0, visibility_ms = 0, featurebuf_ms = 0, queue_ms = 0, samples_ms = 0;
-  size_t pixels_traced = 0;               // in total so far (progressive frames accumulate)
+  size_t pixels_traced = 0;               // in total so far (progressive frames accumulate), not counting reused
+  size_t reused_pixels = 0;               // samples shown from earlier views (SessionOptions::reuse_samples)
+  double reuse_ms = 0;                    // reprojecting them (a part of plan_ms)
+  ReuseStats reuse;                       // what became of the last view's samples (a new view's frame)
   size_t rays_this_frame = 0;             // primary rays traced by this frame
   size_t reduced_rays = 0;                // of which at reduced quality
   size_t abandoned_rays = 0;              // claimed by a descheduled helper, dropped, queued again
@@ -151,6 +155,14 @@ struct SessionOptions {
   // this one starts from it, its first view planned and budgeted as that one's next would
   // be. Over initial_plan_ns and initial_reserve_ns where both are given.
   std::optional<FrameCosts> costs;
+  // Sample reuse (reuse/reproject.h): a new view of a mesh starts from the last view's samples
+  // that are still valid, and its rays go to the pixels without one first. Off for volumes
+  // (their colour is gathered along the view ray) and in reactive control.
+  bool reuse_samples = false;
+  ReuseOptions reuse;
+  // Frames larger than this reuse nothing: the store costs 73 bytes a pixel (two views'
+  // surfaces and a z-buffer), 57 MB at 1024x768, 150 MB at 1920x1080.
+  size_t reuse_max_pixels = 1920 * 1080;
 };
 
 class FrameSession {
@@ -213,7 +225,12 @@ class FrameSession {
   // 1/8) where the last plan's time says planning would take over 35 % of the deadline.
   int plan_scale() const { return costs_.plan_scale; }
   // Forget the progressive state (scene or settings changed outside the request).
-  void reset() { state_.reset(); }
+  void reset() {
+    state_.reset();
+    reuse_.clear();
+  }
+  // The bytes the sample store holds: the last view's kept surfaces and the current view's.
+  size_t reuse_bytes() const;
   // The scene-linear image of the last adaptive frame, reconstructed from its samples now
   // (frames write none: they show display codes); empty before one, or after Full and
   // Subsample frames.
@@ -270,6 +287,8 @@ class FrameSession {
   DisplayTransform display_;
   std::shared_ptr<Progressive> state_;
   RayQueueScratch queue_scratch_;  // the queue's block order and bucket store, between views
+  SampleReuse reuse_;              // the last view's surfaces, for the next view (reuse_samples)
+  bool reuses(const FrameRequest& req) const;
   std::optional<float> reactive_a00_;
   double full_ns_per_tile_ = 0;  // a full-quality tile's trace on all cores (render_full_in_parts)
   double subsample_ns_per_pixel_ = 0;  // measured cost of a full-quality pixel (subsample mode) ...

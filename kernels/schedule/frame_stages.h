@@ -25,6 +25,11 @@ struct FrameSession::Progressive {
   // is exhausted, so a still view still converges to the full render.
   std::vector<std::pair<size_t, size_t>> reduced;
   bool kept = true;  // false: the next frame plans anew whatever its view (forget_view)
+  // Sample reuse: the queue positions before this skip the reused pixels (the first pass);
+  // once it is done, the reused pixels are queued again in the queue's order, so a still view
+  // still converges to the full render.
+  size_t first_pass_end = 0;
+  bool reused_queued = false;
 };
 
 // One frame's trace, from the plan to the reconstruction: its window and what it traced.

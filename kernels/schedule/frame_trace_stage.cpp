@@ -25,12 +25,20 @@ bool FrameSession::queue_the_rest(bool reactive) {
       if (s.samples.state[px] == SampleState::Background) s.plan.order.push_back(px);
     if (s.plan.order.size() > n) return true;
   }
-  if (s.reduced.empty()) return false;
-  std::vector<uint32_t> again;
-  for (const auto& [a, b] : s.reduced) again.insert(again.end(), s.plan.order.begin() + a, s.plan.order.begin() + b);
-  s.plan.order.insert(s.plan.order.end(), again.begin(), again.end());
-  s.reduced.clear();
-  return true;
+  if (!s.reduced.empty()) {
+    std::vector<uint32_t> again;
+    for (const auto& [a, b] : s.reduced) again.insert(again.end(), s.plan.order.begin() + a, s.plan.order.begin() + b);
+    s.plan.order.insert(s.plan.order.end(), again.begin(), again.end());
+    s.reduced.clear();
+    return true;
+  }
+  if (s.reused_queued || s.samples.reused.empty()) return false;
+  s.reused_queued = true;  // the samples shown from earlier views, traced for this one, in the queue's order
+  std::vector<uint32_t> reused;
+  for (size_t i = 0; i < s.first_pass_end; ++i)
+    if (s.samples.reused[s.plan.order[i]]) reused.push_back(s.plan.order[i]);
+  s.plan.order.insert(s.plan.order.end(), reused.begin(), reused.end());
+  return !reused.empty();
 }
 
 void FrameSession::begin_trace(const FrameRequest& req, TraceRun& run, FrameStats& st) {
@@ -49,6 +57,10 @@ void FrameSession::begin_trace(const FrameRequest& req, TraceRun& run, FrameStat
   run.options.yield_ns = req.yield_ns;
   run.options.crew = req.crew;
   run.options.keep_alive = scene_;
+  if (!s.samples.reused.empty()) {  // the first pass leaves out what earlier views showed
+    run.options.skip = s.samples.reused.data();
+    run.options.skip_before = s.first_pass_end;
+  }
   // Claims that end at the stop, by one worker's time per ray: the frames' recent cost per
   // pixel with all workers tracing, times their number.
   run.tracers = req.crew && req.crew->helpers() > 0 ? req.crew->helpers()
@@ -75,7 +87,8 @@ void FrameSession::trace_base_lattice_coarse(const FrameRequest& req, TraceRun& 
   if (run.reactive || s.cursor != 0 ||
       !base_lattice_needs_coarse_look(double(run.stop - run.t_trace), base, costs_.ns_per_pixel))
     return;
-  const TraceContext cheap(*scene_, req.camera, coarse_shading_, req.width, req.height);
+  TraceContext cheap(*scene_, req.camera, coarse_shading_, req.width, req.height);
+  cheap.reusable_look = false;  // traced again at full quality before it may be reused
   DeadlineTraceOptions coarse_options = run.options;
   coarse_options.reduced = nullptr;
   coarse_options.worker_ns_per_ray = 0.0;  // the cheap look costs a fraction of a full pixel: whole chunks
@@ -172,7 +185,8 @@ void FrameSession::learn_trace_costs(const FrameRequest& req, TraceRun& run, Fra
   }
   const double frame_pixels = double(req.width) * double(req.height);
   st.rays_this_frame = s.cursor - run.before - st.abandoned_rays;
-  st.pixels_traced = s.samples.traced_count();
+  st.reused_pixels = s.samples.reused_count();
+  st.pixels_traced = s.samples.traced_count() - st.reused_pixels;
   st.traced_fraction = double(st.pixels_traced) / frame_pixels;
   run.queue_done = s.cursor == s.plan.order.size();
   st.converged = st.pixels_traced == size_t(frame_pixels) && s.reduced.empty() && run.queue_done;

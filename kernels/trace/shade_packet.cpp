@@ -33,6 +33,23 @@ inline glm::vec3 shade_opaque(const TraceContext& ctx, const SurfacePoint& sp, c
   return c;
 }
 
+// What a later frame needs to show this opaque point again (reuse/surface_sample.h): its
+// radiance less the highlight, which shade_opaque adds for the view.
+inline SurfaceSample surface_sample(const TraceContext& ctx, const SurfacePoint& sp, float shadow_vis, float ao_vis,
+                                    int ao_samples) {
+  const ShadingSettings& s = ctx.shading;
+  const float ndl = std::max(0.0f, glm::dot(sp.normal, ctx.light));
+  SurfaceSample out;
+  out.position = sp.position;
+  out.normal = pack_unit_vector(sp.normal);
+  out.geometric = pack_unit_vector(sp.geometric);
+  pack_diffuse(sp.base_color * (s.ambient_intensity * ao_vis + s.light_intensity * ndl * shadow_vis), out.diffuse);
+  out.material = uint16_t(sp.material - ctx.scene.data().materials.data());
+  out.ao_samples = uint8_t(std::min(ao_samples, 255));
+  out.flags = uint8_t(SurfaceSample::kReusable | (ndl > 0.0f && shadow_vis > 0.0f ? SurfaceSample::kLit : 0));
+  return out;
+}
+
 // shade_opaque with full visibility and no specular, from the hit alone: what the fast
 // presets need per pixel (the same value as surface_at + shade_opaque, less work).
 inline glm::vec3 lambert(const TraceContext& ctx, const TriangleMesh& mesh, const Material& mat, unsigned prim,
@@ -131,8 +148,10 @@ namespace {
 // `coherent`: the lanes are neighbouring pixels, so primary and shadow rays are traversed
 // as one packet; scattered lanes (a sparse adaptive bucket) let Embree trace them apart,
 // since a packet's traversal visits the union of its rays' paths.
+// `surfaces`: null, or each lane's SurfaceSample (reusable only for an opaque mesh hit).
 template <class Lane, class Emit>
-inline void shade_lanes(const TraceContext& ctx, Lane&& lane, Emit&& emit, RayCounters& counters, bool coherent) {
+inline void shade_lanes(const TraceContext& ctx, Lane&& lane, Emit&& emit, RayCounters& counters, bool coherent,
+                        SurfaceSample* surfaces = nullptr) {
   const RTCIntersectContextFlags ray_flags =
       coherent ? RTC_INTERSECT_CONTEXT_FLAG_COHERENT : RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
   const SceneData& data = ctx.scene.data();
@@ -161,6 +180,9 @@ inline void shade_lanes(const TraceContext& ctx, Lane&& lane, Emit&& emit, RayCo
     rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID; rh.hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;
   }
   if (count == 0) return;
+  if (surfaces)  // lanes past a short packet's count are not the caller's
+    for (int i = 0; i < 16; ++i)
+      if (valid[i]) surfaces[i].flags = 0;
   RTCIntersectContext ic;
   rtcInitIntersectContext(&ic);
   ic.flags = ray_flags;
@@ -170,6 +192,7 @@ inline void shade_lanes(const TraceContext& ctx, Lane&& lane, Emit&& emit, RayCo
   // exit on a miss), composited over whatever the lane emits.
   glm::vec4 vol[16];
   const bool volume = volume_lanes(ctx, valid, rh, vol);
+  if (volume || !ctx.reusable_look || data.materials.size() > 65535) surfaces = nullptr;  // along the view ray: nothing to keep
   auto emit_lane = [&](int i, const glm::vec3& c) {
     emit(i, volume ? glm::vec3(vol[i]) + (1.0f - vol[i].a) * c : c);
   };
@@ -203,6 +226,7 @@ inline void shade_lanes(const TraceContext& ctx, Lane&& lane, Emit&& emit, RayCo
       emit_lane(i, shade_glass(ctx, sp[i], glm::normalize(dir), 0, 1.0f, counters));
     } else if (!occlusion) {
       emit_lane(i, shade_opaque(ctx, sp[i], dir, 1.0f, 1.0f));
+      if (surfaces) surfaces[i] = surface_sample(ctx, sp[i], 1.0f, 1.0f, 0);
     } else {
       opaque[i] = -1;
       ++opaque_count;
@@ -251,14 +275,16 @@ inline void shade_lanes(const TraceContext& ctx, Lane&& lane, Emit&& emit, RayCo
       if (opaque[i]) ao_vis[i] = float(unoccluded[i]) / float(n_ao);
   }
   for (int i = 0; i < 16; ++i)
-    if (opaque[i])
+    if (opaque[i]) {
       emit_lane(i, shade_opaque(ctx, sp[i], {rh.ray.dir_x[i], rh.ray.dir_y[i], rh.ray.dir_z[i]}, shadow_vis[i], ao_vis[i]));
+      if (surfaces) surfaces[i] = surface_sample(ctx, sp[i], shadow_vis[i], ao_vis[i], n_ao);
+    }
 }
 
 }  // namespace
 
 void shade_packet(const TraceContext& ctx, const PixelCoord* pixels, int count, glm::vec3* out,
-                  RayCounters& counters) {
+                  RayCounters& counters, SurfaceSample* surfaces) {
   // Coherent when the pixels fit an 8x8 window (a 4x4 block and its neighbours).
   int x0 = 65535, y0 = 65535, x1 = 0, y1 = 0;
   for (int i = 0; i < count; ++i) {
@@ -274,7 +300,7 @@ void shade_packet(const TraceContext& ctx, const PixelCoord* pixels, int count, 
         y = pixels[i].y;
         return true;
       },
-      [&](int i, const glm::vec3& c) { out[i] = c; }, counters, coherent);
+      [&](int i, const glm::vec3& c) { out[i] = c; }, counters, coherent, surfaces);
 }
 
 void shade_block(const TraceContext& ctx, int x0, int y0, ImageRGBf& image, RayCounters& counters) {

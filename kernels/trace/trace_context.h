@@ -5,6 +5,7 @@
 #include <glm/vec3.hpp>
 
 #include "common/image.h"
+#include "reuse/surface_sample.h"
 #include "scene/scene.h"
 #include "trace/camera.h"
 #include "trace/shading.h"
@@ -33,6 +34,9 @@ struct TraceContext {
   float epsilon;      // ray offset, relative to the scene size
   float ao_distance;  // absolute
   glm::vec3 light;    // unit, towards the light
+  // Whether what these rays see may be shown again in later frames (SurfaceSample): not for
+  // a cheaper look than the session's own (the coarse base lattice).
+  bool reusable_look = true;
 
   TraceContext(const Scene& scene, const Camera& camera, const ShadingSettings& shading, int width, int height);
 };
@@ -45,8 +49,10 @@ struct PixelCoord {
 
 // Traces up to 16 pixels as one coherent packet and writes their linear RGB to out[i].
 // Pixels need not be adjacent, but adjacent pixels (a 4x4 block) trace fastest.
+// `surfaces`, if set, gets each pixel's SurfaceSample (not reusable where the pixel shows no
+// opaque surface of a mesh: background, glass, a volume, the Lambert-only look).
 void shade_packet(const TraceContext& ctx, const PixelCoord* pixels, int count, glm::vec3* out,
-                  RayCounters& counters);
+                  RayCounters& counters, SurfaceSample* surfaces = nullptr);
 
 // Traces the 4x4 block at (x0, y0) (clipped to the frame) as one packet, writing `image`.
 void shade_block(const TraceContext& ctx, int x0, int y0, ImageRGBf& image, RayCounters& counters);

@@ -9,17 +9,26 @@
 namespace hardline {
 
 void trace_chunk(const TraceContext& ctx, const uint32_t* pixels, size_t count, SampleSet& samples,
-                 RayCounters& counters) {
+                 RayCounters& counters, const uint8_t* skip) {
   TracedChunk chunk;
-  gather_chunk(pixels, count, ctx.width, chunk);
+  chunk.record = samples.keeps_surfaces();
+  gather_chunk(pixels, count, ctx.width, chunk, skip);
   shade_chunk(ctx, chunk, counters);
   commit_chunk(chunk, samples);
 }
 
-void gather_chunk(const uint32_t* pixels, size_t count, int width, TracedChunk& chunk) {
+void gather_chunk(const uint32_t* pixels, size_t count, int width, TracedChunk& chunk, const uint8_t* skip) {
   const uint32_t w = uint32_t(width);
   chunk.pixels.resize(count);
-  for (size_t i = 0; i < count; ++i) chunk.pixels[i] = {uint16_t(pixels[i] % w), uint16_t(pixels[i] / w)};
+  if (skip) {
+    size_t n = 0;
+    for (size_t i = 0; i < count; ++i)
+      if (!skip[pixels[i]]) chunk.pixels[n++] = {uint16_t(pixels[i] % w), uint16_t(pixels[i] / w)};
+    chunk.pixels.resize(n);
+    count = n;
+  } else {
+    for (size_t i = 0; i < count; ++i) chunk.pixels[i] = {uint16_t(pixels[i] % w), uint16_t(pixels[i] / w)};
+  }
   // 4x4 blocks in scan order within each kTraceChunk run, so pixels of one block share a packet.
   for (size_t begin = 0; begin < count; begin += kTraceChunk)
     std::sort(chunk.pixels.begin() + std::ptrdiff_t(begin),
@@ -34,11 +43,13 @@ size_t shade_chunk(const TraceContext& ctx, TracedChunk& chunk, RayCounters& cou
                    const std::function<bool()>& keep_going) {
   const size_t n = chunk.pixels.size();
   chunk.rgb.resize(n);
+  if (chunk.record) chunk.surfaces.resize(n);
   for (size_t i = 0; i < n; i += 16) {
     if (keep_going && !keep_going()) return i;
     // Packets stay inside one sorted kTraceChunk run (its blocks are what share a packet).
     const size_t run_end = std::min(n, (i / kTraceChunk + 1) * kTraceChunk);
-    shade_packet(ctx, chunk.pixels.data() + i, int(std::min<size_t>(16, run_end - i)), chunk.rgb.data() + i, counters);
+    shade_packet(ctx, chunk.pixels.data() + i, int(std::min<size_t>(16, run_end - i)), chunk.rgb.data() + i, counters,
+                 chunk.record ? chunk.surfaces.data() + i : nullptr);
   }
   return n;
 }
@@ -47,6 +58,13 @@ void commit_chunk(const TracedChunk& chunk, SampleSet& samples) {
   for (size_t i = 0; i < chunk.pixels.size(); ++i) {
     const float rgb[3] = {chunk.rgb[i].x, chunk.rgb[i].y, chunk.rgb[i].z};
     samples.set(chunk.pixels[i].x, chunk.pixels[i].y, rgb, SampleState::Traced);
+  }
+  if (!samples.keeps_surfaces()) return;
+  const size_t w = size_t(samples.width());
+  for (size_t i = 0; i < chunk.pixels.size(); ++i) {
+    const size_t p = size_t(chunk.pixels[i].y) * w + chunk.pixels[i].x;
+    samples.surfaces[p] = chunk.record ? chunk.surfaces[i] : SurfaceSample{};
+    samples.reused[p] = 0;
   }
 }
 

@@ -368,7 +368,7 @@ FrameRequest pattern_request(int width, int height, double deadline_ms) {
   return req;
 }
 
-void still_camera_converges_to_the_full_render(TraceCrew* crew) {
+void still_camera_converges_to_the_full_render(TraceCrew* crew, bool reuse = false) {
   EmbreeDevice device;
   auto scene = Scene::build(device, load_scene("builtin:default"));
   ShadingSettings shading = shading_preset(ShadingPreset::SciVis);
@@ -380,6 +380,7 @@ void still_camera_converges_to_the_full_render(TraceCrew* crew) {
   opt.reserve_min_margin_ns = 0;
   opt.trace.chunk = 64;
   opt.trace.abandon_after_ns = int64_t(1) << 60;  // no drops here (they have their own test)
+  opt.reuse_samples = reuse;
   FrameSession session(scene, nullptr, shading, clock.source(), opt);
   FrameRequest req;
   req.width = 48;
@@ -427,6 +428,9 @@ void still_camera_converges_to_the_full_render(TraceCrew* crew) {
   req.arrival_ns = clock.t.load();
   f = session.render(req);
   EXPECT_FALSE(f.stats.refined);
+  // With reuse the new view starts from the last one's samples, and still converges to its
+  // own full render: the reused pixels are traced again once its queue is done.
+  if (reuse) EXPECT_GT(f.stats.reused_pixels, size_t(48 * 40) / 4);
   bool completed = f.stats.queue_completed;
   for (frames = 0; !f.stats.converged && frames < 500; ++frames) {
     req.arrival_ns = clock.t.load();
@@ -475,6 +479,13 @@ TEST(FrameSession, StillCameraConvergesToTheFullRenderBitForBit) { still_camera_
 TEST(FrameSession, StillCameraConvergesBitForBitWithATraceCrew) {
   TraceCrew crew(1);
   still_camera_converges_to_the_full_render(&crew);
+}
+
+TEST(FrameSession, StillCameraConvergesBitForBitWithSampleReuse) { still_camera_converges_to_the_full_render(nullptr, true); }
+
+TEST(FrameSession, StillCameraConvergesBitForBitWithSampleReuseAndACrew) {
+  TraceCrew crew(1);
+  still_camera_converges_to_the_full_render(&crew, true);
 }
 
 TEST(FrameSession, LowPriorityRaysTraceAtReducedQualityAndAreRedoneBeforeConvergence) {

@@ -142,7 +142,8 @@ try {
   log(`drag: mean pixel difference ${diff.toFixed(2)} (mean level ${(before.reduce((s, v) => s + v, 0) / before.length).toFixed(1)}, azimuth ${az0.toFixed(1)} -> ${az1.toFixed(1)})`);
   assert.ok(diff > 3, `the image changes after a drag (mean abs difference ${diff.toFixed(2)})`);
 
-  // 3. The traced-pixel mask: white traced, black reconstructed, dark red background.
+  // 3. The traced-pixel mask: white traced, blue reused from earlier frames, black
+  // reconstructed, dark red background.
   await page.check('input[name=view][value=mask]');
   await waitFor(page, () => window.hardline.shownView === 'mask', null, 'a mask frame');
   // A moving camera, so the mask shows a deadline frame (some pixels not traced).
@@ -151,18 +152,19 @@ try {
   await page.uncheck('#spin');
   await page.waitForTimeout(100);
   const mask = await centerPixels(page);
-  let pure = 0, white = 0, black = 0, red = 0;
+  let pure = 0, white = 0, black = 0, red = 0, blue = 0;
   for (let i = 0; i < mask.length; i += 4) {
     const [r, g, b] = [mask[i], mask[i + 1], mask[i + 2]];
     if (r === 255 && g === 255 && b === 255) white++;
     else if (r === 0 && g === 0 && b === 0) black++;
     else if (r === 160 && g === 0 && b === 0) red++;
+    else if (r === 40 && g === 120 && b === 255) blue++;
     else continue;
     pure++;
   }
   const n = mask.length / 4;
-  log(`mask: ${(100 * pure / n).toFixed(1)} % pure (white ${white}, black ${black}, red ${red} of ${n})`);
-  assert.ok(pure / n > 0.95, `the mask view is a mask: ${(100 * pure / n).toFixed(1)} % of pixels are white/black/red`);
+  log(`mask: ${(100 * pure / n).toFixed(1)} % pure (white ${white}, blue ${blue}, black ${black}, red ${red} of ${n})`);
+  assert.ok(pure / n > 0.95, `the mask view is a mask: ${(100 * pure / n).toFixed(1)} % of pixels are white/blue/black/red`);
   assert.ok(white > 0 && (black > 0 || red > 0), 'the mask shows traced and other pixels');
 
   if (process.env.HARDLINE_E2E_SCREENSHOT) await page.screenshot({ path: process.env.HARDLINE_E2E_SCREENSHOT });
