@@ -48,6 +48,8 @@ const char* kRenderUsage =
     "                              fast: primary + Lambert + shadow; primary: no shadow\n"
     "  --ao-samples N              ambient-occlusion rays per pixel (default 16)\n"
     "  --bounces N                 glass reflection/refraction depth (default 8)\n"
+    "  --spp N                     samples per pixel of a full render: stratified positions\n"
+    "                              in each pixel (antialiasing) and N x the AO rays (default 1)\n"
     "  --mode full|adaptive|subsample|pattern\n"
     "                              full: every pixel; adaptive: feature-line priorities on the\n"
     "                              fractal pattern (paper); pattern: the pattern alone;\n"
@@ -203,6 +205,9 @@ int run(const CliArgs& args) {
   if (auto f = args.get("features")) adaptive.features = parse_feature_priorities(*f);
   adaptive.featurebuf.scale = args.get_int("featurebuf-scale", 2, 1, 16);
   adaptive.seed = uint32_t(args.get_int("seed", 1, 0, 1 << 30));
+  const int spp = args.get_int("spp", 1, 1, 4096);
+  if (spp > 1 && (mode != SamplingMode::Full || args.has("deadline-ms")))
+    throw UsageError("--spp needs --mode full and no --deadline-ms (a converged still)");
   if (mode == SamplingMode::Full || mode == SamplingMode::Subsample)
     for (const char* opt : {"threshold", "alpha", "features", "dump-featurebuf", "dump-mask"})
       if (args.has(opt)) throw UsageError(std::string("--") + opt + " needs --mode adaptive or pattern");
@@ -245,7 +250,15 @@ int run(const CliArgs& args) {
 
   const TraceContext ctx(*scene, camera, shading, width, height);
   auto t_trace = std::chrono::steady_clock::now();
-  AdaptiveFrame result = render_adaptive(ctx, camera, cache.get(), adaptive);
+  AdaptiveFrame result;
+  if (spp > 1) {
+    const auto t0 = std::chrono::steady_clock::now();
+    result.rays = render_accumulated(ctx, spp, result.image);
+    result.trace_ms = ms_since(t0);
+    result.pixels_traced = size_t(width) * size_t(height);
+  } else {
+    result = render_adaptive(ctx, camera, cache.get(), adaptive);
+  }
   const double pipeline_ms = ms_since(t_trace);
   const double trace_ms = result.trace_ms;
   ImageRGBf& image = result.image;
@@ -282,6 +295,7 @@ int run(const CliArgs& args) {
   }
   stats["shading"] = to_string(shading.preset);
   stats["ao_samples"] = shading.ao_samples;
+  stats["spp"] = spp;
   stats["bounces"] = shading.bounces;
   stats["threads"] = used_threads;
   stats["triangles"] = scene->triangle_count();
@@ -319,7 +333,7 @@ int render_command(int argc, char** argv) {
   std::set<std::string> options = {"scene", "width", "height", "orbit", "camera", "fov", "out", "threads",
                                    "shading", "ao-samples", "bounces", "jpeg-quality", "stats", "mode", "rays",
                                    "threshold", "alpha", "features", "feature-faces", "featurebuf-scale", "seed",
-                                   "dump-featurebuf", "dump-mask", "deadline-ms", "warmup", "tf", "volume-step"};
+                                   "dump-featurebuf", "dump-mask", "deadline-ms", "warmup", "tf", "volume-step", "spp"};
   options.insert(kLoadLimitOptions.begin(), kLoadLimitOptions.end());
   return run_subcommand("render", argc, argv, usage.c_str(), options, {"quiet"}, run);
 }

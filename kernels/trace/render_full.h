@@ -13,6 +13,11 @@ constexpr int kPacketSide = 4;
 // size changed: a real-time caller reuses one framebuffer instead of faulting in a new one.
 RayCounters render_full(const TraceContext& ctx, ImageRGBf& image);
 
+// The frame with `spp` samples per pixel (TraceContext::sample_index 0 .. spp-1: stratified
+// positions in each pixel, a box filter, and spp times the AO rays), their mean in `image`.
+// One sample is render_full's image bit for bit.
+RayCounters render_accumulated(const TraceContext& ctx, int spp, ImageRGBf& image);
+
 // The tiles [first, end) of that frame (row-major, kTileSize square), into an image already of
 // the frame's size: a caller that must let other work in between traces the frame in parts.
 int full_frame_tiles(int width, int height);

@@ -18,6 +18,7 @@ namespace {
 constexpr float kInf = std::numeric_limits<float>::infinity();
 constexpr float kPathCutoff = 0.01f;  // glass branches weighing less than this are dropped
 constexpr uint32_t kPurposeAO = 1;
+constexpr uint32_t kPurposePixel = 2;  // the sub-pixel position of samples past the first
 
 // SciVis shading of an opaque point: ambient scaled by AO, Lambert + Phong from the light.
 inline glm::vec3 shade_opaque(const TraceContext& ctx, const SurfacePoint& sp, const glm::vec3& dir, float shadow_vis,
@@ -172,7 +173,13 @@ inline void shade_lanes(const TraceContext& ctx, Lane&& lane, Emit&& emit, RayCo
       disable_lane(rh, i);
       continue;
     }
-    const glm::vec3 d = corner + right * (float(x) + 0.5f) + down * (float(y) + 0.5f);
+    float sx = 0.5f, sy = 0.5f;
+    if (ctx.sample_index > 0) {  // antialiasing: a stratified point in the pixel, shifted per pixel
+      const UnitSquarePoint at = stratified_point(ctx.sample_index, sample_seed(uint32_t(x), uint32_t(y), 0, kPurposePixel));
+      sx = at.u1;
+      sy = at.u2;
+    }
+    const glm::vec3 d = corner + right * (float(x) + sx) + down * (float(y) + sy);
     rh.ray.org_x[i] = o.x; rh.ray.org_y[i] = o.y; rh.ray.org_z[i] = o.z;
     rh.ray.dir_x[i] = d.x; rh.ray.dir_y[i] = d.y; rh.ray.dir_z[i] = d.z;
     rh.ray.tnear[i] = 0.0f; rh.ray.tfar[i] = kInf; rh.ray.time[i] = 0.0f;
@@ -262,10 +269,12 @@ inline void shade_lanes(const TraceContext& ctx, Lane&& lane, Emit&& emit, RayCo
     oc.flags = RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
     uint32_t pixel_seed[16];
     for (int i = 0; i < 16; ++i) pixel_seed[i] = opaque[i] ? sample_seed(px[i], py[i], 0, kPurposeAO) : 0;
+    const uint32_t first_ao = ctx.sample_index * uint32_t(n_ao);  // later samples go on along the sequence
     for (int s = 0; s < n_ao; ++s) {
       for (int i = 0; i < 16; ++i)
         if (opaque[i])
-          set_ray(i, cosine_hemisphere(sp[i].normal, stratified_point(uint32_t(s), pixel_seed[i])), ctx.ao_distance);
+          set_ray(i, cosine_hemisphere(sp[i].normal, stratified_point(first_ao + uint32_t(s), pixel_seed[i])),
+                  ctx.ao_distance);
       occluded16(ctx.scene, opaque, &oc, sr);
       for (int i = 0; i < 16; ++i)
         if (opaque[i] && sr.tfar[i] >= 0.0f) ++unoccluded[i];

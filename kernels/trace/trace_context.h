@@ -37,6 +37,10 @@ struct TraceContext {
   // Whether what these rays see may be shown again in later frames (SurfaceSample): not for
   // a cheaper look than the session's own (the coarse base lattice).
   bool reusable_look = true;
+  // Which of a pixel's samples these rays are (render_accumulated): 0 is the pixel's centre
+  // with AO rays [0, n) of its stratified sequence, the 1-sample-per-pixel image; k > 0 a
+  // stratified position in the pixel with AO rays [k n, (k + 1) n) of the same sequence.
+  uint32_t sample_index = 0;
 
   TraceContext(const Scene& scene, const Camera& camera, const ShadingSettings& shading, int width, int height);
 };

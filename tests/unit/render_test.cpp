@@ -1,4 +1,6 @@
+#include <array>
 #include <cmath>
+#include <set>
 #include <cstring>
 
 #include <glm/geometric.hpp>
@@ -194,6 +196,69 @@ TEST(RayPacket, DisabledLanesAreNeitherTracedNorChecked) {
       EXPECT_EQ(sr.tfar[i], 0.0f) << "lane " << i;
     }
   }
+}
+
+
+// Samples past the first: the N-sample image is the mean of N passes at sample_index 0..N-1,
+// its first pass the one-sample image bit for bit, and the same at any thread count.
+TEST(RenderAccumulated, IsTheMeanOfItsPassesAndOneSampleIsTheFullRender) {
+  EmbreeDevice device;
+  auto scene = Scene::build(device, load_scene("builtin:default"));
+  const Camera cam = orbit_camera(scene->bounds(), Orbit{30.0f, 25.0f, 1.6f});
+  ShadingSettings look = shading_preset(ShadingPreset::SciVis);
+  look.ao_samples = 2;
+  const TraceContext ctx(*scene, cam, look, 64, 48);
+  ImageRGBf one, full;
+  render_accumulated(ctx, 1, one);
+  render_full(ctx, full);
+  EXPECT_TRUE(one.rgb == full.rgb);
+  std::vector<double> mean(full.rgb.size(), 0.0);
+  for (uint32_t k = 0; k < 4; ++k) {
+    TraceContext pass_ctx = ctx;
+    pass_ctx.sample_index = k;
+    ImageRGBf pass;
+    render_full(pass_ctx, pass);
+    if (k == 1) EXPECT_FALSE(pass.rgb == full.rgb) << "a later sample moves in the pixel and casts other AO rays";
+    for (size_t i = 0; i < mean.size(); ++i) mean[i] += double(pass.rgb[i]) / 4.0;
+  }
+  std::vector<ImageRGBf> four;
+  for (int threads : {1, 2, 4}) {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, size_t(threads));
+    four.emplace_back();
+    const RayCounters rays = render_accumulated(ctx, 4, four.back());
+    EXPECT_EQ(rays.primary, 4u * 64u * 48u);
+  }
+  EXPECT_TRUE(four[1].rgb == four[0].rgb && four[2].rgb == four[0].rgb);
+  for (size_t i = 0; i < mean.size(); ++i) ASSERT_NEAR(four[0].rgb[i], mean[i], 1e-6) << i;
+  EXPECT_THROW(render_accumulated(ctx, 0, one), std::invalid_argument);
+}
+
+// One sample a pixel: every pixel of a flat lit quad on the background is one of two
+// colours (aliased edges); 16 samples: the pixels its edges cross take colours between.
+TEST(RenderAccumulated, SamplesAcrossThePixelAntialiasEdges) {
+  EmbreeDevice device;
+  SceneData data;
+  data.source = "test:quad";
+  data.materials.push_back(Material{});
+  data.meshes.push_back(test::quad_z(0.0f, 1.0f, 0));
+  auto scene = Scene::build(device, std::move(data));
+  Camera cam;
+  cam.eye = {0.3f, 0.2f, 4.0f};
+  cam.target = {0.0f, 0.0f, 0.0f};
+  cam.up = glm::normalize(glm::vec3(0.3f, 1.0f, 0.0f));  // edges at an angle to the pixel grid
+  const TraceContext ctx(*scene, cam, shading_preset(ShadingPreset::Primary), 64, 64);
+  auto colours = [](const ImageRGBf& img) {
+    std::set<std::array<float, 3>> seen;
+    for (size_t i = 0; i < img.rgb.size(); i += 3) seen.insert({img.rgb[i], img.rgb[i + 1], img.rgb[i + 2]});
+    return seen.size();
+  };
+  ImageRGBf one, sixteen;
+  render_accumulated(ctx, 1, one);
+  render_accumulated(ctx, 16, sixteen);
+  EXPECT_EQ(colours(one), 2u) << "the quad's Lambert colour and the background";
+  // Coverage in sixteenths: up to 17 colours, the two plus 15 mixtures.
+  EXPECT_GT(colours(sixteen), 10u) << "edge pixels partly covered";
+  EXPECT_LE(colours(sixteen), 17u);
 }
 
 }  // namespace
