@@ -463,6 +463,12 @@ std::optional<uint64_t> check_off(const std::string& path, const std::string& fi
     // next face (a fuzzer's "0 -10" then asked it for a face of 4 G corners).
     if (n < 3) throw SceneError(path, "corrupt OFF: face " + std::to_string(f) + " has " + std::to_string(n) +
                                           " vertices; a face needs at least 3");
+    // OpenMesh skips the rest of a vertex's line but not of a face's: numbers after the
+    // corners (a face colour) are read as the next face (a fuzzer's "4 2 0 4 6 -6 2" asked
+    // for a face of 4 G corners; "3 0 1 2 255 0 0" silently lost the next face).
+    if (t.size() != n + 1)
+      throw SceneError(path, "corrupt OFF: face " + std::to_string(f) + " has numbers after its " + std::to_string(n) +
+                                 " vertex indices (face colours are not supported)");
     count.add_polygon(n);
     for (size_t k = 1; k <= n; ++k) {
       int64_t index = -1;

@@ -874,6 +874,14 @@ TEST(HostileFiles, OffKeywordsWhoseLayoutIsNotCheckedAreRefused) {
   EXPECT_THAT(load_error(dir.file("noface.off")), HasSubstr("face 0 has 0 vertices; a face needs at least 3"));
   EXPECT_THAT(load_error(std::string(HARDLINE_SOURCE_DIR) + "/tests/fuzz/corpus/off/regress-face-of-no-vertices.off"),
               HasSubstr("a face needs at least 3"));
+  // Numbers after a face's corners: OpenMesh reads them as the next face (a face colour lost
+  // the next face; "-6 2" asked for a face of 4 G corners: regress-face-line-runs-on.off).
+  for (const char* tail : {" -6 2", " 255 0 0"}) {
+    write_text(dir.file("tail.off"), "OFF\n4 2 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 1 2" + std::string(tail) + "\n3 0 2 3\n");
+    EXPECT_THAT(load_error(dir.file("tail.off")), HasSubstr("face 0 has numbers after its 3 vertex indices")) << tail;
+  }
+  EXPECT_THAT(load_error(std::string(HARDLINE_SOURCE_DIR) + "/tests/fuzz/corpus/off/regress-face-line-runs-on.off"),
+              HasSubstr("numbers after its 4 vertex indices"));
   // A byte quoted from the file reaches clients as printable text.
   write_text(dir.file("bytes.off"), "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 \xff\xfe\n");
   EXPECT_THAT(load_error(dir.file("bytes.off")), HasSubstr("face 0's line holds '??'"));
