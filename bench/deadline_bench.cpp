@@ -189,8 +189,8 @@ int deadline_bench(int argc, char** argv) {
   const int reduced_bucket = args.get_int("reduced-bucket", FrameRequest{}.reduced_quality_bucket);
   const int featurebuf_scale = args.get_int("featurebuf-scale", FeatureBufferOptions{}.scale);
   const int queue_group = args.get_int("queue-group", AdaptiveSettings{}.queue_group_px);
-  // Sample reuse across views, as served streams have it (on) or not.
-  const std::string reuse = args.get("reuse", "on");
+  // Sample reuse across views (serve --sample-reuse), off by default as in the server.
+  const std::string reuse = args.get("reuse", "off");
   if (reuse != "on" && reuse != "off") throw std::invalid_argument("--reuse must be on or off");
   const std::string save_dir = args.get("save-frames", "");
   const std::string per_frame_path = args.get("per-frame", "");

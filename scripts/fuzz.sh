@@ -66,14 +66,13 @@ run_one() {
   local rc=0
   # vdb: the server runs load_vdb in hardline-vdb-reader, a process of its own whose address
   # space is capped, so an allocation past the cap fails there (std::bad_alloc: the file is
-  # refused), and OpenVDB's leaks of a tree it gives up on end with the process. Here ASan
-  # fails every allocation past 3 GiB the same way (the harness takes the bad_alloc as a
-  # refusal; libFuzzer's -malloc_limit_mb stopped the run at OpenVDB's 30 GB stream buffer),
-  # fork mode goes on past an out-of-memory, and tests/fuzz/vdb.lsan.supp names those reads.
+  # refused), and OpenVDB's leaks of a tree it gives up on end with the process. The harness
+  # fails allocations past 3 GiB the same way (its own operator new: ASan's reports them as a
+  # fatal out-of-memory), fork mode goes on past an out-of-memory by RSS, and
+  # tests/fuzz/vdb.lsan.supp names those reads.
   local target_env=()
   if [ "$t" = vdb ]; then
-    target_env=(LSAN_OPTIONS="suppressions=$PWD/tests/fuzz/vdb.lsan.supp"
-                ASAN_OPTIONS="$ASAN_OPTIONS:allocator_may_return_null=1:max_allocation_size_mb=3072")
+    target_env=(LSAN_OPTIONS="suppressions=$PWD/tests/fuzz/vdb.lsan.supp")
     if [ "$SECONDS_EACH" -gt 0 ]; then extra+=(-fork=1 -ignore_ooms=1); fi
   fi
   env "${target_env[@]}" "$BUILD_DIR/bin/fuzz_$t" "${extra[@]}" -rss_limit_mb=4096 -timeout="${HARDLINE_FUZZ_TIMEOUT:-30}" \

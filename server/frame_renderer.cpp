@@ -60,7 +60,7 @@ bool is_default_tf(const std::optional<protocol::TransferFunctionSpec>& spec) {
 
 class DeadlineFrameRenderer final : public FrameRenderer {
  public:
-  explicit DeadlineFrameRenderer(double max_load) {
+  DeadlineFrameRenderer(double max_load, bool sample_reuse) : sample_reuse_(sample_reuse) {
     CostModel m = admission_.model();
     m.utilization = max_load;
     admission_.set_model(m);
@@ -300,7 +300,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
       // Calibrate once per viewer; a replacement session (new lines, new shading) starts
       // from what the last one learnt, so the switch costs no frame its deadline.
       SessionOptions options;
-      options.reuse_samples = !state.still;  // a stream's next view starts from its last (reuse/reproject.h)
+      options.reuse_samples = sample_reuse_ && !state.still;  // --sample-reuse (reuse/reproject.h)
       if (state.still) {
         options.reserve_margin = kStillReserveMargin;
         options.reserve_min_margin_ns = kStillMinMarginNs;
@@ -474,6 +474,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     ~Waiting() { queue.release(ticket); }
   };
   StillQueue stills_waiting_;
+  const bool sample_reuse_;  // streams start each new view from their last view's samples
 
   // Warm sessions for stills, by look and size: a still takes one (or a new one, seeded from
   // what its look learnt) and gives it back, up to kStillPoolPixels of them kept.
@@ -556,8 +557,8 @@ class DeadlineFrameRenderer final : public FrameRenderer {
 
 }  // namespace
 
-std::unique_ptr<FrameRenderer> make_default_renderer(double max_load) {
-  return std::make_unique<DeadlineFrameRenderer>(max_load);
+std::unique_ptr<FrameRenderer> make_default_renderer(double max_load, bool sample_reuse) {
+  return std::make_unique<DeadlineFrameRenderer>(max_load, sample_reuse);
 }
 
 Camera to_engine_camera(const protocol::CameraSpec& spec, const Scene& scene) {

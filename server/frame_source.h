@@ -130,7 +130,8 @@ class FrameRenderer {
 // machine at start-up and kept current from the frames rendered.
 // `max_load`: the share of the machine admission hands out to sessions sharing it
 // (CostModel::utilization).
-std::unique_ptr<FrameRenderer> make_default_renderer(double max_load);
+// `sample_reuse`: streams start each new view from the last view's samples (serve --sample-reuse).
+std::unique_ptr<FrameRenderer> make_default_renderer(double max_load, bool sample_reuse = false);
 
 // The engine camera for a protocol camera (orbit around the scene's bounds). Throws
 // CameraError for a camera the engine refuses.

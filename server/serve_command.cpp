@@ -57,6 +57,8 @@ const char* kServeUsage =
     "  --trusted-proxy A,...  reverse proxies (IP addresses): their connections are theirs to\n"
     "                         limit, and wrong tokens count against the X-Forwarded-For client\n"
     "  --no-feature-cache     skip the feature lines (adaptive sampling falls back to pattern)\n"
+    "  --sample-reuse         streams start each new view from the last view's samples\n"
+    "                         (experimental: it does not pay for itself yet, docs/engine.md)\n"
     "  --quiet                no log on stderr\n";
 
 // A comma-separated option in lower case: host names (`origins` false) or origins, each
@@ -125,7 +127,8 @@ int run(const CliArgs& args) {
   so.quiet = quiet;
   SceneRegistry scenes(device, so);
   scenes.start();
-  std::unique_ptr<FrameRenderer> renderer = make_default_renderer(args.get_int("max-load", 40, 5, 100) / 100.0);
+  std::unique_ptr<FrameRenderer> renderer =
+      make_default_renderer(args.get_int("max-load", 40, 5, 100) / 100.0, args.has("sample-reuse"));
   Metrics metrics;
   ServiceContext ctx(scenes, *renderer, metrics);
   ctx.token = token;
@@ -206,7 +209,7 @@ int serve_command(int argc, char** argv) {
                                    "max-connections-per-address", "token-failures", "token-lockout-s",
                                    "trusted-proxy", "max-connections"};
   options.insert(kLoadLimitOptions.begin(), kLoadLimitOptions.end());
-  return run_subcommand("serve", argc, argv, usage.c_str(), options, {"quiet", "no-feature-cache"}, run);
+  return run_subcommand("serve", argc, argv, usage.c_str(), options, {"quiet", "no-feature-cache", "sample-reuse"}, run);
 }
 
 }  // namespace hardline
