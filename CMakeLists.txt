@@ -45,6 +45,7 @@ find_package(OpenMesh CONFIG REQUIRED)
 find_package(TinyGLTF CONFIG REQUIRED)
 find_package(glm CONFIG REQUIRED)
 find_package(nlohmann_json 3 CONFIG REQUIRED)
+find_package(CLI11 2 CONFIG REQUIRED)
 # OpenVDB 10 ships only a Find module (TOOLCHAIN.md); its folder is searched for this one
 # package so its FindTBB does not shadow TBB's config elsewhere. Only kernels/scene/volume.cpp
 # includes OpenVDB.
@@ -67,6 +68,7 @@ find_package(benchmark CONFIG QUIET)
 
 enable_testing()
 
+add_subdirectory(cli)
 add_subdirectory(kernels)
 add_subdirectory(protocol)
 add_subdirectory(client)

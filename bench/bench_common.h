@@ -5,27 +5,23 @@
 #include <cstdint>
 #include <cstdio>
 #include <map>
+#include <set>
 #include <memory>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "cli/args.h"
 #include "common/stopwatch.h"
 #include "protocol/percentile.h"
 
 namespace hardline::bench {
 
-// --name value pairs; unknown names are refused so a typo never runs the wrong benchmark.
-class BenchArgs {
- public:
-  BenchArgs(int argc, char** argv, int first, const std::vector<std::string>& known);
-  std::string get(const std::string& name, const std::string& fallback) const;
-  int get_int(const std::string& name, int fallback) const;
-  bool has(const std::string& name) const { return values_.count(name) != 0; }
-
- private:
-  std::map<std::string, std::string> values_;
-};
+// A benchmark's options: --name value pairs (cli/args.h); unknown names are refused so a typo
+// never runs the wrong benchmark.
+inline CliArgs bench_args(int argc, char** argv, const std::set<std::string>& known) {
+  return CliArgs(argc, argv, 2, known);
+}
 
 using protocol::percentile;  // protocol/percentile.h: the one definition
 

@@ -132,16 +132,15 @@ nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline
 }  // namespace
 
 int deadline_bench(int argc, char** argv) {
-  const BenchArgs args(argc, argv, 2,
-                       {"scene", "width", "height", "deadline-ms", "frames", "sessions", "mode", "save-frames",
+  const CliArgs args = bench_args(argc, argv, {"scene", "width", "height", "deadline-ms", "frames", "sessions", "mode", "save-frames",
                         "threads", "fps", "ao-samples", "save-every", "tf", "admission", "reduced-bucket",
                         "featurebuf-scale", "per-frame", "queue-group", "reuse"});
-  const std::string source = args.get("scene", "builtin:default");
+  const std::string source = args.get_or("scene", "builtin:default");
   const int width = args.get_int("width", 1024), height = args.get_int("height", 768);
-  const double deadline_ms = std::stod(args.get("deadline-ms", "33.3"));
-  const double fps = std::stod(args.get("fps", std::to_string(1000.0 / deadline_ms)));
+  const double deadline_ms = std::stod(args.get_or("deadline-ms", "33.3"));
+  const double fps = std::stod(args.get_or("fps", std::to_string(1000.0 / deadline_ms)));
   const int frames = args.get_int("frames", 120), sessions = args.get_int("sessions", 1);
-  const SamplingMode mode = parse_sampling_mode(args.get("mode", "adaptive"));
+  const SamplingMode mode = parse_sampling_mode(args.get_or("mode", "adaptive"));
   if (mode != SamplingMode::Adaptive && mode != SamplingMode::Subsample && mode != SamplingMode::Pattern)
     throw std::invalid_argument("--mode must be adaptive, pattern or subsample");
   keep_frame_buffers_in_heap();  // as the server does
@@ -153,7 +152,7 @@ int deadline_bench(int argc, char** argv) {
   std::shared_ptr<const FeatureCache> cache;
   ShadingSettings shading = shading_preset(ShadingPreset::SciVis);
   if (scene->data().volume)  // volume scenes: --tf PRESET|FILE.json, features from its iso-surfaces
-    shading.volume = std::make_shared<const VolumeStyle>(load_transfer_function(args.get("tf", kDefaultTransferFunction)));
+    shading.volume = std::make_shared<const VolumeStyle>(load_transfer_function(args.get_or("tf", kDefaultTransferFunction)));
   if (mode == SamplingMode::Adaptive)
     cache = std::make_shared<FeatureCache>(build_scene_feature_cache(scene->data(), volume_style_of(shading).tf()));
   shading.ao_samples = args.get_int("ao-samples", shading.ao_samples);
@@ -172,7 +171,7 @@ int deadline_bench(int argc, char** argv) {
   nlohmann::json refusals = nlohmann::json::array();
   // --admission off measures the deadline mechanism alone, sessions the machine cannot serve
   // at the minimum quality included.
-  const std::string admission_mode = args.get("admission", "on");
+  const std::string admission_mode = args.get_or("admission", "on");
   if (admission_mode != "on" && admission_mode != "off") throw std::invalid_argument("--admission must be on or off");
   for (int s = 0; s < sessions; ++s) {
     if (admission_mode == "off") {
@@ -190,10 +189,10 @@ int deadline_bench(int argc, char** argv) {
   const int featurebuf_scale = args.get_int("featurebuf-scale", FeatureBufferOptions{}.scale);
   const int queue_group = args.get_int("queue-group", AdaptiveSettings{}.queue_group_px);
   // Sample reuse across views (serve --sample-reuse), off by default as in the server.
-  const std::string reuse = args.get("reuse", "off");
+  const std::string reuse = args.get_or("reuse", "off");
   if (reuse != "on" && reuse != "off") throw std::invalid_argument("--reuse must be on or off");
-  const std::string save_dir = args.get("save-frames", "");
-  const std::string per_frame_path = args.get("per-frame", "");
+  const std::string save_dir = args.get_or("save-frames", "");
+  const std::string per_frame_path = args.get_or("per-frame", "");
   if (!per_frame_path.empty()) write_file(per_frame_path, {});  // a path it cannot write fails now, not after the run
   const int save_every = std::max(1, args.get_int("save-every", 10));
   if (!save_dir.empty()) std::filesystem::create_directories(save_dir);

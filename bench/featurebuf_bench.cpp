@@ -40,10 +40,9 @@ nlohmann::json stat(const std::vector<double>& v) {
 }  // namespace
 
 int featurebuf_bench(int argc, char** argv) {
-  const BenchArgs args(argc, argv, 2,
-                       {"scene", "width", "height", "threads", "views", "feature-faces", "elevation", "distance",
+  const CliArgs args = bench_args(argc, argv, {"scene", "width", "height", "threads", "views", "feature-faces", "elevation", "distance",
                         "scale"});
-  const std::string source = args.get("scene", "builtin:default");
+  const std::string source = args.get_or("scene", "builtin:default");
   const int width = args.get_int("width", 1024), height = args.get_int("height", 768);
   const int threads = args.get_int("threads", 0);
   const int views = std::max(30, args.get_int("views", 60));
@@ -62,8 +61,8 @@ int featurebuf_bench(int argc, char** argv) {
   const FeatureTypeMask types = priorities.enabled();
   const int bw = (width + fb_options.scale - 1) / fb_options.scale;
   const int bh = (height + fb_options.scale - 1) / fb_options.scale;
-  const float elevation = float(std::stod(args.get("elevation", "20")));
-  const float distance = float(std::stod(args.get("distance", "2.5")));
+  const float elevation = float(std::stod(args.get_or("elevation", "20")));
+  const float distance = float(std::stod(args.get_or("distance", "2.5")));
 
   std::vector<double> t_depth, t_lines, t_vis, t_fb, t_total, n_visible;
   uint64_t checksum = 1469598103934665603ull;

@@ -29,17 +29,16 @@
 namespace hardline::bench {
 
 int lines_bench(int argc, char** argv) {
-  const BenchArgs args(argc, argv, 2,
-                       {"scene", "width", "height", "threads", "views", "feature-faces", "elevation", "distance",
+  const CliArgs args = bench_args(argc, argv, {"scene", "width", "height", "threads", "views", "feature-faces", "elevation", "distance",
                         "visibility", "scale", "types"});
-  const std::string source = args.get("scene", "builtin:default");
+  const std::string source = args.get_or("scene", "builtin:default");
   const int width = args.get_int("width", 1024), height = args.get_int("height", 768);
   const int threads = args.get_int("threads", 0);
   const int views = std::max(60, args.get_int("views", 60));
-  const std::string vis_mode = args.get("visibility", "depth");
+  const std::string vis_mode = args.get_or("visibility", "depth");
   const int scale = args.get_int("scale", 2);
   if (scale < 1) throw std::invalid_argument("--scale must be >= 1");
-  const std::string types_name = args.get("types", "view");
+  const std::string types_name = args.get_or("types", "view");
   if (types_name != "view" && types_name != "all") throw std::invalid_argument("--types must be view or all");
   if (vis_mode != "rays" && vis_mode != "depth") throw std::invalid_argument("--visibility must be rays or depth");
   const auto limit = limit_threads(threads);
@@ -62,8 +61,8 @@ int lines_bench(int argc, char** argv) {
     for (size_t i = 0; i < n; ++i) h = (h ^ p[i]) * 1099511628211ull;
     return h;
   };
-  const float elevation = float(std::stod(args.get("elevation", "20")));
-  const float distance = float(std::stod(args.get("distance", "2.5")));
+  const float elevation = float(std::stod(args.get_or("elevation", "20")));
+  const float distance = float(std::stod(args.get_or("distance", "2.5")));
   for (int pass = 0; pass < 2; ++pass)  // pass 0 warms caches and the TBB pool, untimed
     for (int v = 0; v < views; ++v) {
       const Camera camera =

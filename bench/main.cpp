@@ -6,40 +6,6 @@
 
 #include "bench_common.h"
 
-namespace hardline::bench {
-
-BenchArgs::BenchArgs(int argc, char** argv, int first, const std::vector<std::string>& known) {
-  for (int i = first; i < argc; ++i) {
-    std::string a = argv[i];
-    if (a.rfind("--", 0) != 0 || i + 1 >= argc) throw std::invalid_argument("expected --name value, got '" + a + "'");
-    a = a.substr(2);
-    if (std::find(known.begin(), known.end(), a) == known.end()) throw std::invalid_argument("unknown option --" + a);
-    values_[a] = argv[++i];
-  }
-}
-
-std::string BenchArgs::get(const std::string& name, const std::string& fallback) const {
-  auto it = values_.find(name);
-  return it == values_.end() ? fallback : it->second;
-}
-
-int BenchArgs::get_int(const std::string& name, int fallback) const {
-  auto it = values_.find(name);
-  if (it == values_.end()) return fallback;
-  size_t used = 0;
-  int v = 0;
-  try {
-    v = std::stoi(it->second, &used);
-  } catch (const std::exception&) {  // no digits, or out of int's range: std::stoi's own message is "stoi"
-    used = 0;
-  }
-  if (used == 0 || used != it->second.size())
-    throw std::invalid_argument("--" + name + " expects a whole number, got '" + it->second + "'");
-  return v;
-}
-
-}  // namespace hardline::bench
-
 int main(int argc, char** argv) {
   const char* usage =
       "usage: hardline-bench <benchmark> [options]\n"
@@ -62,6 +28,9 @@ int main(int argc, char** argv) {
     if (which == "deadline") return hardline::bench::deadline_bench(argc, argv);
     if (which == "reuse") return hardline::bench::reuse_bench(argc, argv);
     std::fprintf(stderr, "hardline-bench: unknown benchmark '%s'\n%s", which.c_str(), usage);
+    return 2;
+  } catch (const hardline::UsageError& e) {
+    std::fprintf(stderr, "hardline-bench %s: %s\n(see hardline-bench --help)\n", argv[1], e.what());
     return 2;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "hardline-bench: error: %s\n", e.what());

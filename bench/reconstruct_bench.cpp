@@ -15,7 +15,7 @@
 namespace hardline::bench {
 
 int reconstruct_bench(int argc, char** argv) {
-  const BenchArgs args(argc, argv, 2, {"width", "height", "threads", "frames", "seed"});
+  const CliArgs args = bench_args(argc, argv, {"width", "height", "threads", "frames", "seed"});
   const int width = args.get_int("width", 1024), height = args.get_int("height", 768);
   const int threads = args.get_int("threads", 0), frames = std::max(20, args.get_int("frames", 50));
   const auto limit = limit_threads(threads);

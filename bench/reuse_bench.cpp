@@ -19,14 +19,14 @@
 namespace hardline::bench {
 
 int reuse_bench(int argc, char** argv) {
-  const BenchArgs args(argc, argv, 2, {"scene", "width", "height", "threads", "views", "stride", "step-deg", "scale"});
+  const CliArgs args = bench_args(argc, argv, {"scene", "width", "height", "threads", "views", "stride", "step-deg", "scale"});
   const int width = args.get_int("width", 1024), height = args.get_int("height", 768);
   const int threads = args.get_int("threads", 0), views = std::max(2, args.get_int("views", 20));
   const int stride = std::max(1, args.get_int("stride", 3)), scale = std::max(1, args.get_int("scale", 2));
-  const float step = std::stof(args.get("step-deg", "1.5"));
+  const float step = std::stof(args.get_or("step-deg", "1.5"));
   const auto limit = limit_threads(threads);
   EmbreeDevice device;
-  auto scene = Scene::build(device, load_scene(args.get("scene", "builtin:default")));
+  auto scene = Scene::build(device, load_scene(args.get_or("scene", "builtin:default")));
   ShadingSettings look = shading_preset(ShadingPreset::SciVis);
   look.ao_samples = 2;  // the surfaces' values do not matter here, their number does
   std::vector<uint32_t> pixels;
@@ -54,7 +54,7 @@ int reuse_bench(int argc, char** argv) {
   }
   nlohmann::json j;
   j["benchmark"] = "reuse";
-  j["scene"] = args.get("scene", "builtin:default");
+  j["scene"] = args.get_or("scene", "builtin:default");
   j["width"] = width;
   j["height"] = height;
   j["threads"] = threads > 0 ? threads : tbb::info::default_concurrency();

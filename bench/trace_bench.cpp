@@ -141,11 +141,11 @@ double hit_fraction(const ImageRGBf& img, const glm::vec3& bg) {
 }  // namespace
 
 int trace_bench(int argc, char** argv) {
-  const BenchArgs args(argc, argv, 2, {"scene", "width", "height", "threads", "frames", "orbit", "normals"});
-  const std::string normals = args.get("normals", "smooth");
+  const CliArgs args = bench_args(argc, argv, {"scene", "width", "height", "threads", "frames", "orbit", "normals"});
+  const std::string normals = args.get_or("normals", "smooth");
   if (normals != "smooth" && normals != "geometric")
     throw std::invalid_argument("--normals must be smooth or geometric");
-  const std::string source = args.get("scene", "builtin:default");
+  const std::string source = args.get_or("scene", "builtin:default");
   const int width = args.get_int("width", 1024), height = args.get_int("height", 768);
   const int threads = args.get_int("threads", 0), frames = std::max(20, args.get_int("frames", 20));
   const auto limit = limit_threads(threads);
@@ -154,7 +154,7 @@ int trace_bench(int argc, char** argv) {
   auto scene = Scene::build(device, load_scene(source));
   Orbit orbit;
   {
-    std::stringstream ss(args.get("orbit", "30,20,2.5"));
+    std::stringstream ss(args.get_or("orbit", "30,20,2.5"));
     char c;
     ss >> orbit.azimuth_deg >> c >> orbit.elevation_deg >> c >> orbit.distance;
     if (!ss) throw std::invalid_argument("--orbit expects AZ,EL,DIST");

@@ -7,4 +7,4 @@ target_include_directories(hardline_client_net PUBLIC ${CMAKE_CURRENT_SOURCE_DIR
 target_link_libraries(hardline_client_net PUBLIC hardline_protocol Boost::headers Threads::Threads
                                           nlohmann_json::nlohmann_json)
 add_executable(hardline-client main.cpp)
-target_link_libraries(hardline-client PRIVATE hardline_client_net hardline_protocol nlohmann_json::nlohmann_json)
+target_link_libraries(hardline-client PRIVATE hardline_client_net hardline_protocol hardline_cli nlohmann_json::nlohmann_json)

@@ -19,12 +19,16 @@
 #include <nlohmann/json.hpp>
 
 #include "abuse.h"
+#include "cli/args.h"
 #include "net.h"
 #include "protocol/messages.h"
 #include "protocol/percentile.h"
 
 namespace hc = hardline::client;
 namespace hp = hardline::protocol;
+using hardline::CliArgs;
+using hardline::UsageError;
+using hardline::parse_numbers;
 using nlohmann::json;
 
 namespace {
@@ -54,76 +58,11 @@ const char* kUsage =
     "  --token-file F                 bearer token for servers that want one\n"
     "  --wait-s S                     wait up to S seconds for the scene to be ready (default 60)\n";
 
-struct UsageError : std::invalid_argument {
-  using std::invalid_argument::invalid_argument;
-};
 
-class Args {
- public:
-  Args(int argc, char** argv, const std::set<std::string>& options) {
-    for (int i = 2; i < argc; ++i) {
-      std::string a = argv[i];
-      if (a == "-o") a = "--out";
-      if (a.rfind("--", 0) != 0) throw UsageError("unexpected argument '" + a + "'");
-      a = a.substr(2);
-      if (!options.count(a)) throw UsageError("unknown option --" + a);
-      if (a == "report-rss") {  // the one flag: no value
-        values_[a] = "1";
-        continue;
-      }
-      if (i + 1 >= argc) throw UsageError("--" + a + " needs a value");
-      values_[a] = argv[++i];
-    }
-  }
-  bool has(const std::string& k) const { return values_.count(k) > 0; }
-  std::string get(const std::string& k, const std::string& fallback = "") const {
-    auto it = values_.find(k);
-    return it == values_.end() ? fallback : it->second;
-  }
-  std::string need(const std::string& k) const {
-    if (!has(k)) throw UsageError("--" + k + " is required");
-    return get(k);
-  }
-  double number(const std::string& k, double fallback, double lo, double hi) const {
-    if (!has(k)) return fallback;
-    char* end = nullptr;
-    const std::string s = get(k);
-    const double v = std::strtod(s.c_str(), &end);
-    if (s.empty() || *end || !std::isfinite(v) || v < lo || v > hi)
-      throw UsageError("--" + k + " wants a number in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got '" + s + "'");
-    return v;
-  }
-  int integer(const std::string& k, int fallback, int lo, int hi) const {
-    const double v = number(k, fallback, lo, hi);
-    if (v != std::floor(v)) throw UsageError("--" + k + " wants an integer");
-    return int(v);
-  }
-
- private:
-  std::map<std::string, std::string> values_;
-};
-
-std::vector<double> numbers(const std::string& text, size_t n, const std::string& what) {
-  std::vector<double> out;
-  size_t pos = 0;
-  while (pos <= text.size()) {
-    const size_t comma = text.find(',', pos);
-    const std::string part = text.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
-    char* end = nullptr;
-    const double v = std::strtod(part.c_str(), &end);
-    if (part.empty() || *end || !std::isfinite(v)) throw UsageError(what + ": '" + part + "' is not a number");
-    out.push_back(v);
-    if (comma == std::string::npos) break;
-    pos = comma + 1;
-  }
-  if (out.size() != n) throw UsageError(what + " wants " + std::to_string(n) + " comma-separated numbers");
-  return out;
-}
-
-std::optional<std::string> token_of(const Args& args) {
+std::optional<std::string> token_of(const CliArgs& args) {
   if (!args.has("token-file")) return std::nullopt;
-  std::ifstream f(args.get("token-file"));
-  if (!f) throw UsageError("--token-file " + args.get("token-file") + ": cannot read");
+  std::ifstream f(args.get_or("token-file", ""));
+  if (!f) throw UsageError("--token-file " + args.get_or("token-file", "") + ": cannot read");
   std::string line;
   std::getline(f, line);
   const auto b = line.find_first_not_of(" \t\r\n");
@@ -131,10 +70,10 @@ std::optional<std::string> token_of(const Args& args) {
   return b == std::string::npos ? std::string() : line.substr(b, e - b + 1);
 }
 
-hp::RenderSettings settings_of(const Args& args) {
+hp::RenderSettings settings_of(const CliArgs& args) {
   hp::RenderSettings s;
-  if (args.has("mode")) s.mode = args.get("mode");
-  if (args.has("shading")) s.shading = args.get("shading");
+  if (args.has("mode")) s.mode = args.get_or("mode", "");
+  if (args.has("shading")) s.shading = args.get_or("shading", "");
   return s;
 }
 
@@ -170,29 +109,29 @@ void wait_for_scene(const hc::Url& url, const std::string& scene, const std::opt
 using hardline::protocol::percentile;
 double round3(double x) { return std::round(x * 1000.0) / 1000.0; }
 
-int render(const Args& args) {
-  const hc::Url url = hc::parse_url(args.need("url"));
+int render(const CliArgs& args) {
+  const hc::Url url = hc::parse_url(args.required("url"));
   const auto token = token_of(args);
-  const std::string out = args.need("out");
+  const std::string out = args.required("out");
   hp::RenderRequest r;
-  r.scene = args.need("scene");
-  r.width = args.integer("width", 1024, 1, 1 << 20);
-  r.height = args.integer("height", 768, 1, 1 << 20);
-  if (args.has("deadline-ms")) r.deadline_ms = args.number("deadline-ms", 0, 0, 1e9);
+  r.scene = args.required("scene");
+  r.width = args.get_int("width", 1024, 1, 1 << 20);
+  r.height = args.get_int("height", 768, 1, 1 << 20);
+  if (args.has("deadline-ms")) r.deadline_ms = args.get_double("deadline-ms", 0, 0, 1e9);
   const std::string ext = out.size() >= 4 ? out.substr(out.rfind('.') == std::string::npos ? 0 : out.rfind('.')) : "";
   r.format = (ext == ".jpg" || ext == ".jpeg") ? hp::Encoding::Jpeg : hp::Encoding::Png;
   if (ext != ".jpg" && ext != ".jpeg" && ext != ".png") throw UsageError("-o wants FILE.png or FILE.jpg");
-  const double fov = args.number("fov", 40.0, 0.0, 180.0);
+  const double fov = args.get_double("fov", 40.0, 0.0, 180.0);
   if (args.has("orbit") && args.has("camera")) throw UsageError("give --orbit or --camera, not both");
   if (args.has("camera")) {
-    const auto v = numbers(args.get("camera"), 9, "--camera");
+    const auto v = parse_numbers(args.get_or("camera", ""), 9, "--camera");
     r.camera = hp::LookAtCamera{{v[0], v[1], v[2]}, {v[3], v[4], v[5]}, {v[6], v[7], v[8]}, fov};
   } else {
-    const auto v = numbers(args.get("orbit", "30,20,2.5"), 3, "--orbit");
+    const auto v = parse_numbers(args.get_or("orbit", "30,20,2.5"), 3, "--orbit");
     r.camera = hp::OrbitCamera{v[0], v[1], v[2], fov};
   }
   r.settings = settings_of(args);
-  wait_for_scene(url, r.scene, token, args.number("wait-s", 60, 0, 3600));
+  wait_for_scene(url, r.scene, token, args.get_double("wait-s", 60, 0, 3600));
   const hc::HttpResult res = hc::http_request(url, "POST", "/api/render", hp::to_json(r), token);
   if (res.status != 200) {
     std::fprintf(stderr, "hardline-client render: %s\n", error_text(res).c_str());
@@ -243,19 +182,19 @@ double server_rss(const hc::Url& url, const std::optional<std::string>& token) {
   return std::strtod(r.body.c_str() + at + key.size(), nullptr);
 }
 
-int load(const Args& args) {
+int load(const CliArgs& args) {
   hc::LoadOptions o;
-  o.url = hc::parse_url(args.need("url"));
+  o.url = hc::parse_url(args.required("url"));
   o.token = token_of(args);
-  o.scene = args.need("scene");
-  o.sessions = args.integer("sessions", 1, 1, 4096);
-  o.fps = args.number("fps", 30, 0.1, 1000);
-  o.duration_s = args.number("duration", 10, 0.1, 86400);
-  o.width = args.integer("width", 640, 1, 1 << 20);
-  o.height = args.integer("height", 480, 1, 1 << 20);
-  if (args.has("deadline-ms")) o.deadline_ms = args.number("deadline-ms", 0, 0, 1e9);
+  o.scene = args.required("scene");
+  o.sessions = args.get_int("sessions", 1, 1, 4096);
+  o.fps = args.get_double("fps", 30, 0.1, 1000);
+  o.duration_s = args.get_double("duration", 10, 0.1, 86400);
+  o.width = args.get_int("width", 640, 1, 1 << 20);
+  o.height = args.get_int("height", 480, 1, 1 << 20);
+  if (args.has("deadline-ms")) o.deadline_ms = args.get_double("deadline-ms", 0, 0, 1e9);
   o.settings = settings_of(args);
-  wait_for_scene(o.url, o.scene, o.token, args.number("wait-s", 60, 0, 3600));
+  wait_for_scene(o.url, o.scene, o.token, args.get_double("wait-s", 60, 0, 3600));
   const bool report_rss = args.has("report-rss");
   // "Start" is once the sessions stream (a tenth of the run, at most 30 s): their buffers and
   // warm caches are what a session costs, not growth.
@@ -308,7 +247,7 @@ int load(const Args& args) {
   report["total_fps"] = round3(mean_active > 0 ? double(all.size()) / mean_active : 0.0);
   report["bytes_per_s"] = std::round(report["bytes_per_s"].get<double>());
   json out{{"scene", o.scene},
-           {"url", args.get("url")},
+           {"url", args.get_or("url", "")},
            {"sessions", o.sessions},
            {"admitted", admitted},
            {"refused", refused},
@@ -364,23 +303,23 @@ StillRecord one_still(const hc::Url& url, const hp::RenderRequest& r, const std:
   return rec;
 }
 
-int stills(const Args& args) {
-  const hc::Url url = hc::parse_url(args.need("url"));
+int stills(const CliArgs& args) {
+  const hc::Url url = hc::parse_url(args.required("url"));
   const auto token = token_of(args);
   hp::RenderRequest base;
-  base.scene = args.need("scene");
-  base.width = args.integer("width", 1024, 1, 1 << 20);
-  base.height = args.integer("height", 768, 1, 1 << 20);
-  const double deadline = args.number("deadline-ms", 33.3, 0.001, 1e9);
+  base.scene = args.required("scene");
+  base.width = args.get_int("width", 1024, 1, 1 << 20);
+  base.height = args.get_int("height", 768, 1, 1 << 20);
+  const double deadline = args.get_double("deadline-ms", 33.3, 0.001, 1e9);
   base.deadline_ms = deadline;
-  const std::string format = args.get("format", "jpeg");
+  const std::string format = args.get_or("format", "jpeg");
   if (format != "jpeg" && format != "png") throw UsageError("--format wants jpeg or png");
   base.format = format == "png" ? hp::Encoding::Png : hp::Encoding::Jpeg;
   base.settings = settings_of(args);
-  const int count = args.integer("count", 100, 1, 10'000'000);
-  const int concurrency = args.integer("concurrency", 1, 1, 256);
-  const uint32_t seed = uint32_t(args.integer("seed", 1, 0, 1 << 30));
-  wait_for_scene(url, base.scene, token, args.number("wait-s", 60, 0, 3600));
+  const int count = args.get_int("count", 100, 1, 10'000'000);
+  const int concurrency = args.get_int("concurrency", 1, 1, 256);
+  const uint32_t seed = uint32_t(args.get_int("seed", 1, 0, 1 << 30));
+  wait_for_scene(url, base.scene, token, args.get_double("wait-s", 60, 0, 3600));
 
   std::vector<StillRecord> records(static_cast<size_t>(count));
   std::atomic<int> next{0};
@@ -433,7 +372,7 @@ int stills(const Args& args) {
   };
   const double served = double(server.size());
   json out{{"scene", base.scene},
-           {"url", args.get("url")},
+           {"url", args.get_or("url", "")},
            {"width", base.width},
            {"height", base.height},
            {"format", format},
@@ -458,8 +397,8 @@ int stills(const Args& args) {
   return refusals.count("network") ? 1 : 0;
 }
 
-int scenes(const Args& args) {
-  const hc::Url url = hc::parse_url(args.need("url"));
+int scenes(const CliArgs& args) {
+  const hc::Url url = hc::parse_url(args.required("url"));
   const hc::HttpResult r = hc::http_request(url, "GET", "/api/scenes", "", token_of(args));
   if (r.status != 200) {
     std::fprintf(stderr, "hardline-client scenes: %s\n", error_text(r).c_str());
@@ -469,11 +408,11 @@ int scenes(const Args& args) {
   return 0;
 }
 
-int abuse(const Args& args) {
+int abuse(const CliArgs& args) {
   hc::AbuseOptions o;
-  o.url = hc::parse_url(args.need("url"));
+  o.url = hc::parse_url(args.required("url"));
   o.token = token_of(args);
-  o.duration_s = args.number("duration", 60, 1, 86400);
+  o.duration_s = args.get_double("duration", 60, 1, 86400);
   const json report = hc::run_abuse(o);
   std::printf("%s\n", report.dump(2).c_str());
   return report["unexpected"].empty() ? 0 : 1;
@@ -493,17 +432,21 @@ int main(int argc, char** argv) {
       extra.insert(common.begin(), common.end());
       return extra;
     };
+    auto args = [&](const std::set<std::string>& options, const std::set<std::string>& flags = {}) {
+      return CliArgs(argc, argv, 2, options, flags, {{"-o", "out"}});
+    };
     if (command == "render")
-      return render(Args(argc, argv, with({"scene", "orbit", "camera", "fov", "width", "height", "deadline-ms", "out",
-                                           "mode", "shading"})));
+      return render(args(with({"scene", "orbit", "camera", "fov", "width", "height", "deadline-ms", "out", "mode",
+                               "shading"})));
     if (command == "load")
-      return load(Args(argc, argv, with({"scene", "sessions", "fps", "duration", "width", "height", "deadline-ms",
-                                         "mode", "shading", "report-rss"})));
+      return load(args(with({"scene", "sessions", "fps", "duration", "width", "height", "deadline-ms", "mode",
+                             "shading"}),
+                       {"report-rss"}));
     if (command == "stills")
-      return stills(Args(argc, argv, with({"scene", "deadline-ms", "count", "concurrency", "format", "width", "height",
-                                           "seed", "mode", "shading"})));
-    if (command == "scenes") return scenes(Args(argc, argv, common));
-    if (command == "abuse") return abuse(Args(argc, argv, with({"duration"})));
+      return stills(args(with({"scene", "deadline-ms", "count", "concurrency", "format", "width", "height", "seed",
+                               "mode", "shading"})));
+    if (command == "scenes") return scenes(args(common));
+    if (command == "abuse") return abuse(args(with({"duration"})));
     std::fprintf(stderr, "hardline-client: unknown command '%s'\n\n%s", command.c_str(), kUsage);
     return 2;
   } catch (const UsageError& e) {

@@ -12,6 +12,8 @@ PACKAGES=(
   libembree-dev libopenvdb-dev libnanovdb-dev libboost-iostreams-dev libopenmesh-dev
   libopenimageio-dev libopencolorio-dev libtinygltf-dev libglm-dev libtbb-dev libboost-dev
   libturbojpeg0-dev zlib1g-dev nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev
+  # CLI11: the command-line parser of every program (cli/).
+  libcli11-dev
   # stb_image's header: a glTF image's size is read before tinygltf decodes it.
   libstb-dev
   # OpenImageIO's CMake targets name /usr/bin/iconvert & co., which only this package has:

@@ -2,7 +2,6 @@
 
 #include "scene/volume_reader.h"
 
-#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -10,91 +9,6 @@
 #include <sstream>
 
 namespace hardline {
-
-CliArgs::CliArgs(int argc, char** argv, int first, const std::set<std::string>& options,
-                 const std::set<std::string>& flags) {
-  for (int i = first; i < argc; ++i) {
-    const std::string arg = argv[i];
-    if (arg.rfind("--", 0) != 0) throw UsageError("unexpected argument '" + arg + "' (options start with --)");
-    std::string name = arg.substr(2), value;
-    const size_t eq = name.find('=');
-    const bool inline_value = eq != std::string::npos;
-    if (inline_value) {
-      value = name.substr(eq + 1);
-      name = name.substr(0, eq);
-    }
-    if (flags.count(name)) {
-      if (inline_value) throw UsageError("--" + name + " takes no value");
-      flags_.insert(name);
-    } else if (options.count(name)) {
-      if (!inline_value) {
-        if (i + 1 >= argc) throw UsageError("--" + name + " needs a value");
-        value = argv[++i];
-      }
-      values_[name] = value;
-    } else {
-      throw UsageError("unknown option --" + name + " (see --help)");
-    }
-  }
-}
-
-bool CliArgs::has(const std::string& name) const { return flags_.count(name) || values_.count(name); }
-
-std::optional<std::string> CliArgs::get(const std::string& name) const {
-  auto it = values_.find(name);
-  if (it == values_.end()) return std::nullopt;
-  return it->second;
-}
-
-std::string CliArgs::get_or(const std::string& name, const std::string& fallback) const {
-  return get(name).value_or(fallback);
-}
-
-double CliArgs::get_double(const std::string& name, double fallback, double min, double max) const {
-  auto v = get(name);
-  if (!v) return fallback;
-  char* end = nullptr;
-  errno = 0;
-  const double d = std::strtod(v->c_str(), &end);
-  if (v->empty() || *end != '\0' || errno == ERANGE || !std::isfinite(d))
-    throw UsageError("--" + name + " expects a number, got '" + *v + "'");
-  if (d < min || d > max) {
-    std::ostringstream os;
-    os << "--" << name << " must be in [" << min << ", " << max << "], got " << *v;
-    throw UsageError(os.str());
-  }
-  return d;
-}
-
-int CliArgs::get_int(const std::string& name, int fallback, int min, int max) const {
-  auto v = get(name);
-  if (!v) return fallback;
-  char* end = nullptr;
-  errno = 0;
-  const long n = std::strtol(v->c_str(), &end, 10);
-  if (v->empty() || *end != '\0' || errno == ERANGE)
-    throw UsageError("--" + name + " expects a whole number, got '" + *v + "'");
-  if (n < min || n > max)
-    throw UsageError("--" + name + " must be in [" + std::to_string(min) + ", " + std::to_string(max) + "], got " + *v);
-  return int(n);
-}
-
-std::vector<double> parse_numbers(const std::string& text, size_t count, const std::string& what) {
-  std::vector<double> out;
-  std::stringstream ss(text);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    char* end = nullptr;
-    const double d = std::strtod(item.c_str(), &end);
-    if (item.empty() || *end != '\0' || !std::isfinite(d))
-      throw UsageError(what + ": '" + item + "' is not a finite number");
-    out.push_back(d);
-  }
-  if (out.size() != count)
-    throw UsageError(what + ": expected " + std::to_string(count) + " comma-separated numbers, got " +
-                     std::to_string(out.size()));
-  return out;
-}
 
 int run_subcommand(const char* name, int argc, char** argv, const char* usage, const std::set<std::string>& options,
                    const std::set<std::string>& flags, int (*body)(const CliArgs&)) {

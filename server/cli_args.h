@@ -1,40 +1,17 @@
 #pragma once
-// Command-line options of the form --name VALUE and --flag, with typed, range-checked
-// getters. Every mistake is a UsageError naming the option and what was expected.
-#include <map>
-#include <optional>
+// What the hardline commands (render, lines, serve) share past the parser (cli/args.h):
+// running a subcommand, --stats, the camera options and the loader's limits.
 #include <set>
-#include <stdexcept>
 #include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
+#include "cli/args.h"
 #include "scene/load_scene.h"
 #include "trace/camera.h"
 
 namespace hardline {
-
-class UsageError : public std::invalid_argument {
- public:
-  using std::invalid_argument::invalid_argument;
-};
-
-class CliArgs {
- public:
-  // Parses argv[first..argc); `flags` take no value, `options` take one. Anything else is an error.
-  CliArgs(int argc, char** argv, int first, const std::set<std::string>& options, const std::set<std::string>& flags);
-
-  bool has(const std::string& name) const;
-  std::optional<std::string> get(const std::string& name) const;
-  std::string get_or(const std::string& name, const std::string& fallback) const;
-  int get_int(const std::string& name, int fallback, int min, int max) const;
-  double get_double(const std::string& name, double fallback, double min, double max) const;
-
- private:
-  std::map<std::string, std::string> values_;
-  std::set<std::string> flags_;
-};
 
 // Runs the subcommand `name` (render, lines, serve): --help/-h prints `usage`; a UsageError
 // exits 2 and any other error exits 1, each with a message naming the command.
@@ -57,8 +34,5 @@ Camera camera_from_args(const CliArgs& args, const Bounds& bounds);
 extern const std::set<std::string> kLoadLimitOptions;
 extern const char* const kLoadLimitUsage;
 LoadOptions load_limits_from_args(const CliArgs& args);
-
-// Comma-separated finite numbers; throws UsageError naming `what` if count differs.
-std::vector<double> parse_numbers(const std::string& text, size_t count, const std::string& what);
 
 }  // namespace hardline
