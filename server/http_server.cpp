@@ -25,6 +25,7 @@
 
 #include "auth.h"
 #include "origin_policy.h"
+#include "service_error.h"
 #include "static_files.h"
 #include "protocol/errors.h"
 #include "protocol/messages.h"
@@ -92,7 +93,8 @@ class JobPool {
       }
       try {
         job();
-      } catch (...) {
+      } catch (...) {  // run_job's tasks answer every error themselves: this is a bug, said once
+        std::fprintf(stderr, "http: a pooled job threw: %s\n", service_error_of(std::current_exception()).message.c_str());
       }
       std::lock_guard lock(mutex_);
       --running_;
@@ -772,18 +774,10 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
       Response res;
       try {
         res = job();
-      } catch (const hp::ProtocolError& e) {
-        res = self->error_response(e.code(), e.what());
-      } catch (const CameraError& e) {
-        res = self->error_response(ErrorCode::InvalidCamera, e.what());
-      } catch (const StillsBusy& e) {
-        res = self->error_response(ErrorCode::Overloaded, e.what());
-        res.set(http::field::retry_after, "1");
-      } catch (const DeadlineTooShort& e) {
-        res = self->error_response(ErrorCode::DeadlineTooShort, e.what(),
-                                   {{"least_deadline_ms", e.least_deadline_ms()}});
-      } catch (const std::exception& e) {
-        res = self->error_response(ErrorCode::Internal, e.what());
+      } catch (...) {
+        const ServiceError error = service_error_of(std::current_exception());
+        res = self->error_response(error.code, error.message, error.extra);
+        if (error.code == ErrorCode::Overloaded) res.set(http::field::retry_after, "1");
       }
       net::post(self->stream_.get_executor(), [self, res = std::move(res)]() mutable { self->send(std::move(res)); });
     };

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "auth.h"
+#include "service_error.h"
 #include "common/threads.h"
 #include "protocol/percentile.h"
 
@@ -112,12 +113,9 @@ void Session::on_text(std::string_view text) {
   if (state_ == State::Closed) return;
   try {
     handle(hp::parse_client_message(text, ctx_.limits));
-  } catch (const hp::ProtocolError& e) {
-    fail(e.code(), e.what());
-  } catch (const CameraError& e) {
-    fail(ErrorCode::InvalidCamera, e.what());
-  } catch (const std::exception& e) {
-    fail(ErrorCode::Internal, e.what());
+  } catch (...) {
+    const ServiceError error = service_error_of(std::current_exception());
+    fail(error.code, error.message);
   }
 }
 
