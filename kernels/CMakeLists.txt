@@ -68,6 +68,7 @@ target_sources(hardline_kernels PRIVATE
   schedule/frame_session.cpp
   schedule/frame_plan_stage.cpp
   schedule/frame_trace_stage.cpp
+  schedule/frame_accumulate_stage.cpp
   schedule/frame_subsample.cpp
   schedule/trace_crew.cpp
 )

@@ -220,6 +220,9 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     const std::string view = s.view.value_or("color");
     fr.view = view == "mask" ? FrameView::Mask : view == "featurebuf" ? FrameView::FeatureBuffer : FrameView::Color;
     if (s.ray_fraction) fr.max_rays = size_t(std::ceil(*s.ray_fraction * double(req.width) * double(req.height)));
+    // A viewer's still camera goes on past the full render to a clean, antialiased image; a
+    // still (POST /api/render) is one frame.
+    fr.still_spp = state.still ? 1 : s.spp.value_or(kViewerStillSpp);
     fr.arrival_ns = req.arrival_ns > 0 ? req.arrival_ns : steady_now_ns();
     // A full frame goes in parts, so the sessions' frames due sooner run between them.
     const RenderedFrame f = fr.mode == SamplingMode::Full ? scheduler_.render_full_frame(*state.session, fr)
@@ -473,6 +476,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     }
     ~Waiting() { queue.release(ticket); }
   };
+  static constexpr int kViewerStillSpp = 16;  // PROTOCOL.md's default for `spp`
   StillQueue stills_waiting_;
   const bool sample_reuse_;  // streams start each new view from their last view's samples
 

@@ -28,6 +28,7 @@ void merge(hp::RenderSettings& into, const hp::RenderSettings& s) {
   if (s.view) into.view = s.view;
   if (s.shading) into.shading = s.shading;
   if (s.ao_samples) into.ao_samples = s.ao_samples;
+  if (s.spp) into.spp = s.spp;
   if (s.jpeg_quality) into.jpeg_quality = s.jpeg_quality;
   if (s.encoding) into.encoding = s.encoding;
   if (s.transfer_function) into.transfer_function = s.transfer_function;

@@ -110,7 +110,7 @@ export class Hud {
     e.frame.className = h.late ? 'late' : '';
     e.deadline.textContent = h.deadline_ms > 0 ? `${fmt(h.deadline_ms)} ms` : 'none: refining';
     e.traced.textContent = fmt(h.traced_share * 100);
-    if (h.converged) { e.pass.textContent = `converged (pass ${h.pass}): full render`; e.pass.className = 'ok'; }
+    if (h.converged) { e.pass.textContent = `converged (pass ${h.pass}): clean image`; e.pass.className = 'ok'; }
     else if (h.refine) { e.pass.textContent = `refining, pass ${h.pass}`; e.pass.className = ''; }
     else { e.pass.textContent = 'moving: on time first'; e.pass.className = ''; }
   }

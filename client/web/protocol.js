@@ -243,6 +243,7 @@ export function parseSettings(obj) {
   if (has(obj, 'view')) s.view = choice(obj.view, 'view', VIEWS);
   if (has(obj, 'shading')) s.shading = choice(obj.shading, 'shading', SHADINGS);
   if (has(obj, 'ao_samples')) s.ao_samples = integer(obj.ao_samples, 'ao_samples', 0, 256);
+  if (has(obj, 'spp')) s.spp = integer(obj.spp, 'spp', 1, 64);
   if (has(obj, 'jpeg_quality')) s.jpeg_quality = integer(obj.jpeg_quality, 'jpeg_quality', 1, 100);
   if (has(obj, 'encoding')) {
     const e = string(obj.encoding, 'encoding', 16);

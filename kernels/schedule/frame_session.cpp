@@ -45,6 +45,8 @@ void validate_frame_request(const FrameRequest& r) {
   if (!std::isfinite(r.deadline_ms) || r.deadline_ms <= 0.0 || r.deadline_ms > 600'000.0)
     throw std::invalid_argument("deadline must be a positive number of milliseconds (at most 600000)");
   if (r.encoding == ImageFormat::Exr) throw std::invalid_argument("frames stream as JPEG or PNG, not EXR");
+  if (r.still_spp < 1 || r.still_spp > 1024)
+    throw std::invalid_argument("samples per pixel must be in [1, 1024], got " + std::to_string(r.still_spp));
 }
 
 // A seeded book's costs are warm measurements; a session's first plan at a scale is cold
@@ -277,6 +279,7 @@ RenderedFrame FrameSession::render(const FrameRequest& req) {
   run.due = req.arrival_ns + ms_to_ns(req.deadline_ms);
   run.stop = run.due - reserve_of(req).reserve_ns();
   plan_view(req, ctx, run, st);                // the feature buffer and the ray queue, once a view
+  if (accumulating(req, run)) return accumulate_samples(req, ctx, run, st);  // past one sample a pixel
   begin_trace(req, run, st);                   // the budget and the trace's options
   trace_base_lattice_coarse(req, run, st);     // when there is no time for it at full quality
   pick_reduced_quality(req, run, st);          // a new view short of time: fewer AO rays past the lattice

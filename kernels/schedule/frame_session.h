@@ -59,6 +59,11 @@ struct FrameRequest {
   // volume always at full quality, since on the CT volumes the doubled step shows slicing
   // bands that cost more SSIM than the extra rays win (bench/quality/run_fig8.py).
   int reduced_quality_bucket = 0;
+  // A still view goes on past its 1-sample-per-pixel image (the full render) to this many
+  // samples per pixel: each later pass at stratified points in every pixel with the next AO
+  // rays (render_accumulated, which the converged view equals bit for bit), frame by frame
+  // under the deadline. 1: stop at the full render.
+  int still_spp = 1;
 };
 
 struct FrameStats {
@@ -82,7 +87,8 @@ struct FrameStats {
   double traced_fraction = 0;             // pixels_traced / frame pixels
   int buckets_done = 0;
   bool refined = false;                   // continued the previous frame's queue
-  bool converged = false;                 // the queue is exhausted: the frame is the full render
+  bool converged = false;                 // the view is done: the full render at FrameRequest::still_spp
+  int samples_per_pixel = 1;              // the fewest samples any pixel has (past 1: accumulating)
   bool coarse_base = false;               // the base lattice went out in the coarse look first (no time)
   bool features_skipped = false;          // ordered from coverage alone: the plan ran late, or ...
   bool lines_not_worth = false;           // ... its lines were not worth their time (lines_share_max)
@@ -163,6 +169,7 @@ struct SessionOptions {
   // Frames larger than this reuse nothing: the store costs 73 bytes a pixel (two views'
   // surfaces and a z-buffer), 57 MB at 1024x768, 150 MB at 1920x1080.
   size_t reuse_max_pixels = 1920 * 1080;
+
 };
 
 class FrameSession {
@@ -253,6 +260,10 @@ class FrameSession {
   void learn_trace_costs(const FrameRequest& req, TraceRun& run, FrameStats& st);
   ImageRGB8 reconstruct_view(const FrameRequest& req, int64_t post, FrameStats& st) const;
   void adapt_reactive_threshold(const FrameRequest& req, const TraceRun& run, RenderedFrame& out);
+  // A still view whose every pixel is traced, accumulating samples past the first
+  // (frame_accumulate_stage.cpp).
+  bool accumulating(const FrameRequest& req, const TraceRun& run) const;
+  RenderedFrame accumulate_samples(const FrameRequest& req, const TraceContext& ctx, TraceRun& run, FrameStats& st);
   bool queue_the_rest(bool reactive);  // queues background and reduced pixels once the queue is done
   RenderedFrame render_subsampled(const FrameRequest& req);  // SamplingMode::Subsample
   const PostTraceReserve& reserve_of(const FrameRequest& req) const {

@@ -30,6 +30,14 @@ struct FrameSession::Progressive {
   // still converges to the full render.
   size_t first_pass_end = 0;
   bool reused_queued = false;
+  // Past one sample per pixel (FrameRequest::still_spp), once every pixel is traced: the
+  // sum of the passes so far (render_accumulated's, in its order), the samples each pixel
+  // has (those in tiles before next_tile one more), and the pass being traced into.
+  bool full = false;  // every pixel traced at full quality: the 1-sample-per-pixel image
+  std::vector<double> sum;
+  int spp = 1;
+  int next_tile = 0;
+  ImageRGBf pass;
 };
 
 // One frame's trace, from the plan to the reconstruction: its window and what it traced.

@@ -189,7 +189,8 @@ void FrameSession::learn_trace_costs(const FrameRequest& req, TraceRun& run, Fra
   st.pixels_traced = s.samples.traced_count() - st.reused_pixels;
   st.traced_fraction = double(st.pixels_traced) / frame_pixels;
   run.queue_done = s.cursor == s.plan.order.size();
-  st.converged = st.pixels_traced == size_t(frame_pixels) && s.reduced.empty() && run.queue_done;
+  state_->full = st.pixels_traced == size_t(frame_pixels) && s.reduced.empty() && run.queue_done;
+  st.converged = state_->full && req.still_spp <= 1;
   if (!s.plan.bucket_begin.empty()) {
     int b = 0;
     while (b + 1 < int(s.plan.bucket_begin.size()) && s.plan.bucket_begin[size_t(b) + 1] <= s.cursor) ++b;

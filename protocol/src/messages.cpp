@@ -231,6 +231,7 @@ RenderSettings parse_settings(const json& obj) {
   if (const json* v = field(obj, "view")) s.view = get_choice(*v, "view", kViews);
   if (const json* v = field(obj, "shading")) s.shading = get_choice(*v, "shading", kShadings);
   s.ao_samples = opt_int(obj, "ao_samples", 0, 256);
+  s.spp = opt_int(obj, "spp", 1, 64);
   s.jpeg_quality = opt_int(obj, "jpeg_quality", 1, 100);
   if (const json* v = field(obj, "encoding")) s.encoding = parse_encoding(get_string(*v, "encoding", 16));
   if (const json* v = field(obj, "transfer_function")) s.transfer_function = parse_transfer_function_spec(*v);
@@ -246,6 +247,7 @@ void settings_json(const RenderSettings& s, json& j) {
   if (s.view) j["view"] = *s.view;
   if (s.shading) j["shading"] = *s.shading;
   if (s.ao_samples) j["ao_samples"] = *s.ao_samples;
+  if (s.spp) j["spp"] = *s.spp;
   if (s.jpeg_quality) j["jpeg_quality"] = *s.jpeg_quality;
   if (s.encoding) j["encoding"] = to_string(*s.encoding);
   if (s.transfer_function) j["transfer_function"] = transfer_function_json(*s.transfer_function);

@@ -91,6 +91,7 @@ client = [
      {'type': 'viewport', 'width': 4096, 'height': 4096}),
     ('settings', {'type': 'settings', 'fps': 24, 'mode': 'full', 'view': 'color', 'ray_fraction': 0.5},
      {'type': 'settings', 'fps': 24, 'mode': 'full', 'view': 'color', 'ray_fraction': 0.5}),
+    ('settings_spp', {'type': 'settings', 'spp': 64}, {'type': 'settings', 'spp': 64}),
     ('settings_tf_preset', {'type': 'settings', 'transfer_function': 'ct-skin', 'volume_step': 2},
      {'type': 'settings', 'transfer_function': 'ct-skin', 'volume_step': 2}),
     ('settings_tf_points', {'type': 'settings', 'transfer_function': {
@@ -133,6 +134,8 @@ client_errors = [
     ('camera_no_seq', '{"type":"camera","camera":{"orbit":{}}}', 'invalid_field'),
     ('viewport_missing_height', '{"type":"viewport","width":100}', 'invalid_field'),
     ('settings_bad_fraction', '{"type":"settings","ray_fraction":0}', 'invalid_field'),
+    ('settings_spp_zero', '{"type":"settings","spp":0}', 'invalid_field'),
+    ('settings_spp_too_many', '{"type":"settings","spp":65}', 'invalid_field'),
     ('settings_bad_encoding', '{"type":"settings","encoding":"gif"}', 'invalid_field'),
     ('settings_tf_unknown_preset', '{"type":"settings","transfer_function":"ct-lungs"}', 'invalid_field'),
     ('settings_tf_not_increasing',

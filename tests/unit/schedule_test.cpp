@@ -481,6 +481,41 @@ TEST(FrameSession, StillCameraConvergesBitForBitWithATraceCrew) {
   still_camera_converges_to_the_full_render(&crew);
 }
 
+// Past the full render: a still view goes on to FrameRequest::still_spp samples per pixel,
+// frame by frame, and ends as render_accumulated's image bit for bit (its passes in its order).
+TEST(FrameSession, AStillViewAccumulatesToItsSamplesPerPixelBitForBit) {
+  EmbreeDevice device;
+  auto scene = Scene::build(device, load_scene("builtin:default"));
+  ShadingSettings shading = shading_preset(ShadingPreset::SciVis);
+  shading.ao_samples = 2;
+  SteppingClock clock(200'000);
+  SessionOptions opt;
+  opt.initial_reserve_ns = 1'000'000;
+  opt.reserve_margin = 0.25;
+  opt.reserve_min_margin_ns = 0;
+  FrameSession session(scene, nullptr, shading, clock.source(), opt);
+  FrameRequest req = pattern_request(48, 40, 4.0);
+  req.still_spp = 4;
+  req.camera = orbit_camera(scene->bounds(), Orbit{30.0f, 25.0f, 1.6f});
+  RenderedFrame f;
+  int frames = 0, most_spp = 1;
+  bool full_seen = false;
+  do {
+    req.arrival_ns = clock.t.load();
+    f = session.render(req);
+    full_seen |= f.stats.traced_fraction == 1.0 && f.stats.samples_per_pixel == 1;
+    EXPECT_GE(f.stats.samples_per_pixel, most_spp) << "samples only accumulate";
+    most_spp = f.stats.samples_per_pixel;
+    ++frames;
+  } while (!f.stats.converged && frames < 1000);
+  ASSERT_TRUE(f.stats.converged);
+  EXPECT_TRUE(full_seen) << "the 1-sample image comes first, unconverged";
+  EXPECT_EQ(f.stats.samples_per_pixel, 4);
+  ImageRGBf four;
+  render_accumulated(TraceContext(*scene, req.camera, shading, req.width, req.height), 4, four);
+  EXPECT_TRUE(f.display.rgb == DisplayTransform().to_display(four).rgb);
+}
+
 TEST(FrameSession, StillCameraConvergesBitForBitWithSampleReuse) { still_camera_converges_to_the_full_render(nullptr, true); }
 
 TEST(FrameSession, StillCameraConvergesBitForBitWithSampleReuseAndACrew) {

@@ -72,6 +72,7 @@ struct RenderSettings {
   std::optional<std::string> view;             // kViews
   std::optional<std::string> shading;          // kShadings
   std::optional<int> ao_samples;               // 0..256
+  std::optional<int> spp;                      // 1..64: samples per pixel a still camera converges to
   std::optional<int> jpeg_quality;             // 1..100
   std::optional<Encoding> encoding;            // "jpeg" | "png"
   std::optional<TransferFunctionSpec> transfer_function;  // volume scenes
