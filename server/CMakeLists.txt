@@ -26,7 +26,7 @@ configure_file(static_files_data.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/static_files
 
 add_executable(hardline main.cpp render_command.cpp lines_command.cpp cli_args.cpp
   serve_command.cpp frame_renderer.cpp scene_registry.cpp metrics.cpp auth.cpp origin_policy.cpp client_limits.cpp session.cpp
-  http_server.cpp service_error.cpp static_files.cpp ${CMAKE_CURRENT_BINARY_DIR}/static_files_data.cpp)
+  http_server.cpp job_pool.cpp request_target.cpp service_error.cpp static_files.cpp ${CMAKE_CURRENT_BINARY_DIR}/static_files_data.cpp)
 target_link_libraries(hardline PRIVATE hardline_kernels hardline_protocol hardline_cli nlohmann_json::nlohmann_json
                                        Boost::headers Threads::Threads)
 

@@ -1,4 +1,7 @@
-// Every use of Boost.Beast/Asio in the server lives in this file (TOOLCHAIN.md "Build cost").
+// Every use of Boost.Beast/Asio in the server lives in this file (TOOLCHAIN.md "Build cost":
+// each translation unit with Beast costs a minute of the 2-core build), so the listener, the
+// HTTP and WebSocket connections and the router share it; what needs no Beast is apart
+// (job_pool, request_target, service_error, origin_policy, auth).
 #include "http_server.h"
 
 #include <algorithm>
@@ -24,6 +27,8 @@
 #include <nlohmann/json.hpp>
 
 #include "auth.h"
+#include "job_pool.h"
+#include "request_target.h"
 #include "origin_policy.h"
 #include "service_error.h"
 #include "static_files.h"
@@ -50,104 +55,6 @@ constexpr const char* kServerName = "hardline/0.1";
 std::string_view sv(beast::string_view s) { return {s.data(), s.size()}; }
 
 std::string dump(const nlohmann::json& j) { return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace); }
-
-// Stills and uploads run here, never on the network threads.
-class JobPool {
- public:
-  JobPool(int threads, size_t max_pending) : max_pending_(max_pending) {
-    for (int i = 0; i < threads; ++i) threads_.emplace_back([this] { loop(); });
-  }
-  ~JobPool() { stop(); }
-  bool submit(std::function<void()> job) {
-    std::lock_guard lock(mutex_);
-    if (stopping_ || jobs_.size() >= max_pending_) return false;
-    jobs_.push_back(std::move(job));
-    cv_.notify_one();
-    return true;
-  }
-  size_t busy() const {
-    std::lock_guard lock(mutex_);
-    return jobs_.size() + running_;
-  }
-  void stop() {
-    {
-      std::lock_guard lock(mutex_);
-      stopping_ = true;
-    }
-    cv_.notify_all();
-    for (auto& t : threads_)
-      if (t.joinable()) t.join();
-  }
-
- private:
-  void loop() {
-    for (;;) {
-      std::function<void()> job;
-      {
-        std::unique_lock lock(mutex_);
-        cv_.wait(lock, [&] { return stopping_ || !jobs_.empty(); });
-        if (jobs_.empty()) return;
-        job = std::move(jobs_.front());
-        jobs_.pop_front();
-        ++running_;
-      }
-      try {
-        job();
-      } catch (...) {  // run_job's tasks answer every error themselves: this is a bug, said once
-        std::fprintf(stderr, "http: a pooled job threw: %s\n", service_error_of(std::current_exception()).message.c_str());
-      }
-      std::lock_guard lock(mutex_);
-      --running_;
-    }
-  }
-  mutable std::mutex mutex_;
-  std::condition_variable cv_;
-  std::deque<std::function<void()>> jobs_;
-  std::vector<std::thread> threads_;
-  size_t max_pending_;
-  size_t running_ = 0;
-  bool stopping_ = false;
-};
-
-std::string percent_decode(std::string_view s) {
-  auto hex = [](char c) -> int {
-    if (c >= '0' && c <= '9') return c - '0';
-    if (c >= 'a' && c <= 'f') return c - 'a' + 10;
-    if (c >= 'A' && c <= 'F') return c - 'A' + 10;
-    return -1;
-  };
-  std::string out;
-  for (size_t i = 0; i < s.size(); ++i) {
-    if (s[i] == '%' && i + 2 < s.size() + 1 && i + 2 <= s.size() - 1 && hex(s[i + 1]) >= 0 && hex(s[i + 2]) >= 0) {
-      out += char(hex(s[i + 1]) * 16 + hex(s[i + 2]));
-      i += 2;
-    } else {
-      out += s[i] == '+' ? ' ' : s[i];
-    }
-  }
-  return out;
-}
-
-struct Target {
-  std::string path;
-  std::map<std::string, std::string> query;
-};
-Target split_target(std::string_view t) {
-  Target out;
-  const size_t q = t.find('?');
-  out.path = std::string(t.substr(0, q));
-  if (q == std::string_view::npos) return out;
-  std::string_view rest = t.substr(q + 1);
-  while (!rest.empty()) {
-    const size_t amp = rest.find('&');
-    const std::string_view kv = rest.substr(0, amp);
-    const size_t eq = kv.find('=');
-    out.query[percent_decode(kv.substr(0, eq))] = eq == std::string_view::npos ? "" : percent_decode(kv.substr(eq + 1));
-    if (amp == std::string_view::npos) break;
-    rest.remove_prefix(amp + 1);
-  }
-  return out;
-}
 
 // The key a client's connections and wrong tokens are counted under: its IPv4 address, or
 // its IPv6 /64 (one host is handed a whole /64, and would otherwise have 2^64 keys).
@@ -460,7 +367,7 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
       if (ec) return self->close();
       self->arrival_ns_ = steady_now_ns();  // a still's deadline counts from here
       self->head_ = self->parser_->get().method() == http::verb::head;
-      const Target t = split_target(sv(self->parser_->get().target()));
+      const RequestTarget t = split_target(sv(self->parser_->get().target()));
       // Before any body byte is read (and before a 100 Continue): a foreign Host or Origin,
       // then a missing or wrong token, so a stranger's upload costs nothing.
       if (auto refusal = self->refuse_from_header(self->parser_->get(), t)) {
@@ -505,7 +412,7 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
   // An upload's body goes straight to a file in the scenes folder under a reserved name, the
   // size limit enforced as it streams (chunked bodies too): an upload costs a buffer of
   // memory, not its size, and no lock is held while it arrives.
-  void start_upload(const Target& t, uint64_t limit) {
+  void start_upload(const RequestTarget& t, uint64_t limit) {
     const auto type = parser_->get().find(http::field::content_type);
     beast::string_view media = type == parser_->get().end() ? beast::string_view() : type->value();
     media = media.substr(0, media.find(';'));
@@ -598,7 +505,7 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
   // own on a WebSocket upgrade or a state-changing request, or a token missing or wrong on an
   // endpoint that needs one (a WebSocket without the header may still authenticate in its
   // hello, and carries no body).
-  std::optional<Response> refuse_from_header(const Request& req, const Target& t) {
+  std::optional<Response> refuse_from_header(const Request& req, const RequestTarget& t) {
     const OriginPolicy& policy = core_.policy();
     const auto host = req.find(http::field::host);
     if (host == req.end() || !policy.host_allowed(sv(host->value())))
@@ -643,7 +550,7 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
   void handle(Request req) {
     ServiceContext& ctx = core_.ctx();
     keep_alive_ = req.keep_alive();
-    const Target t = split_target(sv(req.target()));
+    const RequestTarget t = split_target(sv(req.target()));
     const auto method = req.method();
     if (t.path == "/healthz") {
       if (method != http::verb::get && method != http::verb::head)

@@ -3,7 +3,8 @@ set(HARDLINE_UNIT_TEST_GLOB "*_test.cpp" CACHE STRING "Which unit-test files to 
 file(GLOB HARDLINE_UNIT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/${HARDLINE_UNIT_TEST_GLOB})
 # server/client_limits.cpp is plain C++ with no Beast: its unit test builds it here.
 add_executable(hardline-tests ${HARDLINE_UNIT_TESTS} unit/test_support.cpp unit/trace_scenes.cpp
-                              ${CMAKE_SOURCE_DIR}/server/client_limits.cpp ${CMAKE_SOURCE_DIR}/server/service_error.cpp)
+                              ${CMAKE_SOURCE_DIR}/server/client_limits.cpp ${CMAKE_SOURCE_DIR}/server/service_error.cpp
+                              ${CMAKE_SOURCE_DIR}/server/request_target.cpp)
 target_include_directories(hardline-tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/unit ${CMAKE_SOURCE_DIR}/server)
 target_link_libraries(hardline-tests PRIVATE hardline_kernels hardline_protocol GTest::gtest_main GTest::gmock nlohmann_json::nlohmann_json)
 # volume_limits_test writes hostile .vdb files with OpenVDB itself.
