@@ -4,7 +4,7 @@
 //
 // URL options (all optional): ?scene=NAME&fps=30&deadline_ms=D&width=W&height=H (a fixed
 // render size instead of the canvas size) &scale=0.5&view=color|mask|featurebuf
-// &mode=adaptive&shading=fast&tf=ct-bone|ct-skin|ct-soft-tissue (volume scenes)&spin=DEG_PER_S
+// &mode=adaptive&shading=scivis|fast|primary&tf=ct-bone|ct-skin|ct-soft-tissue (volume scenes)&spin=DEG_PER_S
 // &ray_fraction=F (each frame traces at most F of its pixels; the deadline still applies); the token goes in the fragment: #token=T.
 
 import * as P from './protocol.js';
@@ -28,7 +28,7 @@ const state = {
   scale: numParam('scale', 0.5),
   view: params.get('view') || 'color',
   mode: params.get('mode') || 'adaptive',
-  shading: params.get('shading') || 'fast',
+  shading: params.get('shading') || 'scivis', // the full look: shadows, AO, highlights, glass
   tf: P.TF_PRESETS.includes(params.get('tf')) ? params.get('tf') : 'ct-bone', // volume scenes
   features: { ...P.DEFAULT_FEATURES },
   alpha: null, // null: the scene's default (the server's, by scene kind) until a slider moves
