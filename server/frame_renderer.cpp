@@ -12,6 +12,7 @@
 #include "schedule/frame_scheduler.h"
 #include "schedule/frame_session.h"
 #include "schedule/still_queue.h"
+#include "still_session_pool.h"
 #include "trace/shading.h"
 #include "trace/transfer_function.h"
 #include "trace/volume_render.h"
@@ -401,9 +402,28 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     }
     const std::pair<double, double> least{session.least_frame_ns(ImageFormat::Jpeg) / 1e6,
                                           session.least_frame_ns(ImageFormat::Png) / 1e6};
+    // The class's other sessions, for stills that come at once: a session's first frame
+    // touches its buffers for the first time (the Buddha at 1024x768: 24 ms over a 100 ms
+    // deadline, four at once), so each renders a view per encoding now, while the pool has
+    // room for them (kStillPoolPixels bounds their memory).
+    std::vector<std::unique_ptr<DeadlineSessionState>> more;
+    for (size_t k = 1; k < kStillSessionsPerLook && still_pool_.has_room_for(k + 1, state->pixels()); ++k) {
+      more.push_back(take_still_session(key));
+      DeadlineSessionState& extra = *more.back();
+      ensure_session(req, extra);
+      for (int i = 0; i < 2; ++i) {
+        req.camera = to_engine_camera(protocol::OrbitCamera{90.0 * double(k) + 45.0 * i, 20.0, 2.5, 40.0}, *scene->scene);
+        req.settings.encoding = i % 2 ? protocol::Encoding::Png : protocol::Encoding::Jpeg;
+        req.arrival_ns = 0;
+        extra.session->forget_view();
+        render_frame(req, extra, false);
+      }
+    }
     give_back_still_session(key, std::move(state));
+    for (auto& extra : more) give_back_still_session(key, std::move(extra));
     return least;
   }
+
   // The deadlines whose classes start warm (the ones stills are asked for most).
   static constexpr double kWarmStillDeadlinesMs[] = {16.7, 33.3, 100.0};
 
@@ -483,27 +503,14 @@ class DeadlineFrameRenderer final : public FrameRenderer {
   // Warm sessions for stills, by look and size: a still takes one (or a new one, seeded from
   // what its look learnt) and gives it back, up to kStillPoolPixels of them kept.
   std::unique_ptr<DeadlineSessionState> take_still_session(const std::string& key) {
-    {
-      std::lock_guard<std::mutex> lock(still_mutex_);
-      auto it = still_pool_.find(key);
-      if (it != still_pool_.end() && !it->second.empty()) {
-        auto state = std::move(it->second.back());
-        it->second.pop_back();
-        still_pool_pixels_ -= state->pixels();
-        return state;
-      }
-    }
+    if (auto state = still_pool_.take(key)) return state;
     auto state = std::unique_ptr<DeadlineSessionState>(static_cast<DeadlineSessionState*>(new_session_state().release()));
     state->still = true;
     return state;
   }
+
   void give_back_still_session(const std::string& key, std::unique_ptr<DeadlineSessionState> state) {
-    if (!state->session) return;
-    std::lock_guard<std::mutex> lock(still_mutex_);
-    auto& idle = still_pool_[key];
-    if (idle.size() >= kStillSessionsPerLook || still_pool_pixels_ + state->pixels() > kStillPoolPixels) return;
-    still_pool_pixels_ += state->pixels();
-    idle.push_back(std::move(state));
+    if (state->session) still_pool_.give_back(key, std::move(state));
   }
 
   // Keeps the admission cost model current: fixed per-pixel work and per-ray cost, from
@@ -554,9 +561,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
   // What each refusal lowers the least frame's measured parts by (FrameSession::fade_least_frame).
   static constexpr double kRefusalFade = 0.98;
   static constexpr size_t kStillPoolPixels = size_t(32) * 1024 * 768;
-  std::mutex still_mutex_;
-  std::map<std::string, std::vector<std::unique_ptr<DeadlineSessionState>>> still_pool_;
-  size_t still_pool_pixels_ = 0;
+  StillSessionPool<DeadlineSessionState> still_pool_{kStillSessionsPerLook, kStillPoolPixels};
 };
 
 }  // namespace
