@@ -2,7 +2,7 @@
 set(HARDLINE_UNIT_TEST_GLOB "*_test.cpp" CACHE STRING "Which unit-test files to build (for partial builds)")
 file(GLOB HARDLINE_UNIT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/${HARDLINE_UNIT_TEST_GLOB})
 # server/client_limits.cpp is plain C++ with no Beast: its unit test builds it here.
-add_executable(hardline-tests ${HARDLINE_UNIT_TESTS} unit/test_support.cpp unit/trace_scenes.cpp
+add_executable(hardline-tests ${HARDLINE_UNIT_TESTS} unit/test_support.cpp unit/trace_scenes.cpp unit/analytic_meshes.cpp
                               ${CMAKE_SOURCE_DIR}/server/client_limits.cpp ${CMAKE_SOURCE_DIR}/server/service_error.cpp
                               ${CMAKE_SOURCE_DIR}/server/request_target.cpp)
 target_include_directories(hardline-tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/unit ${CMAKE_SOURCE_DIR}/server)

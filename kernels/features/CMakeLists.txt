@@ -9,7 +9,6 @@ target_sources(hardline_kernels PRIVATE
   visibility.cpp
   mesh_prep.cpp
   view_independent.cpp
-  analytic_meshes.cpp
   line_drawing.cpp
   volume_isosurface.cpp
 )

@@ -5,7 +5,7 @@
 #include <glm/geometric.hpp>
 #include <gtest/gtest.h>
 
-#include "features/analytic_meshes.h"
+#include "analytic_meshes.h"
 #include "features/curvature.h"
 #include "features/ridges_valleys.h"
 

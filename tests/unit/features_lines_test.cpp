@@ -6,7 +6,7 @@
 #include <glm/geometric.hpp>
 #include <gtest/gtest.h>
 
-#include "features/analytic_meshes.h"
+#include "analytic_meshes.h"
 #include "features/curvature.h"
 #include "features/view_independent.h"
 #include "features/view_lines.h"

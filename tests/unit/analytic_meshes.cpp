@@ -1,4 +1,4 @@
-#include "features/analytic_meshes.h"
+#include "analytic_meshes.h"
 
 #include <cmath>
 #include <map>

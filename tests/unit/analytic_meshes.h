@@ -1,6 +1,6 @@
 #pragma once
 // Meshes of shapes whose curvature and lines are known in closed form, built in code for
-// the feature-line tests and benchmarks (no files needed).
+// the feature-line tests (no files needed); test code, not the engine's.
 #include <functional>
 #include <vector>
 
