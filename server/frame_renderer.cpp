@@ -251,7 +251,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     out.height = req.height;
     out.stats.frame_ms = f.stats.frame_ms;
     out.stats.trace_ms = f.stats.trace_ms;
-    out.stats.encode_ms = f.stats.display_ms + f.stats.encode_ms;
+    out.stats.display_encode_ms = f.stats.display_ms + f.stats.encode_ms;
     out.stats.traced_share = f.stats.traced_fraction;
     out.stats.rays = f.stats.rays.total();
     out.stats.mode = to_string(fr.mode);

@@ -46,7 +46,9 @@ struct ServiceRequest {
 struct ServiceFrameStats {
   double frame_ms = 0.0;    // render + display + encode
   double trace_ms = 0.0;
-  double encode_ms = 0.0;   // display transform + encoding
+  // The display transform and the encoding together: what the frame header and the
+  // X-Hardline-Encode-Ms header call encode ms (FrameStats::encode_ms is the encoding alone).
+  double display_encode_ms = 0.0;
   double traced_share = 0.0;
   uint64_t rays = 0;
   std::string mode;         // the sampling mode used ("full", "adaptive", ...)

@@ -659,7 +659,7 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
     res.set(http::field::content_type, f.encoding == hp::Encoding::Png ? "image/png" : "image/jpeg");
     res.set("X-Hardline-Frame-Ms", std::to_string(frame_ms));
     res.set("X-Hardline-Trace-Ms", std::to_string(f.stats.trace_ms));
-    res.set("X-Hardline-Encode-Ms", std::to_string(f.stats.encode_ms));
+    res.set("X-Hardline-Encode-Ms", std::to_string(f.stats.display_encode_ms));
     res.set("X-Hardline-Traced-Share", std::to_string(f.stats.traced_share));
     res.set("X-Hardline-Rays", std::to_string(f.stats.rays));
     res.set("X-Hardline-Mode", f.stats.mode);

@@ -437,7 +437,7 @@ Session::SentFrame Session::render_and_encode(FrameJob& job) {
   h.height = uint32_t(frame.height);
   h.encoding = frame.encoding;
   h.trace_ms = float(frame.stats.trace_ms);
-  h.encode_ms = float(frame.stats.encode_ms);
+  h.encode_ms = float(frame.stats.display_encode_ms);
   h.deadline_ms = req.mode == FrameMode::Deadline ? float(req.deadline_ms) : 0.0f;
   h.traced_share = float(frame.stats.traced_share);
   h.pass = req.pass;
