@@ -8,7 +8,7 @@
 #include <mutex>
 
 #include "features/volume_isosurface.h"
-#include "frame_source.h"
+#include "frame_renderer.h"
 #include "schedule/frame_scheduler.h"
 #include "schedule/frame_session.h"
 #include "schedule/still_queue.h"

@@ -13,7 +13,7 @@
 #include <thread>
 #include <vector>
 
-#include "frame_source.h"
+#include "frame_renderer.h"
 #include "scene/load_scene.h"
 #include "scene/scene.h"
 

@@ -15,7 +15,7 @@
 #include "common/frame_memory.h"
 #include "common/threads.h"
 #include "commands.h"
-#include "frame_source.h"
+#include "frame_renderer.h"
 #include "http_server.h"
 #include "metrics.h"
 #include "scene_registry.h"

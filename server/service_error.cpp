@@ -1,6 +1,6 @@
 #include "service_error.h"
 
-#include "frame_source.h"
+#include "frame_renderer.h"
 #include "trace/camera.h"
 
 namespace hardline {

@@ -15,7 +15,7 @@
 #include <vector>
 
 #include "client_limits.h"
-#include "frame_source.h"
+#include "frame_renderer.h"
 #include "metrics.h"
 #include "protocol/frame.h"
 #include "protocol/messages.h"

@@ -1,7 +1,7 @@
 // server/service_error: what each exception a request can end in becomes on the wire.
 #include <gtest/gtest.h>
 
-#include "frame_source.h"
+#include "frame_renderer.h"
 #include "service_error.h"
 #include "trace/camera.h"
 

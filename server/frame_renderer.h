@@ -1,8 +1,8 @@
 #pragma once
 // The one seam between the service (HTTP, WebSocket sessions) and the engine: a frame is
 // asked for with a ServiceRequest and comes back encoded, with its stats. The networking
-// calls nothing else of the engine per frame, so the deadline scheduler (kernels/schedule)
-// replaces DefaultFrameRenderer without touching the sessions or the server.
+// calls nothing else of the engine per frame. DeadlineFrameRenderer (frame_renderer.cpp)
+// implements it on the deadline scheduler (kernels/schedule).
 #include <cstdint>
 #include <memory>
 #include <optional>
