@@ -5,6 +5,9 @@
 #include <algorithm>
 #include <cstdint>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include "schedule/frame_stages.h"
 #include "trace/render_full.h"
 
@@ -36,7 +39,7 @@ RenderedFrame FrameSession::accumulate_samples(const FrameRequest& req, const Tr
     const int64_t t0 = clock_();
     st.rays += render_full_tiles(pass_ctx, s.pass, first, end);
     full_ns_per_tile_ = running_mean(full_ns_per_tile_, double(clock_() - t0) / double(end - first));
-    for (int t = first; t < end; ++t) {  // the tiles' pixels into the sum
+    tbb::parallel_for(first, end, [&](int t) {  // the tiles' pixels into the sum (tiles share none)
       const int x0 = (t % tiles_x) * kTileSize, y0 = (t / tiles_x) * kTileSize;
       for (int y = y0; y < std::min(req.height, y0 + kTileSize); ++y)
         for (int x = x0; x < std::min(req.width, x0 + kTileSize); ++x)
@@ -44,7 +47,7 @@ RenderedFrame FrameSession::accumulate_samples(const FrameRequest& req, const Tr
             const size_t i = (size_t(y) * size_t(req.width) + size_t(x)) * 3 + size_t(c);
             s.sum[i] += double(s.pass.rgb[i]);
           }
-    }
+    });
     s.next_tile = end;
     if (s.next_tile == tiles) {
       s.next_tile = 0;
@@ -56,12 +59,15 @@ RenderedFrame FrameSession::accumulate_samples(const FrameRequest& req, const Tr
   // The mean of each pixel's samples: one more in the tiles the current pass has reached.
   const int64_t post = clock_();
   ImageRGBf image(req.width, req.height);
-  for (size_t p = 0; p < pixels; ++p) {
-    const int x = int(p % size_t(req.width)), y = int(p / size_t(req.width));
-    const int tile = (y / kTileSize) * tiles_x + x / kTileSize;
-    const double n = double(s.spp + (tile < s.next_tile ? 1 : 0));
-    for (int c = 0; c < 3; ++c) image.rgb[p * 3 + size_t(c)] = float(s.sum[p * 3 + size_t(c)] / n);
-  }
+  tbb::parallel_for(tbb::blocked_range<int>(0, req.height, 16), [&](const tbb::blocked_range<int>& rows) {
+    for (int y = rows.begin(); y < rows.end(); ++y)
+      for (int x = 0; x < req.width; ++x) {
+        const size_t p = size_t(y) * size_t(req.width) + size_t(x);
+        const int tile = (y / kTileSize) * tiles_x + x / kTileSize;
+        const double n = double(s.spp + (tile < s.next_tile ? 1 : 0));
+        for (int c = 0; c < 3; ++c) image.rgb[p * 3 + size_t(c)] = float(s.sum[p * 3 + size_t(c)] / n);
+      }
+  });
   st.reconstruct_ms = ns_to_ms(clock_() - post);
   st.pixels_traced = pixels;
   st.traced_fraction = 1.0;
