@@ -1,6 +1,7 @@
 // Integration tests of `hardline serve` (PROTOCOL.md): the real binary on an ephemeral
 // loopback port, driven over HTTP and WebSocket by the client library. No timings are
 // asserted; rates are checked as "frames arrive" and "never more than the pacing allows".
+#include <algorithm>
 #include <arpa/inet.h>
 #include <fcntl.h>
 #include <netinet/in.h>
@@ -373,6 +374,11 @@ TEST(Server, StreamIsPacedAtTheSessionRateAndRefinesWhenTheCameraStops) {
   }
   ASSERT_GE(passes.size(), 2u);
   EXPECT_EQ(passes.back().traced_share, 1.0f);
+  // The full render is not the end: a viewer's still camera goes on to its spp (16 by
+  // default) samples per pixel, so a pass with every pixel traced comes before the converged one.
+  EXPECT_TRUE(std::any_of(passes.begin(), passes.end(), [](const hp::FrameHeader& p) {
+    return p.traced_share == 1.0f && !(p.flags & hp::kFlagConverged);
+  }));
   for (size_t i = 1; i < passes.size(); ++i) {
     EXPECT_TRUE(passes[i].flags & hp::kFlagRefine);
     EXPECT_EQ(passes[i].pass, passes[i - 1].pass + 1);
