@@ -44,6 +44,7 @@ struct FrameRecord {
   size_t base_rays;       // its view's base lattice
   double reused_fraction; // pixels shown from earlier views (sample reuse), of the frame's
   double reuse_ms;        // reprojecting them (a part of the plan)
+  size_t reuse_points, reuse_occluded;  // the store before this view, and the winners its tests dropped
 };
 
 // One frame's record for --per-frame: what a bad run's frames did, one by one.
@@ -56,7 +57,8 @@ nlohmann::json frame_json(size_t session, size_t index, const FrameRecord& f) {
           {"lines_not_worth", f.lines_not_worth}, {"coverage_only", f.coverage_only}, {"coarse_base", f.coarse_base}, {"reduced", f.reduced_rays > 0},
           {"reduced_rays", f.reduced_rays}, {"abandoned_rays", f.abandoned_rays}, {"base_rays", f.base_rays},
           {"queue_ms", f.queue_ms}, {"samples_ms", f.samples_ms}, {"depth_ms", f.depth_ms},
-          {"reused_fraction", f.reused_fraction}, {"reuse_ms", f.reuse_ms}};
+          {"reused_fraction", f.reused_fraction}, {"reuse_ms", f.reuse_ms}, {"reuse_points", f.reuse_points},
+          {"reuse_occluded", f.reuse_occluded}};
 }
 
 nlohmann::json summarize(const std::vector<FrameRecord>& frames, double deadline_ms, SamplingMode mode) {
@@ -257,11 +259,8 @@ int deadline_bench(int argc, char** argv) {
                               f.stats.coverage_only, f.stats.coarse_base, f.stats.queue_completed,
                               f.stats.pixels_traced, f.stats.rays_this_frame, f.stats.reduced_rays, f.stats.abandoned_rays,
                               f.stats.base_rays,
-                              double(f.stats.reused_pixels) / (double(width) * double(height)), f.stats.reuse_ms});
-        if (std::getenv("HARDLINE_REUSE_TRACE"))
-          std::fprintf(stderr, "reuse: frame %d kept %zu landed %zu reused %zu occluded %zu background %zu ms %.2f\n", i,
-                       f.stats.reuse.kept, f.stats.reuse.landed, f.stats.reuse.reused, f.stats.reuse.occluded,
-                       f.stats.reuse.background, f.stats.reuse_ms);
+                              double(f.stats.reused_pixels) / (double(width) * double(height)), f.stats.reuse_ms,
+                              f.stats.reuse.kept, f.stats.reuse.occluded});
         if (f.stats.frame_ms > deadline_ms + 1.0)  // say why a frame was late, on stderr
           std::fprintf(stderr,
                        "late: session %zu frame %d: %.2f ms (plan %.2f, budget %.2f, trace %.2f, reconstruct %.2f, "
