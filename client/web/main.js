@@ -198,8 +198,7 @@ function connect() {
     const why = lastError ? `${lastError.code}: ${lastError.message}`
       : ev.reason ? `${ev.code} ${ev.reason}` : `code ${ev.code}`;
     // Errors that a retry cannot fix wait for the user to change something.
-    const permanent = lastError && ['unknown_scene', 'invalid_scene_name', 'unauthorized', 'invalid_field',
-      'invalid_camera', 'limit_exceeded', 'unsupported_version'].includes(lastError.code);
+    const permanent = lastError && !P.RETRYABLE.has(lastError.code);
     if (lastError && lastError.code === 'unauthorized') {
       const t = prompt('This server needs a token:');
       if (t) { state.token = t; sessionStorage.setItem('hardline-token', t); return scheduleRetry(why, 0); }

@@ -38,6 +38,11 @@ export const CLOSE_CODES = {
   internal: 4500, shutting_down: 1001,
 };
 
+// The errors a retry of the same request may cure (PROTOCOL.md's "retry" column); the
+// others wait for the user to change something.
+export const RETRYABLE = new Set(['scene_not_ready', 'too_many_sessions', 'overloaded', 'rate_limited',
+  'shutting_down', 'internal']);
+
 export class ProtocolError extends Error {
   constructor(code, message) {
     super(message);

@@ -10,31 +10,32 @@ struct ErrorInfo {
   const char* name;
   int close;
   int http;
+  bool retry;  // the same request may succeed later, unchanged
 };
 // PROTOCOL.md "Error codes" is this table.
 constexpr std::array<ErrorInfo, 22> kErrors{{
-    {ErrorCode::MalformedJson, "malformed_json", 4001, 400},
-    {ErrorCode::UnknownType, "unknown_type", 4002, 400},
-    {ErrorCode::InvalidField, "invalid_field", 4003, 400},
-    {ErrorCode::InvalidCamera, "invalid_camera", 4004, 400},
-    {ErrorCode::UnexpectedMessage, "unexpected_message", 4005, 400},
-    {ErrorCode::UnsupportedVersion, "unsupported_version", 4006, 400},
-    {ErrorCode::MessageTooLarge, "message_too_large", 4009, 413},
-    {ErrorCode::Unauthorized, "unauthorized", 4010, 401},
-    {ErrorCode::InvalidSceneName, "invalid_scene_name", 4011, 400},
-    {ErrorCode::UnknownScene, "unknown_scene", 4040, 404},
-    {ErrorCode::SceneNotReady, "scene_not_ready", 4041, 409},
-    {ErrorCode::SceneExists, "scene_exists", 4042, 409},
-    {ErrorCode::LimitExceeded, "limit_exceeded", 4013, 413},
-    {ErrorCode::TooManySessions, "too_many_sessions", 4029, 503},
-    {ErrorCode::DeadlineTooShort, "deadline_too_short", 4022, 422},
-    {ErrorCode::Overloaded, "overloaded", 4030, 429},
-    {ErrorCode::Forbidden, "forbidden", 4008, 403},
-    {ErrorCode::RateLimited, "rate_limited", 4031, 429},
-    {ErrorCode::ShuttingDown, "shutting_down", 1001, 503},
-    {ErrorCode::NotFound, "not_found", 4044, 404},
-    {ErrorCode::MethodNotAllowed, "method_not_allowed", 4045, 405},
-    {ErrorCode::Internal, "internal", 4500, 500},
+    {ErrorCode::MalformedJson, "malformed_json", 4001, 400, false},
+    {ErrorCode::UnknownType, "unknown_type", 4002, 400, false},
+    {ErrorCode::InvalidField, "invalid_field", 4003, 400, false},
+    {ErrorCode::InvalidCamera, "invalid_camera", 4004, 400, false},
+    {ErrorCode::UnexpectedMessage, "unexpected_message", 4005, 400, false},
+    {ErrorCode::UnsupportedVersion, "unsupported_version", 4006, 400, false},
+    {ErrorCode::MessageTooLarge, "message_too_large", 4009, 413, false},
+    {ErrorCode::Unauthorized, "unauthorized", 4010, 401, false},
+    {ErrorCode::InvalidSceneName, "invalid_scene_name", 4011, 400, false},
+    {ErrorCode::UnknownScene, "unknown_scene", 4040, 404, false},
+    {ErrorCode::SceneNotReady, "scene_not_ready", 4041, 409, true},
+    {ErrorCode::SceneExists, "scene_exists", 4042, 409, false},
+    {ErrorCode::LimitExceeded, "limit_exceeded", 4013, 413, false},
+    {ErrorCode::TooManySessions, "too_many_sessions", 4029, 503, true},
+    {ErrorCode::DeadlineTooShort, "deadline_too_short", 4022, 422, false},
+    {ErrorCode::Overloaded, "overloaded", 4030, 429, true},
+    {ErrorCode::Forbidden, "forbidden", 4008, 403, false},
+    {ErrorCode::RateLimited, "rate_limited", 4031, 429, true},
+    {ErrorCode::ShuttingDown, "shutting_down", 1001, 503, true},
+    {ErrorCode::NotFound, "not_found", 4044, 404, false},
+    {ErrorCode::MethodNotAllowed, "method_not_allowed", 4045, 405, false},
+    {ErrorCode::Internal, "internal", 4500, 500, true},
 }};
 
 const ErrorInfo& info(ErrorCode code) {
@@ -47,6 +48,7 @@ const ErrorInfo& info(ErrorCode code) {
 std::string_view error_name(ErrorCode code) { return info(code).name; }
 int close_code(ErrorCode code) { return info(code).close; }
 int http_status(ErrorCode code) { return info(code).http; }
+bool retryable(ErrorCode code) { return info(code).retry; }
 
 ErrorCode parse_error_code(std::string_view name) {
   for (const auto& e : kErrors)

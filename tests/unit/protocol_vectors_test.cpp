@@ -133,6 +133,21 @@ TEST(ProtocolVectors, RenderRequestsParseAndRoundTrip) {
   }
 }
 
+// PROTOCOL.md's error table (through the vectors): every code's name, close code, HTTP status
+// and whether a retry may cure it.
+TEST(ProtocolVectors, ErrorCodesAreThoseOfTheProtocolsTable) {
+  const json v = load_vectors();
+  ASSERT_GE(v["error_codes"].size(), 20u);
+  for (const json& e : v["error_codes"]) {
+    const std::string name = e["name"].get<std::string>();
+    const hp::ErrorCode code = hp::parse_error_code(name);
+    EXPECT_EQ(hp::error_name(code), name);
+    EXPECT_EQ(hp::close_code(code), e["close_code"].get<int>()) << name;
+    EXPECT_EQ(hp::http_status(code), e["http_status"].get<int>()) << name;
+    EXPECT_EQ(hp::retryable(code), e["retry"].get<bool>()) << name;
+  }
+}
+
 TEST(ProtocolVectors, OversizedMessageIsRefusedBeforeParsing) {
   const json v = load_vectors();
   const size_t limit = v["oversized_message"]["limit"].get<size_t>();

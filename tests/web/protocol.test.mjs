@@ -92,6 +92,14 @@ for (const v of vectors.server_messages) {
   });
 }
 
+test("every error code's close code and retry are PROTOCOL.md's", () => {
+  assert.equal(Object.keys(P.CLOSE_CODES).length, vectors.error_codes.length);
+  for (const e of vectors.error_codes) {
+    assert.equal(P.CLOSE_CODES[e.name], e.close_code, e.name);
+    assert.equal(P.RETRYABLE.has(e.name), e.retry, e.name);
+  }
+});
+
 test('error close codes match the error names of the vectors', () => {
   const err = vectors.server_messages.find((m) => m.name === 'error').expect;
   assert.equal(P.CLOSE_CODES[err.code], err.close_code);

@@ -1,6 +1,6 @@
 #pragma once
 // Error codes of the wire protocol (PROTOCOL.md "Error codes"): one table gives each code
-// its name on the wire, its WebSocket close code and its HTTP status.
+// its name on the wire, its WebSocket close code, its HTTP status and whether a retry helps.
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -39,6 +39,9 @@ std::string_view error_name(ErrorCode code);
 ErrorCode parse_error_code(std::string_view name);  // throws ProtocolError(InvalidField)
 int close_code(ErrorCode code);                     // WebSocket close code, 1001 or 4000-4999
 int http_status(ErrorCode code);                    // 400, 401, 403, 404, 405, 409, 413, 422, 429, 500, 503
+// Whether the same request may succeed later, unchanged (PROTOCOL.md's "retry" column): a
+// client waits and tries again; otherwise something must change first (scene, token, settings).
+bool retryable(ErrorCode code);
 
 class ProtocolError : public std::runtime_error {
  public:
