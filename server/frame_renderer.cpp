@@ -393,31 +393,27 @@ class DeadlineFrameRenderer final : public FrameRenderer {
       for (const ImageFormat f : {ImageFormat::Jpeg, ImageFormat::Png})
         if (!session.calibrated(f)) session.calibrate(width, height, f);
     }).get();
-    for (int i = 0; i < 6; ++i) {
-      req.camera = to_engine_camera(protocol::OrbitCamera{60.0 * i, 20.0, 2.5, 40.0}, *scene->scene);
+    // A new view of the orbit at `azimuth`, off the clock, in JPEG or (odd `i`) PNG.
+    auto warm_view = [&](DeadlineSessionState& s, double azimuth, int i) {
+      req.camera = to_engine_camera(protocol::OrbitCamera{azimuth, 20.0, 2.5, 40.0}, *scene->scene);
       req.settings.encoding = i % 2 ? protocol::Encoding::Png : protocol::Encoding::Jpeg;
       req.arrival_ns = 0;
-      session.forget_view();
-      render_frame(req, *state, false);
-    }
+      s.session->forget_view();
+      render_frame(req, s, false);
+    };
+    for (int i = 0; i < 6; ++i) warm_view(*state, 60.0 * i, i);
     const std::pair<double, double> least{session.least_frame_ns(ImageFormat::Jpeg) / 1e6,
                                           session.least_frame_ns(ImageFormat::Png) / 1e6};
     // The class's other sessions, for stills that come at once: a session's first frame
-    // touches its buffers for the first time (the Buddha at 1024x768: 24 ms over a 100 ms
-    // deadline, four at once), so each renders a view per encoding now, while the pool has
-    // room for them (kStillPoolPixels bounds their memory).
+    // touches its buffers for the first time and ran late (docs/results/2026-12-22-stills.md),
+    // so each renders a view per encoding now, while the pool has room for them
+    // (kStillPoolPixels bounds their memory).
     std::vector<std::unique_ptr<DeadlineSessionState>> more;
     for (size_t k = 1; k < kStillSessionsPerLook && still_pool_.has_room_for(k + 1, state->pixels()); ++k) {
       more.push_back(take_still_session(key));
       DeadlineSessionState& extra = *more.back();
       ensure_session(req, extra);
-      for (int i = 0; i < 2; ++i) {
-        req.camera = to_engine_camera(protocol::OrbitCamera{90.0 * double(k) + 45.0 * i, 20.0, 2.5, 40.0}, *scene->scene);
-        req.settings.encoding = i % 2 ? protocol::Encoding::Png : protocol::Encoding::Jpeg;
-        req.arrival_ns = 0;
-        extra.session->forget_view();
-        render_frame(req, extra, false);
-      }
+      for (int i = 0; i < 2; ++i) warm_view(extra, 90.0 * double(k) + 45.0 * i, i);
     }
     give_back_still_session(key, std::move(state));
     for (auto& extra : more) give_back_still_session(key, std::move(extra));

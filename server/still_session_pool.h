@@ -2,7 +2,7 @@
 // Idle warm sessions for stills, by look key (scene, look, size, deadline class): a still takes
 // one, renders, and gives it back, so the next still of its look is planned and budgeted as
 // the last one's next frame would be, with its buffers already touched (a session's first
-// frame faults them in: the Buddha at 1024x768 took 2x a 16.7 ms deadline). At most
+// frame faults them in, and ran past its deadline: docs/results/2026-12-22-stills.md). At most
 // `per_key` a key; past `max_pixels` in all, the idle sessions of the key used least recently
 // make room (a session dropped on its way back left every later still of its look to a cold
 // one, for good, while keys nobody asked for kept theirs). Thread-safe.

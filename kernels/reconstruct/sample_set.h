@@ -57,9 +57,10 @@ struct SampleSet {
   // The samples that came from an earlier frame (0 without reuse).
   size_t reused_count() const { return count_ones(reused.data(), reused.size()); }
 
+  // Of eight bytes each 0, 1 or 2 (states, or reused flags), 1 in the lanes holding 1.
+  static uint64_t ones_of(uint64_t w) { return w & ~(w >> 1) & 0x0101010101010101ull; }
   // The bytes of value 1 in s[0, n) whose others are 0 or 2, eight at a time.
   static size_t count_ones(const uint8_t* s, size_t n) {
-    constexpr uint64_t kLow = 0x0101010101010101ull;
     const size_t words = n / 8;
     size_t count = 0;
     for (size_t i = 0; i < words;) {
@@ -67,7 +68,7 @@ struct SampleSet {
       for (const size_t end = std::min(words, i + 255); i < end; ++i) {
         uint64_t w;
         std::memcpy(&w, s + i * 8, 8);
-        lanes += w & ~(w >> 1) & kLow;  // 1 in the bytes of value 1
+        lanes += ones_of(w);
       }
       for (int b = 0; b < 8; ++b) count += size_t((lanes >> (8 * b)) & 0xFF);
     }

@@ -1,10 +1,9 @@
 #include "reuse/reproject.h"
 
 #include <algorithm>
-#include <atomic>
+#include <array>
 #include <cmath>
 #include <cstring>
-#include <limits>
 
 #include <tbb/blocked_range.h>
 #include <tbb/combinable.h>
@@ -30,10 +29,10 @@ float bits_float(uint32_t b) {
   return f;
 }
 
-constexpr int kTile = 32;
-// The highlight's cosine below which its term is negligible: 0.1^4 = 1e-4 at shininess 4
-// (the lowest a glTF material gets; OBJ, PLY and OFF meshes have 32), 1e-32 at 32.
-constexpr float kHighlightCutoff = 0.1f;  // pixels a side of the tiles the z-buffer is worked in
+constexpr int kTile = 32;  // pixels a side of the tiles the z-buffer is worked in
+
+// One view older, saturating.
+void age_by_one(SurfaceSample& s) { s.age = uint16_t(std::min<int>(int(s.age) + 1, 65535)); }
 
 // The farthest depth the coverage buffer sees in the 3x3 cells around frame pixel (x, y).
 float farthest_around(const DepthBuffer& coverage, int scale, int x, int y) {
@@ -81,7 +80,7 @@ void SampleReuse::keep_last_view(const SampleSet& samples) {
     if (p1 - p0 == 8) {  // most of a frame holds no sample this view traced: eight states at a time
       uint64_t word;
       std::memcpy(&word, state + p0, 8);
-      if (!(word & ~(word >> 1) & 0x0101010101010101ull)) continue;  // no byte of value 1 (Traced)
+      if (!SampleSet::ones_of(word)) continue;  // no Traced state
     }
     for (size_t p = p0; p < p1; ++p)
       if (samples.state[p] == SampleState::Traced && !samples.reused[p] && samples.surfaces[p].reusable())
@@ -221,7 +220,7 @@ ReuseStats SampleReuse::reproject(const TraceContext& ctx, const DepthBuffer& co
         continue;
       }
       SurfaceSample& s = points_[i];
-      s.age = uint16_t(std::min<int>(int(s.age) + 1, 65535));
+      age_by_one(s);
       const glm::vec3 v = highlights.radiance(s);
       const float rgb[3] = {v.x, v.y, v.z};
       // Not its surface: samples.surfaces is for what this view traces (the point is in the store).
@@ -235,7 +234,7 @@ ReuseStats SampleReuse::reproject(const TraceContext& ctx, const DepthBuffer& co
       if (keep_[i] || !samples.reused[q]) continue;
       const float winner = bits_float(uint32_t(nearest_[q] >> 32));
       if (depth_[i] <= winner * (1.0f + options.depth_tolerance) + bias) {
-        points_[i].age = uint16_t(std::min<int>(int(points_[i].age) + 1, 65535));
+        age_by_one(points_[i]);
         keep_[i] = 1;
       }
     }

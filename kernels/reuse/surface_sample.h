@@ -44,7 +44,8 @@ inline uint32_t pack_unit_vector(const glm::vec3& n) {
   return glm::packSnorm2x16(p);
 }
 
-inline glm::vec3 unpack_unit_vector(uint32_t bits) {
+// The direction pack_unit_vector packed, not yet of unit length.
+inline glm::vec3 unpack_direction(uint32_t bits) {
   const glm::vec2 p = glm::unpackSnorm2x16(bits);
   glm::vec3 n(p.x, p.y, 1.0f - std::abs(p.x) - std::abs(p.y));
   if (n.z < 0.0f) {
@@ -52,20 +53,13 @@ inline glm::vec3 unpack_unit_vector(uint32_t bits) {
     n.x = (1.0f - std::abs(n.y)) * (x >= 0.0f ? 1.0f : -1.0f);
     n.y = (1.0f - std::abs(x)) * (n.y >= 0.0f ? 1.0f : -1.0f);
   }
-  return glm::normalize(n);
+  return n;
 }
 
+inline glm::vec3 unpack_unit_vector(uint32_t bits) { return glm::normalize(unpack_direction(bits)); }
+
 // Whether the unit vector packed in `bits` points into the half-space of `v` (no normalising).
-inline bool faces(uint32_t bits, const glm::vec3& v) {
-  const glm::vec2 p = glm::unpackSnorm2x16(bits);
-  glm::vec3 n(p.x, p.y, 1.0f - std::abs(p.x) - std::abs(p.y));
-  if (n.z < 0.0f) {
-    const float x = n.x;
-    n.x = (1.0f - std::abs(n.y)) * (x >= 0.0f ? 1.0f : -1.0f);
-    n.y = (1.0f - std::abs(x)) * (n.y >= 0.0f ? 1.0f : -1.0f);
-  }
-  return glm::dot(n, v) > 0.0f;
-}
+inline bool faces(uint32_t bits, const glm::vec3& v) { return glm::dot(unpack_direction(bits), v) > 0.0f; }
 
 inline void pack_diffuse(const glm::vec3& c, uint16_t out[3]) {
   out[0] = glm::packHalf1x16(c.x);

@@ -166,8 +166,8 @@ struct SessionOptions {
   // (their colour is gathered along the view ray) and in reactive control.
   bool reuse_samples = false;
   ReuseOptions reuse;
-  // Frames larger than this reuse nothing: the store costs 73 bytes a pixel (two views'
-  // surfaces and a z-buffer), 57 MB at 1024x768, 150 MB at 1920x1080.
+  // Frames larger than this reuse nothing: the store grows with the frame (its bound:
+  // docs/engine.md "Sample reuse").
   size_t reuse_max_pixels = 1920 * 1080;
 
 };

@@ -20,15 +20,11 @@ void trace_chunk(const TraceContext& ctx, const uint32_t* pixels, size_t count, 
 void gather_chunk(const uint32_t* pixels, size_t count, int width, TracedChunk& chunk, const uint8_t* skip) {
   const uint32_t w = uint32_t(width);
   chunk.pixels.resize(count);
-  if (skip) {
-    size_t n = 0;
-    for (size_t i = 0; i < count; ++i)
-      if (!skip[pixels[i]]) chunk.pixels[n++] = {uint16_t(pixels[i] % w), uint16_t(pixels[i] / w)};
-    chunk.pixels.resize(n);
-    count = n;
-  } else {
-    for (size_t i = 0; i < count; ++i) chunk.pixels[i] = {uint16_t(pixels[i] % w), uint16_t(pixels[i] / w)};
-  }
+  size_t n = 0;
+  for (size_t i = 0; i < count; ++i)
+    if (!skip || !skip[pixels[i]]) chunk.pixels[n++] = {uint16_t(pixels[i] % w), uint16_t(pixels[i] / w)};
+  chunk.pixels.resize(n);
+  count = n;
   // 4x4 blocks in scan order within each kTraceChunk run, so pixels of one block share a packet.
   for (size_t begin = 0; begin < count; begin += kTraceChunk)
     std::sort(chunk.pixels.begin() + std::ptrdiff_t(begin),

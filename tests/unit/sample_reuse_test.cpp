@@ -12,6 +12,7 @@
 #include "schedule/frame_session.h"
 #include "scene/load_scene.h"
 #include "scene/volume.h"
+#include "test_support.h"
 #include "trace/trace_pixels.h"
 #include "trace_scenes.h"
 
@@ -207,14 +208,6 @@ TEST(SampleReuse, ReprojectionIsTheSameAtAnyThreadCount) {
   EXPECT_GT(results[0].reused_count(), size_t(w * h) / 4);
 }
 
-// A clock that moves 0.1 ms a reading, for sessions whose frames need not be on time here.
-struct StepClock {
-  int64_t t = 0;
-  Clock source() {
-    return [this] { return t += 100'000; };
-  }
-};
-
 FrameRequest orbit_request(const Scene& scene, float azimuth, int w, int h) {
   FrameRequest req;
   req.width = w;
@@ -234,25 +227,25 @@ TEST(SampleReuse, ASessionReusesAcrossViewsWithinItsBound) {
   auto scene = Scene::build(device, load_scene("builtin:default"));
   ShadingSettings look = shading_preset(ShadingPreset::SciVis);
   look.ao_samples = 2;
-  StepClock clock;
+  test::SteppingClock clock(100'000);  // 0.1 ms a reading: no frame here need be on time
   SessionOptions opt;
   opt.reuse_samples = true;
   FrameSession session(scene, nullptr, look, clock.source(), opt);
   const int w = 160, h = 120;
   FrameRequest req = orbit_request(*scene, 10.0f, w, h);
   req.max_rays = 2000;
-  req.arrival_ns = clock.t;
+  req.arrival_ns = clock.t.load();
   RenderedFrame f = session.render(req);
   EXPECT_EQ(f.stats.reused_pixels, 0u) << "nothing kept before the first view";
   req = orbit_request(*scene, 11.0f, w, h);
   req.max_rays = 2000;
-  req.arrival_ns = clock.t;
+  req.arrival_ns = clock.t.load();
   f = session.render(req);
   EXPECT_GT(f.stats.reused_pixels, 1000u) << "the last view's samples, a degree away";
   EXPECT_LE(f.stats.rays_this_frame, 2000u);
   // The mask view shows reused pixels in their own colour.
   req.view = FrameView::Mask;
-  req.arrival_ns = clock.t;
+  req.arrival_ns = clock.t.load();
   f = session.render(req);
   size_t blue = 0;
   for (size_t i = 0; i < f.display.rgb.size(); i += 3) blue += f.display.rgb[i] == 40 && f.display.rgb[i + 2] == 255;
@@ -261,11 +254,11 @@ TEST(SampleReuse, ASessionReusesAcrossViewsWithinItsBound) {
   // Another size: the kept points are world points, shown at the new size too.
   FrameRequest other = orbit_request(*scene, 12.0f, w / 2, h / 2);
   other.max_rays = 500;  // not so many that the frame traces its reused pixels again
-  other.arrival_ns = clock.t;
+  other.arrival_ns = clock.t.load();
   EXPECT_GT(session.render(other).stats.reused_pixels, 500u);
   session.reset();
   other.camera = orbit_camera(scene->bounds(), Orbit{13.0f, 20.0f, 2.0f});
-  other.arrival_ns = clock.t;
+  other.arrival_ns = clock.t.load();
   EXPECT_EQ(session.render(other).stats.reused_pixels, 0u) << "a reset forgets the kept view";
   // A long random path: the store holds the two views' surfaces and the z-buffer, no more.
   std::mt19937 rng(7);
@@ -273,7 +266,7 @@ TEST(SampleReuse, ASessionReusesAcrossViewsWithinItsBound) {
   size_t most = 0;
   for (int i = 0; i < 40; ++i) {
     req.camera = orbit_camera(scene->bounds(), Orbit{az(rng), el(rng), 2.0f});
-    req.arrival_ns = clock.t;
+    req.arrival_ns = clock.t.load();
     session.render(req);
     most = std::max(most, session.reuse_bytes());
   }
@@ -300,14 +293,14 @@ TEST(SampleReuse, AVolumeSceneReusesNothing) {
   data.volume = std::move(ball);
   validate_and_complete(data, LoadOptions{});
   auto scene = Scene::build(device, std::move(data));
-  StepClock clock;
+  test::SteppingClock clock(100'000);  // 0.1 ms a reading: no frame here need be on time
   SessionOptions opt;
   opt.reuse_samples = true;
   FrameSession session(scene, nullptr, shading_preset(ShadingPreset::SciVis), clock.source(), opt);
   for (float az : {10.0f, 11.0f}) {
     FrameRequest req = orbit_request(*scene, az, 64, 48);
     req.max_rays = 500;
-    req.arrival_ns = clock.t;
+    req.arrival_ns = clock.t.load();
     EXPECT_EQ(session.render(req).stats.reused_pixels, 0u);
   }
   EXPECT_EQ(session.reuse_bytes(), 0u);

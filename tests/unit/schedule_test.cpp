@@ -24,6 +24,7 @@
 #include "scene/load_scene.h"
 #include "trace/render_full.h"
 #include "trace/trace_pixels.h"
+#include "test_support.h"
 #include "trace_scenes.h"
 
 namespace hardline {
@@ -348,14 +349,7 @@ TEST(FeatureCostBook, LinesAreWorthTheirTimeOnlyAgainstTheRaysTheyOrder) {
 }
 
 // A session clock that moves by `step` every time anything reads it.
-struct SteppingClock {
-  std::atomic<int64_t> t{0};
-  int64_t step;
-  explicit SteppingClock(int64_t s) : step(s) {}
-  Clock source() {
-    return [this] { return t.fetch_add(step) + step; };
-  }
-};
+using test::SteppingClock;
 
 // A small pattern-mode request (PNG, so nothing lossy) for the session tests.
 FrameRequest pattern_request(int width, int height, double deadline_ms) {

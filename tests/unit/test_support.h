@@ -1,6 +1,8 @@
 #pragma once
 // Helpers shared by the unit tests: scratch directories, the shared-data location, and the
 // refusal a loader ends in.
+#include <atomic>
+#include <cstdint>
 #include <exception>
 #include <filesystem>
 #include <string>
@@ -8,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include "scene/load_scene.h"
+#include "schedule/frame_clock.h"
 
 namespace hardline::test {
 
@@ -26,6 +29,16 @@ class ScratchDir {
 void write_text(const std::string& path, const std::string& text);
 // ../shared/data/<relative>, or "" when the shared data is not there.
 std::string shared_data(const std::string& relative);
+
+// An injected clock that moves `step` nanoseconds at every reading (thread-safe).
+struct SteppingClock {
+  std::atomic<int64_t> t{0};
+  int64_t step;
+  explicit SteppingClock(int64_t s) : step(s) {}
+  Clock source() {
+    return [this] { return t.fetch_add(step) + step; };
+  }
+};
 
 // Runs `fn`, expecting a SceneError, and returns its message ("" if none was thrown).
 template <typename Fn>
