@@ -61,9 +61,11 @@ bool is_default_tf(const std::optional<protocol::TransferFunctionSpec>& spec) {
 
 class DeadlineFrameRenderer final : public FrameRenderer {
  public:
-  DeadlineFrameRenderer(double max_load, bool sample_reuse) : sample_reuse_(sample_reuse) {
+  explicit DeadlineFrameRenderer(const RendererOptions& o)
+      : sample_reuse_(o.sample_reuse),
+        still_pool_(kStillSessionsPerLook, o.still_memory_bytes / kStillSessionBytesPerPixel) {
     CostModel m = admission_.model();
-    m.utilization = max_load;
+    m.utilization = o.max_load;
     admission_.set_model(m);
   }
   std::unique_ptr<SessionState> new_session_state() override {
@@ -178,11 +180,14 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     const ImageFormat format = format_of(req);
     const FrameSession::LeastFrame least = session.least_frame(format);
     refuse_unmeetable(req, format, least, session);
-    // What the still holds the machine for, as the stills after it see it: the coarsest plan
-    // and lattice and its whole post-trace reserve (the median would let in stills whose
-    // tails make the ones behind them late).
+    // What the still holds the machine for, as the stills after it see it: the plan its
+    // deadline affords (a plan is not cut short for a frame that comes after it), its least
+    // lattice and its whole post-trace reserve (the median would let in stills whose tails
+    // make the ones behind them late).
     const double hold_ns =
-        least.total_ns() > 0.0 ? least.plan_ns + least.lattice_ns + double(session.reserve_ns(format)) : 0.0;
+        least.total_ns() > 0.0
+            ? session.plan_ns_for(req.deadline_ms) + least.lattice_ns + double(session.reserve_ns(format))
+            : 0.0;
     const Waiting waiting(stills_waiting_, req.arrival_ns + ms_to_ns(req.deadline_ms), least.total_ns(), hold_ns);
     return render_frame(req, *lease.state, true);
   }
@@ -407,7 +412,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     // The class's other sessions, for stills that come at once: a session's first frame
     // touches its buffers for the first time and ran late (docs/results/2026-12-22-stills.md),
     // so each renders a view per encoding now, while the pool has room for them
-    // (kStillPoolPixels bounds their memory).
+    // (RendererOptions::still_memory_bytes bounds their memory).
     std::vector<std::unique_ptr<DeadlineSessionState>> more;
     for (size_t k = 1; k < kStillSessionsPerLook && still_pool_.has_room_for(k + 1, state->pixels()); ++k) {
       more.push_back(take_still_session(key));
@@ -497,7 +502,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
   const bool sample_reuse_;  // streams start each new view from their last view's samples
 
   // Warm sessions for stills, by look and size: a still takes one (or a new one, seeded from
-  // what its look learnt) and gives it back, up to kStillPoolPixels of them kept.
+  // what its look learnt) and gives it back, up to RendererOptions::still_memory_bytes kept.
   std::unique_ptr<DeadlineSessionState> take_still_session(const std::string& key) {
     if (auto state = still_pool_.take(key)) return state;
     auto state = std::unique_ptr<DeadlineSessionState>(static_cast<DeadlineSessionState*>(new_session_state().release()));
@@ -543,8 +548,7 @@ class DeadlineFrameRenderer final : public FrameRenderer {
   // What every frame rendered taught, by look_key() and frame size (the last frame's session).
   std::map<std::string, std::map<std::pair<int, int>, FrameCosts>> learnt_;
   // Idle still sessions by look, size and deadline class. Four a key serve four stills at
-  // once; the pixel cap bounds their memory (about 30 bytes a pixel each: samples, queue,
-  // feature buffer): the start-up's three classes of every scene at 1024x768, and more.
+  // once; RendererOptions::still_memory_bytes bounds their memory.
   static constexpr size_t kStillSessionsPerLook = 4;
   // A still's reserve margin, as a share of the median post-trace time (a stream's is 0.5):
   // each still is a new view, whose reconstruction and encoding vary more from one to the
@@ -556,14 +560,13 @@ class DeadlineFrameRenderer final : public FrameRenderer {
   static constexpr size_t kStillLeastLatticePart = 16;
   // What each refusal lowers the least frame's measured parts by (FrameSession::fade_least_frame).
   static constexpr double kRefusalFade = 0.98;
-  static constexpr size_t kStillPoolPixels = size_t(32) * 1024 * 768;
-  StillSessionPool<DeadlineSessionState> still_pool_{kStillSessionsPerLook, kStillPoolPixels};
+  StillSessionPool<DeadlineSessionState> still_pool_;
 };
 
 }  // namespace
 
-std::unique_ptr<FrameRenderer> make_default_renderer(double max_load, bool sample_reuse) {
-  return std::make_unique<DeadlineFrameRenderer>(max_load, sample_reuse);
+std::unique_ptr<FrameRenderer> make_default_renderer(const RendererOptions& options) {
+  return std::make_unique<DeadlineFrameRenderer>(options);
 }
 
 Camera to_engine_camera(const protocol::CameraSpec& spec, const Scene& scene) {

@@ -130,10 +130,17 @@ class FrameRenderer {
 // budget, progressive refinement of a still camera), all frames through one
 // earliest-due-first scheduler, sessions admitted against a cost model measured on this
 // machine at start-up and kept current from the frames rendered.
-// `max_load`: the share of the machine admission hands out to sessions sharing it
-// (CostModel::utilization).
-// `sample_reuse`: streams start each new view from the last view's samples (serve --sample-reuse).
-std::unique_ptr<FrameRenderer> make_default_renderer(double max_load, bool sample_reuse = false);
+struct RendererOptions {
+  double max_load = 0.4;      // the share of the machine admission hands out (CostModel::utilization)
+  bool sample_reuse = false;  // streams start each new view from the last view's samples
+  // The memory idle warm still sessions may keep (serve --still-memory-mb), by
+  // kStillSessionBytesPerPixel: more keeps every look's stills warm, fewer starts some cold.
+  size_t still_memory_bytes = size_t(2048) << 20;
+};
+// What an idle still session holds per frame pixel (samples, queue, feature buffer, encoder
+// buffers; measured by the server's resident size at start-up).
+constexpr size_t kStillSessionBytesPerPixel = 26;
+std::unique_ptr<FrameRenderer> make_default_renderer(const RendererOptions& options = {});
 
 // The engine camera for a protocol camera (orbit around the scene's bounds). Throws
 // CameraError for a camera the engine refuses.

@@ -44,6 +44,8 @@ const char* kServeUsage =
     "  --max-load P           percent of the machine admission control hands out to sessions\n"
     "                         sharing it, by their measured least cost (default 40)\n"
     "  --max-upload-mb N      scene upload size limit (default 256)\n"
+    "  --still-memory-mb N    memory idle warm sessions for stills may keep (default 2048);\n"
+    "                         a still of a look with none warm starts cold and may be late\n"
     "  --max-scenes N         resident scenes (default 64)\n"
     "  --io-threads N         network threads (default 2)\n"
     "  --hello-timeout-s S    close a WebSocket that sends no valid hello within S s (default 10)\n"
@@ -127,8 +129,11 @@ int run(const CliArgs& args) {
   so.quiet = quiet;
   SceneRegistry scenes(device, so);
   scenes.start();
-  std::unique_ptr<FrameRenderer> renderer =
-      make_default_renderer(args.get_int("max-load", 40, 5, 100) / 100.0, args.has("sample-reuse"));
+  RendererOptions ro;
+  ro.max_load = args.get_int("max-load", 40, 5, 100) / 100.0;
+  ro.sample_reuse = args.has("sample-reuse");
+  ro.still_memory_bytes = size_t(args.get_int("still-memory-mb", 2048, 0, 1 << 20)) << 20;
+  std::unique_ptr<FrameRenderer> renderer = make_default_renderer(ro);
   Metrics metrics;
   ServiceContext ctx(scenes, *renderer, metrics);
   ctx.token = token;
@@ -205,7 +210,7 @@ int serve_command(int argc, char** argv) {
   static const std::string usage = std::string(kServeUsage) + kLoadLimitUsage;
   std::set<std::string> options = {"listen", "scenes", "token-file", "public-host",
                                    "allow-origin", "threads", "max-sessions", "max-scenes",
-                                   "max-upload-mb", "io-threads", "hello-timeout-s", "max-load",
+                                   "max-upload-mb", "still-memory-mb", "io-threads", "hello-timeout-s", "max-load",
                                    "max-connections-per-address", "token-failures", "token-lockout-s",
                                    "trusted-proxy", "max-connections"};
   options.insert(kLoadLimitOptions.begin(), kLoadLimitOptions.end());

@@ -15,6 +15,10 @@
 
 namespace hardline {
 
+// How fast the least frame's post-trace figure forgets a slow frame (per frame): about the
+// slowest of the last hundred.
+constexpr double kPostHighDecay = 0.99;
+
 // Frames are encoded as JPEG or PNG (EXR is for files); each has its own post-trace cost.
 constexpr size_t kFrameEncodings = 2;
 inline size_t encoding_index(ImageFormat f) { return f == ImageFormat::Png ? 1 : 0; }
@@ -34,9 +38,10 @@ struct FrameCosts {
   std::array<PostTraceReserve, kFrameEncodings> post_trace;
   // Whether each post_trace entry was measured (calibrated or learnt), not a default.
   std::array<bool, kFrameEncodings> post_trace_measured{};
-  // The post-trace stages' own time in a typical frame (reconstruction, display, encoding;
-  // a running mean), by encoding_index(): the least frame's share, free of the reserve's
-  // tail and of a stopped trace's overrun. 0: not measured.
+  // The post-trace stages' own time (reconstruction, display, encoding) in the recent slow
+  // frames, by encoding_index(): each frame's time or the last figure decayed by
+  // kPostHighDecay, whichever is more. The least frame's share: free of a stopped trace's
+  // overrun, but not of the slow moments a still admitted on it must survive. 0: not measured.
   std::array<double, kFrameEncodings> post_stages_ns{};
 };
 

@@ -9,7 +9,7 @@ namespace hardline {
 
 void FrameSession::plan_view(const FrameRequest& req, const TraceContext& ctx, TraceRun& run, FrameStats& st) {
   run.refined = state_ && state_->kept && same_view(state_->request, req);
-  const int64_t t_plan = clock_();
+  const int64_t t_plan = run.t_plan = clock_();
   run.reactive = req.control == ControlMode::Reactive;
   if (!run.refined || run.reactive) plan_new_view(req, ctx, run, st);
   st.refined = run.refined;
@@ -33,7 +33,8 @@ bool FrameSession::reuses(const FrameRequest& req) const {
          size_t(req.width) * size_t(req.height) <= options_.reuse_max_pixels;
 }
 
-AdaptiveSettings FrameSession::view_settings(const FrameRequest& req, bool reactive) {
+AdaptiveSettings FrameSession::view_settings(const FrameRequest& req, const TraceRun& run) {
+  const bool reactive = run.reactive;
   AdaptiveSettings settings = req.settings;
   settings.mode = req.mode;
   settings.keep_depth = reuses(req);
@@ -42,8 +43,12 @@ AdaptiveSettings FrameSession::view_settings(const FrameRequest& req, bool react
     settings.threshold = -*reactive_a00_;
   }
   if (options_.plan_scale_follows_deadline) {  // the plan's resolution follows the deadline
-    const int scale = choose_plan_scale(costs_.plan, costs_.plan_scale, settings.featurebuf.scale,
-                                        double(ms_to_ns(req.deadline_ms)));
+    // What is left of it: a frame that waited behind others, or must yield to one, cannot
+    // take the plan its whole deadline would afford.
+    int64_t end = run.due;
+    if (req.yield_ns) end = std::min(end, req.yield_ns->load(std::memory_order_relaxed));
+    const double left_ns = std::min(double(ms_to_ns(req.deadline_ms)), double(std::max<int64_t>(0, end - run.t_plan)));
+    const int scale = choose_plan_scale(costs_.plan, costs_.plan_scale, settings.featurebuf.scale, left_ns);
     costs_.plan_scale = scale;
     settings.featurebuf.scale = scale;
   }
@@ -53,7 +58,7 @@ AdaptiveSettings FrameSession::view_settings(const FrameRequest& req, bool react
 void FrameSession::plan_new_view(const FrameRequest& req, const TraceContext& ctx, const TraceRun& run, FrameStats& st) {
   auto p = std::make_shared<Progressive>();
   p->request = req;
-  const AdaptiveSettings settings = view_settings(req, run.reactive);
+  const AdaptiveSettings settings = view_settings(req, run);
   // The lines, their visibility and their splats only refine the order: when, by the last
   // whole plan's times at this scale, they and the queue after them would end past the
   // trace's stop (a slow machine this frame, or a deadline too short for them), the view

@@ -211,14 +211,14 @@ FrameScheduler::FrameScheduler(Clock clock)
 FrameScheduler::~FrameScheduler() { stop(); }
 
 std::future<void> FrameScheduler::submit(int64_t due_ns, std::function<void()> job, int64_t need_ns,
-                                         int64_t post_ns) {
+                                         int64_t post_ns, int64_t want_ns) {
   auto done = std::make_shared<std::promise<void>>();
   std::future<void> f = done->get_future();
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (stopping_) throw std::runtime_error("frame scheduler is stopping: no new frames");
-    jobs_.push(Job{due_ns, seq_++, std::move(job), done, due_ns - need_ns, post_ns});
-    start_by_.insert(due_ns - need_ns);
+    jobs_.push(Job{due_ns, seq_++, std::move(job), done, need_ns, want_ns, post_ns});
+    waiting_.emplace(due_ns, Need{need_ns, want_ns});
     update_yield_locked();
   }
   wake_.notify_one();
@@ -229,8 +229,9 @@ std::future<RenderedFrame> FrameScheduler::submit_frame(FrameSession& session, c
   auto result = std::make_shared<std::promise<RenderedFrame>>();
   std::future<RenderedFrame> f = result->get_future();
   const int64_t due = request.arrival_ns + ms_to_ns(request.deadline_ms);
-  const int64_t post = session.reserve_ns();
-  const int64_t need = session.plan_estimate_ns() + post + int64_t(kWaitingTraceShare * double(ms_to_ns(request.deadline_ms)));
+  const int64_t post = session.reserve_ns(request.encoding);
+  const int64_t need = session.plan_estimate_ns() + post;
+  const int64_t want = int64_t(kWaitingTraceShare * double(ms_to_ns(request.deadline_ms)));
   FrameRequest r = request;
   r.yield_ns = &yield_ns_;
   r.crew = &crew_;
@@ -240,7 +241,7 @@ std::future<RenderedFrame> FrameScheduler::submit_frame(FrameSession& session, c
     } catch (...) {
       result->set_exception(std::current_exception());
     }
-  }, need, post);
+  }, need, post, want);
   (void)ran;
   return f;
 }
@@ -282,7 +283,11 @@ void FrameScheduler::loop() {
       }
       job = jobs_.top();
       jobs_.pop();
-      start_by_.erase(start_by_.find(job.start_by_ns));
+      for (auto [it, end] = waiting_.equal_range(job.due_ns); it != end; ++it)
+        if (it->second.need_ns == job.need_ns && it->second.want_ns == job.want_ns) {
+          waiting_.erase(it);
+          break;
+        }
       running_ = true;
       running_post_ns_ = job.post_ns;
       update_yield_locked();
@@ -299,8 +304,18 @@ void FrameScheduler::loop() {
 }
 
 void FrameScheduler::update_yield_locked() {
-  yield_ns_.store(start_by_.empty() || !running_ ? INT64_MAX : *start_by_.begin() - running_post_ns_,
-                  std::memory_order_relaxed);
+  if (waiting_.empty() || !running_) return yield_ns_.store(INT64_MAX, std::memory_order_relaxed);
+  // Latest starts, from the last due back: each frame starts by its own due less its need,
+  // and early enough for the ones after it. With their trace shares while those still fit;
+  // else with their needs alone, and the running frame, due first, keeps the slack (with
+  // every share counted, four stills in flight left each a frame that traced nothing).
+  int64_t must = INT64_MAX, want = INT64_MAX;
+  for (auto it = waiting_.rbegin(); it != waiting_.rend(); ++it) {
+    must = std::min(must, it->first) - it->second.need_ns;
+    want = std::min(want, it->first) - it->second.need_ns - it->second.want_ns;
+  }
+  const int64_t start = want >= clock_() ? want : must;
+  yield_ns_.store(start - running_post_ns_, std::memory_order_relaxed);
 }
 
 }  // namespace hardline

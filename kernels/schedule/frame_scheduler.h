@@ -125,8 +125,10 @@ class AdmissionControl {
 };
 
 // Runs jobs one at a time on a worker thread, earliest due first. The running frame's trace
-// yields (stops claiming rays) when the most urgent waiting frame must start to keep its own
-// deadline, so frames of several sessions share the cores instead of the first taking all.
+// yields (stops claiming rays) when the waiting frames must start to keep their deadlines,
+// so frames of several sessions share the cores instead of the first taking all. "Must
+// start" is the queue's latest start: waiting frames run one after another, so a frame due
+// later pushes the start of every one due before it back by its own need (EDF's demand).
 class FrameScheduler {
  public:
   explicit FrameScheduler(Clock clock = steady_clock_source());
@@ -135,9 +137,11 @@ class FrameScheduler {
   FrameScheduler& operator=(const FrameScheduler&) = delete;
 
   // Queues `job` to run when it is the earliest due; the future carries its exception.
-  // `need_ns`: how long before `due_ns` it must start; `post_ns`: how long it runs after a
-  // yield (the running job's share of a waiting one's start time).
-  std::future<void> submit(int64_t due_ns, std::function<void()> job, int64_t need_ns = 0, int64_t post_ns = 0);
+  // `need_ns`: what it must have before `due_ns` (its plan and post-trace reserve); `post_ns`:
+  // how long it runs after a yield (the running job's share of a waiting one's start time);
+  // `want_ns`: the tracing it should get on top of its need while the queue leaves room.
+  std::future<void> submit(int64_t due_ns, std::function<void()> job, int64_t need_ns = 0, int64_t post_ns = 0,
+                           int64_t want_ns = 0);
   // A frame of `session` (which the caller keeps alive until the future is ready).
   std::future<RenderedFrame> submit_frame(FrameSession& session, const FrameRequest& request);
   // A full-quality frame (SamplingMode::Full), each part of it a job due at its deadline, so
@@ -157,7 +161,7 @@ class FrameScheduler {
     uint64_t seq;  // FIFO among equal due times
     std::function<void()> run;
     std::shared_ptr<std::promise<void>> done;
-    int64_t start_by_ns = 0;  // due - need
+    int64_t need_ns = 0, want_ns = 0;
     int64_t post_ns = 0;
     bool operator>(const Job& o) const { return due_ns != o.due_ns ? due_ns > o.due_ns : seq > o.seq; }
   };
@@ -169,7 +173,10 @@ class FrameScheduler {
   std::condition_variable wake_;
   std::priority_queue<Job, std::vector<Job>, std::greater<Job>> jobs_;
   uint64_t seq_ = 0;
-  std::multiset<int64_t> start_by_;     // of the queued jobs
+  struct Need {
+    int64_t need_ns, want_ns;
+  };
+  std::multimap<int64_t, Need> waiting_;  // the queued jobs' needs, by due time
   int64_t running_post_ns_ = 0;         // of the job running, if any
   bool running_ = false;
   std::atomic<int64_t> yield_ns_{INT64_MAX};

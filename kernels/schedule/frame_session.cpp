@@ -160,6 +160,15 @@ FrameSession::LeastFrame FrameSession::least_frame(ImageFormat encoding) const {
   return {bare_plan, double(least_lattice(costs_.base_rays)) * per_pixel, costs_.post_stages_ns[e]};
 }
 
+double FrameSession::plan_ns_for(double deadline_ms) const {
+  if (costs_.plan.empty()) return double(plan_estimate_ns());
+  const int scale = options_.plan_scale_follows_deadline
+                        ? choose_plan_scale(costs_.plan, costs_.plan_scale, FeatureBufferOptions{}.scale,
+                                            double(ms_to_ns(deadline_ms)))
+                        : FeatureBufferOptions{}.scale;
+  return costs_.plan.estimate(scale);
+}
+
 void FrameSession::fade_least_frame(double factor) {
   for (double& ns : costs_.post_stages_ns) ns *= factor;
   costs_.coarse_ns_per_pixel *= factor;
@@ -224,7 +233,7 @@ RenderedFrame FrameSession::finish(const FrameRequest& request, const ImageRGBf*
   // stages say what a cold frame costs, not the least a warm one does (and a least figure
   // over the deadline refuses the very frames that would teach it otherwise).
   if (encoded_frames_[e]++ > 0 || !(costs_.post_stages_ns[e] > 0.0))
-    costs_.post_stages_ns[e] = running_mean(costs_.post_stages_ns[e], stages);
+    costs_.post_stages_ns[e] = std::max(stages, kPostHighDecay * costs_.post_stages_ns[e]);
   st.frame_ms = ns_to_ms(done - request.arrival_ns);
   st.missed = done > due_ns;
   st.overshoot_ms = std::max(0.0, ns_to_ms(done - due_ns));

@@ -203,10 +203,10 @@ class FrameSession {
   FrameCosts costs() const;
   // The least a new view's frame in `encoding` takes: the coarsest plan without its lines,
   // the part of the base lattice that goes out whatever the clock says, in the coarse look
-  // (SessionOptions::least_lattice_part), and the post-trace stages' typical time. Typical costs, not the reserve's tail: a frame
-  // given more than this is worth trying (its trace gives way to the reserve), and a figure
-  // from the tail, once over a deadline, would refuse every later frame that could teach
-  // it otherwise. All 0 while any of them is unknown.
+  // (SessionOptions::least_lattice_part), and the post-trace stages of the recent slow frames
+  // (FrameCosts::post_stages_ns): a still admitted on a typical figure ran late whenever
+  // its encoding did. Not the reserve's tail, which a refusal could never lower again
+  // (fade_least_frame). All 0 while any of them is unknown.
   struct LeastFrame {
     double plan_ns = 0, lattice_ns = 0, post_ns = 0;
     double total_ns() const { return plan_ns + lattice_ns + post_ns; }
@@ -228,6 +228,10 @@ class FrameSession {
   // What a new view costs besides tracing (the last planning time, or a guess before the
   // first), for the scheduler's reckoning of when a waiting frame must start.
   int64_t plan_estimate_ns() const { return last_plan_ns_ > 0 ? last_plan_ns_ : 10'000'000; }
+  // What a whole plan of a new view with `deadline_ms` and nothing in its way costs, at the
+  // scale it would plan at (plan_estimate_ns() before one is known): what a frame holds the
+  // cores for before its trace can yield.
+  double plan_ns_for(double deadline_ms) const;
   // The feature-buffer scale the last new view planned at: the request's, or coarser (to
   // 1/8) where the last plan's time says planning would take over 35 % of the deadline.
   int plan_scale() const { return costs_.plan_scale; }
@@ -251,7 +255,7 @@ class FrameSession {
   // The stages of an adaptive frame, in the order render() calls them.
   void plan_view(const FrameRequest& req, const TraceContext& ctx, TraceRun& run, FrameStats& st);
   void plan_new_view(const FrameRequest& req, const TraceContext& ctx, const TraceRun& run, FrameStats& st);
-  AdaptiveSettings view_settings(const FrameRequest& req, bool reactive);  // the plan's scale and threshold
+  AdaptiveSettings view_settings(const FrameRequest& req, const TraceRun& run);  // the plan's scale and threshold
   void learn_feature_costs(const FramePlan& plan, FeatureStageNs& cost, bool not_worth, FrameStats& st);
   void begin_trace(const FrameRequest& req, TraceRun& run, FrameStats& st);
   void trace_base_lattice_coarse(const FrameRequest& req, TraceRun& run, FrameStats& st);

@@ -44,6 +44,7 @@ struct FrameSession::Progressive {
 struct FrameSession::TraceRun {
   int64_t due = 0;           // the frame's deadline
   int64_t stop = 0;          // the deadline less the post-trace reserve
+  int64_t t_plan = 0;        // when planning began
   int64_t t_trace = 0;       // when tracing began
   int64_t t_full = 0;        // when the full-quality tracing began (after a coarse lattice)
   int64_t planned_stop = 0;  // the stop the reserve learns from (post_start_ns in finish)

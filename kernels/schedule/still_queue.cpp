@@ -6,13 +6,23 @@ namespace hardline {
 
 std::optional<StillQueue::Ticket> StillQueue::admit(int64_t now_ns, int64_t due_ns, double least_ns, double hold_ns) {
   std::lock_guard<std::mutex> lock(mutex_);
-  double ahead = least_ns, blocking = 0.0;
-  for (const auto& [due, hold] : waiting_) {
-    if (due <= due_ns) ahead += hold;
-    else blocking = std::max(blocking, hold);
+  const Ticket mine = waiting_.emplace(due_ns, Still{least_ns, hold_ns});
+  for (auto it = waiting_.begin(); it != waiting_.end(); ++it)
+    if (!fits_locked(now_ns, it)) {
+      waiting_.erase(mine);
+      return std::nullopt;
+    }
+  return mine;
+}
+
+bool StillQueue::fits_locked(int64_t now_ns, Ticket still) const {
+  double ahead = still->second.least_ns, blocking = 0.0;
+  for (auto it = waiting_.begin(); it != waiting_.end(); ++it) {
+    if (it == still) continue;
+    if (it->first <= still->first) ahead += it->second.hold_ns;
+    else blocking = std::max(blocking, it->second.hold_ns);
   }
-  if (double(now_ns) + ahead + blocking > double(due_ns)) return std::nullopt;
-  return waiting_.emplace(due_ns, hold_ns);
+  return double(now_ns) + ahead + blocking <= double(still->first);
 }
 
 void StillQueue::release(Ticket ticket) {

@@ -424,7 +424,9 @@ void still_camera_converges_to_the_full_render(TraceCrew* crew, bool reuse = fal
   EXPECT_FALSE(f.stats.refined);
   // With reuse the new view starts from the last one's samples, and still converges to its
   // own full render: the reused pixels are traced again once its queue is done.
-  if (reuse) EXPECT_GT(f.stats.reused_pixels, size_t(48 * 40) / 4);
+  if (reuse) {
+    EXPECT_GT(f.stats.reused_pixels, size_t(48 * 40) / 4);
+  }
   bool completed = f.stats.queue_completed;
   for (frames = 0; !f.stats.converged && frames < 500; ++frames) {
     req.arrival_ns = clock.t.load();
@@ -672,6 +674,31 @@ TEST(FrameSession, MeasuredPlanCostsChooseTheFirstViewsScale) {
   EXPECT_EQ(first.render(req).stats.featurebuf_scale, 8) << "the second, as slow, did";
 }
 
+// A frame that waited (a still behind others) plans at the scale the time left to its due
+// affords, not its whole deadline: its plan is not cut short for the frames after it.
+TEST(FrameSession, AFrameThatWaitedPlansAtTheScaleItsTimeLeftAffords) {
+  EmbreeDevice device;
+  auto scene = Scene::build(device, load_scene("builtin:default"));
+  FrameRequest req = pattern_request(64, 48, 100.0);  // fine share 12 ms: 1/4 (8 ms) when on time
+  req.camera = orbit_camera(scene->bounds(), Orbit{30.0f, 25.0f, 1.6f});
+  ManualClock clock;
+  clock.set(1'000'000'000);
+  SessionOptions options;
+  options.initial_plan_ns = {{2, 20e6}, {4, 8e6}, {8, 2e6}};
+  FrameSession on_time(scene, nullptr, shading_preset(ShadingPreset::Primary), clock.source(), options);
+  req.arrival_ns = clock.now();
+  EXPECT_EQ(on_time.render(req).stats.featurebuf_scale, 4);
+  FrameSession waited(scene, nullptr, shading_preset(ShadingPreset::Primary), clock.source(), options);
+  req.arrival_ns = clock.now() - 80'000'000;  // 20 ms left: 8 ms would be 40 % of it
+  EXPECT_EQ(waited.render(req).stats.featurebuf_scale, 8);
+  // One that must yield to a waiting frame soon counts the time to the yield.
+  FrameSession yielding(scene, nullptr, shading_preset(ShadingPreset::Primary), clock.source(), options);
+  const std::atomic<int64_t> yield{clock.now() + 10'000'000};
+  req.arrival_ns = clock.now();
+  req.yield_ns = &yield;
+  EXPECT_EQ(yielding.render(req).stats.featurebuf_scale, 8);
+}
+
 // A still or a cold session starts from what an earlier session of its look learnt
 // (FrameCosts): its first new view is planned and budgeted as that session's next one.
 TEST(FrameSession, ASessionSeededWithAnothersCostsPlansItsFirstViewAsThatOnesNext) {
@@ -746,6 +773,39 @@ TEST(FrameSession, AnEncodingsReserveFollowsItsOwnMeasuredCost) {
   EXPECT_FALSE(fresh.calibrated(ImageFormat::Jpeg));
   EXPECT_NE(fresh.reserve_ns(ImageFormat::Png), fresh.reserve_ns(ImageFormat::Jpeg));
   EXPECT_EQ(fresh.reserve_ns(ImageFormat::Jpeg), 1'000'000 + 750'000) << "the JPEG reserve is still its default";
+}
+
+// The least frame's post-trace part is what the recent slow frames took, not the typical
+// one: a still admitted on the typical figure ran late whenever its encoding was slow.
+TEST(FrameSession, TheLeastFrameKeepsARecentSlowEncodingAndForgetsItSlowly) {
+  EmbreeDevice device;
+  auto scene = Scene::build(device, load_scene("builtin:default"));
+  SteppingClock clock(20'000);  // each reading 20 us later: a frame's stages take what they read
+  FrameSession session(scene, nullptr, shading_preset(ShadingPreset::Fast), clock.source());
+  FrameRequest req;
+  req.width = 48;
+  req.height = 40;
+  req.mode = SamplingMode::Pattern;
+  req.encoding = ImageFormat::Png;
+  req.deadline_ms = 1000.0;
+  auto frame = [&](float azimuth) {
+    req.camera = orbit_camera(scene->bounds(), Orbit{azimuth, 20.0f, 2.0f});
+    req.arrival_ns = clock.t.load();
+    const FrameStats st = session.render(req).stats;
+    return (st.reconstruct_ms + st.display_ms + st.encode_ms) * 1e6;
+  };
+  for (int i = 0; i < 3; ++i) frame(10.0f * float(i));
+  const double typical = session.least_frame(ImageFormat::Png).post_ns;
+  ASSERT_GT(typical, 0.0);
+  clock.step = 200'000;  // one slow frame: ten times the time per reading
+  const double slow = frame(40.0f);
+  ASSERT_GT(slow, 5.0 * typical);
+  EXPECT_DOUBLE_EQ(session.least_frame(ImageFormat::Png).post_ns, slow);
+  clock.step = 20'000;
+  const double next = frame(50.0f);
+  EXPECT_DOUBLE_EQ(session.least_frame(ImageFormat::Png).post_ns, std::max(next, kPostHighDecay * slow));
+  for (int i = 0; i < 400; ++i) frame(60.0f + float(i));  // forgotten within a few hundred frames
+  EXPECT_LT(session.least_frame(ImageFormat::Png).post_ns, 2.0 * typical);
 }
 
 // The least a frame takes, which an impossible deadline is refused with: the coarsest plan
@@ -955,6 +1015,20 @@ TEST(FrameSession, RejectsBadRequests) {
   EXPECT_THROW(session.render(req), CameraError);
 }
 
+TEST(StillQueue, RefusesAStillDueSoonerThatWouldMakeAnAdmittedOneLate) {
+  StillQueue q;
+  const auto a = q.admit(0, 30'000'000, 8e6, 12e6);
+  ASSERT_TRUE(a.has_value());
+  // Due at 25 it fits itself (8 of its own + 12 blocking), but it runs first: the still due
+  // at 30 then has 8 of its own after 25 of this one's, 33 ms.
+  EXPECT_FALSE(q.admit(0, 25'000'000, 8e6, 25e6).has_value());
+  const auto b = q.admit(0, 25'000'000, 8e6, 20e6);  // 20 + 8 = 28: both fit
+  ASSERT_TRUE(b.has_value());
+  EXPECT_EQ(q.waiting(), 2u);
+  q.release(*a);
+  q.release(*b);
+}
+
 }  // namespace
 }  // namespace hardline
 
@@ -1135,6 +1209,32 @@ TEST(FrameScheduler, TheRunningFrameYieldsWhenAWaitingOneMustStart) {
   sooner.get();
   later.get();
   while (s.yield_ns() != INT64_MAX) std::this_thread::yield();  // the queue drained
+}
+
+TEST(FrameScheduler, WaitingFramesDueCloseTogetherMakeTheRunningOneYieldForAll) {
+  ManualClock clock;  // at 0
+  FrameScheduler s(clock.source());
+  std::promise<void> gate;
+  std::shared_future<void> open = gate.get_future().share();
+  auto running = s.submit(500, [open] { open.wait(); }, 100, 50);
+  while (s.pending() != 0) std::this_thread::yield();
+  // Four stills due 10 apart, each needing 300 and wanting 100 of tracing: they run one after
+  // another, so the first must start by the last's due less all four frames' time.
+  std::vector<std::future<void>> waiting;
+  for (int k = 0; k < 4; ++k) waiting.push_back(s.submit(10000 + 10 * k, [] {}, 300, 0, 100));
+  EXPECT_EQ(s.yield_ns(), 10030 - 4 * 400 - 50);
+  // One due much later than the others stacks on nothing: its start is its own.
+  waiting.push_back(s.submit(100000, [] {}, 300, 0, 100));
+  EXPECT_EQ(s.yield_ns(), 10030 - 4 * 400 - 50);
+  // Past the time their trace shares would need, their needs alone decide: the running frame
+  // keeps the slack rather than yielding to frames that could not use it.
+  clock.set(9000);
+  waiting.push_back(s.submit(10040, [] {}, 300, 0, 100));
+  EXPECT_EQ(s.yield_ns(), 10040 - 5 * 300 - 50);
+  gate.set_value();
+  running.get();
+  for (auto& f : waiting) f.get();
+  while (s.yield_ns() != INT64_MAX) std::this_thread::yield();
 }
 
 TEST_F(SphereFixture, TracingStopsClaimingAtTheYieldTimeAsAtTheBudget) {
