@@ -762,6 +762,19 @@ ReconstructStats FractalReconstructor::reconstruct_into(const SampleSet& samples
   ReconstructStats stats;
   const int w = samples.width(), h = samples.height();
   if (w <= 0 || h <= 0) return stats;
+  // A view traced to its end has nothing to reconstruct: every pixel is its sample. Marking
+  // activates every traced point, the most it ever does, for nothing.
+  if (std::find(samples.state.begin(), samples.state.end(), SampleState::Missing) == samples.state.end()) {
+    const size_t row_floats = size_t(w) * 3;
+    tbb::parallel_for(tbb::blocked_range<int>(0, h, 16), [&](const tbb::blocked_range<int>& r) {
+      for (int y = r.begin(); y < r.end(); ++y) {
+        const float* row = samples.values.rgb.data() + size_t(y) * row_floats;
+        if (out) std::memcpy(out + size_t(y) * row_floats, row, row_floats * sizeof(float));
+        if (on_row) on_row(y, row);
+      }
+    });
+    return stats;
+  }
   Impl& m = *impl_;
   m.resize(w, h);
   m.state = samples.state.data();

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cstring>
+#include <mutex>
 #include <random>
 #include <string>
 #include <vector>
@@ -98,10 +99,20 @@ TEST(FractalReconstruct, FullySampledSetReconstructsToItself) {
       const float v[3] = {float(rng() % 1000) / 999.0f, float(rng() % 1000) / 999.0f, 0.5f};
       s.set(x, y, v, SampleState::Traced);
     }
+  for (int x = 0; x < 33; x += 5) s.set(x, 3, s.values.pixel(x, 3), SampleState::Background);  // known too
   ImageRGBf out;
   const ReconstructStats st = reconstruct_fractal(s, out);
   EXPECT_TRUE(out.rgb == s.values.rgb);
   EXPECT_EQ(st.interpolated, 0u);
+  // The rows a view's display transform sees are the samples too, each row once.
+  std::vector<int> seen(29, 0);
+  std::mutex m;
+  reconstruct_fractal_rows(s, [&](int y, const float* row) {
+    std::lock_guard<std::mutex> lock(m);
+    ++seen[size_t(y)];
+    EXPECT_EQ(std::memcmp(row, s.values.pixel(0, y), 33 * 3 * sizeof(float)), 0) << "row " << y;
+  }, true);
+  EXPECT_EQ(seen, std::vector<int>(29, 1));
 }
 
 TEST(FractalReconstruct, BackgroundPixelsAreKeptAndCountAsKnown) {
