@@ -155,174 +155,212 @@ nlohmann::json render_deadline_frame(const DeadlineRun& r) {
   return j;
 }
 
-int run(const CliArgs& args) {
-  const bool quiet = args.has("quiet");
+// What `hardline render` was asked for, checked before anything is loaded.
+struct RenderJob {
+  std::string source, out_path;
+  ImageFormat format = ImageFormat::Png;
+  int width = 1024, height = 768, threads = 0, used_threads = 1, jpeg_quality = 90, spp = 1;
+  ShadingSettings shading;
+  SamplingMode mode = SamplingMode::Full;
+  LoadOptions load;
+  bool quiet = false, deadline = false;
+};
+
+RenderJob parse_render_job(const CliArgs& args) {
+  RenderJob job;
+  job.quiet = args.has("quiet");
   const auto out_path = args.get("out");
   if (!out_path) throw UsageError("--out FILE.png|.jpg|.exr is required");
-  const ImageFormat format = image_format_from_path(*out_path);
-  const int width = args.get_int("width", 1024, 1, 16384);
-  const int height = args.get_int("height", 768, 1, 16384);
-  const int threads = args.get_int("threads", 0, 0, 1024);
+  job.out_path = *out_path;
+  job.format = image_format_from_path(job.out_path);
+  job.width = args.get_int("width", 1024, 1, 16384);
+  job.height = args.get_int("height", 768, 1, 16384);
+  job.threads = args.get_int("threads", 0, 0, 1024);
   if (args.has("orbit") && args.has("camera")) throw UsageError("give either --orbit or --camera, not both");
+  job.shading = shading_preset(parse_shading_preset(args.get_or("shading", "scivis")));
+  job.shading.ao_samples = args.get_int("ao-samples", job.shading.ao_samples, 0, 1024);
+  job.shading.bounces = args.get_int("bounces", job.shading.bounces, 0, 64);
+  job.jpeg_quality = args.get_int("jpeg-quality", 90, 1, 100);
+  job.load = load_limits_from_args(args);
+  job.source = args.get_or("scene", "builtin:default");
+  job.mode = parse_sampling_mode(args.get_or("mode", "full"));
+  job.spp = args.get_int("spp", 1, 1, 4096);
+  job.deadline = args.has("deadline-ms");
+  if (job.spp > 1 && (job.mode != SamplingMode::Full || job.deadline))
+    throw UsageError("--spp needs --mode full and no --deadline-ms (a converged still)");
+  if (job.mode == SamplingMode::Full || job.mode == SamplingMode::Subsample)
+    for (const char* opt : {"threshold", "alpha", "features", "dump-featurebuf", "dump-mask"})
+      if (args.has(opt)) throw UsageError(std::string("--") + opt + " needs --mode adaptive or pattern");
+  if (job.deadline && job.mode == SamplingMode::Full)
+    throw UsageError("--deadline-ms needs --mode adaptive, pattern or subsample");
+  if (job.deadline && job.format == ImageFormat::Exr)
+    throw UsageError("--deadline-ms frames are JPEG or PNG (a frame as streamed)");
+  return job;
+}
 
-  ShadingSettings shading = shading_preset(parse_shading_preset(args.get_or("shading", "scivis")));
-  shading.ao_samples = args.get_int("ao-samples", shading.ao_samples, 0, 1024);
-  shading.bounces = args.get_int("bounces", shading.bounces, 0, 64);
-  const int jpeg_quality = args.get_int("jpeg-quality", 90, 1, 100);
-  const LoadOptions load_options = load_limits_from_args(args);
-
-  // The thread limit applies to everything below: BVH build, tracing, display transform.
-  const auto limit = limit_threads(threads);
-  const int used_threads = threads > 0 ? threads : tbb::info::default_concurrency();
-
-  const std::string source = args.get_or("scene", "builtin:default");
-  EmbreeDevice device;
-  auto t_load = std::chrono::steady_clock::now();
+struct LoadedScene {
+  std::shared_ptr<const Scene> scene;
+  double load_ms = 0.0;
   nlohmann::json load_steps = nlohmann::json::object();
-  SceneData data = load_scene(source, load_options, [&](const LoadStep& step) {
-    load_steps[step.name] = step.ms;
-    if (!quiet) std::fprintf(stderr, "load %s: %s %.1f ms\n", source.c_str(), step.name.c_str(), step.ms);
+};
+
+// The scene, its BVH, and for a volume its transfer function and step in `job.shading`.
+LoadedScene load_render_scene(const CliArgs& args, EmbreeDevice& device, RenderJob& job) {
+  LoadedScene out;
+  const auto t_load = std::chrono::steady_clock::now();
+  SceneData data = load_scene(job.source, job.load, [&](const LoadStep& step) {
+    out.load_steps[step.name] = step.ms;
+    if (!job.quiet) std::fprintf(stderr, "load %s: %s %.1f ms\n", job.source.c_str(), step.name.c_str(), step.ms);
   });
-  const double load_ms = ms_since(t_load);
-  auto scene = Scene::build(device, std::move(data));
-  if (!quiet)
-    std::fprintf(stderr, "bvh: %zu triangles in %.1f ms\n", scene->triangle_count(), scene->bvh_build_ms());
-  if (args.has("tf") || args.has("volume-step") || scene->data().volume) {  // volumes
+  out.load_ms = ms_since(t_load);
+  out.scene = Scene::build(device, std::move(data));
+  if (!job.quiet)
+    std::fprintf(stderr, "bvh: %zu triangles in %.1f ms\n", out.scene->triangle_count(), out.scene->bvh_build_ms());
+  if (args.has("tf") || args.has("volume-step") || out.scene->data().volume) {
     VolumeStyleOptions vo;
     vo.step = float(args.get_double("volume-step", 1.0, 1e-3, 64.0));
-    shading.volume = std::make_shared<const VolumeStyle>(load_transfer_function(args.get_or("tf", kDefaultTransferFunction)), vo);
+    job.shading.volume =
+        std::make_shared<const VolumeStyle>(load_transfer_function(args.get_or("tf", kDefaultTransferFunction)), vo);
   }
+  return out;
+}
 
-  const Camera camera = camera_from_args(args, scene->bounds());
-
-  const SamplingMode mode = parse_sampling_mode(args.get_or("mode", "full"));
+AdaptiveSettings adaptive_settings_from_args(const CliArgs& args, SamplingMode mode, bool volume) {
   AdaptiveSettings adaptive;
   adaptive.mode = mode;
   adaptive.ray_fraction = float(args.get_double("rays", 0.1, 1e-6, 1.0));
   if (args.has("threshold")) adaptive.threshold = float(args.get_double("threshold", 0.3, -100.0, 100.0));
-  adaptive.alpha = default_priority_map(scene->data().volume != nullptr);
+  adaptive.alpha = default_priority_map(volume);
   if (auto a = args.get("alpha")) adaptive.alpha = parse_alpha(*a);
   if (auto f = args.get("features")) adaptive.features = parse_feature_priorities(*f);
   adaptive.featurebuf.scale = args.get_int("featurebuf-scale", 2, 1, 16);
   adaptive.seed = uint32_t(args.get_int("seed", 1, 0, 1 << 30));
-  const int spp = args.get_int("spp", 1, 1, 4096);
-  if (spp > 1 && (mode != SamplingMode::Full || args.has("deadline-ms")))
-    throw UsageError("--spp needs --mode full and no --deadline-ms (a converged still)");
-  if (mode == SamplingMode::Full || mode == SamplingMode::Subsample)
-    for (const char* opt : {"threshold", "alpha", "features", "dump-featurebuf", "dump-mask"})
-      if (args.has(opt)) throw UsageError(std::string("--") + opt + " needs --mode adaptive or pattern");
+  return adaptive;
+}
 
-  // The view-independent lines are computed once per scene (the server keeps them resident).
-  std::shared_ptr<FeatureCache> cache;
-  double feature_cache_ms = 0.0;
-  if (mode == SamplingMode::Adaptive) {
-    const auto t_cache = std::chrono::steady_clock::now();
-    FeatureCacheOptions cache_options;
-    cache_options.prep.target_faces = size_t(args.get_int("feature-faces", int(kDefaultFeatureFaces), 0, 100'000'000));
-    // Volumes: iso-surfaces at the histogram peaks the transfer function shows.
-    cache = std::make_shared<FeatureCache>(
-        build_scene_feature_cache(scene->data(), volume_style_of(shading).tf(), cache_options));
-    feature_cache_ms = ms_since(t_cache);
-    if (!quiet)
-      std::fprintf(stderr, "features: %zu -> %zu faces, curvature and ridges in %.1f ms\n", cache->source_faces,
-                   cache->mesh.faces.size(), feature_cache_ms);
-  }
+// The view-independent lines, once per scene (the server keeps them resident); none but for
+// the adaptive mode.
+std::shared_ptr<FeatureCache> build_render_cache(const CliArgs& args, const RenderJob& job, const Scene& scene,
+                                                 double& ms) {
+  if (job.mode != SamplingMode::Adaptive) return nullptr;
+  const auto t_cache = std::chrono::steady_clock::now();
+  FeatureCacheOptions cache_options;
+  cache_options.prep.target_faces = size_t(args.get_int("feature-faces", int(kDefaultFeatureFaces), 0, 100'000'000));
+  // Volumes: iso-surfaces at the histogram peaks the transfer function shows.
+  auto cache = std::make_shared<FeatureCache>(
+      build_scene_feature_cache(scene.data(), volume_style_of(job.shading).tf(), cache_options));
+  ms = ms_since(t_cache);
+  if (!job.quiet)
+    std::fprintf(stderr, "features: %zu -> %zu faces, curvature and ridges in %.1f ms\n", cache->source_faces,
+                 cache->mesh.faces.size(), ms);
+  return cache;
+}
 
-  if (args.has("deadline-ms")) {
-    if (mode == SamplingMode::Full) throw UsageError("--deadline-ms needs --mode adaptive, pattern or subsample");
-    if (format == ImageFormat::Exr) throw UsageError("--deadline-ms frames are JPEG or PNG (a frame as streamed)");
-    DeadlineRun run{args, scene, cache, shading, camera, adaptive, mode, format, width, height, jpeg_quality};
-    nlohmann::json stats = render_deadline_frame(run);
-    stats["scene"] = source;
-    stats["triangles"] = scene->triangle_count();
-    stats["threads"] = used_threads;
-    stats["time_ms"]["load"] = load_ms;
-    stats["time_ms"]["bvh"] = scene->bvh_build_ms();
-    stats["time_ms"]["feature_cache"] = feature_cache_ms;
-    write_stats(args, stats);
-    if (!quiet)
-      std::fprintf(stderr, "deadline frame: %.2f ms of %.2f ms, %.1f%% of pixels traced%s, wrote %s\n",
-                   stats["time_ms"]["frame"].get<double>(), stats["deadline_ms"].get<double>(),
-                   100.0 * stats["traced_fraction"].get<double>(), stats["missed"].get<bool>() ? " (MISSED)" : "",
-                   out_path->c_str());
-    return 0;
-  }
-
-  const TraceContext ctx(*scene, camera, shading, width, height);
-  auto t_trace = std::chrono::steady_clock::now();
+// One frame without a deadline: full (or accumulated to --spp), adaptive at a ray budget, or
+// subsampled; colour-managed, encoded and written. Returns its stats.
+nlohmann::json render_untimed_frame(const CliArgs& args, const RenderJob& job, const Scene& scene,
+                                    const FeatureCache* cache, const Camera& camera, const AdaptiveSettings& adaptive) {
+  const TraceContext ctx(scene, camera, job.shading, job.width, job.height);
+  const auto t_trace = std::chrono::steady_clock::now();
   AdaptiveFrame result;
-  if (spp > 1) {
+  if (job.spp > 1) {
     const auto t0 = std::chrono::steady_clock::now();
-    result.rays = render_accumulated(ctx, spp, result.image);
+    result.rays = render_accumulated(ctx, job.spp, result.image);
     result.trace_ms = ms_since(t0);
-    result.pixels_traced = size_t(width) * size_t(height);
+    result.pixels_traced = size_t(job.width) * size_t(job.height);
   } else {
-    result = render_adaptive(ctx, camera, cache.get(), adaptive);
+    result = render_adaptive(ctx, camera, cache, adaptive);
   }
   const double pipeline_ms = ms_since(t_trace);
-  const double trace_ms = result.trace_ms;
-  ImageRGBf& image = result.image;
-  const RayCounters& rays = result.rays;
   if (auto path = args.get("dump-featurebuf")) write_image(*path, feature_buffer_image(result.featurebuf));
   if (auto path = args.get("dump-mask")) write_image(*path, traced_mask_image(result.samples));
-
   double display_ms = 0.0, encode_ms = 0.0;
-  if (format == ImageFormat::Exr) {
-    auto t_encode = std::chrono::steady_clock::now();
-    write_exr(*out_path, image);
+  if (job.format == ImageFormat::Exr) {
+    const auto t_encode = std::chrono::steady_clock::now();
+    write_exr(job.out_path, result.image);
     encode_ms = ms_since(t_encode);
   } else {
     const DisplayTransform display;
-    auto t_display = std::chrono::steady_clock::now();
-    const ImageRGB8 shown = display.to_display(image);
+    const auto t_display = std::chrono::steady_clock::now();
+    const ImageRGB8 shown = display.to_display(result.image);
     display_ms = ms_since(t_display);
-    auto t_encode = std::chrono::steady_clock::now();
-    const std::vector<uint8_t> bytes = format == ImageFormat::Jpeg ? encode_jpeg(shown, jpeg_quality) : encode_png(shown);
+    const auto t_encode = std::chrono::steady_clock::now();
+    const std::vector<uint8_t> bytes =
+        job.format == ImageFormat::Jpeg ? encode_jpeg(shown, job.jpeg_quality) : encode_png(shown);
     encode_ms = ms_since(t_encode);
-    write_file(*out_path, bytes);
+    write_file(job.out_path, bytes);
   }
-
+  const RayCounters& rays = result.rays;
   nlohmann::json stats;
-  stats["scene"] = source;
-  stats["width"] = width;
-  stats["height"] = height;
-  stats["mode"] = to_string(mode);
+  stats["width"] = job.width;
+  stats["height"] = job.height;
+  stats["mode"] = to_string(job.mode);
   stats["pixels_traced"] = result.pixels_traced;
-  stats["traced_fraction"] = double(result.pixels_traced) / (double(width) * double(height));
-  if (mode == SamplingMode::Adaptive) {
+  stats["traced_fraction"] = double(result.pixels_traced) / (double(job.width) * double(job.height));
+  if (job.mode == SamplingMode::Adaptive) {
     stats["feature_faces"] = cache->mesh.faces.size();
     stats["visible_segments"] = result.visible_segments;
   }
-  stats["shading"] = to_string(shading.preset);
-  stats["ao_samples"] = shading.ao_samples;
-  stats["spp"] = spp;
-  stats["bounces"] = shading.bounces;
-  stats["threads"] = used_threads;
-  stats["triangles"] = scene->triangle_count();
+  stats["shading"] = to_string(job.shading.preset);
+  stats["ao_samples"] = job.shading.ao_samples;
+  stats["spp"] = job.spp;
+  stats["bounces"] = job.shading.bounces;
   stats["rays"] = {{"primary", rays.primary},
                    {"shadow", rays.shadow},
                    {"ao", rays.ao},
                    {"secondary", rays.secondary},
                    {"total", rays.total()}};
-  stats["time_ms"] = {{"load", load_ms},
-                      {"load_steps", load_steps},
-                      {"bvh", scene->bvh_build_ms()},
-                      {"feature_cache", feature_cache_ms},
-                      {"features", result.features_ms},
+  stats["time_ms"] = {{"features", result.features_ms},
                       {"featurebuf", result.featurebuf_ms},
                       {"queue", result.queue_ms},
-                      {"trace", trace_ms},
+                      {"trace", result.trace_ms},
                       {"reconstruct", result.reconstruct_ms},
                       {"display", display_ms},
                       {"encode", encode_ms},
                       {"frame", pipeline_ms + display_ms + encode_ms}};
-  stats["mrays_per_s"] = trace_ms > 0.0 ? double(rays.total()) / (trace_ms * 1e3) : 0.0;
-  stats["out"] = *out_path;
+  stats["mrays_per_s"] = result.trace_ms > 0.0 ? double(rays.total()) / (result.trace_ms * 1e3) : 0.0;
+  stats["out"] = job.out_path;
+  return stats;
+}
+
+void report_frame(const RenderJob& job, const nlohmann::json& stats) {
+  if (job.quiet) return;
+  if (job.deadline)
+    std::fprintf(stderr, "deadline frame: %.2f ms of %.2f ms, %.1f%% of pixels traced%s, wrote %s\n",
+                 stats["time_ms"]["frame"].get<double>(), stats["deadline_ms"].get<double>(),
+                 100.0 * stats["traced_fraction"].get<double>(), stats["missed"].get<bool>() ? " (MISSED)" : "",
+                 job.out_path.c_str());
+  else
+    std::fprintf(stderr, "frame: %dx%d, %llu rays in %.1f ms (%.1f Mrays/s), wrote %s\n", job.width, job.height,
+                 (unsigned long long)stats["rays"]["total"].get<uint64_t>(), stats["time_ms"]["trace"].get<double>(),
+                 stats["mrays_per_s"].get<double>(), job.out_path.c_str());
+}
+
+int run(const CliArgs& args) {
+  RenderJob job = parse_render_job(args);
+  // The thread limit applies to everything below: BVH build, tracing, display transform.
+  const auto limit = limit_threads(job.threads);
+  job.used_threads = job.threads > 0 ? job.threads : tbb::info::default_concurrency();
+  EmbreeDevice device;
+  const LoadedScene loaded = load_render_scene(args, device, job);
+  const Scene& scene = *loaded.scene;
+  const Camera camera = camera_from_args(args, scene.bounds());
+  const AdaptiveSettings adaptive = adaptive_settings_from_args(args, job.mode, scene.data().volume != nullptr);
+  double feature_cache_ms = 0.0;
+  const std::shared_ptr<FeatureCache> cache = build_render_cache(args, job, scene, feature_cache_ms);
+  nlohmann::json stats =
+      job.deadline ? render_deadline_frame(DeadlineRun{args, loaded.scene, cache, job.shading, camera, adaptive,
+                                                       job.mode, job.format, job.width, job.height, job.jpeg_quality})
+                   : render_untimed_frame(args, job, scene, cache.get(), camera, adaptive);
+  stats["scene"] = job.source;
+  stats["triangles"] = scene.triangle_count();
+  stats["threads"] = job.used_threads;
+  stats["time_ms"]["load"] = loaded.load_ms;
+  if (!job.deadline) stats["time_ms"]["load_steps"] = loaded.load_steps;
+  stats["time_ms"]["bvh"] = scene.bvh_build_ms();
+  stats["time_ms"]["feature_cache"] = feature_cache_ms;
   write_stats(args, stats);
-  if (!quiet)
-    std::fprintf(stderr, "frame: %dx%d, %llu rays in %.1f ms (%.1f Mrays/s), wrote %s\n", width, height,
-                 (unsigned long long)rays.total(), trace_ms, stats["mrays_per_s"].get<double>(),
-                 out_path->c_str());
+  report_frame(job, stats);
   return 0;
 }
 
