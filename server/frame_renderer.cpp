@@ -180,6 +180,9 @@ class DeadlineFrameRenderer final : public FrameRenderer {
     const ImageFormat format = format_of(req);
     const FrameSession::LeastFrame least = session.least_frame(format);
     refuse_unmeetable(req, format, least, session);
+    // The frame ends early enough for its answer to reach the client by the deadline.
+    ServiceRequest timed = req;
+    timed.deadline_ms = std::max(0.1, req.deadline_ms - req.delivery_ms);
     // What the still holds the machine for, as the stills after it see it: the plan its
     // deadline affords (a plan is not cut short for a frame that comes after it), its least
     // lattice and its whole post-trace reserve (the median would let in stills whose tails
@@ -188,8 +191,8 @@ class DeadlineFrameRenderer final : public FrameRenderer {
         least.total_ns() > 0.0
             ? session.plan_ns_for(req.deadline_ms) + least.lattice_ns + double(session.reserve_ns(format))
             : 0.0;
-    const Waiting waiting(stills_waiting_, req.arrival_ns + ms_to_ns(req.deadline_ms), least.total_ns(), hold_ns);
-    return render_frame(req, *lease.state, true);
+    const Waiting waiting(stills_waiting_, timed.arrival_ns + ms_to_ns(timed.deadline_ms), least.total_ns(), hold_ns);
+    return render_frame(timed, *lease.state, true);
   }
 
   std::string warm_stills(std::shared_ptr<const ResidentScene> scene, int width, int height) override {
@@ -469,19 +472,20 @@ class DeadlineFrameRenderer final : public FrameRenderer {
   // has already waited, is refused with the least that would do.
   static void refuse_unmeetable(const ServiceRequest& req, ImageFormat format, const FrameSession::LeastFrame& least,
                                 FrameSession& session) {
-    const double least_ns = least.total_ns();
-    if (!(least_ns > 0.0)) return;  // nothing measured yet: nothing to refuse on
+    if (!(least.total_ns() > 0.0)) return;  // nothing measured yet: nothing to refuse on
+    const double least_ns = least.total_ns() + req.delivery_ms * 1e6;
     const int64_t now = steady_now_ns();
     const double waited_ns = req.arrival_ns > 0 ? double(std::max<int64_t>(0, now - req.arrival_ns)) : 0.0;
     if (waited_ns + least_ns <= ms_to_ns(req.deadline_ms)) return;
     const double least_ms = std::ceil((waited_ns + least_ns) / 1e5) / 10.0;
-    char what[320];
+    char what[360];
     std::snprintf(what, sizeof what,
                   "a %dx%d %s frame of this view takes at least %.1f ms here (%.1f ms waited, the coarsest plan "
                   "%.1f ms, the base lattice's least part in the coarse look %.1f ms, reconstruction and encoding "
-                  "%.1f ms); %.1f ms were asked for",
+                  "%.1f ms, sending it %.1f ms); %.1f ms were asked for",
                   req.width, req.height, format == ImageFormat::Png ? "PNG" : "JPEG", least_ms, waited_ns / 1e6,
-                  least.plan_ns / 1e6, least.lattice_ns / 1e6, least.post_ns / 1e6, req.deadline_ms);
+                  least.plan_ns / 1e6, least.lattice_ns / 1e6, least.post_ns / 1e6, req.delivery_ms,
+                  req.deadline_ms);
     session.fade_least_frame(kRefusalFade);
     throw DeadlineTooShort(least_ms, what);
   }

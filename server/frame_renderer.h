@@ -41,6 +41,9 @@ struct ServiceRequest {
   FrameMode mode = FrameMode::Deadline;
   uint32_t pass = 0;         // refinement pass since the camera last changed
   protocol::RenderSettings settings;  // mode, alpha, features, view, shading, encoding, ...
+  // A still's: what its answer needs after the frame to reach the client (StillDelivery),
+  // which the frame leaves free before its deadline.
+  double delivery_ms = 0.0;
 };
 
 struct ServiceFrameStats {

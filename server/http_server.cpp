@@ -617,8 +617,12 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
     }
     // /api/render
     if (method != http::verb::post) return send(error_response(ErrorCode::MethodNotAllowed, "POST /api/render"));
-    return run_job([&ctx, body = std::move(req.body()), arrival = arrival_ns_]() -> Response {
-      return render_still(ctx, body, arrival);
+    return run_job([self = shared_from_this(), &ctx, body = std::move(req.body()), arrival = arrival_ns_]() -> Response {
+      Response res = render_still(ctx, body, arrival);
+      // Handed to the network thread by run_job's post, which orders this write before send().
+      if (res.find("X-Hardline-Deadline-Ms") != res.end())
+        self->delivery_ = Delivery{steady_now_ns(), res[http::field::content_type] == "image/png"};
+      return res;
     }, core_.still_jobs());
   }
 
@@ -650,6 +654,7 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
     req.settings = r.settings;
     req.settings.encoding = r.format;
     req.arrival_ns = arrival_ns;
+    if (r.deadline_ms) req.delivery_ms = ctx.still_delivery.reserve_ms(req.settings.encoding == hp::Encoding::Png);
     if (!r.settings.shading && !r.deadline_ms) req.settings.shading = "scivis";  // a still: the full look
     ServiceFrame f = ctx.renderer.render_still(req);
     const double frame_ms = double(steady_now_ns() - arrival_ns) / 1e6;
@@ -709,7 +714,9 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
     core_.ctx().metrics.http_request(res.result_int());
     auto sp = std::make_shared<Response>(std::move(res));
     stream_.expires_after(std::chrono::seconds(60));
-    http::async_write(stream_, *sp, [self = shared_from_this(), sp](beast::error_code ec, size_t) {
+    http::async_write(stream_, *sp, [self = shared_from_this(), sp, delivery = std::exchange(delivery_, std::nullopt)](
+                                        beast::error_code ec, size_t) {
+      if (!ec && delivery) self->core_.ctx().still_delivery.record(delivery->png, steady_now_ns() - delivery->done_ns);
       if (ec || !self->keep_alive_) return self->close();
       self->do_read();
     });
@@ -758,6 +765,13 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
   std::optional<http::request_parser<http::file_body>> upload_parser_;  // an upload's body, to disk
   std::optional<SceneRegistry::UploadTicket> upload_;                    // its reserved name
   bool keep_alive_ = true;
+  // A still with a deadline whose answer is on its way: when its frame was done, and in which
+  // encoding (StillDelivery learns the time to its last byte written).
+  struct Delivery {
+    int64_t done_ns;
+    bool png;
+  };
+  std::optional<Delivery> delivery_;
   bool upgraded_ = false;
   int64_t arrival_ns_ = 0;  // when the current request's header was read
   bool head_ = false;       // the current request is a HEAD: no body in any response

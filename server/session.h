@@ -20,6 +20,7 @@
 #include "protocol/frame.h"
 #include "protocol/messages.h"
 #include "scene_registry.h"
+#include "still_delivery.h"
 
 namespace hardline {
 
@@ -39,6 +40,7 @@ struct ServiceContext {
   std::condition_variable threads_cv;
   int live_threads = 0;
   std::atomic<int64_t> admitted{0};
+  StillDelivery still_delivery;  // how long stills' answers take to leave (POST /api/render)
 
   ServiceContext(SceneRegistry& s, FrameRenderer& r, Metrics& m) : scenes(s), renderer(r), metrics(m) {}
 };
