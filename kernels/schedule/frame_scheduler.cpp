@@ -235,6 +235,9 @@ std::future<RenderedFrame> FrameScheduler::submit_frame(FrameSession& session, c
   FrameRequest r = request;
   r.yield_ns = &yield_ns_;
   r.crew = &crew_;
+  r.give_way = [this, due, &session, encoding = request.encoding] {
+    return run_sooner(due, session.reserve_ns(encoding));
+  };
   std::future<void> ran = submit(due, [&session, r, result] {
     try {
       result->set_value(session.render(r));
@@ -281,26 +284,59 @@ void FrameScheduler::loop() {
         }
         return;
       }
-      job = jobs_.top();
-      jobs_.pop();
-      for (auto [it, end] = waiting_.equal_range(job.due_ns); it != end; ++it)
-        if (it->second.need_ns == job.need_ns && it->second.want_ns == job.want_ns) {
-          waiting_.erase(it);
-          break;
-        }
+      job = pop_locked();
       running_ = true;
       running_post_ns_ = job.post_ns;
       update_yield_locked();
     }
-    try {
-      job.run();
-      job.done->set_value();
-    } catch (...) {
-      job.done->set_exception(std::current_exception());
-    }
+    run_job(job);
     std::lock_guard<std::mutex> lock(mutex_);
     running_ = false;
   }
+}
+
+FrameScheduler::Job FrameScheduler::pop_locked() {
+  Job job = jobs_.top();
+  jobs_.pop();
+  for (auto [it, end] = waiting_.equal_range(job.due_ns); it != end; ++it)
+    if (it->second.need_ns == job.need_ns && it->second.want_ns == job.want_ns) {
+      waiting_.erase(it);
+      break;
+    }
+  return job;
+}
+
+void FrameScheduler::run_job(Job& job) {
+  try {
+    job.run();
+    job.done->set_value();
+  } catch (...) {
+    job.done->set_exception(std::current_exception());
+  }
+}
+
+bool FrameScheduler::run_sooner(int64_t due_ns, int64_t need_ns) {
+  bool ran = false;
+  for (;;) {
+    Job job;
+    std::multimap<int64_t, Need>::iterator self;
+    int64_t post_ns = 0;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (jobs_.empty() || jobs_.top().due_ns >= due_ns) break;
+      job = pop_locked();
+      self = waiting_.emplace(due_ns, Need{need_ns, 0});
+      post_ns = std::exchange(running_post_ns_, job.post_ns);
+      update_yield_locked();
+    }
+    run_job(job);
+    ran = true;
+    std::lock_guard<std::mutex> lock(mutex_);
+    waiting_.erase(self);
+    running_post_ns_ = post_ns;
+    update_yield_locked();
+  }
+  return ran;
 }
 
 void FrameScheduler::update_yield_locked() {

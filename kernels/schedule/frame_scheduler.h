@@ -147,6 +147,10 @@ class FrameScheduler {
   // A full-quality frame (SamplingMode::Full), each part of it a job due at its deadline, so
   // frames due sooner run between the parts; blocks until it is done.
   RenderedFrame render_full_frame(FrameSession& session, const FrameRequest& request);
+  // From inside the running job: runs the queued jobs due before `due_ns` here, one after
+  // another, the running one counted as waiting with `need_ns` left to do (so theirs yield in
+  // time for it). Returns whether it ran any.
+  bool run_sooner(int64_t due_ns, int64_t need_ns);
   size_t pending() const;
   // When the running frame's trace must stop for the most urgent waiting one (INT64_MAX: none).
   int64_t yield_ns() const { return yield_ns_.load(std::memory_order_relaxed); }
@@ -166,6 +170,9 @@ class FrameScheduler {
     bool operator>(const Job& o) const { return due_ns != o.due_ns ? due_ns > o.due_ns : seq > o.seq; }
   };
   void loop();
+  // With mutex_ held: takes the earliest job off the queue and its needs off waiting_.
+  Job pop_locked();
+  static void run_job(Job& job);
   void update_yield_locked();
 
   Clock clock_;

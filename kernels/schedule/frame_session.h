@@ -51,6 +51,11 @@ struct FrameRequest {
   size_t max_rays = 0;  // a cap on the rays one frame traces (0: the deadline alone decides)
   const std::atomic<int64_t>* yield_ns = nullptr;  // see DeadlineTraceOptions::yield_ns
   TraceCrew* crew = nullptr;                        // see DeadlineTraceOptions::crew (FrameScheduler's)
+  // Called when the trace stops at yield_ns before its own stop: runs the frames due sooner
+  // (FrameScheduler::run_sooner) and returns whether it ran any, in which case the trace goes
+  // on to its stop (a 100 ms still among 30 fps streams traces between their frames, not
+  // until the first of them). Their time is not this frame's: the costs leave it out.
+  std::function<bool()> give_way;
   // Paper §3's per-ray quality knob: in a new view's frames, buckets from this one on
   // (of 64, by falling priority) trace at reduced quality (volume step x2, AO samples / 2);
   // a still view re-traces them at full quality before it converges. -1: always full.

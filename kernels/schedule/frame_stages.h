@@ -50,6 +50,8 @@ struct FrameSession::TraceRun {
   int64_t planned_stop = 0;  // the stop the reserve learns from (post_start_ns in finish)
   int64_t stopped = 0;       // when the last trace call returned
   int64_t completing_ns = 0; // time spent writing the rest of a lazily written queue
+  int64_t gave_way_ns = 0;   // time other frames ran inside this one's trace (FrameRequest::give_way)
+  std::function<bool()> give_way;
   size_t before = 0;         // the queue cursor when the frame began
   size_t cap = SIZE_MAX;     // FrameRequest::max_rays past `before`
   size_t reduced_from = SIZE_MAX;

@@ -56,6 +56,7 @@ void FrameSession::begin_trace(const FrameRequest& req, TraceRun& run, FrameStat
   run.options = options_.trace;
   run.options.yield_ns = req.yield_ns;
   run.options.crew = req.crew;
+  run.give_way = req.give_way;
   run.options.keep_alive = scene_;
   if (!s.samples.reused.empty()) {  // the first pass leaves out what earlier views showed
     run.options.skip = s.samples.reused.data();
@@ -161,21 +162,31 @@ void FrameSession::trace_until_stop(const TraceContext& ctx, TraceRun& run, Fram
     st.rays += traced.rays;
     run.stopped = traced.stopped_ns;
     run.options.reduced = nullptr;  // what follows is full quality
+    if (s.cursor >= run.cap || clock_() >= run.stop) break;
+    if (s.cursor < end) {  // stopped short of its stop: at the yield, or a claim would not fit
+      if (!run.give_way) break;
+      const int64_t t = clock_();
+      const bool ran = run.give_way();
+      run.gave_way_ns += clock_() - t;
+      if (!ran || clock_() >= run.stop) break;
+      continue;
+    }
     const bool at_unwritten = s.cursor >= s.plan.queue_filled;
-    if (s.cursor >= run.cap || clock_() >= run.stop || !(at_unwritten || queue_the_rest(run.reactive))) break;
+    if (!(at_unwritten || queue_the_rest(run.reactive))) break;
   }
 }
 
 void FrameSession::learn_trace_costs(const FrameRequest& req, TraceRun& run, FrameStats& st) {
   const Progressive& s = *state_;
-  st.trace_ms = ns_to_ms(run.stopped - run.t_trace);
+  st.trace_ms = ns_to_ms(run.stopped - run.t_trace - run.gave_way_ns);
   if (s.cursor > run.before) {  // the cost of a full-quality pixel, for the test above
     // Not counting the coarse pass: its time over the few full pixels after it made the
     // next views coarse too (the dragon at 60 fps went coarse in 58 frames of 60). Reduced
     // pixels count at their share of a full one's rays.
     const double full_pixels =
         double(s.cursor - run.before - st.reduced_rays) + double(st.reduced_rays) * reduced_cost_share_;
-    const double ns = double(run.stopped - run.t_full - run.completing_ns) / std::max(1.0, full_pixels);
+    const double ns =
+        double(run.stopped - run.t_full - run.completing_ns - run.gave_way_ns) / std::max(1.0, full_pixels);
     costs_.ns_per_pixel = running_mean(costs_.ns_per_pixel, ns);
   }
   {  // one worker's last claim at the stop, for the reserve of a frame that ends before it

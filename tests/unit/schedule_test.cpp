@@ -699,6 +699,34 @@ TEST(FrameSession, AFrameThatWaitedPlansAtTheScaleItsTimeLeftAffords) {
   EXPECT_EQ(yielding.render(req).stats.featurebuf_scale, 8);
 }
 
+// A frame whose trace stops at the scheduler's yield gives way (FrameRequest::give_way) and
+// then traces on to its own stop, the other frames' time left out of its trace cost.
+TEST(FrameSession, AFrameThatGivesWayTracesOnToItsStop) {
+  EmbreeDevice device;
+  auto scene = Scene::build(device, load_scene("builtin:default"));
+  FrameRequest req = pattern_request(48, 40, 1000.0);
+  req.camera = orbit_camera(scene->bounds(), Orbit{30.0f, 25.0f, 1.6f});
+  ManualClock clock;  // time stands still but for the frames given way to
+  clock.set(1'000'000'000);
+  std::atomic<int64_t> yield{0};  // a frame due sooner is waiting from the start
+  req.yield_ns = &yield;
+  req.arrival_ns = clock.now();
+  FrameSession stopped(scene, nullptr, shading_preset(ShadingPreset::Primary), clock.source());
+  EXPECT_EQ(stopped.render(req).stats.rays_this_frame, 0u) << "without a way to give way, it ends at the yield";
+  int gave_way = 0;
+  req.give_way = [&] {
+    ++gave_way;
+    clock.advance(5'000'000);  // the other frame's 5 ms
+    yield = INT64_MAX;         // nobody waits now
+    return true;
+  };
+  FrameSession giving(scene, nullptr, shading_preset(ShadingPreset::Primary), clock.source());
+  const FrameStats st = giving.render(req).stats;
+  EXPECT_EQ(gave_way, 1);
+  EXPECT_TRUE(st.converged) << "traced on to the end of its queue";
+  EXPECT_LT(st.trace_ms, 1.0) << "the 5 ms of the frame given way to are not its trace time";
+}
+
 // A still or a cold session starts from what an earlier session of its look learnt
 // (FrameCosts): its first new view is planned and budgeted as that session's next one.
 TEST(FrameSession, ASessionSeededWithAnothersCostsPlansItsFirstViewAsThatOnesNext) {
@@ -1235,6 +1263,35 @@ TEST(FrameScheduler, WaitingFramesDueCloseTogetherMakeTheRunningOneYieldForAll) 
   running.get();
   for (auto& f : waiting) f.get();
   while (s.yield_ns() != INT64_MAX) std::this_thread::yield();
+}
+
+TEST(FrameScheduler, RunSoonerRunsTheWaitingJobsDueBeforeTheRunningOneInsideIt) {
+  FrameScheduler s;
+  std::promise<void> gate;
+  std::shared_future<void> open = gate.get_future().share();
+  std::vector<std::string> order;  // only the worker thread appends
+  bool ran = false;
+  int64_t yield_inside = 0;
+  auto outer = s.submit(1000, [&] {
+    open.wait();
+    order.push_back("outer starts");
+    ran = s.run_sooner(1000, 300);
+    order.push_back("outer ends");
+  });
+  while (s.pending() != 0) std::this_thread::yield();
+  auto sooner = s.submit(500, [&] {
+    yield_inside = s.yield_ns();  // the outer one counts as waiting, with 300 to do by 1000
+    order.push_back("sooner");
+  });
+  auto later = s.submit(2000, [&] { order.push_back("later"); });
+  gate.set_value();
+  outer.get();
+  sooner.get();
+  later.get();
+  EXPECT_TRUE(ran);
+  EXPECT_EQ(order, (std::vector<std::string>{"outer starts", "sooner", "outer ends", "later"}));
+  EXPECT_EQ(yield_inside, 1000 - 300) << "the frame run inside yields in time for the outer one's rest";
+  EXPECT_FALSE(s.run_sooner(1000, 0)) << "nothing waits";
 }
 
 TEST_F(SphereFixture, TracingStopsClaimingAtTheYieldTimeAsAtTheBudget) {
