@@ -140,8 +140,8 @@ struct RendererOptions {
   // kStillSessionBytesPerPixel: more keeps every look's stills warm, fewer starts some cold.
   size_t still_memory_bytes = size_t(2048) << 20;
 };
-// What an idle still session holds per frame pixel (samples, queue, feature buffer, encoder
-// buffers; measured by the server's resident size at start-up).
+// What an idle still session is reckoned to hold per frame pixel (samples, queue, feature
+// buffer, encoder buffers): over what the server's resident size grows by per session.
 constexpr size_t kStillSessionBytesPerPixel = 26;
 std::unique_ptr<FrameRenderer> make_default_renderer(const RendererOptions& options = {});
 
