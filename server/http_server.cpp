@@ -617,12 +617,9 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
     }
     // /api/render
     if (method != http::verb::post) return send(error_response(ErrorCode::MethodNotAllowed, "POST /api/render"));
+    // delivery_ is written on the job's thread; run_job's post orders that before send().
     return run_job([self = shared_from_this(), &ctx, body = std::move(req.body()), arrival = arrival_ns_]() -> Response {
-      Response res = render_still(ctx, body, arrival);
-      // Handed to the network thread by run_job's post, which orders this write before send().
-      if (res.find("X-Hardline-Deadline-Ms") != res.end())
-        self->delivery_ = Delivery{steady_now_ns(), res[http::field::content_type] == "image/png"};
-      return res;
+      return render_still(ctx, body, arrival, self->delivery_);
     }, core_.still_jobs());
   }
 
@@ -639,9 +636,18 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
     return {{"scenes", list}};
   }
 
+  // A still with a deadline whose answer is on its way: when its frame was done, and in which
+  // encoding (StillDelivery learns the time to its last byte written).
+  struct Delivery {
+    int64_t done_ns;
+    bool png;
+  };
+
   // `arrival_ns`: when the request's header was read (steady clock), which the deadline and
-  // the frame time count from, so time queued before the renderer is not hidden.
-  static Response render_still(ServiceContext& ctx, const std::string& body, int64_t arrival_ns) {
+  // the frame time count from, so time queued before the renderer is not hidden. A still with
+  // a deadline sets `delivery`, for StillDelivery to time its answer.
+  static Response render_still(ServiceContext& ctx, const std::string& body, int64_t arrival_ns,
+                               std::optional<Delivery>& delivery) {
     const hp::RenderRequest r = hp::parse_render_request(body, ctx.limits);
     auto scene = ctx.scenes.get(r.scene);
     ServiceRequest req;
@@ -654,7 +660,8 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
     req.settings = r.settings;
     req.settings.encoding = r.format;
     req.arrival_ns = arrival_ns;
-    if (r.deadline_ms) req.delivery_ms = ctx.still_delivery.reserve_ms(req.settings.encoding == hp::Encoding::Png);
+    const bool png = r.format == hp::Encoding::Png;
+    if (r.deadline_ms) req.delivery_ms = ctx.still_delivery.reserve_ms(png);
     if (!r.settings.shading && !r.deadline_ms) req.settings.shading = "scivis";  // a still: the full look
     ServiceFrame f = ctx.renderer.render_still(req);
     const double frame_ms = double(steady_now_ns() - arrival_ns) / 1e6;
@@ -675,6 +682,7 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
       res.set("X-Hardline-Within-Deadline", late ? "false" : "true");
     }
     res.body().assign(f.bytes.begin(), f.bytes.end());
+    if (r.deadline_ms) delivery = Delivery{steady_now_ns(), png};
     return res;
   }
 
@@ -765,12 +773,6 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection>
   std::optional<http::request_parser<http::file_body>> upload_parser_;  // an upload's body, to disk
   std::optional<SceneRegistry::UploadTicket> upload_;                    // its reserved name
   bool keep_alive_ = true;
-  // A still with a deadline whose answer is on its way: when its frame was done, and in which
-  // encoding (StillDelivery learns the time to its last byte written).
-  struct Delivery {
-    int64_t done_ns;
-    bool png;
-  };
   std::optional<Delivery> delivery_;
   bool upgraded_ = false;
   int64_t arrival_ns_ = 0;  // when the current request's header was read
